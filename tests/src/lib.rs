@@ -1,0 +1,1 @@
+//! Cross-crate and hardware-in-the-loop test support for insideout.

@@ -1,0 +1,1 @@
+//! Levenberg–Marquardt training and evaluation of the insideOut estimator (SPEC §6).
