@@ -1,1 +1,11 @@
 //! Levenberg–Marquardt training and evaluation of the insideOut estimator (SPEC §6).
+
+pub mod data;
+pub mod init;
+pub mod lm;
+pub mod network;
+
+pub mod evaluate;
+pub mod output;
+pub mod plots;
+pub mod report;
