@@ -6,6 +6,7 @@ pub mod lm;
 pub mod network;
 
 pub mod evaluate;
+pub mod export;
 pub mod output;
 pub mod plots;
 pub mod report;

@@ -1,1 +1,391 @@
-//! (being written: evaluation and outputs)
+//! PNG plots (plotters, bitmap backend): the training curve and, per movement, estimated vs true joint angle.
+//!
+//! Text is drawn with plotters' `ttf` feature, which finds a system font through fontconfig (DejaVu Sans on Debian:
+//! `fonts-dejavu-core`). On a machine without any font the plot is still written, without text (captions, tick
+//! labels and legends are left out) — a plot must never fail a run for lack of a font.
+//!
+//! Each PNG is rendered to a temporary file next to the destination and renamed over it when complete
+//! ([`crate::output`]), so a failed plot leaves no partial file.
+
+use std::fmt;
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::output::{commit_temporary, temporary_path_next_to, OutputError};
+use crate::report::CurvePoint;
+
+/// A plot could not be drawn or written.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum PlotError {
+    /// Nothing to plot (no epochs, no samples, or only non-finite values).
+    NoData {
+        /// The plot's destination.
+        path: PathBuf,
+    },
+    /// plotters failed to draw or encode the image.
+    Draw {
+        /// The plot's destination.
+        path: PathBuf,
+        /// plotters' message.
+        message: String,
+    },
+    /// The file could not be written.
+    Output(OutputError),
+}
+
+impl fmt::Display for PlotError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlotError::NoData { path } => write!(f, "nothing to plot in {}", path.display()),
+            PlotError::Draw { path, message } => write!(f, "could not draw {}: {message}", path.display()),
+            PlotError::Output(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for PlotError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            PlotError::Output(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl From<OutputError> for PlotError {
+    fn from(e: OutputError) -> Self {
+        PlotError::Output(e)
+    }
+}
+
+/// Width × height of every plot (pixels).
+pub const PLOT_SIZE: (u32, u32) = (1200, 800);
+
+/// Most points drawn per series; longer series are reduced to per-bucket min and max (the envelope stays exact).
+const MAX_POINTS: usize = 4000;
+
+type DrawResult = Result<(), Box<dyn std::error::Error>>;
+
+/// Renders with `draw` to a temporary PNG next to `path`, first with text and, if that fails (no font), without;
+/// then renames it onto `path`.
+fn render_png(
+    path: &Path,
+    draw: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>, bool) -> DrawResult,
+) -> Result<(), PlotError> {
+    let mut last_error = String::new();
+    for with_text in [true, false] {
+        let temp = temporary_path_next_to(path)?;
+        let result = {
+            let root = BitMapBackend::new(&temp, PLOT_SIZE).into_drawing_area();
+            draw(&root, with_text).and_then(|()| root.present().map_err(|e| e.into()))
+        };
+        match result {
+            Ok(()) => return Ok(commit_temporary(&temp, path)?),
+            Err(e) => {
+                let _ = fs::remove_file(&temp);
+                last_error = e.to_string();
+            }
+        }
+    }
+    Err(PlotError::Draw {
+        path: path.to_path_buf(),
+        message: last_error,
+    })
+}
+
+/// Reduces `(x, y)` to at most about [`MAX_POINTS`] points: for each bucket its min and max, in x order.
+fn decimate(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    if points.len() <= MAX_POINTS {
+        return points.to_vec();
+    }
+    let bucket = points.len().div_ceil(MAX_POINTS / 2);
+    let mut out = Vec::with_capacity(MAX_POINTS + 2);
+    for chunk in points.chunks(bucket) {
+        let (mut lo, mut hi) = (chunk[0], chunk[0]);
+        for &p in chunk {
+            if p.1 < lo.1 {
+                lo = p;
+            }
+            if p.1 > hi.1 {
+                hi = p;
+            }
+        }
+        if lo.0 <= hi.0 {
+            out.push(lo);
+            out.push(hi);
+        } else {
+            out.push(hi);
+            out.push(lo);
+        }
+    }
+    out
+}
+
+/// (min, max) of the finite values, widened when degenerate.
+fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if lo > hi {
+        return None;
+    }
+    if hi - lo <= f64::EPSILON * hi.abs().max(1.0) {
+        let pad = 0.5 * hi.abs().max(1e-12);
+        return Some((lo - pad, hi + pad));
+    }
+    let pad = 0.05 * (hi - lo);
+    Some((lo - pad, hi + pad))
+}
+
+/// The training curve: train and validation MSE (rad², log scale) vs epoch, the best epoch marked.
+pub fn plot_training_curve(path: &Path, curve: &[CurvePoint], best_epoch: usize) -> Result<(), PlotError> {
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    let values = curve
+        .iter()
+        .flat_map(|p| [p.train_mse_rad2, p.validation_mse_rad2])
+        .filter(|&v| positive(v));
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
+    for v in values {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if curve.is_empty() || lo > hi {
+        return Err(PlotError::NoData {
+            path: path.to_path_buf(),
+        });
+    }
+    let (y_lo, y_hi) = (lo / 2.0, hi * 2.0);
+    let last_epoch = curve.iter().map(|p| p.epoch).max().unwrap_or(1).max(2);
+    let series = |f: fn(&CurvePoint) -> f64| -> Vec<(f64, f64)> {
+        curve
+            .iter()
+            .filter(|p| positive(f(p)))
+            .map(|p| (p.epoch as f64, f(p)))
+            .collect()
+    };
+    let train = decimate(&series(|p| p.train_mse_rad2));
+    let validation = decimate(&series(|p| p.validation_mse_rad2));
+    render_png(path, |root, with_text| {
+        root.fill(&WHITE)?;
+        let mut builder = ChartBuilder::on(root);
+        builder.margin(20);
+        if with_text {
+            builder
+                .caption("LM training curve", ("sans-serif", 28))
+                .x_label_area_size(45)
+                .y_label_area_size(90);
+        }
+        let mut chart = builder.build_cartesian_2d(1.0..last_epoch as f64, (y_lo..y_hi).log_scale())?;
+        let mut mesh = chart.configure_mesh();
+        if with_text {
+            mesh.x_desc("epoch")
+                .y_desc("MSE (rad²)")
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| format!("{v:.0e}"));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw()?;
+        let best = chart.draw_series(LineSeries::new(
+            [(best_epoch as f64, y_lo), (best_epoch as f64, y_hi)],
+            BLACK.mix(0.4).stroke_width(1),
+        ))?;
+        if with_text {
+            best.label(format!("best epoch {best_epoch}"))
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.4)));
+        }
+        let train_series = chart.draw_series(LineSeries::new(train.iter().copied(), BLUE.stroke_width(2)))?;
+        if with_text {
+            train_series
+                .label("training")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE));
+        }
+        let val_series =
+            chart.draw_series(LineSeries::new(validation.iter().copied(), RED.stroke_width(2)))?;
+        if with_text {
+            val_series
+                .label("validation")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()?;
+        }
+        Ok(())
+    })
+}
+
+/// One movement: true and estimated angle (degrees from upright, x1 − π, SPEC §1.2) vs time on the upper panel,
+/// the error (true − estimated, degrees) on the lower panel.
+pub fn plot_movement(
+    path: &Path,
+    title: &str,
+    time_s: &[f64],
+    true_rad: &[f64],
+    estimate_rad: &[f64],
+) -> Result<(), PlotError> {
+    let n = time_s.len().min(true_rad.len()).min(estimate_rad.len());
+    if n == 0 {
+        return Err(PlotError::NoData {
+            path: path.to_path_buf(),
+        });
+    }
+    let from_upright_deg = |x: f64| (x - std::f64::consts::PI).to_degrees();
+    let truth: Vec<(f64, f64)> = (0..n)
+        .map(|i| (time_s[i], from_upright_deg(true_rad[i])))
+        .collect();
+    let estimate: Vec<(f64, f64)> = (0..n)
+        .map(|i| (time_s[i], from_upright_deg(estimate_rad[i])))
+        .collect();
+    let error: Vec<(f64, f64)> = (0..n)
+        .map(|i| (time_s[i], (true_rad[i] - estimate_rad[i]).to_degrees()))
+        .collect();
+    let (t_lo, t_hi) = finite_range(time_s[..n].iter().copied()).ok_or_else(|| PlotError::NoData {
+        path: path.to_path_buf(),
+    })?;
+    let angle_range =
+        finite_range(truth.iter().chain(&estimate).map(|p| p.1)).ok_or_else(|| PlotError::NoData {
+            path: path.to_path_buf(),
+        })?;
+    let error_range = finite_range(error.iter().map(|p| p.1)).unwrap_or((-1.0, 1.0));
+    let (truth, estimate, error) = (decimate(&truth), decimate(&estimate), decimate(&error));
+    render_png(path, |root, with_text| {
+        root.fill(&WHITE)?;
+        let (upper, lower) = root.split_vertically(PLOT_SIZE.1 * 3 / 5);
+        let mut builder = ChartBuilder::on(&upper);
+        builder.margin(15);
+        if with_text {
+            builder
+                .caption(title, ("sans-serif", 26))
+                .x_label_area_size(35)
+                .y_label_area_size(95);
+        }
+        let mut chart = builder.build_cartesian_2d(t_lo..t_hi, angle_range.0..angle_range.1)?;
+        let mut mesh = chart.configure_mesh();
+        if with_text {
+            mesh.y_desc("joint angle from upright (°)");
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw()?;
+        let true_series = chart.draw_series(LineSeries::new(truth.iter().copied(), BLACK.stroke_width(2)))?;
+        if with_text {
+            true_series
+                .label("true")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+        }
+        let est_series = chart.draw_series(LineSeries::new(estimate.iter().copied(), RED.stroke_width(1)))?;
+        if with_text {
+            est_series
+                .label("estimated")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .draw()?;
+        }
+
+        let mut builder = ChartBuilder::on(&lower);
+        builder.margin(15);
+        if with_text {
+            builder.x_label_area_size(45).y_label_area_size(95);
+        }
+        let mut chart = builder.build_cartesian_2d(t_lo..t_hi, error_range.0..error_range.1)?;
+        let mut mesh = chart.configure_mesh();
+        if with_text {
+            mesh.x_desc("time (s)")
+                .y_desc("error (°)")
+                .y_label_formatter(&|v| format!("{v:.1e}"));
+        } else {
+            mesh.x_labels(0).y_labels(0);
+        }
+        mesh.draw()?;
+        chart.draw_series(LineSeries::new(error.iter().copied(), BLUE.stroke_width(1)))?;
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn is_png(path: &Path) -> bool {
+        let bytes = fs::read(path).unwrap();
+        bytes.len() > 1000 && bytes.starts_with(&[0x89, b'P', b'N', b'G'])
+    }
+
+    fn only_file(dir: &Path) -> Vec<String> {
+        fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect()
+    }
+
+    #[test]
+    fn training_curve_writes_a_png_and_nothing_else() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("training_curve.png");
+        let curve: Vec<CurvePoint> = (1..=50)
+            .map(|e| CurvePoint {
+                epoch: e,
+                train_mse_rad2: 1.0 / (e * e) as f64,
+                validation_mse_rad2: 1.2 / (e * e) as f64,
+                test_mse_rad2: 1.1 / (e * e) as f64,
+                mu: 1e-3,
+                gradient: 1.0,
+            })
+            .collect();
+        plot_training_curve(&path, &curve, 44).unwrap();
+        assert!(is_png(&path));
+        assert_eq!(only_file(dir.path()), vec!["training_curve.png".to_string()]);
+    }
+
+    #[test]
+    fn empty_curve_is_no_data_and_writes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.png");
+        assert!(matches!(
+            plot_training_curve(&path, &[], 0),
+            Err(PlotError::NoData { .. })
+        ));
+        assert!(only_file(dir.path()).is_empty());
+    }
+
+    #[test]
+    fn movement_plot_handles_long_series() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("movement.png");
+        let n = 20_000;
+        let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
+        let truth: Vec<f64> = t.iter().map(|t| std::f64::consts::PI + 0.7 * t.sin()).collect();
+        let est: Vec<f64> = truth
+            .iter()
+            .enumerate()
+            .map(|(i, x)| x + 1e-5 * ((i % 7) as f64 - 3.0))
+            .collect();
+        plot_movement(&path, "angle_sin_stiff_sin", &t, &truth, &est).unwrap();
+        assert!(is_png(&path));
+        assert_eq!(only_file(dir.path()).len(), 1);
+    }
+
+    #[test]
+    fn decimation_keeps_the_envelope() {
+        let points: Vec<(f64, f64)> = (0..100_000)
+            .map(|i| (i as f64, ((i * 7919) % 1000) as f64))
+            .collect();
+        let reduced = decimate(&points);
+        assert!(reduced.len() <= MAX_POINTS + 2);
+        let max = reduced.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        let min = reduced.iter().map(|p| p.1).fold(f64::MAX, f64::min);
+        assert_eq!((min, max), (0.0, 999.0));
+        assert!(reduced.windows(2).all(|w| w[0].0 <= w[1].0));
+    }
+}
