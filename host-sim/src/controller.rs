@@ -1,0 +1,152 @@
+//! The feedback-linearisation controller that generates the test movements (SPEC §2): outputs y1 = x1 (relative
+//! degree 4) and y2 = S(X) (relative degree 2), Lie derivatives, the decoupling matrix and the control law.
+
+use serde::{Deserialize, Serialize};
+
+use crate::plant::{Plant, State, Tendons};
+
+/// Gains of the linearised error dynamics (SPEC §2.5).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FblGains {
+    /// k0 … k3 of the joint-angle loop: the 4th-order Butterworth polynomial with ω ≈ 7.5 rad/s.
+    pub position: [f64; 4],
+    /// ks0, ks1 of the stiffness loop: a 2nd-order Butterworth with ω ≈ 17.8 rad/s.
+    pub stiffness: [f64; 2],
+}
+
+impl Default for FblGains {
+    /// The paper's gains (SPEC §1.1, §2.5).
+    fn default() -> Self {
+        FblGains { position: [3162.3, 1101.9, 192.0, 19.6], stiffness: [316.2, 25.1] }
+    }
+}
+
+/// The reference at one sample: joint angle and its first four derivatives, joint stiffness and its first two.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceSample {
+    /// `[x1d, x1d', x1d'', x1d''', x1d'''']`, rad, rad/s, …
+    pub angle_rad: [f64; 5],
+    /// `[Sd, Sd', Sd'']`, N·m/rad, N·m/rad/s, N·m/rad/s².
+    pub stiffness_nm_per_rad: [f64; 3],
+}
+
+/// A tendon is slack (`E_i = 0`), so the decoupling matrix Q is singular (SPEC §2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SlackTendon {
+    /// 1 or 2.
+    pub tendon: u8,
+}
+
+/// The input-free Lie derivatives and the decoupling matrix at one state (SPEC §2.3–§2.4).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LieTerms {
+    /// Joint acceleration f2 = x1'', rad/s².
+    pub f2: f64,
+    /// L3: jerk of x1 (input-free), rad/s³.
+    pub l3: f64,
+    /// L4: input-free part of the snap of x1, rad/s⁴.
+    pub l4: f64,
+    /// S(X), N·m/rad.
+    pub stiffness: f64,
+    /// Lhs = dS/dt, N·m/rad/s.
+    pub lhs: f64,
+    /// L2hs: input-free part of d²S/dt², N·m/rad/s².
+    pub l2hs: f64,
+    /// Decoupling matrix Q, row-major: `[x1'''' ; S''] = [L4 ; L2hs] + Q·τ`.
+    pub q: [[f64; 2]; 2],
+}
+
+/// The feedback-linearising controller for one plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FblController {
+    plant: Plant,
+    gains: FblGains,
+}
+
+impl FblController {
+    /// A controller for `plant` with `gains`.
+    pub fn new(plant: Plant, gains: FblGains) -> Self {
+        FblController { plant, gains }
+    }
+
+    /// The Lie derivatives and decoupling matrix at `x` (with `tendons = plant.tendons(x)`). Derivatives of the
+    /// `[s ≥ 0]` indicator are ignored (SPEC §2.1).
+    #[inline]
+    pub fn lie_terms(&self, x: &State, tendons: &Tendons) -> LieTerms {
+        let p = self.plant.params();
+        let (rj, rm) = (p.joint_moment_arm_m, p.motor_moment_arm_m);
+        let (kt, bt) = (p.tendon_stiffness_coeff_n, p.tendon_shape_coeff_per_m);
+        let inv_i = 1.0 / p.joint_inertia_kg_m2;
+        let inv_j = 1.0 / p.motor_inertia_kg_m2;
+        let g = self.plant.gravity_torque_nm();
+        let [e1, e2] = tendons.exp_factor;
+        let [t1, t2] = tendons.tension_n;
+        let (sin1, cos1) = x[0].sin_cos();
+        let c = kt * bt;
+        let rj2 = rj * rj;
+
+        // Drift terms f1 … f6 (SPEC §1.4 with τ = 0).
+        let f1 = x[1];
+        let f2 = (-p.joint_damping_nms_per_rad * x[1] - g * sin1 + rj * (t1 - t2)) * inv_i;
+        let f3 = x[3];
+        let f4 = (-p.motor_damping_nms_per_rad * x[3] - rm * t1) * inv_j;
+        let f5 = x[5];
+        let f6 = (-p.motor_damping_nms_per_rad * x[5] - rm * t2) * inv_j;
+
+        // Partial derivatives of f2 (SPEC §2.2).
+        let d1 = (-g * cos1 - rj2 * c * (e1 + e2)) * inv_i;
+        let d2 = -p.joint_damping_nms_per_rad * inv_i;
+        let d3 = rj * rm * c * e1 * inv_i;
+        let d5 = -rj * rm * c * e2 * inv_i;
+        let d11 = (g * sin1 + rj2 * rj * c * bt * (e1 - e2)) * inv_i;
+        let d13 = -rj2 * rm * c * bt * e1 * inv_i;
+        let d15 = -rj2 * rm * c * bt * e2 * inv_i;
+        let d33 = rj * rm * rm * c * bt * e1 * inv_i;
+        let d55 = -rj * rm * rm * c * bt * e2 * inv_i;
+
+        // Lie derivatives (SPEC §2.3); ∂12 = ∂22 = 0.
+        let l3 = d1 * f1 + d2 * f2 + d3 * f3 + d5 * f5;
+        let l4 = (d11 * f1 + d2 * d1 + d13 * f3 + d15 * f5) * f1
+            + (d1 + d2 * d2) * f2
+            + (d13 * f1 + d2 * d3 + d33 * f3) * f3
+            + d3 * f4
+            + (d15 * f1 + d2 * d5 + d55 * f5) * f5
+            + d5 * f6;
+        let stiffness = rj2 * c * (e1 + e2);
+        let rate1 = rm * x[3] - rj * x[1];
+        let rate2 = rm * x[5] + rj * x[1];
+        let cs = rj2 * c * bt;
+        let lhs = cs * (rate1 * e1 + rate2 * e2);
+        let l2hs = cs * ((bt * rate1 * rate1 + rm * f4 - rj * f2) * e1 + (bt * rate2 * rate2 + rm * f6 + rj * f2) * e2);
+
+        // Decoupling matrix (SPEC §2.4).
+        let q = [[d3 * inv_j, d5 * inv_j], [cs * rm * e1 * inv_j, cs * rm * e2 * inv_j]];
+        LieTerms { f2, l3, l4, stiffness, lhs, l2hs, q }
+    }
+
+    /// Motor torques `[τ1, τ2]` (N·m) at state `x` for the reference `r` (SPEC §2.5):
+    /// `v0 = x1d⁽⁴⁾ + k3(x1d⁽³⁾ − L3) + k2(x1d'' − f2) + k1(x1d' − x2) + k0(x1d − x1)`,
+    /// `vs = Sd'' + ks1(Sd' − Lhs) + ks0(Sd − S)`, `τ = Q⁻¹·[v0 − L4, vs − L2hs]`. No saturation.
+    ///
+    /// A slack tendon makes Q singular: [`SlackTendon`] (SPEC §9.11), never NaN torques.
+    #[inline]
+    pub fn torques(&self, x: &State, tendons: &Tendons, r: &ReferenceSample) -> Result<[f64; 2], SlackTendon> {
+        if tendons.exp_factor[0] <= 0.0 {
+            return Err(SlackTendon { tendon: 1 });
+        }
+        if tendons.exp_factor[1] <= 0.0 {
+            return Err(SlackTendon { tendon: 2 });
+        }
+        let t = self.lie_terms(x, tendons);
+        let [k0, k1, k2, k3] = self.gains.position;
+        let [ks0, ks1] = self.gains.stiffness;
+        let a = &r.angle_rad;
+        let s = &r.stiffness_nm_per_rad;
+        let v0 = a[4] + k3 * (a[3] - t.l3) + k2 * (a[2] - t.f2) + k1 * (a[1] - x[1]) + k0 * (a[0] - x[0]);
+        let vs = s[2] + ks1 * (s[1] - t.lhs) + ks0 * (s[0] - t.stiffness);
+        let (b1, b2) = (v0 - t.l4, vs - t.l2hs);
+        let [[q11, q12], [q21, q22]] = t.q;
+        let det = q11 * q22 - q12 * q21;
+        Ok([(q22 * b1 - q12 * b2) / det, (q11 * b2 - q21 * b1) / det])
+    }
+}
