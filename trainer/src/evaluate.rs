@@ -1,1 +1,345 @@
-//! (being written: evaluation and outputs)
+//! Evaluation of a trained estimator on recorded signals (SPEC §6.10, §9.6).
+//!
+//! Two paths run on the same samples:
+//! - **f32**: `estimator::Network::estimate`, the very code that runs on the MCU, which also flags inputs outside
+//!   the babbled range as extrapolating;
+//! - **f64**: the trainer's [`Mlp::forward`] with the f64 mapminmax of the training data ([`F64Network`]), so the
+//!   cost of running in f32 is visible.
+//!
+//! The data come either from a simulator [`Recording`] (the four test movements) or from a CSV read as a
+//! [`SignalTable`] with the simulator's column names (`insideout evaluate --data FILE.csv`).
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use estimator::{EstimateError, Network, SensorySet, Signal, JOINT_ANGLE_COLUMN};
+use host_sim::signals::TIME_COLUMN;
+use host_sim::{Recording, SignalTable};
+
+use crate::data::MapMinMax;
+use crate::network::Mlp;
+use crate::report::{ErrorMetrics, MovementReport};
+
+/// Hidden-unit capacity of the host-side estimator storage (the MCU default is 32; the host takes bigger networks
+/// so that sweeps over H are not limited by the firmware's budget).
+pub const HOST_MAX_HIDDEN: usize = 64;
+
+/// The estimator network as the trainer holds it: room for any sensory set and up to [`HOST_MAX_HIDDEN`] units.
+pub type HostNetwork = Network<{ SensorySet::MAX_INPUTS }, HOST_MAX_HIDDEN>;
+
+/// The estimator model (network + set + provenance) at host capacity.
+pub type HostModel = estimator::Model<{ SensorySet::MAX_INPUTS }, HOST_MAX_HIDDEN>;
+
+/// The joint-angle bounds π/2 ≤ x1 ≤ 3π/2 (SPEC §1.1); samples outside are not scored (SPEC §9.6).
+pub const JOINT_ANGLE_BOUNDS_RAD: (f64, f64) =
+    (std::f64::consts::FRAC_PI_2, 3.0 * std::f64::consts::FRAC_PI_2);
+
+/// Evaluation failed.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum EvalError {
+    /// A CSV lacks a column the model reads.
+    MissingColumn {
+        /// The CSV file.
+        path: PathBuf,
+        /// The missing column (e.g. `tendon1_tension_n`).
+        column: String,
+    },
+    /// The data hold no samples (or none left after the in-bounds filter).
+    NoSamples {
+        /// What was evaluated (a movement name or a file).
+        what: String,
+    },
+    /// The estimator refused a sample (e.g. a non-finite input).
+    Estimate {
+        /// What was evaluated.
+        what: String,
+        /// Sample index (0-based, before filtering).
+        sample: usize,
+        /// The estimator's error.
+        source: EstimateError,
+    },
+    /// The f64 network does not match the f32 one (input count).
+    Mismatch {
+        /// Explanation.
+        message: String,
+    },
+}
+
+impl fmt::Display for EvalError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            EvalError::MissingColumn { path, column } => write!(
+                f,
+                "{} has no column `{column}`, which the model needs (write data with `insideout simulate` to get \
+                 every column)",
+                path.display()
+            ),
+            EvalError::NoSamples { what } => write!(f, "{what}: no samples to evaluate"),
+            EvalError::Estimate { what, sample, source } => {
+                write!(f, "{what}: the estimator refused sample {sample}: {source}")
+            }
+            EvalError::Mismatch { message } => f.write_str(message),
+        }
+    }
+}
+
+impl std::error::Error for EvalError {}
+
+/// The signals one evaluation reads: the set's input columns, and optionally time and the true joint angle.
+#[derive(Debug, Clone)]
+pub struct EvalData<'a> {
+    /// Name used in messages and reports (movement name or file).
+    pub name: String,
+    /// The sensory set the columns belong to.
+    pub sensory_set: SensorySet,
+    /// One column per input signal of the set, in network-input order.
+    pub inputs: Vec<&'a [f64]>,
+    /// The true joint angle x1 (rad), when known.
+    pub joint_angle_rad: Option<&'a [f64]>,
+    /// Sample times (s), when known.
+    pub time_s: Option<&'a [f64]>,
+}
+
+impl<'a> EvalData<'a> {
+    /// The set's signals of a simulator recording (which always carries the true angle).
+    pub fn from_recording(name: &str, set: SensorySet, recording: &'a Recording) -> EvalData<'a> {
+        EvalData {
+            name: name.to_string(),
+            sensory_set: set,
+            inputs: set.signals().iter().map(|&s| recording.signal(s)).collect(),
+            joint_angle_rad: Some(recording.joint_angle_rad()),
+            time_s: Some(recording.time_s()),
+        }
+    }
+
+    /// The set's columns of a CSV table; a missing input column is [`EvalError::MissingColumn`] naming it and
+    /// `path`. The joint angle and time columns are optional.
+    pub fn from_table(
+        path: &Path,
+        set: SensorySet,
+        table: &'a SignalTable,
+    ) -> Result<EvalData<'a>, EvalError> {
+        let column = |s: Signal| {
+            table
+                .column(s.column_name())
+                .ok_or_else(|| EvalError::MissingColumn {
+                    path: path.to_path_buf(),
+                    column: s.column_name().to_string(),
+                })
+        };
+        let inputs = set
+            .signals()
+            .iter()
+            .map(|&s| column(s))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(EvalData {
+            name: path.display().to_string(),
+            sensory_set: set,
+            inputs,
+            joint_angle_rad: table.column(JOINT_ANGLE_COLUMN),
+            time_s: table.column(TIME_COLUMN),
+        })
+    }
+
+    /// Number of samples (the shortest column).
+    pub fn len(&self) -> usize {
+        self.inputs.iter().map(|c| c.len()).min().unwrap_or(0)
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The f64 reference network: the trainer's [`Mlp`] (normalised units) with the training data's f64 mapminmax.
+#[derive(Debug, Clone)]
+pub struct F64Network {
+    /// The network in mapminmax units.
+    pub mlp: Mlp,
+    /// One map per input (SPEC §6.3).
+    pub input_maps: Vec<MapMinMax>,
+    /// The target map (rad).
+    pub target_map: MapMinMax,
+}
+
+impl F64Network {
+    /// The f64 estimate (rad) of one sample of physical inputs; `scratch` must have one slot per input.
+    pub fn estimate_rad(&self, physical: &[f64], scratch: &mut [f64]) -> f64 {
+        for ((out, &x), map) in scratch.iter_mut().zip(physical).zip(&self.input_maps) {
+            *out = map.apply(x);
+        }
+        self.target_map.reverse(self.mlp.forward(scratch))
+    }
+
+    /// The f64 network of a decoded f32 model (weights widened to f64): isolates the cost of f32 *arithmetic*,
+    /// the weights being the stored f32 ones. Used when only a blob is at hand (`insideout evaluate`).
+    pub fn from_network(network: &HostNetwork) -> F64Network {
+        let (inputs, hidden) = (network.inputs(), network.hidden());
+        let mut params = Vec::with_capacity(hidden * inputs + 2 * hidden + 1);
+        for j in 0..hidden {
+            let row = network.w1_row(j).expect("row index within the hidden count");
+            params.extend(row.iter().map(|&w| f64::from(w)));
+        }
+        params.extend(network.b1().iter().map(|&b| f64::from(b)));
+        params.extend(network.w2().iter().map(|&w| f64::from(w)));
+        params.push(f64::from(network.b2()));
+        let mlp =
+            Mlp::from_params(inputs, hidden, params).expect("the parameter count follows the dimensions");
+        let input_maps = network
+            .input_min()
+            .iter()
+            .zip(network.input_max())
+            .map(|(&min, &max)| MapMinMax {
+                min: f64::from(min),
+                max: f64::from(max),
+            })
+            .collect();
+        let (t_min, t_max) = network.target_range_rad();
+        F64Network {
+            mlp,
+            input_maps,
+            target_map: MapMinMax {
+                min: f64::from(t_min),
+                max: f64::from(t_max),
+            },
+        }
+    }
+}
+
+/// The per-sample results of one evaluation (after the in-bounds filter), kept for plots.
+#[derive(Debug, Clone)]
+pub struct Evaluation {
+    /// The metrics.
+    pub report: MovementReport,
+    /// Time of each scored sample (s); the sample index × 1 ms when the data have no time column.
+    pub time_s: Vec<f64>,
+    /// True joint angle of each scored sample (rad); empty when the data have none.
+    pub truth_rad: Vec<f64>,
+    /// f32 estimate of each scored sample (rad).
+    pub estimate_rad: Vec<f64>,
+    /// f64 estimate of each scored sample (rad), when an f64 network was given.
+    pub estimate_f64_rad: Option<Vec<f64>>,
+}
+
+/// Runs the f32 estimator (and the f64 network, if given) on every sample of `data`.
+///
+/// When the true angle is known, samples outside [`JOINT_ANGLE_BOUNDS_RAD`] are excluded from scoring and counted
+/// (SPEC §9.6; simulator movements arrive already filtered). Without a true angle the metrics are NaN and only the
+/// estimates and the extrapolation fraction are meaningful.
+pub fn evaluate(
+    network: &HostNetwork,
+    f64_network: Option<&F64Network>,
+    data: &EvalData<'_>,
+) -> Result<Evaluation, EvalError> {
+    let r = network.inputs();
+    if data.inputs.len() != r {
+        return Err(EvalError::Mismatch {
+            message: format!(
+                "{}: the model reads {r} inputs but {} were given",
+                data.name,
+                data.inputs.len()
+            ),
+        });
+    }
+    if let Some(f) = f64_network {
+        if f.mlp.inputs != r || f.mlp.hidden != network.hidden() {
+            return Err(EvalError::Mismatch {
+                message: format!(
+                    "{}: the f64 and f32 networks have different dimensions",
+                    data.name
+                ),
+            });
+        }
+    }
+    let n = data.len();
+    let in_bounds = |k: usize| {
+        data.joint_angle_rad.is_none_or(|x| {
+            let (lo, hi) = JOINT_ANGLE_BOUNDS_RAD;
+            x.get(k).is_some_and(|&v| (lo..=hi).contains(&v))
+        })
+    };
+    let mut input_f32 = vec![0.0_f32; r];
+    let mut input_f64 = vec![0.0_f64; r];
+    let mut scratch = vec![0.0_f64; r];
+    let (mut time_s, mut truth, mut estimate) = (Vec::new(), Vec::new(), Vec::new());
+    let mut estimate_f64 = f64_network.map(|_| Vec::new());
+    let (mut excluded, mut extrapolating) = (0_usize, 0_usize);
+    for k in 0..n {
+        if !in_bounds(k) {
+            excluded += 1;
+            continue;
+        }
+        for (i, column) in data.inputs.iter().enumerate() {
+            input_f64[i] = column[k];
+            input_f32[i] = column[k] as f32;
+        }
+        let e = network
+            .estimate(&input_f32)
+            .map_err(|source| EvalError::Estimate {
+                what: data.name.clone(),
+                sample: k,
+                source,
+            })?;
+        extrapolating += usize::from(e.extrapolating);
+        estimate.push(f64::from(e.joint_angle_rad));
+        if let (Some(f), Some(out)) = (f64_network, estimate_f64.as_mut()) {
+            out.push(f.estimate_rad(&input_f64, &mut scratch));
+        }
+        time_s.push(
+            data.time_s
+                .and_then(|t| t.get(k).copied())
+                .unwrap_or(k as f64 * 1e-3),
+        );
+        if let Some(x) = data.joint_angle_rad {
+            truth.push(x[k]);
+        }
+    }
+    if estimate.is_empty() {
+        return Err(EvalError::NoSamples {
+            what: data.name.clone(),
+        });
+    }
+    let scored = estimate.len();
+    let metrics = if truth.is_empty() {
+        ErrorMetrics {
+            samples: scored,
+            mae_deg: f64::NAN,
+            rmse_deg: f64::NAN,
+            max_abs_deg: f64::NAN,
+        }
+    } else {
+        ErrorMetrics::from_rad(&truth, &estimate)
+    };
+    let f64_metrics = estimate_f64
+        .as_ref()
+        .filter(|_| !truth.is_empty())
+        .map(|e| ErrorMetrics::from_rad(&truth, e));
+    let max_abs_diff = estimate_f64.as_ref().map(|e64| {
+        estimate
+            .iter()
+            .zip(e64)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0_f64, f64::max)
+            .to_degrees()
+    });
+    let report = MovementReport {
+        samples: scored,
+        excluded_out_of_bounds: excluded,
+        mae_deg: metrics.mae_deg,
+        rmse_deg: metrics.rmse_deg,
+        max_abs_deg: metrics.max_abs_deg,
+        extrapolating_fraction: extrapolating as f64 / scored as f64,
+        f64: f64_metrics,
+        f32_minus_f64_mae_deg: f64_metrics.map(|m| metrics.mae_deg - m.mae_deg),
+        max_abs_f32_f64_difference_deg: max_abs_diff,
+    };
+    Ok(Evaluation {
+        report,
+        time_s,
+        truth_rad: truth,
+        estimate_rad: estimate,
+        estimate_f64_rad: estimate_f64,
+    })
+}

@@ -8,5 +8,7 @@ pub mod network;
 pub mod evaluate;
 pub mod export;
 pub mod output;
+pub mod pipeline;
 pub mod plots;
 pub mod report;
+pub mod sweep;

@@ -135,6 +135,14 @@ pub struct Report {
     pub movement_seed: u64,
     /// The LM configuration, every field.
     pub lm_config: serde_json::Value,
+    /// Weight initialisation (`Uniform` or `NguyenWidrow`, SPEC §9.1).
+    pub initialisation: String,
+    /// Seed of the 70/15/15 split (derived from `seed`).
+    pub split_seed: u64,
+    /// Seed of the weight initialisation (derived from `seed`).
+    pub initialisation_seed: u64,
+    /// Size of the weight blob (bytes).
+    pub blob_bytes: usize,
     /// The babbling run.
     pub babbling: BabblingReport,
     /// Training summary.
