@@ -1,11 +1,25 @@
-//! `estimator`: estimate a tendon-driven joint's angle from motor and tendon signals, without a joint sensor.
-//!
-//! This crate is the contract every other crate of the workspace speaks: `#![no_std]`, no heap, no panics.
-//! It holds the sensory-set definitions ([`SensorySet`], [`Signal`]).
+#![doc = include_str!("../README.md")]
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
 #![deny(unsafe_code)]
 
+pub mod blob;
+pub mod crc;
+pub mod error;
+pub mod math;
+pub mod model;
+pub mod network;
+pub mod provenance;
 pub mod sensory;
 
-pub use sensory::{Signal, SensorySet, JOINT_ANGLE_COLUMN};
+#[cfg(feature = "encode")]
+pub use blob::encode;
+pub use blob::{decode, decode_expecting, inspect, max_encoded_len, BlobHeader};
+pub use crc::crc32;
+pub use error::{BlobError, EstimateError};
+/// The `heapless` crate this one uses (for [`PlantPresetLabel`] and [`BlobHeader`]), so users need not depend on it.
+pub use heapless;
+pub use model::Model;
+pub use network::{Estimate, Network, NetworkWeights, DEFAULT_EXTRAPOLATION_MARGIN};
+pub use provenance::{PlantPresetLabel, Provenance, StopReason, PLANT_PRESET_CAPACITY};
+pub use sensory::{SensorySet, Signal, JOINT_ANGLE_COLUMN};

@@ -117,8 +117,12 @@ const BIO_INSPIRED_SIGNALS: [Signal; 6] = [
     Signal::Tendon1Tension,
     Signal::Tendon2Tension,
 ];
-const MOTOR_POS_VEL_SIGNALS: [Signal; 4] =
-    [Signal::Motor1Angle, Signal::Motor1Velocity, Signal::Motor2Angle, Signal::Motor2Velocity];
+const MOTOR_POS_VEL_SIGNALS: [Signal; 4] = [
+    Signal::Motor1Angle,
+    Signal::Motor1Velocity,
+    Signal::Motor2Angle,
+    Signal::Motor2Velocity,
+];
 const ALL_MOTOR_SIGNALS: [Signal; 6] = [
     Signal::Motor1Angle,
     Signal::Motor1Velocity,
@@ -130,8 +134,12 @@ const ALL_MOTOR_SIGNALS: [Signal; 6] = [
 
 impl SensorySet {
     /// The four sets, in the order the paper trains them (SPEC §6.1).
-    pub const ALL: [SensorySet; 4] =
-        [SensorySet::AllAvailable, SensorySet::BioInspired, SensorySet::MotorPosVel, SensorySet::AllMotor];
+    pub const ALL: [SensorySet; 4] = [
+        SensorySet::AllAvailable,
+        SensorySet::BioInspired,
+        SensorySet::MotorPosVel,
+        SensorySet::AllMotor,
+    ];
 
     /// The most inputs any set has (12, All Available Data).
     pub const MAX_INPUTS: usize = 12;
@@ -220,7 +228,11 @@ mod tests {
 
     #[test]
     fn bio_inspired_order_is_angles_velocities_then_tensions() {
-        let names: Vec<&str> = SensorySet::BioInspired.signals().iter().map(|s| s.paper_name()).collect();
+        let names: Vec<&str> = SensorySet::BioInspired
+            .signals()
+            .iter()
+            .map(|s| s.paper_name())
+            .collect();
         assert_eq!(names, vec!["x3", "dx3", "x5", "dx5", "fT1", "fT2"]);
     }
 
@@ -231,7 +243,10 @@ mod tests {
             assert_eq!(SensorySet::from_code(set.code()), Some(set));
         }
         assert_eq!(SensorySet::from_code(4), None);
-        assert_eq!(SensorySet::from_cli_name("kinapprox"), Some(SensorySet::MotorPosVel));
+        assert_eq!(
+            SensorySet::from_cli_name("kinapprox"),
+            Some(SensorySet::MotorPosVel)
+        );
         for signal in Signal::ALL {
             assert_eq!(Signal::from_column_name(signal.column_name()), Some(signal));
         }

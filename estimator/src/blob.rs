@@ -1,0 +1,572 @@
+//! The versioned weight blob: magic, format version, a postcard-encoded body, a CRC-32 (layout: `BLOB.md`).
+//!
+//! Decoding ([`decode`], [`decode_expecting`], [`inspect`]) works in `no_std` into fixed storage and never panics
+//! on any bytes. Encoding ([`encode`], [`crate::Model::encode`]) needs feature `encode` and writes into a caller's
+//! buffer ([`max_encoded_len`] bytes are always enough).
+//!
+//! Decoding checks, in this order: length ≥ 4 and the magic, the version byte, length ≥ 9, the CRC-32 of everything
+//! before the last four bytes, then the body field by field (sensory set, dimensions against the set and the
+//! storage capacity, every array length, every value finite, every range non-empty), and that nothing is left over.
+
+use serde::de::DeserializeOwned;
+
+use crate::crc::crc32;
+use crate::error::BlobError;
+use crate::model::{check_input_count, Model};
+use crate::network::{finite, range_gain, Network};
+use crate::provenance::Provenance;
+use crate::sensory::SensorySet;
+
+/// The four magic bytes every weight blob starts with.
+pub const MAGIC: [u8; 4] = *b"IOWB";
+
+/// The format version this build writes and reads (the fifth byte). History: `BLOB.md`.
+pub const FORMAT_VERSION: u8 = 1;
+
+/// Bytes before the postcard body: magic and version.
+pub const HEADER_LEN: usize = 5;
+
+/// Bytes of the trailing CRC-32 (little-endian).
+pub const CRC_LEN: usize = 4;
+
+/// Most bytes [`Provenance`] takes in the body (u64 and u32 varints at their longest, a full label).
+pub const PROVENANCE_MAX_LEN: usize =
+    10 + 4 + 1 + crate::provenance::PLANT_PRESET_CAPACITY + 3 * 4 + 5 + 5 + 1 + 1;
+
+/// Everything [`inspect`] can tell about a blob without storage for its weights.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlobHeader {
+    /// The format version byte.
+    pub format_version: u8,
+    /// The sensory set the network reads.
+    pub sensory_set: SensorySet,
+    /// Number of inputs R (the set's input count).
+    pub inputs: usize,
+    /// Number of hidden units H.
+    pub hidden: usize,
+    /// mapminmax lower bound of each input (R values).
+    pub input_min: heapless::Vec<f32, { SensorySet::MAX_INPUTS }>,
+    /// mapminmax upper bound of each input (R values).
+    pub input_max: heapless::Vec<f32, { SensorySet::MAX_INPUTS }>,
+    /// mapminmax range of the target joint angle, lower bound (rad).
+    pub target_min_rad: f32,
+    /// mapminmax range of the target joint angle, upper bound (rad).
+    pub target_max_rad: f32,
+    /// Where the network came from.
+    pub provenance: Provenance,
+    /// The CRC-32 stored in the blob's last four bytes.
+    pub crc_stored: u32,
+    /// The CRC-32 of the bytes before it.
+    pub crc_computed: u32,
+    /// Length of the whole blob in bytes.
+    pub encoded_len: usize,
+}
+
+impl BlobHeader {
+    /// Whether the stored CRC matches (if not, every other field is suspect).
+    pub fn crc_ok(&self) -> bool {
+        self.crc_stored == self.crc_computed
+    }
+
+    /// Number of weights and biases: H·(R + 2) + 1 (SPEC §6.2: 121 for 6-15-1).
+    pub fn parameter_count(&self) -> usize {
+        self.hidden
+            .saturating_mul(self.inputs.saturating_add(2))
+            .saturating_add(1)
+    }
+}
+
+/// Decodes a weight blob into fixed storage. `bytes` must be exactly one blob.
+pub fn decode<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+    bytes: &[u8],
+) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobError> {
+    decode_inner(bytes, None)
+}
+
+/// [`decode`], refusing a network for any other set than `expected` ([`BlobError::WrongSensorySet`]).
+pub fn decode_expecting<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+    bytes: &[u8],
+    expected: SensorySet,
+) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobError> {
+    decode_inner(bytes, Some(expected))
+}
+
+/// Reads a blob's header, dimensions, ranges and provenance, and its CRC status, without storage for the weights.
+/// A CRC mismatch is reported in the header ([`BlobHeader::crc_ok`]) if the body still parses, as
+/// [`BlobError::BadCrc`] if it does not.
+pub fn inspect(bytes: &[u8]) -> Result<BlobHeader, BlobError> {
+    let framed = Framed::split(bytes)?;
+    let mut sink = HeaderSink {
+        input_min: heapless::Vec::new(),
+        input_max: heapless::Vec::new(),
+    };
+    match parse_body(framed.body, None, &mut sink) {
+        Ok(body) => Ok(BlobHeader {
+            format_version: framed.version,
+            sensory_set: body.sensory_set,
+            inputs: body.inputs,
+            hidden: body.hidden,
+            input_min: sink.input_min,
+            input_max: sink.input_max,
+            target_min_rad: body.target_min_rad,
+            target_max_rad: body.target_max_rad,
+            provenance: body.provenance,
+            crc_stored: framed.crc_stored,
+            crc_computed: framed.crc_computed,
+            encoded_len: bytes.len(),
+        }),
+        Err(e) => Err(framed.crc_error().unwrap_or(e)),
+    }
+}
+
+fn decode_inner<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+    bytes: &[u8],
+    expected: Option<SensorySet>,
+) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobError> {
+    let framed = Framed::split(bytes)?;
+    if let Some(e) = framed.crc_error() {
+        return Err(e);
+    }
+    let mut sink = NetworkSink {
+        network: Network::<MAX_INPUTS, MAX_HIDDEN>::zeroed(),
+    };
+    let body = parse_body(framed.body, expected, &mut sink)?;
+    let mut network = sink.network;
+    network.inputs = body.inputs;
+    network.hidden = body.hidden;
+    network.b2 = body.b2;
+    network.set_target_range(body.target_min_rad, body.target_max_rad)?;
+    Ok(Model {
+        sensory_set: body.sensory_set,
+        network,
+        provenance: body.provenance,
+    })
+}
+
+/// A blob split into version, body and CRC (magic and version checked, CRC computed but not yet judged).
+struct Framed<'a> {
+    version: u8,
+    body: &'a [u8],
+    crc_stored: u32,
+    crc_computed: u32,
+}
+
+impl<'a> Framed<'a> {
+    fn split(bytes: &'a [u8]) -> Result<Self, BlobError> {
+        let (magic, rest) = bytes.split_first_chunk::<4>().ok_or(BlobError::Truncated)?;
+        if *magic != MAGIC {
+            return Err(BlobError::BadMagic);
+        }
+        let (&version, _) = rest.split_first().ok_or(BlobError::Truncated)?;
+        if version != FORMAT_VERSION {
+            return Err(BlobError::UnsupportedVersion { found: version });
+        }
+        let (covered, crc_bytes) = bytes.split_last_chunk::<CRC_LEN>().ok_or(BlobError::Truncated)?;
+        let body = covered.get(HEADER_LEN..).ok_or(BlobError::Truncated)?;
+        Ok(Framed {
+            version,
+            body,
+            crc_stored: u32::from_le_bytes(*crc_bytes),
+            crc_computed: crc32(covered),
+        })
+    }
+
+    fn crc_error(&self) -> Option<BlobError> {
+        (self.crc_stored != self.crc_computed).then_some(BlobError::BadCrc {
+            stored: self.crc_stored,
+            computed: self.crc_computed,
+        })
+    }
+}
+
+/// The fixed-size part of a parsed body; the arrays went to a [`Sink`].
+struct Body {
+    sensory_set: SensorySet,
+    inputs: usize,
+    hidden: usize,
+    target_min_rad: f32,
+    target_max_rad: f32,
+    b2: f32,
+    provenance: Provenance,
+}
+
+/// Where [`parse_body`] puts the arrays. Values arrive checked finite, ranges checked non-empty.
+trait Sink {
+    /// Called once the dimensions are known (R is already the set's input count, H ≥ 1), before any array.
+    fn dims(&mut self, inputs: usize, hidden: usize) -> Result<(), BlobError>;
+    /// Input i's mapminmax lower bound (all of them arrive before any upper bound).
+    fn input_min(&mut self, i: usize, v: f32);
+    /// Input i's upper bound; may refuse the range.
+    fn input_max(&mut self, i: usize, v: f32) -> Result<(), BlobError>;
+    /// W1 row j, column i.
+    fn w1(&mut self, j: usize, i: usize, v: f32);
+    /// b1 entry j.
+    fn b1(&mut self, j: usize, v: f32);
+    /// w2 entry j.
+    fn w2(&mut self, j: usize, v: f32);
+}
+
+/// Fills a [`Network`], checking capacity.
+struct NetworkSink<const MI: usize, const MH: usize> {
+    network: Network<MI, MH>,
+}
+
+impl<const MI: usize, const MH: usize> Sink for NetworkSink<MI, MH> {
+    fn dims(&mut self, inputs: usize, hidden: usize) -> Result<(), BlobError> {
+        Network::<MI, MH>::check_capacity(inputs, hidden)
+    }
+    fn input_min(&mut self, i: usize, v: f32) {
+        if let Some(slot) = self.network.input_min.get_mut(i) {
+            *slot = v;
+        }
+    }
+    fn input_max(&mut self, i: usize, v: f32) -> Result<(), BlobError> {
+        let min = self.network.input_min.get(i).copied().unwrap_or(0.0);
+        self.network.set_input_range(i, min, v)
+    }
+    fn w1(&mut self, j: usize, i: usize, v: f32) {
+        if let Some(slot) = self.network.w1.get_mut(j).and_then(|row| row.get_mut(i)) {
+            *slot = v;
+        }
+    }
+    fn b1(&mut self, j: usize, v: f32) {
+        if let Some(slot) = self.network.b1.get_mut(j) {
+            *slot = v;
+        }
+    }
+    fn w2(&mut self, j: usize, v: f32) {
+        if let Some(slot) = self.network.w2.get_mut(j) {
+            *slot = v;
+        }
+    }
+}
+
+/// Keeps only the input ranges (for [`inspect`]).
+struct HeaderSink {
+    input_min: heapless::Vec<f32, { SensorySet::MAX_INPUTS }>,
+    input_max: heapless::Vec<f32, { SensorySet::MAX_INPUTS }>,
+}
+
+impl Sink for HeaderSink {
+    fn dims(&mut self, _inputs: usize, _hidden: usize) -> Result<(), BlobError> {
+        Ok(())
+    }
+    fn input_min(&mut self, _i: usize, v: f32) {
+        // R ≤ SensorySet::MAX_INPUTS, so this never fails; ignoring the result keeps the path panic-free.
+        let _ = self.input_min.push(v);
+    }
+    fn input_max(&mut self, i: usize, v: f32) -> Result<(), BlobError> {
+        let min = self.input_min.get(i).copied().unwrap_or(0.0);
+        range_gain("input_range", i, min, v)?;
+        let _ = self.input_max.push(v);
+        Ok(())
+    }
+    fn w1(&mut self, _j: usize, _i: usize, _v: f32) {}
+    fn b1(&mut self, _j: usize, _v: f32) {}
+    fn w2(&mut self, _j: usize, _v: f32) {}
+}
+
+/// Reads postcard values one after another from a byte slice.
+struct Reader<'a> {
+    rest: &'a [u8],
+}
+
+impl Reader<'_> {
+    fn take<T: DeserializeOwned>(&mut self, field: &'static str) -> Result<T, BlobError> {
+        match postcard::take_from_bytes::<T>(self.rest) {
+            Ok((value, rest)) => {
+                self.rest = rest;
+                Ok(value)
+            }
+            Err(postcard::Error::DeserializeUnexpectedEnd) => Err(BlobError::Truncated),
+            Err(_) => Err(BlobError::Malformed { field }),
+        }
+    }
+
+    /// A varint (postcard's `u32`, the same bytes as a sequence length) as a usize.
+    fn varint(&mut self, field: &'static str) -> Result<usize, BlobError> {
+        let v: u32 = self.take(field)?;
+        usize::try_from(v).map_err(|_| BlobError::Malformed { field })
+    }
+
+    /// A finite f32.
+    fn f32(&mut self, field: &'static str, index: usize) -> Result<f32, BlobError> {
+        let v: f32 = self.take(field)?;
+        finite(field, index, v)
+    }
+
+    /// A sequence length prefix that must equal `expected`.
+    fn length(&mut self, field: &'static str, expected: usize) -> Result<(), BlobError> {
+        let found = self.varint(field)?;
+        if found != expected {
+            return Err(BlobError::DimensionMismatch {
+                field,
+                expected,
+                found,
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Parses the postcard body (everything between the version byte and the CRC), in the order of `BLOB.md`.
+fn parse_body(body: &[u8], expected: Option<SensorySet>, sink: &mut impl Sink) -> Result<Body, BlobError> {
+    let mut r = Reader { rest: body };
+    let code: u8 = r.take("sensory_set")?;
+    let sensory_set = SensorySet::from_code(code).ok_or(BlobError::UnknownSensorySet { code })?;
+    if let Some(expected) = expected {
+        if expected != sensory_set {
+            return Err(BlobError::WrongSensorySet {
+                expected,
+                found: sensory_set,
+            });
+        }
+    }
+    let inputs = r.varint("inputs")?;
+    check_input_count(sensory_set, inputs)?;
+    let hidden = r.varint("hidden")?;
+    if hidden == 0 {
+        return Err(BlobError::DimensionMismatch {
+            field: "hidden",
+            expected: 1,
+            found: 0,
+        });
+    }
+    sink.dims(inputs, hidden)?;
+
+    r.length("input_min", inputs)?;
+    for i in 0..inputs {
+        let v = r.f32("input_min", i)?;
+        sink.input_min(i, v);
+    }
+    r.length("input_max", inputs)?;
+    for i in 0..inputs {
+        let v = r.f32("input_max", i)?;
+        sink.input_max(i, v)?;
+    }
+    let target_min_rad = r.f32("target_min_rad", 0)?;
+    let target_max_rad = r.f32("target_max_rad", 0)?;
+    range_gain("target_range", 0, target_min_rad, target_max_rad)?;
+
+    // inputs ≤ 12, so this only overflows for absurd hidden counts on 16/32-bit targets.
+    let w1_len = hidden
+        .checked_mul(inputs)
+        .ok_or(BlobError::Malformed { field: "hidden" })?;
+    r.length("w1", w1_len)?;
+    for j in 0..hidden {
+        for i in 0..inputs {
+            let v = r.f32("w1", j * inputs + i)?;
+            sink.w1(j, i, v);
+        }
+    }
+    r.length("b1", hidden)?;
+    for j in 0..hidden {
+        let v = r.f32("b1", j)?;
+        sink.b1(j, v);
+    }
+    r.length("w2", hidden)?;
+    for j in 0..hidden {
+        let v = r.f32("w2", j)?;
+        sink.w2(j, v);
+    }
+    let b2 = r.f32("b2", 0)?;
+    let provenance: Provenance = r.take("provenance")?;
+    if !r.rest.is_empty() {
+        return Err(BlobError::TrailingBytes { count: r.rest.len() });
+    }
+    Ok(Body {
+        sensory_set,
+        inputs,
+        hidden,
+        target_min_rad,
+        target_max_rad,
+        b2,
+        provenance,
+    })
+}
+
+/// Bytes of the varint (LEB128, as postcard writes integers and lengths) of `v`.
+const fn varint_len(v: usize) -> usize {
+    let mut n = 1;
+    let mut v = v >> 7;
+    while v != 0 {
+        n += 1;
+        v >>= 7;
+    }
+    n
+}
+
+/// Bytes of a length-prefixed f32 sequence of `len` values.
+const fn f32_seq_len(len: usize) -> usize {
+    varint_len(len).saturating_add(len.saturating_mul(4))
+}
+
+/// An upper bound of the blob size of an `inputs`-`hidden`-1 network (exact but for the provenance, counted at
+/// its longest, [`PROVENANCE_MAX_LEN`]). 6-15-1: 641 bytes at most, 607 with a short label and small seed.
+pub const fn max_encoded_len(inputs: usize, hidden: usize) -> usize {
+    let mut n = HEADER_LEN + 1; // magic, version, sensory set
+    n += varint_len(inputs) + varint_len(hidden);
+    n += 2 * f32_seq_len(inputs) + 2 * 4; // input ranges, target range
+    n = n.saturating_add(f32_seq_len(inputs.saturating_mul(hidden)));
+    n = n
+        .saturating_add(f32_seq_len(hidden).saturating_mul(2))
+        .saturating_add(4); // b1, w2, b2
+    n.saturating_add(PROVENANCE_MAX_LEN + CRC_LEN)
+}
+
+#[cfg(feature = "encode")]
+pub use encoder::encode;
+#[cfg(feature = "encode")]
+pub(crate) use encoder::encode_model;
+
+#[cfg(feature = "encode")]
+mod encoder {
+    use serde::Serialize;
+
+    use super::{max_encoded_len, FORMAT_VERSION, MAGIC};
+    use crate::crc::crc32;
+    use crate::error::BlobError;
+    use crate::model::{check_input_count, Model};
+    use crate::network::NetworkWeights;
+    use crate::provenance::Provenance;
+    use crate::sensory::SensorySet;
+
+    /// Writes postcard values one after another into a byte slice.
+    struct Writer<'a> {
+        out: &'a mut [u8],
+        pos: usize,
+        needed: usize,
+    }
+
+    impl Writer<'_> {
+        fn put<T: Serialize + ?Sized>(&mut self, value: &T) -> Result<(), BlobError> {
+            let needed = self.needed;
+            let available = self.out.len();
+            let free = self
+                .out
+                .get_mut(self.pos..)
+                .ok_or(BlobError::BufferTooSmall { needed, available })?;
+            let used = postcard::to_slice(value, free)
+                .map_err(|_| BlobError::BufferTooSmall { needed, available })?
+                .len();
+            self.pos += used;
+            Ok(())
+        }
+
+        fn raw(&mut self, bytes: &[u8]) -> Result<(), BlobError> {
+            let end = self.pos + bytes.len();
+            let (needed, available) = (self.needed, self.out.len());
+            let dest = self
+                .out
+                .get_mut(self.pos..end)
+                .ok_or(BlobError::BufferTooSmall { needed, available })?;
+            dest.copy_from_slice(bytes);
+            self.pos = end;
+            Ok(())
+        }
+
+        /// A length-prefixed f32 sequence (postcard's encoding of `&[f32]`).
+        fn f32_seq(&mut self, len: usize, values: impl Iterator<Item = f32>) -> Result<(), BlobError> {
+            self.put(&len)?;
+            for v in values {
+                self.put(&v)?;
+            }
+            Ok(())
+        }
+    }
+
+    /// A network's arrays in the order the blob stores them.
+    struct Parts<'a, W1: Iterator<Item = f32>> {
+        inputs: usize,
+        hidden: usize,
+        input_min: &'a [f32],
+        input_max: &'a [f32],
+        target_min_rad: f32,
+        target_max_rad: f32,
+        w1: W1,
+        b1: &'a [f32],
+        w2: &'a [f32],
+        b2: f32,
+    }
+
+    fn write<W1: Iterator<Item = f32>>(
+        set: SensorySet,
+        parts: Parts<'_, W1>,
+        provenance: &Provenance,
+        out: &mut [u8],
+    ) -> Result<usize, BlobError> {
+        let needed = max_encoded_len(parts.inputs, parts.hidden);
+        let mut w = Writer { out, pos: 0, needed };
+        w.raw(&MAGIC)?;
+        w.raw(&[FORMAT_VERSION])?;
+        w.put(&set.code())?;
+        w.put(&parts.inputs)?;
+        w.put(&parts.hidden)?;
+        w.f32_seq(parts.inputs, parts.input_min.iter().copied())?;
+        w.f32_seq(parts.inputs, parts.input_max.iter().copied())?;
+        w.put(&parts.target_min_rad)?;
+        w.put(&parts.target_max_rad)?;
+        w.f32_seq(parts.inputs * parts.hidden, parts.w1)?;
+        w.f32_seq(parts.hidden, parts.b1.iter().copied())?;
+        w.f32_seq(parts.hidden, parts.w2.iter().copied())?;
+        w.put(&parts.b2)?;
+        w.put(provenance)?;
+        let crc = crc32(w.out.get(..w.pos).unwrap_or(&[]));
+        w.raw(&crc.to_le_bytes())?;
+        Ok(w.pos)
+    }
+
+    /// Encodes a network of any size as a weight blob into `out`; returns the number of bytes written.
+    ///
+    /// Refuses weights that [`NetworkWeights::validate`] refuses, an input count that is not the set's, and a
+    /// buffer too small ([`BlobError::BufferTooSmall`]; [`max_encoded_len`] bytes always suffice).
+    pub fn encode(
+        sensory_set: SensorySet,
+        weights: &NetworkWeights<'_>,
+        provenance: &Provenance,
+        out: &mut [u8],
+    ) -> Result<usize, BlobError> {
+        check_input_count(sensory_set, weights.inputs)?;
+        weights.validate()?;
+        let parts = Parts {
+            inputs: weights.inputs,
+            hidden: weights.hidden,
+            input_min: weights.input_min,
+            input_max: weights.input_max,
+            target_min_rad: weights.target_min_rad,
+            target_max_rad: weights.target_max_rad,
+            w1: weights.w1.iter().copied(),
+            b1: weights.b1,
+            w2: weights.w2,
+            b2: weights.b2,
+        };
+        write(sensory_set, parts, provenance, out)
+    }
+
+    /// Encodes a decoded (or built) model; see [`Model::encode`].
+    pub(crate) fn encode_model<const MI: usize, const MH: usize>(
+        model: &Model<MI, MH>,
+        out: &mut [u8],
+    ) -> Result<usize, BlobError> {
+        let net = &model.network;
+        check_input_count(model.sensory_set, net.inputs)?;
+        let inputs = net.inputs;
+        let parts = Parts {
+            inputs,
+            hidden: net.hidden,
+            input_min: net.input_min(),
+            input_max: net.input_max(),
+            target_min_rad: net.target_min_rad,
+            target_max_rad: net.target_max_rad,
+            w1: net
+                .w1
+                .iter()
+                .take(net.hidden)
+                .flat_map(move |row| row.iter().copied().take(inputs)),
+            b1: net.b1(),
+            w2: net.w2(),
+            b2: net.b2,
+        };
+        write(model.sensory_set, parts, &model.provenance, out)
+    }
+}

@@ -1,0 +1,60 @@
+//! A trained estimator: the network, the sensory set it reads and where it came from.
+
+use crate::error::{BlobError, EstimateError};
+use crate::network::{Estimate, Network, NetworkWeights};
+use crate::provenance::Provenance;
+use crate::sensory::SensorySet;
+
+/// A network together with its sensory set and provenance: what one weight blob holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
+    /// The signals the network reads, in input order (SPEC §5.3).
+    pub sensory_set: SensorySet,
+    /// The network; its input count is `sensory_set.input_count()`.
+    pub network: Network<MAX_INPUTS, MAX_HIDDEN>,
+    /// Where the network came from.
+    pub provenance: Provenance,
+}
+
+impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HIDDEN> {
+    /// A model from a size-unlimited weight view; refuses weights whose input count is not the set's
+    /// ([`BlobError::DimensionMismatch`]) and everything [`Network::from_weights`] refuses.
+    pub fn from_weights(
+        sensory_set: SensorySet,
+        weights: &NetworkWeights<'_>,
+        provenance: Provenance,
+    ) -> Result<Self, BlobError> {
+        check_input_count(sensory_set, weights.inputs)?;
+        let network = Network::from_weights(weights)?;
+        Ok(Model {
+            sensory_set,
+            network,
+            provenance,
+        })
+    }
+
+    /// [`Network::estimate`] of the model's network.
+    #[inline]
+    pub fn estimate(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
+        self.network.estimate(inputs)
+    }
+
+    /// Encodes the model as a weight blob into `out`; returns the number of bytes written.
+    #[cfg(feature = "encode")]
+    pub fn encode(&self, out: &mut [u8]) -> Result<usize, BlobError> {
+        crate::blob::encode_model(self, out)
+    }
+}
+
+/// [`BlobError::DimensionMismatch`] unless `inputs` is the set's input count.
+pub(crate) fn check_input_count(set: SensorySet, inputs: usize) -> Result<(), BlobError> {
+    if inputs == set.input_count() {
+        Ok(())
+    } else {
+        Err(BlobError::DimensionMismatch {
+            field: "inputs",
+            expected: set.input_count(),
+            found: inputs,
+        })
+    }
+}

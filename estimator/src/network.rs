@@ -1,0 +1,387 @@
+//! The insideOut network (SPEC §6.2–§6.3) in fixed-size storage: mapminmax input scaling, one tanh hidden layer,
+//! a linear output and the reverse mapminmax of the output to radians.
+//!
+//! # Evaluation order (fixed; a firmware test relies on it)
+//!
+//! For a network with R inputs and H hidden units, [`Network::estimate`] computes, in f32 and in exactly this order:
+//!
+//! 1. for each input i = 0 … R−1: x̃ᵢ = (xᵢ − minᵢ) · gainᵢ − 1, where gainᵢ = 2 / (maxᵢ − minᵢ) was computed once,
+//!    in f32, when the network was loaded (mapminmax to \[−1, 1\], SPEC §6.3);
+//! 2. for each hidden unit j = 0 … H−1: aⱼ = b1ⱼ, then aⱼ = aⱼ + W1ⱼᵢ · x̃ᵢ for i = 0 … R−1, then hⱼ = tanh(aⱼ);
+//! 3. ŷ = b2, then ŷ = ŷ + w2ⱼ · hⱼ for j = 0 … H−1;
+//! 4. y = (ŷ + 1) · half + t_min, where half = (t_max − t_min) · 0.5 was computed once at load (SPEC §6.8).
+//!
+//! Every step is a plain IEEE-754 multiply or add, rounded to f32 each time. `mul_add` (FMA) is **not** used, and
+//! Rust never contracts `a * b + c` into an FMA by itself (Cortex-M4's `VMLA` rounds the product first, so it gives
+//! the same bits). The tanh is [`crate::math::tanh`]: `libm::tanhf`, or the rational approximation with feature
+//! `fast-tanh`; both are plain Rust, so the same build gives the same bits on the host and on a Cortex-M4F
+//! (provided the FPU's flush-to-zero mode stays off, its reset default).
+
+use crate::error::{BlobError, EstimateError};
+use crate::math;
+
+/// The default extrapolation margin: an input more than 5 % of its babbled range beyond either end is flagged.
+pub const DEFAULT_EXTRAPOLATION_MARGIN: f32 = 0.05;
+
+/// One joint-angle estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// The estimated joint angle x1 (rad, absolute: π is upright; SPEC §1.2).
+    pub joint_angle_rad: f32,
+    /// Some input lies outside the babbled (mapminmax) range by more than the network's extrapolation margin. The
+    /// estimate is still given, but the paper shows errors grow there.
+    pub extrapolating: bool,
+}
+
+/// A borrowed, size-unlimited view of a network's weights, as the trainer holds them (MATLAB's layout).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NetworkWeights<'a> {
+    /// Number of inputs R.
+    pub inputs: usize,
+    /// Number of hidden units H.
+    pub hidden: usize,
+    /// mapminmax lower bound of each input, over the whole babbling set (R values; SPEC §6.3).
+    pub input_min: &'a [f32],
+    /// mapminmax upper bound of each input (R values).
+    pub input_max: &'a [f32],
+    /// mapminmax lower bound of the target joint angle (rad).
+    pub target_min_rad: f32,
+    /// mapminmax upper bound of the target joint angle (rad).
+    pub target_max_rad: f32,
+    /// Input weights, H × R, row-major: `w1[j * inputs + i]` weighs input i into hidden unit j (MATLAB `IW{1,1}`).
+    pub w1: &'a [f32],
+    /// Hidden biases (H values; `b{1}`).
+    pub b1: &'a [f32],
+    /// Output weights (H values; `LW{2,1}`).
+    pub w2: &'a [f32],
+    /// Output bias (`b{2}`).
+    pub b2: f32,
+}
+
+/// 2 / (max − min) for a mapminmax range, or [`BlobError::InvalidRange`].
+pub(crate) fn range_gain(field: &'static str, index: usize, min: f32, max: f32) -> Result<f32, BlobError> {
+    let width = max - min;
+    let gain = 2.0 / width;
+    // Written so that NaN fails every test.
+    let valid = width > 0.0 && width.is_finite() && gain.is_finite() && gain > 0.0;
+    if !valid {
+        return Err(BlobError::InvalidRange { field, index });
+    }
+    Ok(gain)
+}
+
+/// `Ok(v)` if `v` is finite, else [`BlobError::NonFiniteWeight`].
+pub(crate) fn finite(field: &'static str, index: usize, v: f32) -> Result<f32, BlobError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(BlobError::NonFiniteWeight { field, index })
+    }
+}
+
+impl NetworkWeights<'_> {
+    /// Checks what every network must satisfy, whatever the storage: R ≥ 1, H ≥ 1, array lengths matching R and H,
+    /// every value finite, every range non-empty (min < max).
+    pub fn validate(&self) -> Result<(), BlobError> {
+        let (r, h) = (self.inputs, self.hidden);
+        let dim = |field, expected: usize, found: usize| {
+            if expected == found {
+                Ok(())
+            } else {
+                Err(BlobError::DimensionMismatch {
+                    field,
+                    expected,
+                    found,
+                })
+            }
+        };
+        if r == 0 {
+            return Err(BlobError::DimensionMismatch {
+                field: "inputs",
+                expected: 1,
+                found: 0,
+            });
+        }
+        if h == 0 {
+            return Err(BlobError::DimensionMismatch {
+                field: "hidden",
+                expected: 1,
+                found: 0,
+            });
+        }
+        dim("input_min", r, self.input_min.len())?;
+        dim("input_max", r, self.input_max.len())?;
+        let w1_len = r.checked_mul(h).ok_or(BlobError::DimensionMismatch {
+            field: "w1",
+            expected: usize::MAX,
+            found: self.w1.len(),
+        })?;
+        dim("w1", w1_len, self.w1.len())?;
+        dim("b1", h, self.b1.len())?;
+        dim("w2", h, self.w2.len())?;
+        for (i, (&min, &max)) in self.input_min.iter().zip(self.input_max).enumerate() {
+            finite("input_min", i, min)?;
+            finite("input_max", i, max)?;
+            range_gain("input_range", i, min, max)?;
+        }
+        finite("target_min_rad", 0, self.target_min_rad)?;
+        finite("target_max_rad", 0, self.target_max_rad)?;
+        range_gain("target_range", 0, self.target_min_rad, self.target_max_rad)?;
+        for (field, values) in [("w1", self.w1), ("b1", self.b1), ("w2", self.w2)] {
+            for (i, &v) in values.iter().enumerate() {
+                finite(field, i, v)?;
+            }
+        }
+        finite("b2", 0, self.b2)?;
+        Ok(())
+    }
+}
+
+/// The network in fixed storage for up to `MAX_INPUTS` inputs and `MAX_HIDDEN` hidden units (f32).
+///
+/// The defaults (6, 32) hold any bio-inspired network of up to 32 hidden units; one that does not fit is refused
+/// ([`BlobError::TooLarge`]) by [`Network::from_weights`] and [`crate::blob::decode`]. The storage is
+/// `4 · (MAX_HIDDEN · (MAX_INPUTS + 2) + 3 · MAX_INPUTS)` bytes of weights plus a few words; see `README.md`.
+/// Unused capacity is zero. See the module documentation for the exact evaluation order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Network<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
+    pub(crate) inputs: usize,
+    pub(crate) hidden: usize,
+    pub(crate) input_min: [f32; MAX_INPUTS],
+    pub(crate) input_max: [f32; MAX_INPUTS],
+    /// 2 / (max − min) per input.
+    pub(crate) input_gain: [f32; MAX_INPUTS],
+    pub(crate) target_min_rad: f32,
+    pub(crate) target_max_rad: f32,
+    /// (t_max − t_min) · 0.5.
+    pub(crate) target_half_range_rad: f32,
+    /// Row j holds hidden unit j's input weights in its first `inputs` entries.
+    pub(crate) w1: [[f32; MAX_INPUTS]; MAX_HIDDEN],
+    pub(crate) b1: [f32; MAX_HIDDEN],
+    pub(crate) w2: [f32; MAX_HIDDEN],
+    pub(crate) b2: f32,
+    pub(crate) extrapolation_margin: f32,
+    /// 1 + 2·margin: the largest |x̃| that is not extrapolating.
+    pub(crate) extrapolation_limit: f32,
+}
+
+impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_HIDDEN> {
+    /// All zeros, R = H = 0 (not a usable network: only a start for filling in).
+    pub(crate) const fn zeroed() -> Self {
+        Network {
+            inputs: 0,
+            hidden: 0,
+            input_min: [0.0; MAX_INPUTS],
+            input_max: [0.0; MAX_INPUTS],
+            input_gain: [0.0; MAX_INPUTS],
+            target_min_rad: 0.0,
+            target_max_rad: 0.0,
+            target_half_range_rad: 0.0,
+            w1: [[0.0; MAX_INPUTS]; MAX_HIDDEN],
+            b1: [0.0; MAX_HIDDEN],
+            w2: [0.0; MAX_HIDDEN],
+            b2: 0.0,
+            extrapolation_margin: DEFAULT_EXTRAPOLATION_MARGIN,
+            extrapolation_limit: 1.0 + 2.0 * DEFAULT_EXTRAPOLATION_MARGIN,
+        }
+    }
+
+    /// [`BlobError::TooLarge`] unless an `inputs`-`hidden`-1 network fits this storage.
+    pub(crate) fn check_capacity(inputs: usize, hidden: usize) -> Result<(), BlobError> {
+        if inputs > MAX_INPUTS || hidden > MAX_HIDDEN {
+            return Err(BlobError::TooLarge {
+                inputs,
+                hidden,
+                max_inputs: MAX_INPUTS,
+                max_hidden: MAX_HIDDEN,
+            });
+        }
+        Ok(())
+    }
+
+    /// Sets the target range and derived values; [`BlobError::InvalidRange`] if it is empty.
+    pub(crate) fn set_target_range(&mut self, min_rad: f32, max_rad: f32) -> Result<(), BlobError> {
+        finite("target_min_rad", 0, min_rad)?;
+        finite("target_max_rad", 0, max_rad)?;
+        range_gain("target_range", 0, min_rad, max_rad)?;
+        let half = (max_rad - min_rad) * 0.5;
+        self.target_min_rad = min_rad;
+        self.target_max_rad = max_rad;
+        self.target_half_range_rad = half;
+        Ok(())
+    }
+
+    /// Sets input i's range (already checked finite); [`BlobError::InvalidRange`] if it is empty.
+    pub(crate) fn set_input_range(&mut self, i: usize, min: f32, max: f32) -> Result<(), BlobError> {
+        let gain = range_gain("input_range", i, min, max)?;
+        if let (Some(lo), Some(hi), Some(g)) = (
+            self.input_min.get_mut(i),
+            self.input_max.get_mut(i),
+            self.input_gain.get_mut(i),
+        ) {
+            *lo = min;
+            *hi = max;
+            *g = gain;
+        }
+        Ok(())
+    }
+
+    /// Copies a network of any size into this storage; refuses one that is invalid ([`NetworkWeights::validate`])
+    /// or does not fit ([`BlobError::TooLarge`]).
+    pub fn from_weights(weights: &NetworkWeights<'_>) -> Result<Self, BlobError> {
+        Self::check_capacity(weights.inputs, weights.hidden)?;
+        weights.validate()?;
+        let mut net = Self::zeroed();
+        net.inputs = weights.inputs;
+        net.hidden = weights.hidden;
+        for (i, (&min, &max)) in weights.input_min.iter().zip(weights.input_max).enumerate() {
+            net.set_input_range(i, min, max)?;
+        }
+        net.set_target_range(weights.target_min_rad, weights.target_max_rad)?;
+        for (row, source) in net.w1.iter_mut().zip(weights.w1.chunks(weights.inputs.max(1))) {
+            for (w, &v) in row.iter_mut().zip(source) {
+                *w = v;
+            }
+        }
+        for (b, &v) in net.b1.iter_mut().zip(weights.b1) {
+            *b = v;
+        }
+        for (w, &v) in net.w2.iter_mut().zip(weights.w2) {
+            *w = v;
+        }
+        net.b2 = weights.b2;
+        Ok(net)
+    }
+
+    /// Number of inputs R.
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// Number of hidden units H.
+    pub fn hidden(&self) -> usize {
+        self.hidden
+    }
+
+    /// mapminmax lower bounds of the inputs (R values).
+    pub fn input_min(&self) -> &[f32] {
+        self.input_min.get(..self.inputs).unwrap_or(&[])
+    }
+
+    /// mapminmax upper bounds of the inputs (R values).
+    pub fn input_max(&self) -> &[f32] {
+        self.input_max.get(..self.inputs).unwrap_or(&[])
+    }
+
+    /// mapminmax range of the target joint angle, (min, max) in rad.
+    pub fn target_range_rad(&self) -> (f32, f32) {
+        (self.target_min_rad, self.target_max_rad)
+    }
+
+    /// Hidden unit j's input weights (R values), or `None` if j ≥ H.
+    pub fn w1_row(&self, j: usize) -> Option<&[f32]> {
+        if j < self.hidden {
+            self.w1.get(j).and_then(|row| row.get(..self.inputs))
+        } else {
+            None
+        }
+    }
+
+    /// Hidden biases (H values).
+    pub fn b1(&self) -> &[f32] {
+        self.b1.get(..self.hidden).unwrap_or(&[])
+    }
+
+    /// Output weights (H values).
+    pub fn w2(&self) -> &[f32] {
+        self.w2.get(..self.hidden).unwrap_or(&[])
+    }
+
+    /// Output bias.
+    pub fn b2(&self) -> f32 {
+        self.b2
+    }
+
+    /// The extrapolation margin, as a fraction of each input's babbled range (default
+    /// [`DEFAULT_EXTRAPOLATION_MARGIN`]).
+    pub fn extrapolation_margin(&self) -> f32 {
+        self.extrapolation_margin
+    }
+
+    /// The same network flagging inputs more than `margin` × (max − min) beyond their babbled range. A negative or
+    /// NaN margin counts as 0 (flag anything outside the range); an infinite one never flags.
+    pub fn with_extrapolation_margin(mut self, margin: f32) -> Self {
+        let margin = if margin >= 0.0 { margin } else { 0.0 };
+        self.extrapolation_margin = margin;
+        self.extrapolation_limit = 1.0 + 2.0 * margin;
+        self
+    }
+
+    /// The most the estimate can move (rad) if every tanh is off by at most `tanh_abs_error`:
+    /// ε · Σⱼ|w2ⱼ| · (t_max − t_min)/2. With [`crate::math::TANH_MAX_ABS_ERROR`] it bounds this build's tanh cost.
+    pub fn tanh_error_bound_rad(&self, tanh_abs_error: f32) -> f32 {
+        let sum: f32 = self.w2().iter().map(|w| if *w < 0.0 { -*w } else { *w }).sum();
+        tanh_abs_error * sum * self.target_half_range_rad
+    }
+
+    /// Estimates the joint angle from R input values in the sensory set's order ([`crate::SensorySet::signals`]).
+    ///
+    /// Errors: [`EstimateError::WrongInputCount`] if `inputs.len()` ≠ R, [`EstimateError::NonFiniteInput`] for a
+    /// NaN or infinite input, [`EstimateError::NonFiniteOutput`] if finite but absurd inputs overflow.
+    #[inline]
+    pub fn estimate(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
+        self.estimate_with_tanh(inputs, math::tanh)
+    }
+
+    /// [`Network::estimate`] with a caller-chosen tanh (e.g. [`crate::math::tanh_rational`] in a build without
+    /// `fast-tanh`), for benchmarks and accuracy studies. Same evaluation order.
+    #[inline]
+    pub fn estimate_with_tanh(
+        &self,
+        inputs: &[f32],
+        tanh: impl Fn(f32) -> f32,
+    ) -> Result<Estimate, EstimateError> {
+        let r = self.inputs;
+        if inputs.len() != r {
+            return Err(EstimateError::WrongInputCount {
+                expected: r,
+                found: inputs.len(),
+            });
+        }
+        // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
+        let mut scaled = [0.0_f32; MAX_INPUTS];
+        let mut extrapolating = false;
+        let limit = self.extrapolation_limit;
+        for (index, ((slot, &x), (&min, &gain))) in scaled
+            .iter_mut()
+            .zip(inputs)
+            .zip(self.input_min.iter().zip(&self.input_gain))
+            .enumerate()
+        {
+            if !x.is_finite() {
+                return Err(EstimateError::NonFiniteInput { index });
+            }
+            let v = (x - min) * gain - 1.0;
+            extrapolating |= v > limit || v < -limit;
+            *slot = v;
+        }
+        // Steps 2–3: tanh hidden layer, linear output (SPEC §6.2).
+        let mut out = self.b2;
+        for ((row, &b1), &w2) in self.w1.iter().zip(&self.b1).zip(&self.w2).take(self.hidden) {
+            let mut a = b1;
+            for (&w, &x) in row.iter().zip(&scaled).take(r) {
+                a += w * x;
+            }
+            out += w2 * tanh(a);
+        }
+        // Step 4: reverse mapminmax to rad (SPEC §6.8).
+        let joint_angle_rad = (out + 1.0) * self.target_half_range_rad + self.target_min_rad;
+        if !joint_angle_rad.is_finite() {
+            return Err(EstimateError::NonFiniteOutput);
+        }
+        Ok(Estimate {
+            joint_angle_rad,
+            extrapolating,
+        })
+    }
+}
