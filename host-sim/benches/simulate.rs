@@ -8,17 +8,28 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use host_sim::{babble, simulate_movement, BabblingConfig, Movement, MovementConfig};
 
 fn babbling_15s(c: &mut Criterion) {
-    let config = BabblingConfig { duration_s: 15.0, seed: 0, ..BabblingConfig::default() };
+    let config = BabblingConfig {
+        duration_s: 15.0,
+        seed: 0,
+        ..BabblingConfig::default()
+    };
     let first = babble(&config).expect("babbling");
-    assert_eq!(first.retries, 0, "benchmark seed should be accepted on the first attempt");
-    c.bench_function("babble_15s_1khz", |b| b.iter(|| babble(black_box(&config)).expect("babbling")));
+    assert_eq!(
+        first.retries, 0,
+        "benchmark seed should be accepted on the first attempt"
+    );
+    c.bench_function("babble_15s_1khz", |b| {
+        b.iter(|| babble(black_box(&config)).expect("babbling"))
+    });
 }
 
 fn babbling_15s_upsampled(c: &mut Criterion) {
     let config = BabblingConfig::upsampled(Default::default(), 15.0, 0);
     let first = babble(&config).expect("babbling");
     println!("upsampled babbling: {} retries", first.retries);
-    c.bench_function("babble_15s_20us_substeps", |b| b.iter(|| babble(black_box(&config)).expect("babbling")));
+    c.bench_function("babble_15s_20us_substeps", |b| {
+        b.iter(|| babble(black_box(&config)).expect("babbling"))
+    });
 }
 
 fn movement_angle_sin_stiff_step(c: &mut Criterion) {

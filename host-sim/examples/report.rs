@@ -13,7 +13,11 @@ fn main() -> Result<(), SimError> {
     for duration_s in [1.0, 5.0, 15.0] {
         let (mut first, mut total, mut max, mut pinned) = (0u32, 0u64, 0u32, 0.0);
         for seed in 0..seeds {
-            let b = babble(&BabblingConfig { duration_s, seed, ..BabblingConfig::default() })?;
+            let b = babble(&BabblingConfig {
+                duration_s,
+                seed,
+                ..BabblingConfig::default()
+            })?;
             first += u32::from(b.retries == 0);
             total += u64::from(b.retries);
             max = max.max(b.retries);
@@ -36,11 +40,17 @@ fn main() -> Result<(), SimError> {
     }
     for m in [Movement::AngleSinStiffSin, Movement::AngleSinStiffStep] {
         for f in [0.5, 2.0, 4.0] {
-            configs.push((format!("{f} Hz {}", m.name()), MovementConfig::frequency_variant(m, f, 0)?));
+            configs.push((
+                format!("{f} Hz {}", m.name()),
+                MovementConfig::frequency_variant(m, f, 0)?,
+            ));
         }
     }
     for m in Movement::ALL {
-        configs.push((format!("very-high {}", m.name()), MovementConfig::very_high_stiffness(m, 0)));
+        configs.push((
+            format!("very-high {}", m.name()),
+            MovementConfig::very_high_stiffness(m, 0),
+        ));
     }
     println!("movements (seed 0): n / trim / scored (excluded), max|x1−x1d| °, max|S−Sd| N·m/rad, tension N, torque N·m");
     for (label, config) in configs {

@@ -63,7 +63,13 @@ impl Default for BabblingConfig {
 impl BabblingConfig {
     /// The babbling of the plant sweep and very-high-stiffness experiments: 20 µs sub-steps (50 per sample).
     pub fn upsampled(plant: PlantParams, duration_s: f64, seed: u64) -> Self {
-        BabblingConfig { duration_s, seed, plant, sub_steps_per_sample: 50, ..BabblingConfig::default() }
+        BabblingConfig {
+            duration_s,
+            seed,
+            plant,
+            sub_steps_per_sample: 50,
+            ..BabblingConfig::default()
+        }
     }
 
     /// Number of 1 kHz samples, `T_b/dt + 1` (SPEC §5.1).
@@ -109,7 +115,8 @@ impl BabblingConfig {
             return Err(SimError::InvalidParameter {
                 name: "duration_s",
                 value: self.duration_s,
-                reason: "too short: the zero-phase smoothing needs more than 3 level periods (150 ms) of input",
+                reason:
+                    "too short: the zero-phase smoothing needs more than 3 level periods (150 ms) of input",
             });
         }
         Ok(())
@@ -145,7 +152,11 @@ pub fn babbling_inputs(
 ) -> Result<BabblingInputs, SimError> {
     let level = level_samples(dt_s);
     if level == 0 {
-        return Err(SimError::InvalidParameter { name: "dt_s", value: dt_s, reason: "longer than a babbling level" });
+        return Err(SimError::InvalidParameter {
+            name: "dt_s",
+            value: dt_s,
+            reason: "longer than a babbling level",
+        });
     }
     let mut u1 = vec![0.0; n_inputs];
     let mut u2 = vec![0.0; n_inputs];
@@ -165,7 +176,10 @@ pub fn babbling_inputs(
     };
     let s1 = clip(filtfilt_moving_average(&u1, level)?);
     let s2 = clip(filtfilt_moving_average(&u2, level)?);
-    Ok(BabblingInputs { levels_nm: [u1, u2], torque_nm: [s1, s2] })
+    Ok(BabblingInputs {
+        levels_nm: [u1, u2],
+        torque_nm: [s1, s2],
+    })
 }
 
 /// Zero-phase moving average with `scipy.signal.filtfilt` semantics (SPEC §4.3): an FIR of `taps` coefficients
@@ -235,7 +249,12 @@ pub enum Acceptance {
 
 /// The acceptance rule over a whole run (SPEC §4.4): reject if `min(s1, s2) < −0.02 m`; otherwise accept iff
 /// `|min x1 − LB| ≤ 5°` and `|max x1 − UB| ≤ 5°`.
-pub fn acceptance(min_stretch_m: f64, min_angle_rad: f64, max_angle_rad: f64, plant: &PlantParams) -> Acceptance {
+pub fn acceptance(
+    min_stretch_m: f64,
+    min_angle_rad: f64,
+    max_angle_rad: f64,
+    plant: &PlantParams,
+) -> Acceptance {
     if min_stretch_m < -MAX_SLACK_M {
         Acceptance::RejectedSlack
     } else if (min_angle_rad - plant.joint_angle_lower_bound_rad).abs() <= STOP_APPROACH_TOLERANCE_RAD
@@ -279,7 +298,7 @@ impl Babbling {
 }
 
 enum Attempt {
-    Accepted(RawSamples),
+    Accepted(Box<RawSamples>),
     Rejected(Acceptance),
 }
 
@@ -303,7 +322,7 @@ pub fn babble(config: &BabblingConfig) -> Result<Babbling, SimError> {
                     inputs.torque_nm[1].iter().step_by(sub).copied().collect(),
                 ];
                 return Ok(Babbling {
-                    recording: Recording::from_raw(raw, config.plant.dt_s),
+                    recording: Recording::from_raw(*raw, config.plant.dt_s),
                     retries: attempt,
                     slack_rejections: slack,
                     range_rejections: range,
@@ -322,7 +341,12 @@ pub fn babble(config: &BabblingConfig) -> Result<Babbling, SimError> {
     })
 }
 
-fn run_attempt(plant: &Plant, config: &BabblingConfig, u: &[Vec<f64>; 2], attempt: u32) -> Result<Attempt, SimError> {
+fn run_attempt(
+    plant: &Plant,
+    config: &BabblingConfig,
+    u: &[Vec<f64>; 2],
+    attempt: u32,
+) -> Result<Attempt, SimError> {
     let p = plant.params();
     let sub = config.sub_steps_per_sample as usize;
     let fine_dt = p.dt_s / sub as f64;
@@ -353,7 +377,8 @@ fn run_attempt(plant: &Plant, config: &BabblingConfig, u: &[Vec<f64>; 2], attemp
             raw.tension_n[1].push(tendons.tension_n[1]);
             raw.torque_nm[0].push(input[0]);
             raw.torque_nm[1].push(input[1]);
-            raw.joint_stiffness_nm_per_rad.push(plant.joint_stiffness_nm_per_rad(&tendons));
+            raw.joint_stiffness_nm_per_rad
+                .push(plant.joint_stiffness_nm_per_rad(&tendons));
         }
         if k == n_fine {
             break;
@@ -364,7 +389,7 @@ fn run_attempt(plant: &Plant, config: &BabblingConfig, u: &[Vec<f64>; 2], attemp
         x = next;
     }
     match acceptance(min_stretch, min_x1, max_x1, p) {
-        Acceptance::Accepted => Ok(Attempt::Accepted(raw)),
+        Acceptance::Accepted => Ok(Attempt::Accepted(Box::new(raw))),
         rejected => Ok(Attempt::Rejected(rejected)),
     }
 }

@@ -17,7 +17,10 @@ pub struct FblGains {
 impl Default for FblGains {
     /// The paper's gains (SPEC §1.1, §2.5).
     fn default() -> Self {
-        FblGains { position: [3162.3, 1101.9, 192.0, 19.6], stiffness: [316.2, 25.1] }
+        FblGains {
+            position: [3162.3, 1101.9, 192.0, 19.6],
+            stiffness: [316.2, 25.1],
+        }
     }
 }
 
@@ -117,11 +120,23 @@ impl FblController {
         let rate2 = rm * x[5] + rj * x[1];
         let cs = rj2 * c * bt;
         let lhs = cs * (rate1 * e1 + rate2 * e2);
-        let l2hs = cs * ((bt * rate1 * rate1 + rm * f4 - rj * f2) * e1 + (bt * rate2 * rate2 + rm * f6 + rj * f2) * e2);
+        let l2hs = cs
+            * ((bt * rate1 * rate1 + rm * f4 - rj * f2) * e1 + (bt * rate2 * rate2 + rm * f6 + rj * f2) * e2);
 
         // Decoupling matrix (SPEC §2.4).
-        let q = [[d3 * inv_j, d5 * inv_j], [cs * rm * e1 * inv_j, cs * rm * e2 * inv_j]];
-        LieTerms { f2, l3, l4, stiffness, lhs, l2hs, q }
+        let q = [
+            [d3 * inv_j, d5 * inv_j],
+            [cs * rm * e1 * inv_j, cs * rm * e2 * inv_j],
+        ];
+        LieTerms {
+            f2,
+            l3,
+            l4,
+            stiffness,
+            lhs,
+            l2hs,
+            q,
+        }
     }
 
     /// Motor torques `[τ1, τ2]` (N·m) at state `x` for the reference `r` (SPEC §2.5):
@@ -130,7 +145,12 @@ impl FblController {
     ///
     /// A slack tendon makes Q singular: [`SlackTendon`] (SPEC §9.11), never NaN torques.
     #[inline]
-    pub fn torques(&self, x: &State, tendons: &Tendons, r: &ReferenceSample) -> Result<[f64; 2], SlackTendon> {
+    pub fn torques(
+        &self,
+        x: &State,
+        tendons: &Tendons,
+        r: &ReferenceSample,
+    ) -> Result<[f64; 2], SlackTendon> {
         if tendons.exp_factor[0] <= 0.0 {
             return Err(SlackTendon { tendon: 1 });
         }

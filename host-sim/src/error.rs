@@ -55,15 +55,31 @@ impl fmt::Display for SimError {
             SimError::InvalidParameter { name, value, reason } => {
                 write!(f, "invalid parameter {name} = {value}: {reason}")
             }
-            SimError::NonFiniteState { context, step, time_s } => {
-                write!(f, "{context}: the state became non-finite at step {step} (t = {time_s} s)")
+            SimError::NonFiniteState {
+                context,
+                step,
+                time_s,
+            } => {
+                write!(
+                    f,
+                    "{context}: the state became non-finite at step {step} (t = {time_s} s)"
+                )
             }
-            SimError::SlackTendon { movement, tendon, step, time_s } => write!(
+            SimError::SlackTendon {
+                movement,
+                tendon,
+                step,
+                time_s,
+            } => write!(
                 f,
                 "movement {movement}: tendon {tendon} went slack at t = {time_s} s (sample {step}); \
                  the feedback-linearisation decoupling matrix is singular"
             ),
-            SimError::BabblingRetriesExhausted { attempts, slack_rejections, range_rejections } => write!(
+            SimError::BabblingRetriesExhausted {
+                attempts,
+                slack_rejections,
+                range_rejections,
+            } => write!(
                 f,
                 "motor babbling: all {attempts} attempts were rejected ({slack_rejections} because a tendon \
                  went more than 2 cm slack, {range_rejections} because the link did not come within 5° of \
@@ -150,16 +166,42 @@ impl fmt::Display for TableError {
             TableError::BadHeader { path, column, reason } => {
                 write!(f, "{}: line 1: column {column:?}: {reason}", path.display())
             }
-            TableError::RaggedRow { path, line, expected, found } => {
-                write!(f, "{}: line {line}: {found} fields, the header has {expected}", path.display())
+            TableError::RaggedRow {
+                path,
+                line,
+                expected,
+                found,
+            } => {
+                write!(
+                    f,
+                    "{}: line {line}: {found} fields, the header has {expected}",
+                    path.display()
+                )
             }
-            TableError::Parse { path, line, column, text } => {
-                write!(f, "{}: line {line}, column {column}: {text:?} is not a number", path.display())
+            TableError::Parse {
+                path,
+                line,
+                column,
+                text,
+            } => {
+                write!(
+                    f,
+                    "{}: line {line}, column {column}: {text:?} is not a number",
+                    path.display()
+                )
             }
             TableError::NonFinite { path, line, column } => {
-                write!(f, "{}: line {line}, column {column}: value is not finite", path.display())
+                write!(
+                    f,
+                    "{}: line {line}, column {column}: value is not finite",
+                    path.display()
+                )
             }
-            TableError::LengthMismatch { column, expected, found } => {
+            TableError::LengthMismatch {
+                column,
+                expected,
+                found,
+            } => {
                 write!(f, "column {column} has {found} rows, the table has {expected}")
             }
         }

@@ -28,13 +28,27 @@ impl Integrator {
 
 #[inline]
 fn axpy(x: &State, h: f64, d: &State) -> State {
-    [x[0] + h * d[0], x[1] + h * d[1], x[2] + h * d[2], x[3] + h * d[3], x[4] + h * d[4], x[5] + h * d[5]]
+    [
+        x[0] + h * d[0],
+        x[1] + h * d[1],
+        x[2] + h * d[2],
+        x[3] + h * d[3],
+        x[4] + h * d[4],
+        x[5] + h * d[5],
+    ]
 }
 
 /// One step of length `dt_s` from `x` with input `u` held. `tendons` must be `plant.tendons(x)` (the caller
 /// usually needs them anyway, so `exp` is computed once per tendon per step for Euler).
 #[inline]
-pub fn step(plant: &Plant, integrator: Integrator, x: &State, tendons: &Tendons, u: [f64; 2], dt_s: f64) -> State {
+pub fn step(
+    plant: &Plant,
+    integrator: Integrator,
+    x: &State,
+    tendons: &Tendons,
+    u: [f64; 2],
+    dt_s: f64,
+) -> State {
     let k1 = plant.derivative_with(x, tendons, u);
     match integrator {
         Integrator::Euler => axpy(x, dt_s, &k1),
@@ -84,7 +98,11 @@ pub fn check_finite(x: &State, context: &dyn Fn() -> String, step: usize, dt_s: 
     if is_finite(x) {
         Ok(())
     } else {
-        Err(SimError::NonFiniteState { context: context(), step, time_s: step as f64 * dt_s })
+        Err(SimError::NonFiniteState {
+            context: context(),
+            step,
+            time_s: step as f64 * dt_s,
+        })
     }
 }
 
@@ -101,10 +119,22 @@ pub fn simulate_open_loop(
     hard_stops: bool,
 ) -> Result<Vec<State>, SimError> {
     if !(dt_s.is_finite() && dt_s > 0.0) {
-        return Err(SimError::InvalidParameter { name: "dt_s", value: dt_s, reason: "must be positive and finite" });
+        return Err(SimError::InvalidParameter {
+            name: "dt_s",
+            value: dt_s,
+            reason: "must be positive and finite",
+        });
     }
-    check_finite(&x0, &|| "open-loop simulation (initial state)".to_string(), 0, dt_s)?;
-    let (lb, ub) = (plant.params().joint_angle_lower_bound_rad, plant.params().joint_angle_upper_bound_rad);
+    check_finite(
+        &x0,
+        &|| "open-loop simulation (initial state)".to_string(),
+        0,
+        dt_s,
+    )?;
+    let (lb, ub) = (
+        plant.params().joint_angle_lower_bound_rad,
+        plant.params().joint_angle_upper_bound_rad,
+    );
     let mut states = Vec::with_capacity(inputs.len() + 1);
     let mut x = x0;
     states.push(x);

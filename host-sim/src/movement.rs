@@ -13,8 +13,7 @@ use crate::integrate::{check_finite, step, Integrator};
 use crate::plant::{MotorDampingPreset, Plant, PlantParams, State, TendonPreset, Tendons};
 use crate::signals::{RawSamples, Recording};
 use crate::trajectory::{
-    AngleReference, BlendedSinusoid, CosineStiffness, PointToPoint, StiffnessReference, DELAY_S,
-    TRANSITION_S,
+    AngleReference, BlendedSinusoid, CosineStiffness, PointToPoint, StiffnessReference, DELAY_S, TRANSITION_S,
 };
 
 /// Amplitude of the sinusoidal joint-angle movements, rad: ±45° about π (SPEC §3.5).
@@ -66,7 +65,9 @@ impl Movement {
 
     /// The movement whose [`Movement::cli_name`] (or [`Movement::name`]) is `name`.
     pub fn from_cli_name(name: &str) -> Option<Movement> {
-        Movement::ALL.into_iter().find(|m| m.cli_name() == name || m.name() == name)
+        Movement::ALL
+            .into_iter()
+            .find(|m| m.cli_name() == name || m.name() == name)
     }
 
     /// Whether the joint angle follows a sinusoid (the movements of the frequency sweep).
@@ -120,14 +121,25 @@ impl MovementConfig {
                 reason: "the frequency sweep has only the sinusoidal-angle movements",
             });
         }
-        let config = MovementConfig { frequency_hz, ..MovementConfig::main(movement, seed) };
+        let config = MovementConfig {
+            frequency_hz,
+            ..MovementConfig::main(movement, seed)
+        };
         config.validate()?;
         Ok(config)
     }
 
     /// A movement of the plant sweep (SPEC §3.7): the main-experiment reference tracked by a preset plant.
-    pub fn plant_variant(movement: Movement, tendon: TendonPreset, damping: MotorDampingPreset, seed: u64) -> Self {
-        MovementConfig { plant: PlantParams::with_presets(tendon, damping), ..MovementConfig::main(movement, seed) }
+    pub fn plant_variant(
+        movement: Movement,
+        tendon: TendonPreset,
+        damping: MotorDampingPreset,
+        seed: u64,
+    ) -> Self {
+        MovementConfig {
+            plant: PlantParams::with_presets(tendon, damping),
+            ..MovementConfig::main(movement, seed)
+        }
     }
 
     /// The very-high-stiffness movement (SPEC §3.7): k_T = 2 N, b_T = 1000 /m, stiffness [150, 650] N·m/rad, 1 ms.
@@ -166,7 +178,11 @@ impl MovementConfig {
                 reason: "the lower end must exceed the zero-stretch joint stiffness 2·r_j²·k_T·b_T",
             });
         }
-        if self.layout().step_samples.is_some_and(|s| s < self.transition_samples()) {
+        if self
+            .layout()
+            .step_samples
+            .is_some_and(|s| s < self.transition_samples())
+        {
             return Err(SimError::InvalidParameter {
                 name: "frequency_hz",
                 value: f,
@@ -175,7 +191,11 @@ impl MovementConfig {
         }
         for g in self.gains.position.iter().chain(&self.gains.stiffness) {
             if !g.is_finite() {
-                return Err(SimError::InvalidParameter { name: "gains", value: *g, reason: "must be finite" });
+                return Err(SimError::InvalidParameter {
+                    name: "gains",
+                    value: *g,
+                    reason: "must be finite",
+                });
             }
         }
         Ok(())
@@ -195,9 +215,12 @@ impl MovementConfig {
         let period = (1.0 / (self.frequency_hz * dt)).round() as usize;
         match self.movement {
             // 10 periods, scored: the last 3 (trim D + 7 periods).
-            Movement::AngleSinStiffSin => {
-                Layout { samples: delay + 10 * period, trim: delay + 7 * period, step_samples: None, segments: 0 }
-            }
+            Movement::AngleSinStiffSin => Layout {
+                samples: delay + 10 * period,
+                trim: delay + 7 * period,
+                step_samples: None,
+                segments: 0,
+            },
             // Steps of 3/f, 100 + 3 extra (+1 segment, truncated); trim D + 3 steps (SPEC §9.5).
             Movement::AngleSinStiffStep => Layout {
                 samples: delay + (STEPS + 3) * 3 * period + 1,
@@ -237,7 +260,10 @@ impl MovementConfig {
         self.validate()?;
         let dt = self.plant.dt_s;
         let layout = self.layout();
-        let (lb, ub) = (self.plant.joint_angle_lower_bound_rad, self.plant.joint_angle_upper_bound_rad);
+        let (lb, ub) = (
+            self.plant.joint_angle_lower_bound_rad,
+            self.plant.joint_angle_upper_bound_rad,
+        );
         let center = (lb + ub) / 2.0;
         let (lo, hi) = self.stiffness_range_nm_per_rad;
         let f = self.frequency_hz;
@@ -258,16 +284,27 @@ impl MovementConfig {
             )
         };
         let sinusoid = |blend_s: f64| {
-            AngleReference::Sinusoid(BlendedSinusoid::new(center, SINUSOID_AMPLITUDE_RAD, f, DELAY_S, blend_s, dt))
+            AngleReference::Sinusoid(BlendedSinusoid::new(
+                center,
+                SINUSOID_AMPLITUDE_RAD,
+                f,
+                DELAY_S,
+                blend_s,
+                dt,
+            ))
         };
         let (angle, stiffness) = match self.movement {
             Movement::AngleSinStiffSin => {
                 // Stiffness at 2f (SPEC §9.14, §9.18); blend T_f = 0.1 s.
-                (sinusoid(0.1), StiffnessReference::Cosine(CosineStiffness::new(lo, hi, 2.0 * f, DELAY_S, dt)))
+                (
+                    sinusoid(0.1),
+                    StiffnessReference::Cosine(CosineStiffness::new(lo, hi, 2.0 * f, DELAY_S, dt)),
+                )
             }
-            Movement::AngleSinStiffStep => {
-                (sinusoid(1.0 / 6.0), StiffnessReference::PointToPoint(steps(&mut rng, lo, hi, lo)))
-            }
+            Movement::AngleSinStiffStep => (
+                sinusoid(1.0 / 6.0),
+                StiffnessReference::PointToPoint(steps(&mut rng, lo, hi, lo)),
+            ),
             Movement::AngleStepStiffSin => (
                 AngleReference::PointToPoint(steps(&mut rng, lb, ub, center)),
                 StiffnessReference::Cosine(CosineStiffness::new(lo, hi, f, DELAY_S, dt)),
@@ -275,10 +312,19 @@ impl MovementConfig {
             Movement::AngleStepStiffStep => {
                 let angle = steps(&mut rng, lb, ub, center);
                 let stiffness = steps(&mut rng, lo, hi, lo);
-                (AngleReference::PointToPoint(angle), StiffnessReference::PointToPoint(stiffness))
+                (
+                    AngleReference::PointToPoint(angle),
+                    StiffnessReference::PointToPoint(stiffness),
+                )
             }
         };
-        Ok(MovementReference { angle, stiffness, samples: layout.samples, trim: layout.trim, dt_s: dt })
+        Ok(MovementReference {
+            angle,
+            stiffness,
+            samples: layout.samples,
+            trim: layout.trim,
+            dt_s: dt,
+        })
     }
 }
 
@@ -315,7 +361,10 @@ impl MovementReference {
     /// The reference at time `t_s` (between samples too: the RK4 stages use it).
     #[inline]
     pub fn at_time(&self, t_s: f64) -> ReferenceSample {
-        ReferenceSample { angle_rad: self.angle.eval(t_s), stiffness_nm_per_rad: self.stiffness.eval(t_s) }
+        ReferenceSample {
+            angle_rad: self.angle.eval(t_s),
+            stiffness_nm_per_rad: self.stiffness.eval(t_s),
+        }
     }
 }
 
@@ -370,12 +419,14 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
     for k in 0..n {
         let r = reference.at(k);
         let tendons = plant.tendons(&x);
-        let u = controller.torques(&x, &tendons, &r).map_err(|slack| SimError::SlackTendon {
-            movement,
-            tendon: slack.tendon,
-            step: k,
-            time_s: k as f64 * dt,
-        })?;
+        let u = controller
+            .torques(&x, &tendons, &r)
+            .map_err(|slack| SimError::SlackTendon {
+                movement,
+                tendon: slack.tendon,
+                step: k,
+                time_s: k as f64 * dt,
+            })?;
         if k >= trim {
             let stiffness = plant.joint_stiffness_nm_per_rad(&tendons);
             max_angle_error = max_angle_error.max((x[0] - r.angle_rad[0]).abs());
@@ -398,20 +449,37 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
             let next = match config.integrator {
                 Integrator::Euler => step(&plant, Integrator::Euler, &x, &tendons, u, dt),
                 Integrator::Rk4 => closed_loop_rk4(&plant, &controller, &reference, &x, &tendons, u, k, dt)
-                    .map_err(|(slack, t)| SimError::SlackTendon { movement, tendon: slack.tendon, step: k, time_s: t })?,
+                    .map_err(|(slack, t)| SimError::SlackTendon {
+                    movement,
+                    tendon: slack.tendon,
+                    step: k,
+                    time_s: t,
+                })?,
             };
             check_finite(&next, &context, k + 1, dt)?;
             x = next;
         }
     }
     let range = |columns: &[Vec<f64>; 2]| {
-        columns.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)))
+        columns
+            .iter()
+            .flatten()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                (lo.min(v), hi.max(v))
+            })
     };
     let tension_range_n = range(&raw.tension_n);
     let torque_range_nm = range(&raw.torque_nm);
     let mut recording = Recording::from_raw(raw, dt);
-    let (lb, ub) = (config.plant.joint_angle_lower_bound_rad, config.plant.joint_angle_upper_bound_rad);
-    let keep: Vec<bool> = recording.joint_angle_rad().iter().map(|&a| (lb..=ub).contains(&a)).collect();
+    let (lb, ub) = (
+        config.plant.joint_angle_lower_bound_rad,
+        config.plant.joint_angle_upper_bound_rad,
+    );
+    let keep: Vec<bool> = recording
+        .joint_angle_rad()
+        .iter()
+        .map(|&a| (lb..=ub).contains(&a))
+        .collect();
     let excluded_out_of_bounds = recording.retain(&keep);
     Ok(MovementRun {
         recording,
@@ -441,7 +509,9 @@ fn closed_loop_rk4(
     let t = k as f64 * dt;
     let stage = |xs: &State, ts: f64| -> Result<State, (SlackTendon, f64)> {
         let tend = plant.tendons(xs);
-        let us = controller.torques(xs, &tend, &reference.at_time(ts)).map_err(|e| (e, ts))?;
+        let us = controller
+            .torques(xs, &tend, &reference.at_time(ts))
+            .map_err(|e| (e, ts))?;
         Ok(plant.derivative_with(xs, &tend, us))
     };
     let add = |a: &State, h: f64, d: &State| -> State { core::array::from_fn(|i| a[i] + h * d[i]) };
@@ -449,5 +519,7 @@ fn closed_loop_rk4(
     let k2 = stage(&add(x, dt / 2.0, &k1), t + dt / 2.0)?;
     let k3 = stage(&add(x, dt / 2.0, &k2), t + dt / 2.0)?;
     let k4 = stage(&add(x, dt, &k3), t + dt)?;
-    Ok(core::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])))
+    Ok(core::array::from_fn(|i| {
+        x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    }))
 }

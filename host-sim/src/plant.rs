@@ -30,8 +30,12 @@ pub enum TendonPreset {
 
 impl TendonPreset {
     /// Every preset, softest first.
-    pub const ALL: [TendonPreset; 4] =
-        [TendonPreset::Low, TendonPreset::Medium, TendonPreset::High, TendonPreset::VeryHigh];
+    pub const ALL: [TendonPreset; 4] = [
+        TendonPreset::Low,
+        TendonPreset::Medium,
+        TendonPreset::High,
+        TendonPreset::VeryHigh,
+    ];
 
     /// `(k_T in N, b_T in 1/m)` of this preset (SPEC §1.7).
     pub fn coefficients(self) -> (f64, f64) {
@@ -72,8 +76,11 @@ pub enum MotorDampingPreset {
 
 impl MotorDampingPreset {
     /// Every preset, least damped first.
-    pub const ALL: [MotorDampingPreset; 3] =
-        [MotorDampingPreset::Half, MotorDampingPreset::Nominal, MotorDampingPreset::Double];
+    pub const ALL: [MotorDampingPreset; 3] = [
+        MotorDampingPreset::Half,
+        MotorDampingPreset::Nominal,
+        MotorDampingPreset::Double,
+    ];
 
     /// The motor damping b_m of this preset, N·m·s/rad.
     pub fn damping_nms_per_rad(self) -> f64 {
@@ -164,7 +171,11 @@ fn positive(name: &'static str, value: f64) -> Result<(), SimError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(SimError::InvalidParameter { name, value, reason: "must be positive and finite" })
+        Err(SimError::InvalidParameter {
+            name,
+            value,
+            reason: "must be positive and finite",
+        })
     }
 }
 
@@ -172,7 +183,11 @@ fn non_negative(name: &'static str, value: f64) -> Result<(), SimError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(SimError::InvalidParameter { name, value, reason: "must be non-negative and finite" })
+        Err(SimError::InvalidParameter {
+            name,
+            value,
+            reason: "must be non-negative and finite",
+        })
     }
 }
 
@@ -231,14 +246,18 @@ impl PlantParams {
 
     /// The motor-damping preset b_m matches exactly, if any.
     pub fn motor_damping_preset(&self) -> Option<MotorDampingPreset> {
-        MotorDampingPreset::ALL.into_iter().find(|p| p.damping_nms_per_rad() == self.motor_damping_nms_per_rad)
+        MotorDampingPreset::ALL
+            .into_iter()
+            .find(|p| p.damping_nms_per_rad() == self.motor_damping_nms_per_rad)
     }
 
     /// A short provenance label `"<tendon>/<damping>"`, e.g. `"low/1x"` for the paper's plant or
     /// `"very-high/1x"`; `"custom"` when any parameter differs from a preset combination.
     pub fn preset_name(&self) -> String {
         match (self.tendon_preset(), self.motor_damping_preset()) {
-            (Some(t), Some(d)) if *self == PlantParams::with_presets(t, d) => format!("{}/{}", t.name(), d.name()),
+            (Some(t), Some(d)) if *self == PlantParams::with_presets(t, d) => {
+                format!("{}/{}", t.name(), d.name())
+            }
             _ => "custom".to_string(),
         }
     }
@@ -295,14 +314,18 @@ impl Plant {
     #[inline]
     pub fn tendon_stretch_m(&self, x: &State) -> [f64; 2] {
         let p = &self.params;
-        [p.motor_moment_arm_m * x[2] - p.joint_moment_arm_m * x[0], p.motor_moment_arm_m * x[4] + p.joint_moment_arm_m * x[0]]
+        [
+            p.motor_moment_arm_m * x[2] - p.joint_moment_arm_m * x[0],
+            p.motor_moment_arm_m * x[4] + p.joint_moment_arm_m * x[0],
+        ]
     }
 
     /// Tension law `fT = k_T·(exp(b_T·s) − 1)` for `s ≥ 0`, else 0, N (SPEC §1.3, paper eq. 1).
     #[inline]
     pub fn tendon_tension_n(&self, stretch_m: f64) -> f64 {
         if stretch_m >= 0.0 {
-            self.params.tendon_stiffness_coeff_n * ((self.params.tendon_shape_coeff_per_m * stretch_m).exp() - 1.0)
+            self.params.tendon_stiffness_coeff_n
+                * ((self.params.tendon_shape_coeff_per_m * stretch_m).exp() - 1.0)
         } else {
             0.0
         }
@@ -323,7 +346,11 @@ impl Plant {
                 tension_n[i] = k_t * (e - 1.0);
             }
         }
-        Tendons { stretch_m, exp_factor, tension_n }
+        Tendons {
+            stretch_m,
+            exp_factor,
+            tension_n,
+        }
     }
 
     /// Joint stiffness `S = r_j²·k_T·b_T·(E1 + E2)`, N·m/rad, with the `[s ≥ 0]` indicator (SPEC §1.3, §9.12).
@@ -382,7 +409,10 @@ impl Plant {
     /// constant torques `u0` (N·m): `s_i0 = ln(u_i/(k_T·r_m) + 1)/b_T`.
     pub fn static_motor_state(&self, x1_rad: f64, u0: [f64; 2]) -> State {
         let r_m = self.params.motor_moment_arm_m;
-        let s = [self.stretch_for_tension_m(u0[0] / r_m), self.stretch_for_tension_m(u0[1] / r_m)];
+        let s = [
+            self.stretch_for_tension_m(u0[0] / r_m),
+            self.stretch_for_tension_m(u0[1] / r_m),
+        ];
         let (x3, x5) = self.motor_angles_for_stretch(x1_rad, s);
         [x1_rad, 0.0, x3, 0.0, x5, 0.0]
     }
@@ -396,7 +426,8 @@ impl Plant {
         let p = &self.params;
         let c = p.joint_moment_arm_m.powi(2) * p.tendon_stiffness_coeff_n * p.tendon_shape_coeff_per_m;
         let sum = stiffness_nm_per_rad / c; // E1 + E2
-        let diff = self.gravity_torque_nm * x1_rad.sin() / (p.joint_moment_arm_m * p.tendon_stiffness_coeff_n); // E1 − E2
+        let diff =
+            self.gravity_torque_nm * x1_rad.sin() / (p.joint_moment_arm_m * p.tendon_stiffness_coeff_n); // E1 − E2
         let e = [(sum + diff) / 2.0, (sum - diff) / 2.0];
         if !(e[0] >= 1.0 && e[1] >= 1.0 && e[0].is_finite() && e[1].is_finite()) {
             return Err(SimError::InvalidParameter {
@@ -405,7 +436,10 @@ impl Plant {
                 reason: "too low to hold the initial joint angle with both tendons taut",
             });
         }
-        let s = [e[0].ln() / p.tendon_shape_coeff_per_m, e[1].ln() / p.tendon_shape_coeff_per_m];
+        let s = [
+            e[0].ln() / p.tendon_shape_coeff_per_m,
+            e[1].ln() / p.tendon_shape_coeff_per_m,
+        ];
         let (x3, x5) = self.motor_angles_for_stretch(x1_rad, s);
         Ok([x1_rad, 0.0, x3, 0.0, x5, 0.0])
     }

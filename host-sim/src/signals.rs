@@ -90,7 +90,14 @@ impl Recording {
     /// `gradient(x6)`, the tension rates `gradient(fT)` and `gradient(gradient(fT))` (SPEC §5.2, §9.8), all on
     /// exactly the samples given (so trim before calling).
     pub fn from_raw(raw: RawSamples, dt_s: f64) -> Recording {
-        let RawSamples { time_s, states, tension_n, torque_nm, joint_stiffness_nm_per_rad, desired } = raw;
+        let RawSamples {
+            time_s,
+            states,
+            tension_n,
+            torque_nm,
+            joint_stiffness_nm_per_rad,
+            desired,
+        } = raw;
         let [x1, x2, x3, x4, x5, x6] = states;
         let [f1, f2] = tension_n;
         let d2x3 = gradient(&x4, dt_s);
@@ -194,14 +201,20 @@ impl Recording {
         let mut columns: Vec<(String, Vec<f64>)> = Vec::with_capacity(20);
         columns.push((TIME_COLUMN.to_string(), self.time_s.clone()));
         columns.push((JOINT_ANGLE_COLUMN.to_string(), self.joint_angle_rad.clone()));
-        columns.push((JOINT_VELOCITY_COLUMN.to_string(), self.joint_velocity_rad_per_s.clone()));
+        columns.push((
+            JOINT_VELOCITY_COLUMN.to_string(),
+            self.joint_velocity_rad_per_s.clone(),
+        ));
         for (signal, values) in Signal::ALL.iter().zip(&self.signals) {
             columns.push((signal.column_name().to_string(), values.clone()));
         }
         for (name, values) in MOTOR_TORQUE_COLUMNS.iter().zip(&self.torque_nm) {
             columns.push((name.to_string(), values.clone()));
         }
-        columns.push((JOINT_STIFFNESS_COLUMN.to_string(), self.joint_stiffness_nm_per_rad.clone()));
+        columns.push((
+            JOINT_STIFFNESS_COLUMN.to_string(),
+            self.joint_stiffness_nm_per_rad.clone(),
+        ));
         if let Some([angle, stiffness]) = &self.desired {
             columns.push((DESIRED_JOINT_ANGLE_COLUMN.to_string(), angle.clone()));
             columns.push((DESIRED_JOINT_STIFFNESS_COLUMN.to_string(), stiffness.clone()));

@@ -40,7 +40,11 @@ impl SignalTable {
         let name = name.into();
         check_name(&name, &self.names, Path::new(""))?;
         if !self.columns.is_empty() && values.len() != self.len() {
-            return Err(TableError::LengthMismatch { column: name, expected: self.len(), found: values.len() });
+            return Err(TableError::LengthMismatch {
+                column: name,
+                expected: self.len(),
+                found: values.len(),
+            });
         }
         self.names.push(name);
         self.columns.push(values);
@@ -54,7 +58,10 @@ impl SignalTable {
 
     /// The column called `name`, if any.
     pub fn column(&self, name: &str) -> Option<&[f64]> {
-        self.names.iter().position(|n| n == name).map(|i| self.columns[i].as_slice())
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|i| self.columns[i].as_slice())
     }
 
     /// Number of rows.
@@ -73,12 +80,22 @@ impl SignalTable {
         let path = path.as_ref();
         for (name, values) in self.names.iter().zip(&self.columns) {
             if let Some(row) = values.iter().position(|v| !v.is_finite()) {
-                return Err(TableError::NonFinite { path: path.to_path_buf(), line: row + 2, column: name.clone() });
+                return Err(TableError::NonFinite {
+                    path: path.to_path_buf(),
+                    line: row + 2,
+                    column: name.clone(),
+                });
             }
         }
-        let file_name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let file_name = path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
         let tmp = path.with_file_name(format!(".{file_name}.tmp-{}", std::process::id()));
-        let io = |source| TableError::Io { path: path.to_path_buf(), source };
+        let io = |source| TableError::Io {
+            path: path.to_path_buf(),
+            source,
+        };
         let result = (|| -> Result<(), std::io::Error> {
             let mut w = BufWriter::with_capacity(1 << 20, fs::File::create(&tmp)?);
             w.write_all(self.names.join(",").as_bytes())?;
@@ -106,13 +123,20 @@ impl SignalTable {
     /// Errors name the file, the 1-based line and the column. A trailing `\r` and empty lines are ignored.
     pub fn read_csv(path: impl AsRef<Path>) -> Result<SignalTable, TableError> {
         let path = path.as_ref();
-        let text = fs::read_to_string(path).map_err(|source| TableError::Io { path: path.to_path_buf(), source })?;
+        let text = fs::read_to_string(path).map_err(|source| TableError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         parse_csv(&text, path)
     }
 }
 
 fn check_name(name: &str, existing: &[String], path: &Path) -> Result<(), TableError> {
-    let bad = |reason| TableError::BadHeader { path: path.to_path_buf(), column: name.to_string(), reason };
+    let bad = |reason| TableError::BadHeader {
+        path: path.to_path_buf(),
+        column: name.to_string(),
+        reason,
+    };
     if name.is_empty() {
         return Err(bad("empty column name"));
     }
@@ -128,7 +152,9 @@ fn check_name(name: &str, existing: &[String], path: &Path) -> Result<(), TableE
 fn parse_csv(text: &str, path: &Path) -> Result<SignalTable, TableError> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let Some((_, header)) = lines.next() else {
-        return Err(TableError::Empty { path: path.to_path_buf() });
+        return Err(TableError::Empty {
+            path: path.to_path_buf(),
+        });
     };
     let mut names: Vec<String> = Vec::new();
     for name in header.trim_end_matches('\r').split(',') {
@@ -153,12 +179,21 @@ fn parse_csv(text: &str, path: &Path) -> Result<SignalTable, TableError> {
                 text: field.to_string(),
             })?;
             if !value.is_finite() {
-                return Err(TableError::NonFinite { path: path.to_path_buf(), line: line_no, column: names[i].clone() });
+                return Err(TableError::NonFinite {
+                    path: path.to_path_buf(),
+                    line: line_no,
+                    column: names[i].clone(),
+                });
             }
             columns[i].push(value);
         }
         if found != names.len() {
-            return Err(TableError::RaggedRow { path: path.to_path_buf(), line: line_no, expected: names.len(), found });
+            return Err(TableError::RaggedRow {
+                path: path.to_path_buf(),
+                line: line_no,
+                expected: names.len(),
+                found,
+            });
         }
     }
     Ok(SignalTable { names, columns })

@@ -67,7 +67,14 @@ pub struct BlendedSinusoid {
 
 impl BlendedSinusoid {
     /// The reference sampled with period `dt_s`.
-    pub fn new(center: f64, amplitude: f64, frequency_hz: f64, delay_s: f64, blend_s: f64, dt_s: f64) -> Self {
+    pub fn new(
+        center: f64,
+        amplitude: f64,
+        frequency_hz: f64,
+        delay_s: f64,
+        blend_s: f64,
+        dt_s: f64,
+    ) -> Self {
         BlendedSinusoid {
             center,
             amplitude,
@@ -102,7 +109,13 @@ impl BlendedSinusoid {
         } else {
             let (sin, cos) = (omega * (t_s - self.delay_s)).sin_cos();
             let w2 = omega * omega;
-            [c + a * sin, a * omega * cos, -a * w2 * sin, -a * w2 * omega * cos, a * w2 * w2 * sin]
+            [
+                c + a * sin,
+                a * omega * cos,
+                -a * w2 * sin,
+                -a * w2 * omega * cos,
+                a * w2 * w2 * sin,
+            ]
         }
     }
 }
@@ -125,7 +138,14 @@ pub struct CosineStiffness {
 impl CosineStiffness {
     /// The reference sampled with period `dt_s`.
     pub fn new(lo: f64, hi: f64, frequency_hz: f64, delay_s: f64, dt_s: f64) -> Self {
-        CosineStiffness { lo, hi, frequency_hz, delay_s, dt_s, start: first_sample_at(delay_s, dt_s) }
+        CosineStiffness {
+            lo,
+            hi,
+            frequency_hz,
+            delay_s,
+            dt_s,
+            start: first_sample_at(delay_s, dt_s),
+        }
     }
 
     /// Value and first two derivatives at time `t_s`.
@@ -175,7 +195,14 @@ impl PointToPoint {
         dt_s: f64,
     ) -> Self {
         let targets = (0..segments).map(|_| rng.random_range(lo..hi)).collect();
-        PointToPoint { initial, targets, first_start, step_samples, transition_samples, dt_s }
+        PointToPoint {
+            initial,
+            targets,
+            first_start,
+            step_samples,
+            transition_samples,
+            dt_s,
+        }
     }
 
     /// Value and first four derivatives at time `t_s` (sample `k` is `t_s = k·dt`). After the last segment the
