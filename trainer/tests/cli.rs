@@ -1,0 +1,425 @@
+//! The `insideout` binary end to end, at reduced size (3 s babbling, 30 epochs): train → inspect → export →
+//! simulate → evaluate, and each bad input's error message and exit code.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+use estimator::{SensorySet, Signal, JOINT_ANGLE_COLUMN};
+use host_sim::SignalTable;
+use trainer::evaluate::HostModel;
+
+fn insideout(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_insideout"))
+        .args(args)
+        .output()
+        .expect("the insideout binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_success(o: &Output) {
+    assert!(
+        o.status.success(),
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        stdout(o),
+        stderr(o)
+    );
+}
+
+fn assert_failure_mentions(o: &Output, needle: &str) {
+    assert!(
+        !o.status.success(),
+        "expected failure, got success\nstdout:\n{}",
+        stdout(o)
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(o);
+    assert!(err.contains("insideout: error:"), "{err}");
+    assert!(err.contains(needle), "stderr does not mention {needle:?}:\n{err}");
+}
+
+/// A small trained run shared by the tests: (temp dir kept alive, output dir).
+fn trained_run() -> &'static (tempfile::TempDir, PathBuf) {
+    static RUN: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out");
+        let o = insideout(&[
+            "train",
+            "--set",
+            "bio",
+            "--hidden",
+            "5",
+            "--babble-seconds",
+            "3",
+            "--epochs",
+            "30",
+            "--seed",
+            "4",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ]);
+        assert_success(&o);
+        (dir, out)
+    })
+}
+
+fn names_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn train_writes_every_output_and_nothing_else() {
+    let (_, out) = trained_run();
+    assert_eq!(
+        names_in(out),
+        vec![
+            "model.postcard",
+            "movement_angle_sin_stiff_sin.png",
+            "movement_angle_sin_stiff_step.png",
+            "movement_angle_step_stiff_sin.png",
+            "movement_angle_step_stiff_step.png",
+            "report.json",
+            "training_curve.csv",
+            "training_curve.png",
+        ]
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["sensory_set"], "bio");
+    assert_eq!(report["hidden"], 5);
+    assert_eq!(report["babbling_seconds"], 3.0);
+    assert_eq!(report["seed"], 4);
+    assert_eq!(report["mode"], "trainlm");
+    assert_eq!(report["version"], env!("CARGO_PKG_VERSION"));
+    let training = &report["training"];
+    let epochs = training["epochs"].as_u64().unwrap();
+    assert!((1..=30).contains(&epochs));
+    assert!(training["best_epoch"].as_u64().unwrap() <= epochs);
+    assert!(training["best_val_mse"].as_f64().unwrap() > 0.0);
+    assert!(training["stop_reason"].is_string());
+    for name in [
+        "angle_sin_stiff_sin",
+        "angle_sin_stiff_step",
+        "angle_step_stiff_sin",
+        "angle_step_stiff_step",
+    ] {
+        let m = &report["movements"][name];
+        for key in ["mae_deg", "rmse_deg", "max_abs_deg", "extrapolating_fraction"] {
+            assert!(m[key].as_f64().unwrap().is_finite(), "{name}.{key}");
+        }
+        assert!(m["mae_deg"].as_f64().unwrap() <= m["rmse_deg"].as_f64().unwrap());
+        assert!(m["rmse_deg"].as_f64().unwrap() <= m["max_abs_deg"].as_f64().unwrap());
+    }
+    // One curve row per epoch record (epoch 0 = the initial weights).
+    let curve = fs::read_to_string(out.join("training_curve.csv")).unwrap();
+    assert_eq!(curve.lines().count() as u64, 1 + epochs + 1);
+}
+
+#[test]
+fn inspect_prints_header_provenance_and_crc() {
+    let (_, out) = trained_run();
+    let o = insideout(&["inspect", out.join("model.postcard").to_str().unwrap()]);
+    assert_success(&o);
+    let text = stdout(&o);
+    assert!(text.contains("sensory set:      bio"), "{text}");
+    assert!(text.contains("hidden units:     5"), "{text}");
+    assert!(text.contains("inputs:           6"), "{text}");
+    assert!(text.contains(": OK"), "{text}");
+    assert!(text.contains("seed:             4"), "{text}");
+    assert!(text.contains("babbling seconds: 3"), "{text}");
+}
+
+#[test]
+fn export_json_holds_the_blob_weights_exactly() {
+    let (_, out) = trained_run();
+    let blob = fs::read(out.join("model.postcard")).unwrap();
+    let model: HostModel = estimator::decode(&blob).unwrap();
+    let o = insideout(&[
+        "export",
+        out.join("model.postcard").to_str().unwrap(),
+        "--format",
+        "json",
+    ]);
+    assert_success(&o);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["inputs"], 6);
+    assert_eq!(v["hidden"], 5);
+    let w1: Vec<f32> = v["w1"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap() as f32)
+        .collect();
+    let expected: Vec<f32> = (0..5)
+        .flat_map(|j| model.network.w1_row(j).unwrap().to_vec())
+        .collect();
+    assert_eq!(w1, expected);
+    assert_eq!(v["b2"].as_f64().unwrap() as f32, model.network.b2());
+    assert_eq!(v["provenance"]["seed"], 4);
+    assert_eq!(v["blob_len"], blob.len());
+}
+
+#[test]
+fn c_header_compiles_and_reproduces_the_estimate() {
+    let (dir, out) = trained_run();
+    let header = dir.path().join("model.h");
+    let o = insideout(&[
+        "export",
+        out.join("model.postcard").to_str().unwrap(),
+        "--format",
+        "c-header",
+        "--out",
+        header.to_str().unwrap(),
+    ]);
+    assert_success(&o);
+    let text = fs::read_to_string(&header).unwrap();
+    assert!(text.contains("#define INSIDEOUT_INPUTS 6"));
+    assert!(text.contains("#define INSIDEOUT_HIDDEN 5"));
+    let blob = fs::read(out.join("model.postcard")).unwrap();
+    assert!(text.contains(&format!("#define INSIDEOUT_BLOB_LEN {}", blob.len())));
+
+    // Evaluate the header's network in C (double arithmetic on the f32 constants) at the centre of the input
+    // ranges, and compare with the Rust estimator.
+    let Ok(cc) = which_cc() else {
+        eprintln!("no C compiler (cc/gcc) found: the header's compile check is skipped");
+        return;
+    };
+    let program = dir.path().join("check.c");
+    fs::write(
+        &program,
+        r#"#include <math.h>
+#include <stdio.h>
+#include "model.h"
+int main(void) {
+    double h_out = insideout_b2;
+    for (int j = 0; j < INSIDEOUT_HIDDEN; j++) {
+        double a = insideout_b1[j];
+        for (int i = 0; i < INSIDEOUT_INPUTS; i++) {
+            double mid = 0.5 * ((double)insideout_input_min[i] + (double)insideout_input_max[i]);
+            double xn = 2.0 * (mid - insideout_input_min[i]) / (insideout_input_max[i] - insideout_input_min[i]) - 1.0;
+            a += insideout_w1[j * INSIDEOUT_INPUTS + i] * xn;
+        }
+        h_out += insideout_w2[j] * tanh(a);
+    }
+    double rad = (h_out + 1.0) * 0.5 * ((double)insideout_target_max_rad - insideout_target_min_rad) + insideout_target_min_rad;
+    printf("%.9g %d\n", rad, (int)sizeof(insideout_blob));
+    return 0;
+}
+"#,
+    )
+    .unwrap();
+    let exe = dir.path().join("check");
+    let compiled = Command::new(&cc)
+        .args(["-std=c99", "-Wall", "-Werror", "-o"])
+        .arg(&exe)
+        .arg(&program)
+        .arg("-lm")
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        compiled.status.success(),
+        "{}",
+        String::from_utf8_lossy(&compiled.stderr)
+    );
+    let run = Command::new(&exe).output().unwrap();
+    let printed = String::from_utf8_lossy(&run.stdout).into_owned();
+    let mut fields = printed.split_whitespace();
+    let c_rad: f64 = fields.next().unwrap().parse().unwrap();
+    let c_blob_len: usize = fields.next().unwrap().parse().unwrap();
+    assert_eq!(c_blob_len, blob.len());
+    let model: HostModel = estimator::decode(&blob).unwrap();
+    let mid: Vec<f32> = model
+        .network
+        .input_min()
+        .iter()
+        .zip(model.network.input_max())
+        .map(|(lo, hi)| (0.5 * (f64::from(*lo) + f64::from(*hi))) as f32)
+        .collect();
+    let rust_rad = f64::from(model.estimate(&mid).unwrap().joint_angle_rad);
+    assert!((c_rad - rust_rad).abs() < 1e-5, "C {c_rad} vs Rust {rust_rad}");
+}
+
+fn which_cc() -> Result<PathBuf, ()> {
+    for name in ["cc", "gcc", "clang"] {
+        if Command::new(name)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+        {
+            return Ok(PathBuf::from(name));
+        }
+    }
+    Err(())
+}
+
+#[test]
+fn evaluate_on_a_simulated_csv_matches_the_training_report() {
+    let (dir, out) = trained_run();
+    let csv = dir.path().join("move.csv");
+    let o = insideout(&[
+        "simulate",
+        "movement",
+        "angle-sin-stiff-sin",
+        "--seed",
+        "0",
+        "--out",
+        csv.to_str().unwrap(),
+    ]);
+    assert_success(&o);
+    let json = dir.path().join("eval.json");
+    let o = insideout(&[
+        "evaluate",
+        "--model",
+        out.join("model.postcard").to_str().unwrap(),
+        "--data",
+        csv.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert_success(&o);
+    let eval: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let from_csv = &eval["movements"][csv.display().to_string()];
+    let from_training = &report["movements"]["angle_sin_stiff_sin"];
+    // The CSV round-trips f64 exactly and the f32 estimator is the same code: identical metrics.
+    for key in [
+        "samples",
+        "mae_deg",
+        "rmse_deg",
+        "max_abs_deg",
+        "extrapolating_fraction",
+    ] {
+        assert_eq!(from_csv[key], from_training[key], "{key}");
+    }
+    assert!(stdout(&o).contains("MAE"));
+}
+
+#[test]
+fn evaluate_names_the_missing_column() {
+    let (dir, out) = trained_run();
+    let full = dir.path().join("babble.csv");
+    assert_success(&insideout(&[
+        "simulate",
+        "babble",
+        "--seconds",
+        "1",
+        "--seed",
+        "3",
+        "--out",
+        full.to_str().unwrap(),
+    ]));
+    let table = SignalTable::read_csv(&full).unwrap();
+    assert_eq!(table.len(), 1001);
+    assert!(table.column(JOINT_ANGLE_COLUMN).is_some());
+    let dropped = Signal::Tendon1Tension.column_name();
+    let kept: Vec<(String, Vec<f64>)> = table
+        .names()
+        .iter()
+        .filter(|n| n.as_str() != dropped)
+        .map(|n| (n.clone(), table.column(n).unwrap().to_vec()))
+        .collect();
+    let partial = dir.path().join("no-tension.csv");
+    SignalTable::from_columns(kept)
+        .unwrap()
+        .write_csv(&partial)
+        .unwrap();
+    let o = insideout(&[
+        "evaluate",
+        "--model",
+        out.join("model.postcard").to_str().unwrap(),
+        "--data",
+        partial.to_str().unwrap(),
+    ]);
+    assert_failure_mentions(&o, dropped);
+    assert!(stderr(&o).contains("no-tension.csv"));
+    // The motor-only columns are all there, so the same file is fine for a set without tension.
+    assert!(SensorySet::MotorPosVel
+        .signals()
+        .iter()
+        .all(|s| table.column(s.column_name()).is_some()));
+}
+
+#[test]
+fn corrupt_blob_is_refused_naming_the_file() {
+    let (dir, out) = trained_run();
+    let mut bytes = fs::read(out.join("model.postcard")).unwrap();
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0x5a;
+    let bad = dir.path().join("corrupt.postcard");
+    fs::write(&bad, &bytes).unwrap();
+    let o = insideout(&["evaluate", "--model", bad.to_str().unwrap()]);
+    assert_failure_mentions(&o, "corrupt.postcard");
+    let o = insideout(&["inspect", bad.to_str().unwrap()]);
+    assert_failure_mentions(&o, "corrupt.postcard");
+    let o = insideout(&["export", bad.to_str().unwrap(), "--format", "json"]);
+    assert_failure_mentions(&o, "corrupt.postcard");
+    let o = insideout(&["inspect", dir.path().join("missing.postcard").to_str().unwrap()]);
+    assert_failure_mentions(&o, "missing.postcard");
+}
+
+#[test]
+fn unwritable_output_directory_fails_at_once_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let blocker = dir.path().join("a-file");
+    fs::write(&blocker, b"not a directory").unwrap();
+    let target = blocker.join("out");
+    let o = insideout(&[
+        "train",
+        "--babble-seconds",
+        "3",
+        "--epochs",
+        "30",
+        "--out",
+        target.to_str().unwrap(),
+    ]);
+    assert_failure_mentions(&o, "a-file");
+    assert!(
+        stderr(&o).contains("--out"),
+        "the message says what to do: {}",
+        stderr(&o)
+    );
+    assert_eq!(names_in(dir.path()), vec!["a-file"]);
+    // The main job checks the directory the same way.
+    let o = insideout(&["--out", target.to_str().unwrap(), "--quiet"]);
+    assert_failure_mentions(&o, "a-file");
+}
+
+#[test]
+fn invalid_arguments_are_refused_with_advice() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = insideout(&["train", "--hidden", "0", "--out", out.to_str().unwrap()]);
+    assert_failure_mentions(&o, "--hidden");
+    let o = insideout(&["train", "--babble-seconds=-1", "--out", out.to_str().unwrap()]);
+    assert_failure_mentions(&o, "--babble-seconds");
+    let o = insideout(&[
+        "simulate",
+        "movement",
+        "wiggle",
+        "--out",
+        dir.path().join("m.csv").to_str().unwrap(),
+    ]);
+    assert_failure_mentions(&o, "angle-sin-stiff-sin");
+    // clap's own usage errors exit with 2.
+    let o = insideout(&["train", "--set", "everything"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!out.exists() || names_in(&out).is_empty());
+}

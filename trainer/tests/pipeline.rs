@@ -1,0 +1,189 @@
+//! The training pipeline as a library, at reduced size (3 s babbling, 30 epochs): train, encode, decode with the
+//! estimator as firmware would, evaluate f32 and f64 on the test movements, write the outputs.
+
+use std::fs;
+
+use estimator::{Model, SensorySet};
+use host_sim::{Movement, PlantParams};
+use trainer::evaluate::{evaluate, EvalData};
+use trainer::lm::LmConfig;
+use trainer::output::is_temporary_file_name;
+use trainer::pipeline::{self, files, JobRequest, TrainRequest};
+
+fn small_request(seed: u64) -> TrainRequest {
+    TrainRequest {
+        sensory_set: SensorySet::BioInspired,
+        hidden: 6,
+        babbling_seconds: 3.0,
+        seed,
+        lm: LmConfig {
+            epochs: 30,
+            ..LmConfig::default()
+        },
+        ..TrainRequest::default()
+    }
+}
+
+#[test]
+fn trained_blob_decodes_in_mcu_storage_and_estimates_identically() {
+    let (babbling, trained) = pipeline::train_model(&small_request(1), &mut |_| {}).unwrap();
+    assert_eq!(babbling.recording.len(), 3001);
+    assert_eq!(trained.split.iter().sum::<usize>(), 3001);
+    assert!(trained.outcome.epochs <= 30);
+
+    // The firmware's default capacity (6 inputs, 32 hidden) holds the bio-inspired 6-6-1 network.
+    let mcu: Model = estimator::decode_expecting(&trained.blob, SensorySet::BioInspired).unwrap();
+    assert_eq!(mcu.provenance.seed, 1);
+    assert_eq!(mcu.provenance.babbling_seconds, 3.0);
+    assert_eq!(mcu.provenance.epochs_run as usize, trained.outcome.epochs);
+    assert_eq!(mcu.provenance.best_epoch as usize, trained.outcome.best_epoch);
+    assert_eq!(
+        mcu.provenance.plant_preset.as_str(),
+        PlantParams::default().preset_name()
+    );
+    assert_eq!(mcu.network.hidden(), 6);
+
+    // Same estimate, bit for bit, from the MCU-sized model and the trainer's host model, on babbling samples.
+    let rec = &babbling.recording;
+    let mut max_f32_f64_rad = 0.0_f64;
+    let mut scratch = vec![0.0; 6];
+    for k in (0..rec.len()).step_by(97) {
+        let x64: Vec<f64> = SensorySet::BioInspired
+            .signals()
+            .iter()
+            .map(|&s| rec.signal(s)[k])
+            .collect();
+        let x32: Vec<f32> = x64.iter().map(|&v| v as f32).collect();
+        let a = mcu.estimate(&x32).unwrap();
+        let b = trained.model.estimate(&x32).unwrap();
+        assert_eq!(a.joint_angle_rad.to_bits(), b.joint_angle_rad.to_bits());
+        let f64_rad = trained.f64_network.estimate_rad(&x64, &mut scratch);
+        max_f32_f64_rad = max_f32_f64_rad.max((f64::from(a.joint_angle_rad) - f64_rad).abs());
+    }
+    // f32 rounding of weights and arithmetic: far below a millidegree on a 3-s, 30-epoch network.
+    assert!(max_f32_f64_rad.to_degrees() < 1e-2, "{max_f32_f64_rad}");
+}
+
+#[test]
+fn same_seed_gives_the_same_blob_and_another_seed_does_not() {
+    let (_, a) = pipeline::train_model(&small_request(2), &mut |_| {}).unwrap();
+    let (_, b) = pipeline::train_model(&small_request(2), &mut |_| {}).unwrap();
+    let (_, c) = pipeline::train_model(&small_request(3), &mut |_| {}).unwrap();
+    assert_eq!(a.blob, b.blob);
+    assert_ne!(a.blob, c.blob);
+}
+
+#[test]
+fn evaluation_scores_all_four_movements_in_degrees() {
+    let (_, trained) = pipeline::train_model(&small_request(5), &mut |_| {}).unwrap();
+    let movements = pipeline::simulate_test_movements(&PlantParams::default(), 0).unwrap();
+    assert_eq!(movements.len(), 4);
+    let scored = pipeline::evaluate_model(&trained.model, Some(&trained.f64_network), &movements).unwrap();
+    let names: Vec<&str> = scored.keys().map(String::as_str).collect();
+    assert_eq!(
+        names,
+        vec![
+            "angle_sin_stiff_sin",
+            "angle_sin_stiff_step",
+            "angle_step_stiff_sin",
+            "angle_step_stiff_step"
+        ]
+    );
+    for m in &movements {
+        let e = &scored[m.movement.name()];
+        assert_eq!(
+            e.report.samples + e.report.excluded_out_of_bounds - m.excluded_out_of_bounds,
+            m.recording.len()
+        );
+        // The metrics are those of the kept per-sample estimates.
+        let mae_deg = e
+            .truth_rad
+            .iter()
+            .zip(&e.estimate_rad)
+            .map(|(t, y)| (t - y).abs())
+            .sum::<f64>()
+            / e.truth_rad.len() as f64;
+        assert!((mae_deg.to_degrees() - e.report.mae_deg).abs() <= 1e-12 * e.report.mae_deg.max(1.0));
+        let f64 = e.report.f64.unwrap();
+        assert_eq!(f64.samples, e.report.samples);
+        assert!((e.report.f32_minus_f64_mae_deg.unwrap() - (e.report.mae_deg - f64.mae_deg)).abs() < 1e-15);
+        assert!((0.0..=1.0).contains(&e.report.extrapolating_fraction));
+    }
+    assert_eq!(
+        scored["angle_sin_stiff_sin"].report.samples, 3000,
+        "SPEC §3.5: the last 3 periods"
+    );
+
+    // Evaluating one recording directly gives the same numbers.
+    let m = movements
+        .iter()
+        .find(|m| m.movement == Movement::AngleSinStiffSin)
+        .unwrap();
+    let data = EvalData::from_recording("direct", SensorySet::BioInspired, &m.recording);
+    let direct = evaluate(&trained.model.network, None, &data).unwrap();
+    assert_eq!(
+        direct.report.mae_deg,
+        scored["angle_sin_stiff_sin"].report.mae_deg
+    );
+    assert!(direct.report.f64.is_none());
+}
+
+#[test]
+fn run_job_writes_outputs_atomically_and_reports_every_parameter() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("nested").join("out");
+    let job = JobRequest {
+        train: small_request(7),
+        movement_seed: 11,
+        out_dir: out.clone(),
+        plots: false,
+    };
+    let mut epochs_seen = 0;
+    let result = pipeline::run_job(&job, &mut |_| epochs_seen += 1).unwrap();
+    assert_eq!(epochs_seen, result.trained.outcome.curve.len());
+    let mut names: Vec<String> = fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, vec![files::MODEL, files::REPORT, files::CURVE_CSV]);
+    assert!(!names.iter().any(|n| is_temporary_file_name(n)));
+    assert_eq!(fs::read(out.join(files::MODEL)).unwrap(), result.trained.blob);
+
+    let report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join(files::REPORT)).unwrap()).unwrap();
+    assert_eq!(report["seed"], 7);
+    assert_eq!(report["movement_seed"], 11);
+    assert_eq!(report["hidden"], 6);
+    assert_eq!(report["plant_preset"], PlantParams::default().preset_name());
+    assert_eq!(report["lm_config"]["epochs"], 30);
+    assert_eq!(report["lm_config"]["min_gradient"], 1e-7);
+    assert_eq!(report["babbling"]["samples"], 3001);
+    assert_eq!(report["training"]["split"].as_array().unwrap().len(), 3);
+    assert_eq!(report["outputs"]["model"], files::MODEL);
+    assert_eq!(report["movements"].as_object().unwrap().len(), 4);
+}
+
+#[test]
+fn bad_requests_fail_before_any_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let job = |train: TrainRequest| JobRequest {
+        train,
+        movement_seed: 0,
+        out_dir: out.clone(),
+        plots: false,
+    };
+    let too_big = TrainRequest {
+        hidden: 1000,
+        ..small_request(0)
+    };
+    let err = pipeline::run_job(&job(too_big), &mut |_| {}).unwrap_err();
+    assert!(err.to_string().contains("--hidden"), "{err}");
+    let no_babbling = TrainRequest {
+        babbling_seconds: f64::NAN,
+        ..small_request(0)
+    };
+    assert!(pipeline::run_job(&job(no_babbling), &mut |_| {}).is_err());
+    assert!(!out.exists());
+}
