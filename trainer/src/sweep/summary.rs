@@ -1,0 +1,311 @@
+//! Merging trial files into the summary table: mean ± population SD of the per-trial metrics (SPEC §6.11, §9.22).
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use estimator::SensorySet;
+use serde::Serialize;
+
+use super::plan::{Experiment, SweepValue, TrialResult};
+
+/// Mean and population standard deviation (ddof 0) of a list of values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MeanSd {
+    /// Arithmetic mean.
+    pub mean: f64,
+    /// Population SD (ddof 0).
+    pub sd: f64,
+}
+
+impl MeanSd {
+    /// Mean ± population SD of `values` (NaN for an empty list).
+    pub fn of(values: &[f64]) -> MeanSd {
+        let n = values.len() as f64;
+        let mean = values.iter().sum::<f64>() / n;
+        let var = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
+        MeanSd { mean, sd: var.sqrt() }
+    }
+}
+
+/// One row of the summary: one experiment value × sensory set × movement.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SummaryRow {
+    /// Experiment.
+    pub experiment: Experiment,
+    /// Parameter value.
+    pub value: SweepValue,
+    /// Its label.
+    pub value_label: String,
+    /// Sensory set (cli name).
+    pub set: String,
+    /// Movement name.
+    pub movement: String,
+    /// Trials merged.
+    pub trials: usize,
+    /// MAE (degrees).
+    pub mae_deg: MeanSd,
+    /// RMSE (degrees).
+    pub rmse_deg: MeanSd,
+    /// Max |error| (degrees).
+    pub max_abs_deg: MeanSd,
+    /// Epochs run.
+    pub epochs: MeanSd,
+    /// Best-validation epoch.
+    pub best_epoch: MeanSd,
+}
+
+fn set_rank(name: &str) -> usize {
+    SensorySet::ALL.iter().position(|s| s.cli_name() == name).unwrap_or(usize::MAX)
+}
+
+/// Groups trials by (value, set, movement), in value order (by axis value), the paper's set order and first-seen
+/// movement order. Duplicate trials (same value label and trial number, e.g. from overlapping shard directories) are
+/// counted once.
+pub fn summarise(trials: &[TrialResult]) -> Vec<SummaryRow> {
+    let mut seen = std::collections::HashSet::new();
+    let mut movement_order: Vec<String> = Vec::new();
+    type Key = (String, String, String);
+    let mut groups: BTreeMap<Key, (Experiment, SweepValue, Vec<[f64; 5]>)> = BTreeMap::new();
+    for trial in trials {
+        if !seen.insert((trial.plan.experiment, trial.value_label.clone(), trial.trial)) {
+            continue;
+        }
+        for network in &trial.networks {
+            for score in &network.movements {
+                if !movement_order.contains(&score.movement) {
+                    movement_order.push(score.movement.clone());
+                }
+                let key = (trial.value_label.clone(), network.set.clone(), score.movement.clone());
+                groups.entry(key).or_insert_with(|| (trial.plan.experiment, trial.value, Vec::new())).2.push([
+                    score.mae_deg,
+                    score.rmse_deg,
+                    score.max_abs_deg,
+                    network.epochs as f64,
+                    network.best_epoch as f64,
+                ]);
+            }
+        }
+    }
+    let mut rows: Vec<SummaryRow> = groups
+        .into_iter()
+        .map(|((value_label, set, movement), (experiment, value, metrics))| {
+            let column = |i: usize| MeanSd::of(&metrics.iter().map(|m| m[i]).collect::<Vec<_>>());
+            SummaryRow {
+                experiment,
+                value,
+                value_label,
+                set,
+                movement,
+                trials: metrics.len(),
+                mae_deg: column(0),
+                rmse_deg: column(1),
+                max_abs_deg: column(2),
+                epochs: column(3),
+                best_epoch: column(4),
+            }
+        })
+        .collect();
+    rows.sort_by(|a, b| {
+        (a.experiment as u8)
+            .cmp(&(b.experiment as u8))
+            .then(a.value.axis_value().total_cmp(&b.value.axis_value()))
+            .then(set_rank(&a.set).cmp(&set_rank(&b.set)))
+            .then(
+                movement_order
+                    .iter()
+                    .position(|m| *m == a.movement)
+                    .cmp(&movement_order.iter().position(|m| *m == b.movement)),
+            )
+    });
+    rows
+}
+
+/// The summary as CSV text (one row per value × set × movement).
+pub fn summary_csv(rows: &[SummaryRow]) -> String {
+    let mut out = String::from(
+        "experiment,value,set,movement,trials,mae_deg_mean,mae_deg_sd,rmse_deg_mean,rmse_deg_sd,\
+         max_abs_deg_mean,max_abs_deg_sd,epochs_mean,best_epoch_mean\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:.1},{:.1}",
+            r.experiment,
+            r.value_label,
+            r.set,
+            r.movement,
+            r.trials,
+            r.mae_deg.mean,
+            r.mae_deg.sd,
+            r.rmse_deg.mean,
+            r.rmse_deg.sd,
+            r.max_abs_deg.mean,
+            r.max_abs_deg.sd,
+            r.epochs.mean,
+            r.best_epoch.mean
+        );
+    }
+    out
+}
+
+/// Formats a value in degrees with 3 significant digits (scientific below 0.01).
+pub fn format_deg(value: f64) -> String {
+    if !value.is_finite() {
+        return "—".to_string();
+    }
+    if value != 0.0 && value.abs() < 0.01 {
+        format!("{value:.2e}")
+    } else {
+        format!("{value:.3}")
+    }
+}
+
+/// The summary as a Markdown table per experiment: rows value × set, one column per movement, `MAE mean ± SD`.
+pub fn summary_markdown(rows: &[SummaryRow]) -> String {
+    let mut out = String::new();
+    let mut experiments: Vec<Experiment> = rows.iter().map(|r| r.experiment).collect();
+    experiments.dedup();
+    for experiment in experiments {
+        let rows: Vec<&SummaryRow> = rows.iter().filter(|r| r.experiment == experiment).collect();
+        let mut movements: Vec<&str> = Vec::new();
+        for r in &rows {
+            if !movements.contains(&r.movement.as_str()) {
+                movements.push(&r.movement);
+            }
+        }
+        let _ = writeln!(out, "### Experiment `{experiment}`: MAE in degrees, mean ± population SD over trials\n");
+        let _ = write!(out, "| value | set | trials |");
+        for m in &movements {
+            let _ = write!(out, " {m} |");
+        }
+        let _ = write!(out, "\n|---|---|---|");
+        for _ in &movements {
+            out.push_str("---|");
+        }
+        out.push('\n');
+        let mut keys: Vec<(String, String)> = Vec::new();
+        for r in &rows {
+            let key = (r.value_label.clone(), r.set.clone());
+            if !keys.contains(&key) {
+                keys.push(key);
+            }
+        }
+        for (value, set) in keys {
+            let cells: Vec<&&SummaryRow> = rows.iter().filter(|r| r.value_label == value && r.set == set).collect();
+            let trials = cells.first().map_or(0, |r| r.trials);
+            let _ = write!(out, "| {value} | {set} | {trials} |");
+            for m in &movements {
+                match cells.iter().find(|r| r.movement == *m) {
+                    Some(r) => {
+                        let _ = write!(out, " {} ± {} |", format_deg(r.mae_deg.mean), format_deg(r.mae_deg.sd));
+                    }
+                    None => out.push_str(" — |"),
+                }
+            }
+            out.push('\n');
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Per-trial rows as CSV text (one row per trial × set × movement), for users' own statistics.
+pub fn trials_csv(trials: &[TrialResult]) -> String {
+    let mut out = String::from(
+        "experiment,value,trial,trial_seed,movement_seed,set,hidden,movement,mae_deg,rmse_deg,max_abs_deg,\
+         extrapolating_fraction,samples,epochs,best_epoch,stop_reason,best_val_mse_rad2,train_seconds\n",
+    );
+    for t in trials {
+        for n in &t.networks {
+            for m in &n.movements {
+                let _ = writeln!(
+                    out,
+                    "{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{},{},{},{},{:e},{:.3}",
+                    t.plan.experiment,
+                    t.value_label,
+                    t.trial,
+                    t.trial_seed,
+                    t.movement_seed,
+                    n.set,
+                    n.hidden,
+                    m.movement,
+                    m.mae_deg,
+                    m.rmse_deg,
+                    m.max_abs_deg,
+                    m.extrapolating_fraction,
+                    m.samples,
+                    n.epochs,
+                    n.best_epoch,
+                    n.stop_reason,
+                    n.best_val_mse,
+                    n.seconds
+                );
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::plan::{MovementScore, NetworkResult, SweepPlan};
+    use super::*;
+
+    fn trial(value: SweepValue, trial: usize, mae: f64) -> TrialResult {
+        let plan = SweepPlan::published(Experiment::Babbling, 1);
+        TrialResult {
+            plan: plan.fingerprint(),
+            value,
+            value_label: value.label(),
+            trial,
+            trial_seed: trial as u64,
+            movement_seed: 0,
+            babbling_retries: 0,
+            networks: vec![NetworkResult {
+                set: "bio".into(),
+                hidden: 15,
+                epochs: 100 + trial,
+                best_epoch: 90,
+                stop_reason: "min_gradient".into(),
+                best_val_mse: 1e-9,
+                seconds: 1.0,
+                movements: vec![MovementScore {
+                    movement: "angle_sin_stiff_sin".into(),
+                    mae_deg: mae,
+                    rmse_deg: 2.0 * mae,
+                    max_abs_deg: 10.0 * mae,
+                    samples: 3000,
+                    extrapolating_fraction: 0.0,
+                }],
+            }],
+            seconds: 1.0,
+            version: "test".into(),
+        }
+    }
+
+    #[test]
+    fn mean_and_population_sd() {
+        let m = MeanSd::of(&[1.0, 3.0]);
+        assert_eq!(m.mean, 2.0);
+        assert_eq!(m.sd, 1.0);
+    }
+
+    #[test]
+    fn summary_groups_by_value_and_counts_duplicates_once() {
+        let v5 = SweepValue::BabblingSeconds(5.0);
+        let v1 = SweepValue::BabblingSeconds(1.0);
+        let trials = vec![trial(v5, 0, 1.0), trial(v5, 1, 3.0), trial(v1, 0, 10.0), trial(v5, 1, 3.0)];
+        let rows = summarise(&trials);
+        assert_eq!(rows.len(), 2);
+        assert_eq!(rows[0].value, v1, "values sorted by axis value");
+        assert_eq!(rows[1].trials, 2);
+        assert_eq!(rows[1].mae_deg.mean, 2.0);
+        assert_eq!(rows[1].mae_deg.sd, 1.0);
+        assert_eq!(rows[1].rmse_deg.mean, 4.0);
+        let md = summary_markdown(&rows);
+        assert!(md.contains("| babble-5s | bio | 2 | 2.000 ± 1.000 |"), "{md}");
+        let csv = summary_csv(&rows);
+        assert_eq!(csv.lines().count(), 3);
+        assert_eq!(trials_csv(&trials).lines().count(), 5);
+    }
+}
