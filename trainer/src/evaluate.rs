@@ -343,3 +343,118 @@ pub fn evaluate(
         estimate_f64_rad: estimate_f64,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 4-input, 2-hidden network (motor-pos-vel set) from fixed weights.
+    fn network() -> HostNetwork {
+        let (input_min, input_max) = ([0.0_f32; 4], [1.0_f32; 4]);
+        let w1 = [0.3, -0.2, 0.1, 0.4, -0.5, 0.25, 0.05, -0.1];
+        let weights = estimator::NetworkWeights {
+            inputs: 4,
+            hidden: 2,
+            input_min: &input_min,
+            input_max: &input_max,
+            target_min_rad: std::f32::consts::FRAC_PI_2,
+            target_max_rad: 3.0 * std::f32::consts::FRAC_PI_2,
+            w1: &w1,
+            b1: &[0.1, -0.2],
+            w2: &[0.7, -0.3],
+            b2: 0.05,
+        };
+        HostNetwork::from_weights(&weights).unwrap()
+    }
+
+    fn table(columns: &[(&str, Vec<f64>)]) -> SignalTable {
+        SignalTable::from_columns(columns.iter().map(|(n, v)| (n.to_string(), v.clone())).collect()).unwrap()
+    }
+
+    fn motor_columns(n: usize) -> Vec<(&'static str, Vec<f64>)> {
+        SensorySet::MotorPosVel
+            .signals()
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                (
+                    s.column_name(),
+                    (0..n).map(|k| ((k + i) % 5) as f64 / 4.0).collect(),
+                )
+            })
+            .collect()
+    }
+
+    #[test]
+    fn missing_column_is_named_with_the_file() {
+        let mut cols = motor_columns(10);
+        cols.remove(2);
+        let t = table(&cols);
+        let err = EvalData::from_table(Path::new("/data/run.csv"), SensorySet::MotorPosVel, &t).unwrap_err();
+        let msg = err.to_string();
+        assert!(
+            msg.contains("/data/run.csv") && msg.contains(Signal::Motor2Angle.column_name()),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn f64_of_the_stored_weights_tracks_f32_closely() {
+        let net = network();
+        let f64_net = F64Network::from_network(&net);
+        let mut cols = motor_columns(50);
+        let truth: Vec<f64> = (0..50).map(|k| std::f64::consts::PI + 0.01 * k as f64).collect();
+        cols.push((JOINT_ANGLE_COLUMN, truth.clone()));
+        let t = table(&cols);
+        let data = EvalData::from_table(Path::new("x.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        let e = evaluate(&net, Some(&f64_net), &data).unwrap();
+        assert_eq!(e.report.samples, 50);
+        assert_eq!(e.report.excluded_out_of_bounds, 0);
+        assert!(e.report.max_abs_f32_f64_difference_deg.unwrap() < 1e-4);
+        let expected = ErrorMetrics::from_rad(&truth, &e.estimate_rad);
+        assert_eq!(e.report.mae_deg, expected.mae_deg);
+        // Inputs inside [0, 1] = the mapminmax range: nothing extrapolates.
+        assert_eq!(e.report.extrapolating_fraction, 0.0);
+    }
+
+    #[test]
+    fn out_of_bounds_samples_are_excluded_and_counted() {
+        let net = network();
+        let mut cols = motor_columns(6);
+        let pi = std::f64::consts::PI;
+        cols.push((
+            JOINT_ANGLE_COLUMN,
+            vec![pi, 1.0, pi, 5.0, std::f64::consts::FRAC_PI_2, pi],
+        ));
+        let t = table(&cols);
+        let data = EvalData::from_table(Path::new("x.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        let e = evaluate(&net, None, &data).unwrap();
+        assert_eq!((e.report.samples, e.report.excluded_out_of_bounds), (4, 2));
+        assert_eq!(e.truth_rad.len(), 4);
+    }
+
+    #[test]
+    fn without_a_true_angle_only_estimates_and_extrapolation_are_known() {
+        let net = network();
+        let mut cols = motor_columns(4);
+        cols[0].1[1] = 3.0; // far outside the babbled [0, 1]
+        let t = table(&cols);
+        let data = EvalData::from_table(Path::new("x.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        let e = evaluate(&net, None, &data).unwrap();
+        assert!(e.report.mae_deg.is_nan());
+        assert_eq!(e.report.extrapolating_fraction, 0.25);
+        assert_eq!(e.estimate_rad.len(), 4);
+        assert_eq!(e.time_s, vec![0.0, 1e-3, 2e-3, 3e-3]);
+    }
+
+    #[test]
+    fn empty_data_is_an_error() {
+        let net = network();
+        let t = table(&motor_columns(0));
+        let data = EvalData::from_table(Path::new("empty.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        assert!(matches!(
+            evaluate(&net, None, &data),
+            Err(EvalError::NoSamples { .. })
+        ));
+    }
+}

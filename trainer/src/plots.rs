@@ -161,7 +161,13 @@ pub fn plot_training_curve(path: &Path, curve: &[CurvePoint], best_epoch: usize)
         });
     }
     let (y_lo, y_hi) = (lo / 2.0, hi * 2.0);
-    let last_epoch = curve.iter().map(|p| p.epoch).max().unwrap_or(1).max(2);
+    let first_epoch = curve.iter().map(|p| p.epoch).min().unwrap_or(0);
+    let last_epoch = curve
+        .iter()
+        .map(|p| p.epoch)
+        .max()
+        .unwrap_or(1)
+        .max(first_epoch + 1);
     let series = |f: fn(&CurvePoint) -> f64| -> Vec<(f64, f64)> {
         curve
             .iter()
@@ -181,7 +187,8 @@ pub fn plot_training_curve(path: &Path, curve: &[CurvePoint], best_epoch: usize)
                 .x_label_area_size(45)
                 .y_label_area_size(90);
         }
-        let mut chart = builder.build_cartesian_2d(1.0..last_epoch as f64, (y_lo..y_hi).log_scale())?;
+        let mut chart =
+            builder.build_cartesian_2d(first_epoch as f64..last_epoch as f64, (y_lo..y_hi).log_scale())?;
         let mut mesh = chart.configure_mesh();
         if with_text {
             mesh.x_desc("epoch")
@@ -260,7 +267,7 @@ pub fn plot_movement(
         root.fill(&WHITE)?;
         let (upper, lower) = root.split_vertically(PLOT_SIZE.1 * 3 / 5);
         let mut builder = ChartBuilder::on(&upper);
-        builder.margin(15);
+        builder.margin(15).margin_left(25);
         if with_text {
             builder
                 .caption(title, ("sans-serif", 26))
@@ -294,7 +301,7 @@ pub fn plot_movement(
         }
 
         let mut builder = ChartBuilder::on(&lower);
-        builder.margin(15);
+        builder.margin(15).margin_left(25);
         if with_text {
             builder.x_label_area_size(45).y_label_area_size(95);
         }
