@@ -57,6 +57,17 @@ pub struct LieTerms {
     pub l2hs: f64,
     /// Decoupling matrix Q, row-major: `[x1'''' ; S''] = [L4 ; L2hs] + Q·τ`.
     pub q: [[f64; 2]; 2],
+    /// The drift f(X) = Ẋ at τ = 0 (SPEC §1.4), reused by the Euler step.
+    pub drift: State,
+}
+
+/// The controller's output at one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Control {
+    /// Motor torques `[τ1, τ2]`, N·m.
+    pub torque_nm: [f64; 2],
+    /// Ẋ = f(X) + g·τ, the state derivative under these torques (for the Euler step).
+    pub derivative: State,
 }
 
 /// The feedback-linearising controller for one plant.
@@ -64,12 +75,20 @@ pub struct LieTerms {
 pub struct FblController {
     plant: Plant,
     gains: FblGains,
+    inv_joint_inertia: f64,
+    inv_motor_inertia: f64,
 }
 
 impl FblController {
     /// A controller for `plant` with `gains`.
     pub fn new(plant: Plant, gains: FblGains) -> Self {
-        FblController { plant, gains }
+        let p = plant.params();
+        FblController {
+            plant,
+            gains,
+            inv_joint_inertia: 1.0 / p.joint_inertia_kg_m2,
+            inv_motor_inertia: 1.0 / p.motor_inertia_kg_m2,
+        }
     }
 
     /// The Lie derivatives and decoupling matrix at `x` (with `tendons = plant.tendons(x)`). Derivatives of the
@@ -79,8 +98,8 @@ impl FblController {
         let p = self.plant.params();
         let (rj, rm) = (p.joint_moment_arm_m, p.motor_moment_arm_m);
         let (kt, bt) = (p.tendon_stiffness_coeff_n, p.tendon_shape_coeff_per_m);
-        let inv_i = 1.0 / p.joint_inertia_kg_m2;
-        let inv_j = 1.0 / p.motor_inertia_kg_m2;
+        let inv_i = self.inv_joint_inertia;
+        let inv_j = self.inv_motor_inertia;
         let g = self.plant.gravity_torque_nm();
         let [e1, e2] = tendons.exp_factor;
         let [t1, t2] = tendons.tension_n;
@@ -136,6 +155,7 @@ impl FblController {
             lhs,
             l2hs,
             q,
+            drift: [f1, f2, f3, f4, f5, f6],
         }
     }
 
@@ -151,6 +171,13 @@ impl FblController {
         tendons: &Tendons,
         r: &ReferenceSample,
     ) -> Result<[f64; 2], SlackTendon> {
+        self.control(x, tendons, r).map(|c| c.torque_nm)
+    }
+
+    /// The torques of [`FblController::torques`] and the state derivative they produce, `f(X) + g·τ` with
+    /// `g = [0, 0, 0, 1/J_m, 0, 1/J_m]` (SPEC §1.5), from one evaluation of the drift.
+    #[inline]
+    pub fn control(&self, x: &State, tendons: &Tendons, r: &ReferenceSample) -> Result<Control, SlackTendon> {
         if tendons.exp_factor[0] <= 0.0 {
             return Err(SlackTendon { tendon: 1 });
         }
@@ -166,7 +193,14 @@ impl FblController {
         let vs = s[2] + ks1 * (s[1] - t.lhs) + ks0 * (s[0] - t.stiffness);
         let (b1, b2) = (v0 - t.l4, vs - t.l2hs);
         let [[q11, q12], [q21, q22]] = t.q;
-        let det = q11 * q22 - q12 * q21;
-        Ok([(q22 * b1 - q12 * b2) / det, (q11 * b2 - q21 * b1) / det])
+        let inv_det = 1.0 / (q11 * q22 - q12 * q21);
+        let torque_nm = [(q22 * b1 - q12 * b2) * inv_det, (q11 * b2 - q21 * b1) * inv_det];
+        let mut derivative = t.drift;
+        derivative[3] += torque_nm[0] * self.inv_motor_inertia;
+        derivative[5] += torque_nm[1] * self.inv_motor_inertia;
+        Ok(Control {
+            torque_nm,
+            derivative,
+        })
     }
 }

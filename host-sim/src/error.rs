@@ -147,6 +147,11 @@ pub enum TableError {
         /// The column's name.
         column: String,
     },
+    /// A required column is absent.
+    MissingColumn {
+        /// The column's name.
+        column: String,
+    },
     /// A column's length differs from the table's.
     LengthMismatch {
         /// The column's name.
@@ -197,6 +202,7 @@ impl fmt::Display for TableError {
                     path.display()
                 )
             }
+            TableError::MissingColumn { column } => write!(f, "missing column {column}"),
             TableError::LengthMismatch {
                 column,
                 expected,

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::controller::{FblController, FblGains, ReferenceSample, SlackTendon};
 use crate::error::SimError;
-use crate::integrate::{check_finite, step, Integrator};
+use crate::integrate::{check_finite, Integrator};
 use crate::plant::{MotorDampingPreset, Plant, PlantParams, State, TendonPreset, Tendons};
 use crate::signals::{RawSamples, Recording};
 use crate::trajectory::{
@@ -355,7 +355,10 @@ impl MovementReference {
     /// The reference at sample `k` (time `k·dt`).
     #[inline]
     pub fn at(&self, k: usize) -> ReferenceSample {
-        self.at_time(k as f64 * self.dt_s)
+        ReferenceSample {
+            angle_rad: self.angle.eval_sample(k),
+            stiffness_nm_per_rad: self.stiffness.eval_sample(k),
+        }
     }
 
     /// The reference at time `t_s` (between samples too: the RK4 stages use it).
@@ -419,14 +422,15 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
     for k in 0..n {
         let r = reference.at(k);
         let tendons = plant.tendons(&x);
-        let u = controller
-            .torques(&x, &tendons, &r)
+        let control = controller
+            .control(&x, &tendons, &r)
             .map_err(|slack| SimError::SlackTendon {
                 movement,
                 tendon: slack.tendon,
                 step: k,
                 time_s: k as f64 * dt,
             })?;
+        let u = control.torque_nm;
         if k >= trim {
             let stiffness = plant.joint_stiffness_nm_per_rad(&tendons);
             max_angle_error = max_angle_error.max((x[0] - r.angle_rad[0]).abs());
@@ -447,7 +451,7 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
         }
         if k + 1 < n {
             let next = match config.integrator {
-                Integrator::Euler => step(&plant, Integrator::Euler, &x, &tendons, u, dt),
+                Integrator::Euler => core::array::from_fn(|i| x[i] + dt * control.derivative[i]),
                 Integrator::Rk4 => closed_loop_rk4(&plant, &controller, &reference, &x, &tendons, u, k, dt)
                     .map_err(|(slack, t)| SimError::SlackTendon {
                     movement,
@@ -480,7 +484,11 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
         .iter()
         .map(|&a| (lb..=ub).contains(&a))
         .collect();
-    let excluded_out_of_bounds = recording.retain(&keep);
+    let excluded_out_of_bounds = if keep.iter().all(|&k| k) {
+        0
+    } else {
+        recording.retain(&keep)
+    };
     Ok(MovementRun {
         recording,
         excluded_out_of_bounds,

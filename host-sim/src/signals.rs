@@ -3,6 +3,7 @@
 
 use estimator::{Signal, JOINT_ANGLE_COLUMN};
 
+use crate::error::TableError;
 use crate::table::SignalTable;
 
 /// CSV column of the time since the start of the run, s.
@@ -191,6 +192,53 @@ impl Recording {
             d.iter_mut().for_each(filter);
         }
         before - self.len()
+    }
+
+    /// Writes [`Recording::to_table`] as CSV to `path` (atomically; see [`SignalTable::write_csv`]).
+    pub fn write_csv(&self, path: impl AsRef<std::path::Path>) -> Result<(), TableError> {
+        self.to_table().write_csv(path)
+    }
+
+    /// A recording from a table written by [`Recording::to_table`] (or `insideout simulate`). Needs `time_s`,
+    /// `joint_angle_rad` and the twelve signal columns; the velocity, torque and stiffness columns default to
+    /// zeros when absent, the reference columns to none.
+    pub fn from_table(table: &SignalTable) -> Result<Recording, TableError> {
+        let need = |name: &str| {
+            table
+                .column(name)
+                .map(<[f64]>::to_vec)
+                .ok_or_else(|| TableError::MissingColumn {
+                    column: name.to_string(),
+                })
+        };
+        let optional = |name: &str| {
+            table
+                .column(name)
+                .map_or_else(|| vec![0.0; table.len()], <[f64]>::to_vec)
+        };
+        let mut signals: [Vec<f64>; 12] = Default::default();
+        for (slot, signal) in signals.iter_mut().zip(Signal::ALL) {
+            *slot = need(signal.column_name())?;
+        }
+        let desired = match (
+            table.column(DESIRED_JOINT_ANGLE_COLUMN),
+            table.column(DESIRED_JOINT_STIFFNESS_COLUMN),
+        ) {
+            (Some(a), Some(s)) => Some([a.to_vec(), s.to_vec()]),
+            _ => None,
+        };
+        Ok(Recording {
+            time_s: need(TIME_COLUMN)?,
+            joint_angle_rad: need(JOINT_ANGLE_COLUMN)?,
+            joint_velocity_rad_per_s: optional(JOINT_VELOCITY_COLUMN),
+            signals,
+            torque_nm: [
+                optional(MOTOR_TORQUE_COLUMNS[0]),
+                optional(MOTOR_TORQUE_COLUMNS[1]),
+            ],
+            joint_stiffness_nm_per_rad: optional(JOINT_STIFFNESS_COLUMN),
+            desired,
+        })
     }
 
     /// The recording as a named-column table: `time_s`, `joint_angle_rad`, `joint_velocity_rad_per_s`, the twelve

@@ -91,11 +91,30 @@ impl BlendedSinusoid {
     /// `D − T_f/2` and `D + T_f/2`.
     #[inline]
     pub fn eval(&self, t_s: f64) -> [f64; 5] {
+        let piece = if !at_or_after(t_s, self.dt_s, self.blend_start) {
+            0
+        } else if !at_or_after(t_s, self.dt_s, self.blend_end) {
+            1
+        } else {
+            2
+        };
+        self.eval_piece(piece, t_s)
+    }
+
+    /// [`BlendedSinusoid::eval`] at sample `k` (time `k·dt`), choosing the piece by integer comparison.
+    #[inline]
+    pub fn eval_sample(&self, k: usize) -> [f64; 5] {
+        let piece = usize::from(k >= self.blend_start) + usize::from(k >= self.blend_end);
+        self.eval_piece(piece, k as f64 * self.dt_s)
+    }
+
+    #[inline]
+    fn eval_piece(&self, piece: usize, t_s: f64) -> [f64; 5] {
         let omega = 2.0 * PI * self.frequency_hz;
         let (c, a) = (self.center, self.amplitude);
-        if !at_or_after(t_s, self.dt_s, self.blend_start) {
+        if piece == 0 {
             [c, 0.0, 0.0, 0.0, 0.0]
-        } else if !at_or_after(t_s, self.dt_s, self.blend_end) {
+        } else if piece == 1 {
             // x1d = c + (A·K/ω)(1 − cos(ω(t − D + T_f/2))), K = πf / sin(πf·T_f) (SPEC §3.2).
             let gain = a * PI * self.frequency_hz / (PI * self.frequency_hz * self.blend_s).sin();
             let (sin, cos) = (omega * (t_s - self.delay_s + self.blend_s / 2.0)).sin_cos();
@@ -151,7 +170,18 @@ impl CosineStiffness {
     /// Value and first two derivatives at time `t_s`.
     #[inline]
     pub fn eval(&self, t_s: f64) -> [f64; 3] {
-        if !at_or_after(t_s, self.dt_s, self.start) {
+        self.eval_piece(at_or_after(t_s, self.dt_s, self.start), t_s)
+    }
+
+    /// [`CosineStiffness::eval`] at sample `k` (time `k·dt`).
+    #[inline]
+    pub fn eval_sample(&self, k: usize) -> [f64; 3] {
+        self.eval_piece(k >= self.start, k as f64 * self.dt_s)
+    }
+
+    #[inline]
+    fn eval_piece(&self, started: bool, t_s: f64) -> [f64; 3] {
+        if !started {
             return [self.lo, 0.0, 0.0];
         }
         let omega = 2.0 * PI * self.frequency_hz;
@@ -225,10 +255,36 @@ impl PointToPoint {
         if in_segment >= transition - SAMPLE_TOLERANCE {
             return [y_f, 0.0, 0.0, 0.0, 0.0];
         }
+        self.transition(j, in_segment / transition)
+    }
+
+    /// [`PointToPoint::eval`] at sample `k` (time `k·dt`), in integer arithmetic.
+    #[inline]
+    pub fn eval_sample(&self, k: usize) -> [f64; 5] {
+        if k < self.first_start || self.targets.is_empty() {
+            return [self.initial, 0.0, 0.0, 0.0, 0.0];
+        }
+        let offset = k - self.first_start;
+        let step = self.step_samples.max(1);
+        let j = offset / step;
+        if j >= self.targets.len() {
+            return [self.targets[self.targets.len() - 1], 0.0, 0.0, 0.0, 0.0];
+        }
+        let in_segment = offset - j * step;
+        if in_segment >= self.transition_samples {
+            return [self.targets[j], 0.0, 0.0, 0.0, 0.0];
+        }
+        self.transition(j, in_segment as f64 / self.transition_samples as f64)
+    }
+
+    /// Segment `j`'s transition at phase σ ∈ [0, 1).
+    #[inline]
+    fn transition(&self, j: usize, sigma: f64) -> [f64; 5] {
+        let y_f = self.targets[j];
         let y_i = if j == 0 { self.initial } else { self.targets[j - 1] };
         let delta = y_f - y_i;
-        let p = smoothstep_c4(in_segment / transition);
-        let inv_t = 1.0 / (transition * self.dt_s);
+        let p = smoothstep_c4(sigma);
+        let inv_t = 1.0 / (self.transition_samples as f64 * self.dt_s);
         [
             y_i + delta * p[0],
             delta * p[1] * inv_t,
@@ -257,6 +313,15 @@ impl AngleReference {
             AngleReference::PointToPoint(p) => p.eval(t_s),
         }
     }
+
+    /// [`AngleReference::eval`] at sample `k`.
+    #[inline]
+    pub fn eval_sample(&self, k: usize) -> [f64; 5] {
+        match self {
+            AngleReference::Sinusoid(s) => s.eval_sample(k),
+            AngleReference::PointToPoint(p) => p.eval_sample(k),
+        }
+    }
 }
 
 /// The joint-stiffness reference of a movement.
@@ -276,6 +341,18 @@ impl StiffnessReference {
             StiffnessReference::Cosine(c) => c.eval(t_s),
             StiffnessReference::PointToPoint(p) => {
                 let v = p.eval(t_s);
+                [v[0], v[1], v[2]]
+            }
+        }
+    }
+
+    /// [`StiffnessReference::eval`] at sample `k`.
+    #[inline]
+    pub fn eval_sample(&self, k: usize) -> [f64; 3] {
+        match self {
+            StiffnessReference::Cosine(c) => c.eval_sample(k),
+            StiffnessReference::PointToPoint(p) => {
+                let v = p.eval_sample(k);
                 [v[0], v[1], v[2]]
             }
         }

@@ -170,3 +170,23 @@ fn writing_rejects_non_finite_values_and_ragged_columns() {
         .all(|(a, b)| a.to_bits() == b.to_bits()));
     fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_recording_reads_back_from_its_csv_and_missing_signals_are_named() {
+    let dir = scratch_dir("recording");
+    let path = dir.join("r.csv");
+    let run = simulate_movement(&MovementConfig::main(Movement::AngleSinStiffSin, 2)).unwrap();
+    run.recording.write_csv(&path).unwrap();
+    let back = host_sim::Recording::from_table(&SignalTable::read_csv(&path).unwrap()).unwrap();
+    assert_eq!(back, run.recording);
+    let partial = SignalTable::from_columns(vec![
+        ("time_s".into(), vec![0.0]),
+        (JOINT_ANGLE_COLUMN.into(), vec![3.0]),
+    ])
+    .unwrap();
+    match host_sim::Recording::from_table(&partial) {
+        Err(TableError::MissingColumn { column }) => assert_eq!(column, Signal::Motor1Angle.column_name()),
+        other => panic!("expected MissingColumn, got {other:?}"),
+    }
+    fs::remove_dir_all(&dir).unwrap();
+}
