@@ -52,12 +52,19 @@ fn main() -> Result<(), SimError> {
             MovementConfig::very_high_stiffness(m, 0),
         ));
     }
+    for m in Movement::ALL {
+        let config = MovementConfig {
+            integrator: host_sim::Integrator::Rk4,
+            ..MovementConfig::main(m, 0)
+        };
+        configs.push((format!("rk4 closed loop {}", m.name()), config));
+    }
     println!("movements (seed 0): n / trim / scored (excluded), max|x1−x1d| °, max|S−Sd| N·m/rad, tension N, torque N·m");
     for (label, config) in configs {
         let t0 = Instant::now();
         match simulate_movement(&config) {
             Ok(run) => println!(
-                "  {label:<34} {} / {} / {} ({}), {:.3}°, {:.3}, [{:.0}, {:.0}], [{:.2}, {:.2}]  ({:.0} ms)",
+                "  {label:<40} {} / {} / {} ({}), {:.3e}°, {:.3e}, [{:.0}, {:.0}], [{:.2}, {:.2}]  ({:.0} ms)",
                 run.simulated_samples,
                 run.trimmed_samples,
                 run.recording.len(),
@@ -70,7 +77,7 @@ fn main() -> Result<(), SimError> {
                 run.torque_range_nm.1,
                 t0.elapsed().as_secs_f64() * 1e3
             ),
-            Err(e) => println!("  {label:<34} ERROR {e}"),
+            Err(e) => println!("  {label:<40} ERROR {e}"),
         }
     }
     Ok(())
