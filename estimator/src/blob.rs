@@ -8,13 +8,11 @@
 //! before the last four bytes, then the body field by field (sensory set, dimensions against the set and the
 //! storage capacity, every array length, every value finite, every range non-empty), and that nothing is left over.
 
-use serde::de::DeserializeOwned;
-
 use crate::crc::crc32;
 use crate::error::BlobError;
 use crate::model::{check_input_count, Model};
 use crate::network::{finite, range_gain, Network};
-use crate::provenance::Provenance;
+use crate::provenance::{ascii_label, Provenance, StopReason};
 use crate::sensory::SensorySet;
 
 /// The four magic bytes every weight blob starts with.
@@ -266,33 +264,100 @@ impl Sink for HeaderSink {
     fn w2(&mut self, _j: usize, _v: f32) {}
 }
 
-/// Reads postcard values one after another from a byte slice.
+/// Reads postcard's wire format (LEB128 varints, little-endian f32, raw u8) one value after another.
+///
+/// Hand-written rather than `postcard::take_from_bytes`, which costs ≈ 1 KiB more flash through serde's generic
+/// machinery; it accepts exactly what postcard 1.x accepts for these types (a test decodes the body with postcard
+/// itself and compares).
 struct Reader<'a> {
     rest: &'a [u8],
 }
 
 impl Reader<'_> {
-    fn take<T: DeserializeOwned>(&mut self, field: &'static str) -> Result<T, BlobError> {
-        match postcard::take_from_bytes::<T>(self.rest) {
-            Ok((value, rest)) => {
-                self.rest = rest;
-                Ok(value)
-            }
-            Err(postcard::Error::DeserializeUnexpectedEnd) => Err(BlobError::Truncated),
-            Err(_) => Err(BlobError::Malformed { field }),
-        }
+    /// One raw byte (postcard's `u8`).
+    fn u8(&mut self) -> Result<u8, BlobError> {
+        let (&byte, rest) = self.rest.split_first().ok_or(BlobError::Truncated)?;
+        self.rest = rest;
+        Ok(byte)
     }
 
-    /// A varint (postcard's `u32`, the same bytes as a sequence length) as a usize.
+    /// An unsigned LEB128 varint of at most `BITS` bits (postcard's `u32` for 32, `u64` for 64): 7 bits per byte,
+    /// least significant first, high bit set on every byte but the last; longer than ⌈BITS/7⌉ bytes, or bits set
+    /// beyond `BITS` in the last byte, is malformed.
+    fn varint_bits<const BITS: u32>(&mut self, field: &'static str) -> Result<u64, BlobError> {
+        let max_bytes = BITS.div_ceil(7);
+        let mut value = 0_u64;
+        for i in 0..max_bytes {
+            let byte = self.u8()?;
+            value |= u64::from(byte & 0x7F) << (7 * i);
+            if byte & 0x80 == 0 {
+                let last_bits = BITS - 7 * (max_bytes - 1);
+                if i == max_bytes - 1 && u32::from(byte) >> last_bits != 0 {
+                    return Err(BlobError::Malformed { field });
+                }
+                return Ok(value);
+            }
+        }
+        Err(BlobError::Malformed { field })
+    }
+
+    /// A 32-bit varint (postcard's `u32`, and the same bytes as a sequence length) as a usize.
     fn varint(&mut self, field: &'static str) -> Result<usize, BlobError> {
-        let v: u32 = self.take(field)?;
+        let v = self.varint_bits::<32>(field)?;
         usize::try_from(v).map_err(|_| BlobError::Malformed { field })
+    }
+
+    /// A 32-bit varint as a u32.
+    fn u32(&mut self, field: &'static str) -> Result<u32, BlobError> {
+        // At most 32 bits by construction.
+        Ok(self.varint_bits::<32>(field)? as u32)
+    }
+
+    /// An f32 of any value: four bytes, little-endian IEEE-754.
+    fn raw_f32(&mut self) -> Result<f32, BlobError> {
+        let (bytes, rest) = self.rest.split_first_chunk::<4>().ok_or(BlobError::Truncated)?;
+        self.rest = rest;
+        Ok(f32::from_le_bytes(*bytes))
     }
 
     /// A finite f32.
     fn f32(&mut self, field: &'static str, index: usize) -> Result<f32, BlobError> {
-        let v: f32 = self.take(field)?;
+        let v = self.raw_f32()?;
         finite(field, index, v)
+    }
+
+    /// The provenance, field by field in declaration order (what postcard's derived encoding writes).
+    fn provenance(&mut self) -> Result<Provenance, BlobError> {
+        let seed = self.varint_bits::<64>("provenance.seed")?;
+        let babbling_seconds = self.raw_f32()?;
+        let len = self.varint("provenance.plant_preset")?;
+        let (label, rest) = self.rest.split_at_checked(len).ok_or(BlobError::Truncated)?;
+        self.rest = rest;
+        let plant_preset = ascii_label(label).ok_or(BlobError::Malformed {
+            field: "provenance.plant_preset",
+        })?;
+        let training_mse_rad2 = self.raw_f32()?;
+        let validation_mse_rad2 = self.raw_f32()?;
+        let test_mse_rad2 = self.raw_f32()?;
+        let epochs_run = self.u32("provenance.epochs_run")?;
+        let best_epoch = self.u32("provenance.best_epoch")?;
+        let code = self.u32("provenance.stop_reason")?;
+        let stop_reason = StopReason::from_code(code).ok_or(BlobError::Malformed {
+            field: "provenance.stop_reason",
+        })?;
+        let training_mode = self.u8()?;
+        Ok(Provenance {
+            seed,
+            babbling_seconds,
+            plant_preset,
+            training_mse_rad2,
+            validation_mse_rad2,
+            test_mse_rad2,
+            epochs_run,
+            best_epoch,
+            stop_reason,
+            training_mode,
+        })
     }
 
     /// A sequence length prefix that must equal `expected`.
@@ -312,7 +377,7 @@ impl Reader<'_> {
 /// Parses the postcard body (everything between the version byte and the CRC), in the order of `BLOB.md`.
 fn parse_body(body: &[u8], expected: Option<SensorySet>, sink: &mut impl Sink) -> Result<Body, BlobError> {
     let mut r = Reader { rest: body };
-    let code: u8 = r.take("sensory_set")?;
+    let code = r.u8()?;
     let sensory_set = SensorySet::from_code(code).ok_or(BlobError::UnknownSensorySet { code })?;
     if let Some(expected) = expected {
         if expected != sensory_set {
@@ -370,7 +435,7 @@ fn parse_body(body: &[u8], expected: Option<SensorySet>, sink: &mut impl Sink) -
         sink.w2(j, v);
     }
     let b2 = r.f32("b2", 0)?;
-    let provenance: Provenance = r.take("provenance")?;
+    let provenance = r.provenance()?;
     if !r.rest.is_empty() {
         return Err(BlobError::TrailingBytes { count: r.rest.len() });
     }
@@ -528,6 +593,7 @@ mod encoder {
     ) -> Result<usize, BlobError> {
         check_input_count(sensory_set, weights.inputs)?;
         weights.validate()?;
+        provenance.validate()?;
         let parts = Parts {
             inputs: weights.inputs,
             hidden: weights.hidden,
@@ -550,6 +616,7 @@ mod encoder {
     ) -> Result<usize, BlobError> {
         let net = &model.network;
         check_input_count(model.sensory_set, net.inputs)?;
+        model.provenance.validate()?;
         let inputs = net.inputs;
         let parts = Parts {
             inputs,

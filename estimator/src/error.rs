@@ -84,6 +84,8 @@ pub enum BlobError {
     },
     /// The plant-preset label of the provenance is longer than [`crate::PLANT_PRESET_CAPACITY`] bytes.
     LabelTooLong,
+    /// The plant-preset label of the provenance holds a character that is not printable ASCII.
+    InvalidLabel,
     /// The output buffer given to the encoder is too small.
     BufferTooSmall {
         /// Bytes the blob needs (at most; see [`crate::blob::max_encoded_len`]).
@@ -129,6 +131,7 @@ impl fmt::Display for BlobError {
             BlobError::LabelTooLong => {
                 write!(f, "plant-preset label is longer than {} bytes", crate::PLANT_PRESET_CAPACITY)
             }
+            BlobError::InvalidLabel => write!(f, "plant-preset label is not printable ASCII"),
             BlobError::BufferTooSmall { needed, available } => {
                 write!(f, "output buffer holds {available} bytes, the blob needs up to {needed}")
             }

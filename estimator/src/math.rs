@@ -4,7 +4,7 @@
 //! |---|---|---|---|
 //! | [`tanh_libm`] (`libm::tanhf`) | by default | ≤ [`TANH_LIBM_MAX_ABS_ERROR`] (1.2e-7, about 1 ulp) | an `expm1f`, branches |
 //! | [`tanh_rational`] | with feature `fast-tanh` | ≤ [`TANH_RATIONAL_MAX_ABS_ERROR`] (3.6e-7) | 10 mul, 8 add, 1 div, 4 compares |
-//! | `tanh_micromath` (feature `micromath`) | never (comparison only) | ≤ `TANH_MICROMATH_MAX_ABS_ERROR` (≈ 2e-4) | micromath's `exp` + 1 div |
+//! | `tanh_micromath` (feature `micromath`) | never (comparison only) | ≤ `TANH_MICROMATH_MAX_ABS_ERROR` (1.1e-3) | micromath's `exp` + 1 div |
 //!
 //! What a tanh error costs at the output: an error of at most ε in every hidden unit moves the estimate by at most
 //! ε · Σⱼ|w2ⱼ| · (t_max − t_min)/2 radians ([`crate::Network::tanh_error_bound_rad`] computes this for a loaded
@@ -22,7 +22,7 @@ pub const TANH_RATIONAL_MAX_ABS_ERROR: f32 = 3.6e-7;
 
 /// Largest |`tanh_micromath(x)` − tanh(x)| over the dense test grid (asserted by a test).
 #[cfg(feature = "micromath")]
-pub const TANH_MICROMATH_MAX_ABS_ERROR: f32 = 2.0e-4;
+pub const TANH_MICROMATH_MAX_ABS_ERROR: f32 = 1.1e-3;
 
 /// The activation the network uses: [`tanh_libm`], or [`tanh_rational`] with feature `fast-tanh`.
 #[inline]

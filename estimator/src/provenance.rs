@@ -7,7 +7,7 @@ use crate::error::BlobError;
 /// Most bytes of UTF-8 in [`Provenance::plant_preset`].
 pub const PLANT_PRESET_CAPACITY: usize = 16;
 
-/// The plant-preset label: a short UTF-8 string of at most [`PLANT_PRESET_CAPACITY`] bytes.
+/// The plant-preset label: at most [`PLANT_PRESET_CAPACITY`] printable ASCII characters (0x20–0x7E).
 pub type PlantPresetLabel = heapless::String<PLANT_PRESET_CAPACITY>;
 
 /// How Levenberg–Marquardt training stopped (SPEC §6.8). Stored as one byte (its code) in the blob.
@@ -30,14 +30,15 @@ pub enum StopReason {
 }
 
 /// Provenance of a trained network (blob format version 1). Every field is fixed-size, so it costs the same in any
-/// build; in the blob it takes 28–53 bytes.
+/// build; in the blob it takes 22–55 bytes. The label is ASCII so that a decoder needs no UTF-8 tables.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Provenance {
     /// The trial's seed: babbling, data division and initialisation all derive from it (SPEC §9.4, §9.23).
     pub seed: u64,
     /// Duration of the motor babbling the network was trained on (s; SPEC §4).
     pub babbling_seconds: f32,
-    /// The plant preset the babbling ran on, e.g. `low` or `kT1_bm2` (SPEC §9.19); at most 16 bytes.
+    /// The plant preset the babbling ran on, e.g. `low` or `kT1_bm2` (SPEC §9.19); at most 16 printable ASCII
+    /// characters (the encoder refuses others with [`BlobError::InvalidLabel`]).
     pub plant_preset: PlantPresetLabel,
     /// Final MSE on the training samples (rad²; SPEC §6.5).
     pub training_mse_rad2: f32,
@@ -56,11 +57,66 @@ pub struct Provenance {
     pub training_mode: u8,
 }
 
+impl StopReason {
+    /// The one-byte code of this reason in a weight blob (stable; see `BLOB.md`).
+    pub const fn code(self) -> u8 {
+        match self {
+            StopReason::Unknown => 0,
+            StopReason::EpochLimit => 1,
+            StopReason::Goal => 2,
+            StopReason::MinGradient => 3,
+            StopReason::MuMax => 4,
+            StopReason::ValidationFail => 5,
+        }
+    }
+
+    /// The reason with blob code `code`, if any.
+    pub const fn from_code(code: u32) -> Option<StopReason> {
+        match code {
+            0 => Some(StopReason::Unknown),
+            1 => Some(StopReason::EpochLimit),
+            2 => Some(StopReason::Goal),
+            3 => Some(StopReason::MinGradient),
+            4 => Some(StopReason::MuMax),
+            5 => Some(StopReason::ValidationFail),
+            _ => None,
+        }
+    }
+}
+
+/// Whether `byte` may appear in a plant-preset label (printable ASCII).
+const fn is_label_byte(byte: u8) -> bool {
+    matches!(byte, 0x20..=0x7E)
+}
+
+/// `bytes` as a label, if they are at most 16 printable ASCII bytes (no UTF-8 tables needed to check that).
+pub(crate) fn ascii_label(bytes: &[u8]) -> Option<PlantPresetLabel> {
+    let mut out = PlantPresetLabel::new();
+    for &byte in bytes {
+        if !is_label_byte(byte) {
+            return None;
+        }
+        out.push(char::from(byte)).ok()?;
+    }
+    Some(out)
+}
+
 impl Provenance {
-    /// A plant-preset label from `label`; [`BlobError::LabelTooLong`] if it exceeds [`PLANT_PRESET_CAPACITY`] bytes.
+    /// A plant-preset label from `label`: [`BlobError::LabelTooLong`] beyond [`PLANT_PRESET_CAPACITY`] bytes,
+    /// [`BlobError::InvalidLabel`] for anything but printable ASCII.
     pub fn preset_label(label: &str) -> Result<PlantPresetLabel, BlobError> {
-        let mut out = PlantPresetLabel::new();
-        out.push_str(label).map_err(|()| BlobError::LabelTooLong)?;
-        Ok(out)
+        if label.len() > PLANT_PRESET_CAPACITY {
+            return Err(BlobError::LabelTooLong);
+        }
+        ascii_label(label.as_bytes()).ok_or(BlobError::InvalidLabel)
+    }
+
+    /// [`BlobError::InvalidLabel`] unless the plant-preset label is printable ASCII (what the encoder checks).
+    pub fn validate(&self) -> Result<(), BlobError> {
+        if self.plant_preset.bytes().all(is_label_byte) {
+            Ok(())
+        } else {
+            Err(BlobError::InvalidLabel)
+        }
     }
 }
