@@ -79,12 +79,22 @@ impl fmt::Display for SimError {
                 attempts,
                 slack_rejections,
                 range_rejections,
-            } => write!(
-                f,
-                "motor babbling: all {attempts} attempts were rejected ({slack_rejections} because a tendon \
-                 went more than 2 cm slack, {range_rejections} because the link did not come within 5° of \
-                 both hard stops); use a longer duration or more retries"
-            ),
+            } => {
+                write!(
+                    f,
+                    "motor babbling: all {attempts} attempts were rejected ({slack_rejections} because a tendon \
+                     went more than 2 cm slack, {range_rejections} because the link did not come within 5° of \
+                     both hard stops); "
+                )?;
+                if *range_rejections == 0 {
+                    write!(
+                        f,
+                        "stiff tendons oscillate at 1 ms: babble with sub_steps_per_sample = 50 (20 µs)"
+                    )
+                } else {
+                    write!(f, "use a longer duration or more retries")
+                }
+            }
         }
     }
 }

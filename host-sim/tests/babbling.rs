@@ -301,3 +301,38 @@ fn each_invalid_babbling_setting_is_rejected_by_name() {
         }
     }
 }
+
+#[test]
+fn stiff_tendons_need_sub_steps_and_the_error_says_so() {
+    use host_sim::{MotorDampingPreset, TendonPreset};
+    let plant = PlantParams::with_presets(TendonPreset::VeryHigh, MotorDampingPreset::Nominal);
+    let coarse = BabblingConfig {
+        duration_s: 5.0,
+        plant,
+        max_retries: 2,
+        ..BabblingConfig::default()
+    };
+    let err = babble(&coarse).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SimError::BabblingRetriesExhausted {
+                range_rejections: 0,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    assert!(err.to_string().contains("sub_steps_per_sample = 50"));
+    let fine = BabblingConfig {
+        sub_steps_per_sample: 50,
+        ..coarse
+    };
+    let b = babble(&fine).unwrap();
+    assert_eq!(b.recording.len(), 5001);
+    assert!(b
+        .recording
+        .signal(Signal::Tendon1Tension)
+        .iter()
+        .all(|t| t.is_finite() && *t < 5000.0));
+}
