@@ -1,1 +1,766 @@
-//! (being written: LM core)
+//! Levenberg–Marquardt training in f64 (SPEC §6.7–6.8, decisions §9.17).
+//!
+//! # The algorithm
+//! J is the Jacobian of the network output, in rad, with respect to every parameter, one row per training sample
+//! (SPEC §6.8: the rows of [`Mlp::jacobian_row`] times (t_max − t_min)/2), and e = t − y the training errors in rad.
+//! Each epoch solves (JᵀJ + μD)·δ = Jᵀe by Cholesky (nalgebra), tries w + δ and accepts it if the training MSE
+//! drops; a failed factorisation counts as a rejected step. JᵀJ and Jᵀe are sums over the training samples (§9.17).
+//!
+//! The record of epoch k describes the weights after k accepted steps (epoch 0 = the initial weights), with their
+//! training, validation and test MSE (rad²), the μ that the next step starts from, and the gradient.
+//! Stops, checked in this order after each record: training MSE ≤ goal, k = epoch limit, gradient < min_grad,
+//! μ > μ_max, validation failures ≥ max_fail (a failure is a validation MSE that does not improve on the best,
+//! ties included); and μ > μ_max while retrying a step (the weights are then unchanged and no record is added).
+//! The network ends with the weights of the best-validation epoch.
+//!
+//! # Modes
+//! - [`LmMode::TrainLm`] is MATLAB `trainlm` (identity damping; μ ← max(μ·0.1, 1e‑20) on success, μ ← 10μ on
+//!   failure).
+//! - [`LmMode::Fast`] uses Nielsen's damping update (Madsen, Nielsen & Tingleff 2004, §3.2): with the gain ratio
+//!   ρ = (actual SSE decrease)/(decrease predicted by the linear model), μ ← μ·max(1/3, 1 − (2ρ − 1)³) and ν = 2 on
+//!   success, μ ← μ·ν and ν ← 2ν on failure; the damping matrix is chosen by [`LmConfig::fast_damping`].
+//!
+//! # Performance
+//! The training set is cut into [`CHUNKS`] fixed chunks (so results do not depend on the thread count), each
+//! processed by one rayon task: it builds blocks of [`BLOCK_ROWS`] Jacobian rows and adds their upper-triangular
+//! part of JᵀJ with a GEMM (nalgebra → matrixmultiply), panel by panel; the chunks' sums are then added. The hidden
+//! activations of the accepted trial step are cached, so the Jacobian pass of the next epoch evaluates no tanh.
+
+use std::fmt;
+use std::time::Instant;
+
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector};
+use rayon::prelude::*;
+
+use crate::data::TrainingData;
+use crate::network::{hidden_layer, jacobian_row_from_hidden, output_from_hidden, Mlp};
+
+/// Fixed number of chunks the training set is cut into for parallel accumulation.
+pub const CHUNKS: usize = 4;
+/// Jacobian rows per GEMM block.
+pub const BLOCK_ROWS: usize = 256;
+/// Width of a row panel of the upper triangle of JᵀJ.
+const PANEL: usize = 32;
+/// Lower bound of μ in `trainlm` (SPEC §6.8).
+pub const MU_FLOOR: f64 = 1e-20;
+
+/// Which damping update the Levenberg–Marquardt loop uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LmMode {
+    /// MATLAB `trainlm` (SPEC §6.7–6.8), for parity with the paper.
+    #[default]
+    TrainLm,
+    /// Nielsen's damping update (Madsen–Nielsen–Tingleff 2004), fewer epochs for the same validation error.
+    Fast,
+}
+
+/// The damping matrix D of the fast mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FastDamping {
+    /// D = I (as `trainlm`).
+    Identity,
+    /// D = diag(JᵀJ) (Marquardt's scaling; each diagonal entry floored at 1e-12 · its largest entry).
+    #[default]
+    Marquardt,
+}
+
+/// How the gradient tested against `min_gradient` is normalised (SPEC §9.17).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum GradientNorm {
+    /// 2‖Jᵀe‖ / N_train, the per-sample mean as in MATLAB (default, §9.17).
+    #[default]
+    PerSampleMean,
+    /// 2‖Jᵀe‖, the un-normalised sum (option, §9.17).
+    Sum,
+}
+
+/// Settings of [`train`]; `Default` is `trainlm` with the paper's settings (SPEC §6.7).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LmConfig {
+    /// Damping update.
+    pub mode: LmMode,
+    /// Epoch limit (SPEC §6.7: 10 000).
+    pub epochs: usize,
+    /// Initial μ (SPEC §6.7: 1e-3).
+    pub mu_initial: f64,
+    /// `trainlm`: factor of μ after an accepted step (SPEC §6.7: 0.1).
+    pub mu_decrease: f64,
+    /// `trainlm`: factor of μ after a rejected step (SPEC §6.7: 10).
+    pub mu_increase: f64,
+    /// Stop when μ exceeds this (SPEC §6.7: 1e10).
+    pub mu_max: f64,
+    /// Stop after this many epochs in a row without a validation improvement (SPEC §6.7: 6).
+    pub max_validation_failures: usize,
+    /// Stop when the gradient falls below this (SPEC §6.7: 1e-7).
+    pub min_gradient: f64,
+    /// Stop when the training MSE (rad²) is at or below this (SPEC §6.7: goal 0).
+    pub goal_mse_rad2: f64,
+    /// Normalisation of the gradient.
+    pub gradient_norm: GradientNorm,
+    /// Damping matrix of [`LmMode::Fast`] (ignored by `trainlm`).
+    pub fast_damping: FastDamping,
+    /// Worker threads: `None` uses rayon's global pool, `Some(1)` runs on the calling thread.
+    pub threads: Option<usize>,
+}
+
+impl Default for LmConfig {
+    fn default() -> Self {
+        LmConfig {
+            mode: LmMode::TrainLm,
+            epochs: 10_000,
+            mu_initial: 1e-3,
+            mu_decrease: 0.1,
+            mu_increase: 10.0,
+            mu_max: 1e10,
+            max_validation_failures: 6,
+            min_gradient: 1e-7,
+            goal_mse_rad2: 0.0,
+            gradient_norm: GradientNorm::PerSampleMean,
+            fast_damping: FastDamping::Marquardt,
+            threads: None,
+        }
+    }
+}
+
+/// Why training stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    /// The epoch limit was reached.
+    EpochLimit,
+    /// The gradient fell below `min_gradient`.
+    MinGradient,
+    /// μ exceeded `mu_max`.
+    MuMax,
+    /// The validation MSE failed to improve `max_validation_failures` times in a row.
+    ValidationFailures,
+    /// The training MSE reached the goal.
+    Goal,
+}
+
+impl StopReason {
+    /// Stable snake_case name (for report.json).
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            StopReason::EpochLimit => "epoch_limit",
+            StopReason::MinGradient => "min_gradient",
+            StopReason::MuMax => "mu_max",
+            StopReason::ValidationFailures => "validation_failures",
+            StopReason::Goal => "goal",
+        }
+    }
+}
+
+impl fmt::Display for StopReason {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            StopReason::EpochLimit => "epoch limit reached",
+            StopReason::MinGradient => "minimum gradient reached",
+            StopReason::MuMax => "maximum mu reached",
+            StopReason::ValidationFailures => "validation stop",
+            StopReason::Goal => "performance goal met",
+        })
+    }
+}
+
+/// One epoch of the training curve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpochRecord {
+    /// Accepted steps so far (0 = initial weights).
+    pub epoch: usize,
+    /// Training MSE (rad²).
+    pub train_mse_rad2: f64,
+    /// Validation MSE (rad²).
+    pub validation_mse_rad2: f64,
+    /// Test MSE (rad²).
+    pub test_mse_rad2: f64,
+    /// μ the next step starts from.
+    pub mu: f64,
+    /// Gradient as selected by [`LmConfig::gradient_norm`].
+    pub gradient: f64,
+}
+
+/// The result of [`train`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainOutcome {
+    /// Epochs run (index of the last record).
+    pub epochs: usize,
+    /// Epoch of the best validation MSE (its weights are returned).
+    pub best_epoch: usize,
+    /// Why training stopped.
+    pub stop_reason: StopReason,
+    /// Best validation MSE (rad²).
+    pub best_validation_mse_rad2: f64,
+    /// Training MSE at the best epoch (rad²).
+    pub train_mse_rad2_at_best: f64,
+    /// Test MSE at the best epoch (rad²).
+    pub test_mse_rad2_at_best: f64,
+    /// Every epoch's record.
+    pub curve: Vec<EpochRecord>,
+    /// Wall time of the training (s).
+    pub seconds: f64,
+}
+
+/// Errors of [`train`].
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum TrainError {
+    /// The network's input count differs from the data's.
+    InputMismatch {
+        /// Inputs of the network.
+        network: usize,
+        /// Inputs of the data.
+        data: usize,
+    },
+    /// The network's parameter vector has the wrong length.
+    ParamCount {
+        /// Expected length.
+        expected: usize,
+        /// Actual length.
+        actual: usize,
+    },
+    /// A setting is out of range.
+    InvalidConfig(&'static str),
+    /// A network weight is not finite before training.
+    NonFiniteWeights,
+    /// The fit diverged: an MSE or JᵀJ became non-finite.
+    Diverged {
+        /// Epoch at which it happened.
+        epoch: usize,
+        /// Training MSE then (rad²).
+        train_mse_rad2: f64,
+        /// Validation MSE then (rad²).
+        validation_mse_rad2: f64,
+    },
+    /// The worker thread pool could not be built.
+    ThreadPool(String),
+}
+
+impl fmt::Display for TrainError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TrainError::InputMismatch { network, data } => {
+                write!(f, "the network has {network} inputs but the data has {data}")
+            }
+            TrainError::ParamCount { expected, actual } => {
+                write!(
+                    f,
+                    "the network should have {expected} parameters but has {actual}"
+                )
+            }
+            TrainError::InvalidConfig(what) => write!(f, "invalid training setting: {what}"),
+            TrainError::NonFiniteWeights => write!(f, "the initial network weights are not all finite"),
+            TrainError::Diverged {
+                epoch,
+                train_mse_rad2,
+                validation_mse_rad2,
+            } => write!(
+                f,
+                "training diverged at epoch {epoch} (training MSE {train_mse_rad2} rad², validation MSE \
+                 {validation_mse_rad2} rad²)"
+            ),
+            TrainError::ThreadPool(e) => write!(f, "cannot build the training thread pool: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for TrainError {}
+
+/// The μ update rule, separated from the training loop so it can be followed step by step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Damping {
+    mode: LmMode,
+    mu: f64,
+    nu: f64,
+    mu_decrease: f64,
+    mu_increase: f64,
+    mu_max: f64,
+}
+
+impl Damping {
+    /// The rule selected by `config`, starting at `config.mu_initial`.
+    pub fn new(config: &LmConfig) -> Self {
+        Damping {
+            mode: config.mode,
+            mu: config.mu_initial,
+            nu: 2.0,
+            mu_decrease: config.mu_decrease,
+            mu_increase: config.mu_increase,
+            mu_max: config.mu_max,
+        }
+    }
+
+    /// Current μ.
+    pub fn mu(&self) -> f64 {
+        self.mu
+    }
+
+    /// After an accepted step with gain ratio ρ (actual / predicted decrease; ignored by `trainlm`).
+    pub fn accept(&mut self, gain_ratio: f64) {
+        match self.mode {
+            LmMode::TrainLm => self.mu = (self.mu * self.mu_decrease).max(MU_FLOOR), // SPEC §6.8
+            LmMode::Fast => {
+                let rho = if gain_ratio.is_finite() { gain_ratio } else { 0.0 };
+                let factor = (1.0 - (2.0 * rho - 1.0).powi(3)).max(1.0 / 3.0);
+                self.mu = (self.mu * factor).max(MU_FLOOR);
+                self.nu = 2.0;
+            }
+        }
+    }
+
+    /// After a rejected step (the MSE did not drop, or JᵀJ + μD could not be factorised).
+    pub fn reject(&mut self) {
+        match self.mode {
+            LmMode::TrainLm => self.mu *= self.mu_increase, // SPEC §6.8
+            LmMode::Fast => {
+                self.mu *= self.nu;
+                self.nu *= 2.0;
+            }
+        }
+    }
+
+    /// μ > μ_max: no more retries.
+    pub fn exhausted(&self) -> bool {
+        self.mu > self.mu_max
+    }
+}
+
+/// A data set gathered contiguously: inputs row-major n × R, normalised targets.
+struct Set {
+    x: Vec<f64>,
+    t: Vec<f64>,
+}
+
+impl Set {
+    fn gather(data: &TrainingData, indices: &[usize]) -> Set {
+        let r = data.input_count();
+        let mut x = Vec::with_capacity(indices.len() * r);
+        let mut t = Vec::with_capacity(indices.len());
+        for &k in indices {
+            x.extend_from_slice(data.sample(k));
+            t.push(data.targets_normalised()[k]);
+        }
+        Set { x, t }
+    }
+
+    fn len(&self) -> usize {
+        self.t.len()
+    }
+}
+
+/// Per-chunk buffers, allocated once per training.
+struct Chunk {
+    start: usize,
+    len: usize,
+    jblock: Vec<f64>,
+    jtj: DMatrix<f64>,
+    jte: Vec<f64>,
+    sse: f64,
+    hidden: Vec<f64>,
+    hidden_trial: Vec<f64>,
+}
+
+enum Exec {
+    Sequential,
+    Global,
+    Pool(rayon::ThreadPool),
+}
+
+impl Exec {
+    fn new(threads: Option<usize>) -> Result<Exec, TrainError> {
+        match threads {
+            None => Ok(Exec::Global),
+            Some(0) => Err(TrainError::InvalidConfig("threads must be ≥ 1")),
+            Some(1) => Ok(Exec::Sequential),
+            Some(n) => rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map(Exec::Pool)
+                .map_err(|e| TrainError::ThreadPool(e.to_string())),
+        }
+    }
+
+    fn for_each<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync + Send) {
+        match self {
+            Exec::Sequential => items.iter_mut().for_each(f),
+            Exec::Global => items.par_iter_mut().for_each(f),
+            Exec::Pool(pool) => pool.install(|| items.par_iter_mut().for_each(f)),
+        }
+    }
+
+    fn join<A: Send, B: Send>(&self, a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
+        match self {
+            Exec::Sequential => (a(), b()),
+            Exec::Global => rayon::join(a, b),
+            Exec::Pool(pool) => pool.install(|| rayon::join(a, b)),
+        }
+    }
+}
+
+/// The numerical engine: sums JᵀJ, Jᵀe and SSE over the training set, and evaluates trial weights.
+pub struct Engine {
+    inputs: usize,
+    hidden: usize,
+    params: usize,
+    scale_rad: f64,
+    train: Set,
+    validation: Set,
+    test: Set,
+    chunks: Vec<Chunk>,
+    exec: Exec,
+    /// JᵀJ (upper triangle valid, column-major P × P).
+    jtj: DMatrix<f64>,
+    /// Jᵀe (P).
+    jte: Vec<f64>,
+}
+
+impl Engine {
+    /// Buffers for a network of `hidden` units on `data`, with `threads` as in [`LmConfig::threads`].
+    pub fn new(data: &TrainingData, hidden: usize, threads: Option<usize>) -> Result<Engine, TrainError> {
+        let inputs = data.input_count();
+        let params = Mlp::param_count_for(inputs, hidden);
+        let split = data.split();
+        let train = Set::gather(data, &split.train);
+        let n = train.len();
+        let chunks = (0..CHUNKS)
+            .map(|c| {
+                let start = n * c / CHUNKS;
+                let len = n * (c + 1) / CHUNKS - start;
+                Chunk {
+                    start,
+                    len,
+                    jblock: vec![0.0; BLOCK_ROWS * params],
+                    jtj: DMatrix::zeros(params, params),
+                    jte: vec![0.0; params],
+                    sse: 0.0,
+                    hidden: vec![0.0; len * hidden],
+                    hidden_trial: vec![0.0; len * hidden],
+                }
+            })
+            .collect();
+        Ok(Engine {
+            inputs,
+            hidden,
+            params,
+            scale_rad: data.target_half_range_rad(),
+            train,
+            validation: Set::gather(data, &split.validation),
+            test: Set::gather(data, &split.test),
+            chunks,
+            exec: Exec::new(threads)?,
+            jtj: DMatrix::zeros(params, params),
+            jte: vec![0.0; params],
+        })
+    }
+
+    /// Number of training samples.
+    pub fn train_len(&self) -> usize {
+        self.train.len()
+    }
+
+    /// Training SSE (rad²) of `params`; caches the hidden activations as the trial's.
+    pub fn trial_sse(&mut self, params: &[f64]) -> f64 {
+        let (r, h, s) = (self.inputs, self.hidden, self.scale_rad);
+        let train = &self.train;
+        self.exec.for_each(&mut self.chunks, |c| {
+            let mut sse = 0.0;
+            for k in 0..c.len {
+                let n = c.start + k;
+                let hk = &mut c.hidden_trial[k * h..(k + 1) * h];
+                hidden_layer(params, r, h, &train.x[n * r..(n + 1) * r], hk);
+                let e = s * (train.t[n] - output_from_hidden(params, r, h, hk));
+                sse += e * e;
+            }
+            c.sse = sse;
+        });
+        self.chunks.iter().map(|c| c.sse).sum()
+    }
+
+    /// Makes the last trial's hidden activations the current ones (after accepting its weights).
+    pub fn accept_trial(&mut self) {
+        for c in &mut self.chunks {
+            std::mem::swap(&mut c.hidden, &mut c.hidden_trial);
+        }
+    }
+
+    /// Sums JᵀJ, Jᵀe and the SSE (rad²) at `params`, which must be the weights of the current hidden cache
+    /// (the last accepted trial). Returns the SSE.
+    pub fn accumulate(&mut self, params: &[f64]) -> f64 {
+        let (r, h, p, s) = (self.inputs, self.hidden, self.params, self.scale_rad);
+        let train = &self.train;
+        self.exec.for_each(&mut self.chunks, |c| {
+            c.jtj.fill(0.0);
+            c.jte.fill(0.0);
+            let mut sse = 0.0;
+            let mut k0 = 0;
+            while k0 < c.len {
+                let rows = BLOCK_ROWS.min(c.len - k0);
+                for b in 0..rows {
+                    let k = k0 + b;
+                    let n = c.start + k;
+                    let row = &mut c.jblock[b * p..(b + 1) * p];
+                    let y = jacobian_row_from_hidden(
+                        params,
+                        r,
+                        h,
+                        &train.x[n * r..(n + 1) * r],
+                        &c.hidden[k * h..(k + 1) * h],
+                        s,
+                        row,
+                    );
+                    let e = s * (train.t[n] - y);
+                    sse += e * e;
+                    for (g, &j) in c.jte.iter_mut().zip(row.iter()) {
+                        *g += j * e;
+                    }
+                }
+                add_upper_jtj(&c.jblock[..rows * p], rows, p, &mut c.jtj);
+                k0 += rows;
+            }
+            c.sse = sse;
+        });
+        self.jtj.fill(0.0);
+        self.jte.fill(0.0);
+        let mut sse = 0.0;
+        for c in &self.chunks {
+            self.jtj += &c.jtj;
+            for (g, &v) in self.jte.iter_mut().zip(&c.jte) {
+                *g += v;
+            }
+            sse += c.sse;
+        }
+        sse
+    }
+
+    /// JᵀJ from the last [`accumulate`](Self::accumulate) (upper triangle valid).
+    pub fn jtj_upper(&self) -> &DMatrix<f64> {
+        &self.jtj
+    }
+
+    /// Jᵀe from the last [`accumulate`](Self::accumulate).
+    pub fn jte(&self) -> &[f64] {
+        &self.jte
+    }
+
+    /// Validation and test SSE (rad²) of `params`.
+    pub fn validation_test_sse(&self, params: &[f64]) -> (f64, f64) {
+        let (r, h, s) = (self.inputs, self.hidden, self.scale_rad);
+        let sse = |set: &Set| {
+            let mut hk = vec![0.0; h];
+            let mut sse = 0.0;
+            for n in 0..set.len() {
+                hidden_layer(params, r, h, &set.x[n * r..(n + 1) * r], &mut hk);
+                let e = s * (set.t[n] - output_from_hidden(params, r, h, &hk));
+                sse += e * e;
+            }
+            sse
+        };
+        self.exec.join(|| sse(&self.validation), || sse(&self.test))
+    }
+
+    /// Solves (JᵀJ + μD)·δ = Jᵀe by Cholesky; `None` if the matrix is not positive definite.
+    /// `diagonal` holds D's diagonal (`None`: identity).
+    pub fn solve(&self, mu: f64, diagonal: Option<&[f64]>) -> Option<DVector<f64>> {
+        let p = self.params;
+        let mut m = DMatrix::zeros(p, p);
+        for q in 0..p {
+            for i in 0..=q {
+                let v = self.jtj[(i, q)];
+                m[(i, q)] = v;
+                m[(q, i)] = v;
+            }
+            m[(q, q)] += mu * diagonal.map_or(1.0, |d| d[q]);
+        }
+        let chol = m.cholesky()?;
+        let mut delta = DVector::from_column_slice(&self.jte);
+        chol.solve_mut(&mut delta);
+        delta.iter().all(|v| v.is_finite()).then_some(delta)
+    }
+}
+
+/// Adds the upper triangle (by row panels) of JᵀJ of a block of `rows` row-major Jacobian rows to `jtj`.
+fn add_upper_jtj(block: &[f64], rows: usize, p: usize, jtj: &mut DMatrix<f64>) {
+    // Jᵀ (P × rows) is the block read column-major; J (rows × P) the block read with row stride P.
+    let jt = DMatrixView::from_slice(block, p, rows);
+    let j = DMatrixView::from_slice_with_strides(block, rows, p, p, 1);
+    let mut p0 = 0;
+    while p0 < p {
+        let width = PANEL.min(p - p0);
+        let mut c: DMatrixViewMut<f64> = jtj.view_mut((p0, p0), (width, p - p0));
+        c.gemm(1.0, &jt.rows(p0, width), &j.columns(p0, p - p0), 1.0);
+        p0 += width;
+    }
+}
+
+fn gradient_of(jte: &[f64], n_train: usize, norm: GradientNorm) -> f64 {
+    let g = 2.0 * jte.iter().map(|v| v * v).sum::<f64>().sqrt();
+    match norm {
+        GradientNorm::PerSampleMean => g / n_train as f64, // SPEC §9.17
+        GradientNorm::Sum => g,
+    }
+}
+
+fn validate_config(config: &LmConfig) -> Result<(), TrainError> {
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if !positive(config.mu_initial) {
+        return Err(TrainError::InvalidConfig("mu_initial must be finite and > 0"));
+    }
+    if !(positive(config.mu_decrease) && config.mu_decrease < 1.0) {
+        return Err(TrainError::InvalidConfig("mu_decrease must be in (0, 1)"));
+    }
+    if !(config.mu_increase.is_finite() && config.mu_increase > 1.0) {
+        return Err(TrainError::InvalidConfig("mu_increase must be finite and > 1"));
+    }
+    if config.mu_max.is_nan() {
+        return Err(TrainError::InvalidConfig("mu_max must not be NaN"));
+    }
+    if config.min_gradient.is_nan() || config.goal_mse_rad2.is_nan() {
+        return Err(TrainError::InvalidConfig("min_gradient and goal must not be NaN"));
+    }
+    Ok(())
+}
+
+/// Trains `net` on `data` by Levenberg–Marquardt; `net` ends holding the best-validation weights.
+///
+/// `on_epoch` is called with each epoch's record (epoch 0 = the initial weights) as soon as it is known.
+pub fn train(
+    net: &mut Mlp,
+    data: &TrainingData,
+    config: &LmConfig,
+    on_epoch: &mut dyn FnMut(&EpochRecord),
+) -> Result<TrainOutcome, TrainError> {
+    let started = Instant::now();
+    validate_config(config)?;
+    if net.inputs != data.input_count() {
+        return Err(TrainError::InputMismatch {
+            network: net.inputs,
+            data: data.input_count(),
+        });
+    }
+    if net.params.len() != net.param_count() {
+        return Err(TrainError::ParamCount {
+            expected: net.param_count(),
+            actual: net.params.len(),
+        });
+    }
+    if !net.params.iter().all(|v| v.is_finite()) {
+        return Err(TrainError::NonFiniteWeights);
+    }
+    let mut engine = Engine::new(data, net.hidden, config.threads)?;
+    let n_train = engine.train_len();
+    let n_val = data.split().validation.len();
+    let n_test = data.split().test.len();
+    let p = net.param_count();
+
+    let mut params = net.params.clone();
+    let mut trial = vec![0.0; p];
+    let mut damping = Damping::new(config);
+    let mut diagonal = vec![1.0; p];
+    let mut best = params.clone();
+    let mut best_record: Option<EpochRecord> = None;
+    let mut failures = 0usize;
+    let mut curve = Vec::new();
+
+    engine.trial_sse(&params);
+    engine.accept_trial();
+    let mut epoch = 0usize;
+    let stop_reason = loop {
+        let sse = engine.accumulate(&params);
+        let (val_sse, test_sse) = engine.validation_test_sse(&params);
+        let record = EpochRecord {
+            epoch,
+            train_mse_rad2: sse / n_train as f64,
+            validation_mse_rad2: val_sse / n_val as f64,
+            test_mse_rad2: test_sse / n_test as f64,
+            mu: damping.mu(),
+            gradient: gradient_of(engine.jte(), n_train, config.gradient_norm),
+        };
+        let jtj_finite = engine.jtj_upper().iter().all(|v| v.is_finite());
+        if !(record.train_mse_rad2.is_finite() && record.validation_mse_rad2.is_finite() && jtj_finite) {
+            return Err(TrainError::Diverged {
+                epoch,
+                train_mse_rad2: record.train_mse_rad2,
+                validation_mse_rad2: record.validation_mse_rad2,
+            });
+        }
+        match best_record {
+            Some(b) if record.validation_mse_rad2 >= b.validation_mse_rad2 => failures += 1,
+            _ => {
+                best.copy_from_slice(&params);
+                best_record = Some(record);
+                failures = 0;
+            }
+        }
+        on_epoch(&record);
+        curve.push(record);
+
+        if record.train_mse_rad2 <= config.goal_mse_rad2 {
+            break StopReason::Goal;
+        }
+        if epoch >= config.epochs {
+            break StopReason::EpochLimit;
+        }
+        if record.gradient < config.min_gradient {
+            break StopReason::MinGradient;
+        }
+        if damping.exhausted() {
+            break StopReason::MuMax;
+        }
+        if failures >= config.max_validation_failures {
+            break StopReason::ValidationFailures;
+        }
+
+        if config.mode == LmMode::Fast && config.fast_damping == FastDamping::Marquardt {
+            let jtj = engine.jtj_upper();
+            let largest = (0..p).map(|i| jtj[(i, i)]).fold(0.0f64, f64::max);
+            let floor = (largest * 1e-12).max(f64::MIN_POSITIVE);
+            for (i, d) in diagonal.iter_mut().enumerate() {
+                *d = jtj[(i, i)].max(floor);
+            }
+        }
+        let d = (config.mode == LmMode::Fast && config.fast_damping == FastDamping::Marquardt)
+            .then_some(diagonal.as_slice());
+        let accepted = loop {
+            let mu = damping.mu();
+            if let Some(delta) = engine.solve(mu, d) {
+                for ((t, &w), &dw) in trial.iter_mut().zip(&params).zip(delta.iter()) {
+                    *t = w + dw;
+                }
+                let trial_sse = engine.trial_sse(&trial);
+                if trial_sse < sse {
+                    // Predicted decrease of the linear model: δᵀ(Jᵀe + μDδ).
+                    let predicted: f64 = delta
+                        .iter()
+                        .zip(engine.jte())
+                        .enumerate()
+                        .map(|(i, (&dw, &g))| dw * (g + mu * d.map_or(1.0, |d| d[i]) * dw))
+                        .sum();
+                    damping.accept((sse - trial_sse) / predicted);
+                    break true;
+                }
+            }
+            damping.reject();
+            if damping.exhausted() {
+                break false;
+            }
+        };
+        if !accepted {
+            break StopReason::MuMax;
+        }
+        std::mem::swap(&mut params, &mut trial);
+        engine.accept_trial();
+        epoch += 1;
+    };
+
+    let best_record = best_record.expect("epoch 0 is always recorded");
+    net.params.copy_from_slice(&best);
+    Ok(TrainOutcome {
+        epochs: epoch,
+        best_epoch: best_record.epoch,
+        stop_reason,
+        best_validation_mse_rad2: best_record.validation_mse_rad2,
+        train_mse_rad2_at_best: best_record.train_mse_rad2,
+        test_mse_rad2_at_best: best_record.test_mse_rad2,
+        curve,
+        seconds: started.elapsed().as_secs_f64(),
+    })
+}
