@@ -37,8 +37,23 @@ cargo build -p estimator --release --locked --target thumbv7em-none-eabihf --all
 
 step "firmware build"
 cargo build -p firmware-example --release --locked --target thumbv7em-none-eabihf
+firmware_elf="${CARGO_TARGET_DIR:-$PWD/target}/thumbv7em-none-eabihf/release/firmware-example"
+# The hil tests (in `cargo test --workspace` below) run exactly this build.
+export INSIDEOUT_FIRMWARE_ELF="$firmware_elf"
 
-step "cargo test --workspace"
+step "firmware size (informational; budgets: 32 KiB flash, 8 KiB RAM, enforced by memory.x)"
+llvm_size="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin/llvm-size"
+if [ -x "$llvm_size" ]; then
+  "$llvm_size" -A "$firmware_elf" | grep -E '^(section|\.vector_table|\.text|\.rodata|\.data|\.bss|\.uninit) '
+else
+  echo "llvm-size not found (rustup component add llvm-tools)"
+fi
+
+step "firmware self-test under QEMU (erased blob region; exit code 0 expected)"
+timeout 60 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none -serial null \
+  -semihosting-config enable=on,target=native,arg=firmware-example,arg=self-test -kernel "$firmware_elf"
+
+step "cargo test --workspace (includes the hil tests: the firmware under QEMU)"
 cargo test --workspace --locked
 
 step "done"

@@ -1,0 +1,129 @@
+//! Finding and decoding the weight blob in its flash region.
+//!
+//! A blob (`estimator::blob`, layout in the estimator's `BLOB.md`) carries no length field: it is magic, version,
+//! body, then the CRC-32 of everything before the CRC. It is flashed as-is at the start of the region, and the rest
+//! of the region is whatever erased flash reads as. So the firmware finds the blob's end by its CRC: the blob is the
+//! shortest prefix of the region that ends with the CRC-32 of the bytes before it and decodes. A wrong magic or
+//! version is reported as such; a region where no prefix ends with its own CRC is [`BlobFault::NoCrcMatch`] (a
+//! corrupt or truncated blob); a prefix whose CRC matches but whose content is refused gets the estimator's own
+//! error.
+
+use estimator::blob::{CRC_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC};
+use estimator::Model;
+
+use crate::protocol::BlobFault;
+
+/// The reflected IEEE CRC-32 polynomial (the estimator's blob CRC: zlib's CRC-32).
+const CRC32_POLY_REFLECTED: u32 = 0xEDB8_8320;
+
+/// Feeds one byte into a running (not yet inverted) CRC-32 register.
+fn crc32_update(register: u32, byte: u8) -> u32 {
+    let mut crc = register ^ u32::from(byte);
+    for _ in 0..8 {
+        let mask = (crc & 1).wrapping_neg();
+        crc = (crc >> 1) ^ (CRC32_POLY_REFLECTED & mask);
+    }
+    crc
+}
+
+/// Lengths `n` (shortest first) such that `region[..n]` ends with the CRC-32 of `region[..n - 4]`.
+pub fn crc_candidates(region: &[u8]) -> impl Iterator<Item = usize> + '_ {
+    let mut register = 0xFFFF_FFFF_u32;
+    let mut covered = 0usize;
+    core::iter::from_fn(move || {
+        while covered + CRC_LEN <= region.len() {
+            let n = covered + CRC_LEN;
+            let matches = covered >= HEADER_LEN
+                && region.get(covered..n).is_some_and(|stored| {
+                    stored
+                        .iter()
+                        .rev()
+                        .fold(0u32, |acc, &b| (acc << 8) | u32::from(b))
+                        == !register
+                });
+            register = crc32_update(register, region[covered]);
+            covered += 1;
+            if matches {
+                return Some(n);
+            }
+        }
+        None
+    })
+}
+
+/// Decodes the weight blob at the start of `region` (see the module docs for how its end is found).
+pub fn decode_region<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+    region: &[u8],
+) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobFault> {
+    // Magic and version come first: a region that is no blob at all says so (checked here with the estimator's
+    // constants rather than by a decode, which would need a second model's worth of stack).
+    if region.get(..MAGIC.len()) != Some(&MAGIC[..]) {
+        return Err(BlobFault::BadMagic);
+    }
+    match region.get(MAGIC.len()) {
+        Some(&FORMAT_VERSION) => {}
+        Some(&found) => return Err(BlobFault::UnsupportedVersion { found }),
+        None => return Err(BlobFault::Truncated),
+    }
+    let mut first_error = None;
+    for len in crc_candidates(region) {
+        match estimator::decode::<MAX_INPUTS, MAX_HIDDEN>(&region[..len]) {
+            Ok(model) => return Ok(model),
+            Err(e) => {
+                first_error.get_or_insert(e);
+            }
+        }
+    }
+    Err(first_error.map_or(BlobFault::NoCrcMatch, BlobFault::from))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crc_register_matches_the_estimators_crc32() {
+        let bytes = b"123456789";
+        let register = bytes.iter().fold(0xFFFF_FFFF, |r, &b| crc32_update(r, b));
+        assert_eq!(!register, estimator::crc32(bytes));
+        assert_eq!(!register, 0xCBF4_3926);
+    }
+
+    #[test]
+    fn candidates_are_the_prefixes_that_end_in_their_crc() {
+        let mut region = std::vec::Vec::from(*b"IOWB\x01payload");
+        let crc = estimator::crc32(&region);
+        region.extend_from_slice(&crc.to_le_bytes());
+        let blob_len = region.len();
+        region.extend_from_slice(&[0xFF; 40]);
+        let found: std::vec::Vec<usize> = crc_candidates(&region).collect();
+        assert_eq!(found.first(), Some(&blob_len));
+    }
+
+    #[test]
+    fn erased_flash_is_bad_magic() {
+        assert_eq!(
+            decode_region::<12, 32>(&[0u8; 256]).unwrap_err(),
+            BlobFault::BadMagic
+        );
+        assert_eq!(
+            decode_region::<12, 32>(&[0xFF; 256]).unwrap_err(),
+            BlobFault::BadMagic
+        );
+    }
+
+    #[test]
+    fn a_blob_header_without_a_matching_crc_is_no_crc_match() {
+        let mut region = std::vec::Vec::from(*b"IOWB\x01");
+        region.extend_from_slice(&[0x5A; 200]);
+        assert_eq!(
+            decode_region::<12, 32>(&region).unwrap_err(),
+            BlobFault::NoCrcMatch
+        );
+        region[4] = 9;
+        assert_eq!(
+            decode_region::<12, 32>(&region).unwrap_err(),
+            BlobFault::UnsupportedVersion { found: 9 }
+        );
+    }
+}

@@ -1,0 +1,648 @@
+//! The serial protocol between a host and the firmware: frame types and their codec (no_std, no heap).
+//!
+//! Every frame on the wire is `COBS(postcard(message))` followed by one `0x00` delimiter. The host sends
+//! [`Request`]s; the firmware answers every frame with exactly one [`Reply`] and, once at boot, sends an unsolicited
+//! [`Reply::Status`] with `seq: None`. The README of this crate documents the byte layout.
+
+use heapless::Vec;
+use serde::{Deserialize, Serialize};
+
+use crate::cobs;
+
+/// The most sensor values one request carries (the All Available Data set, 12 signals; SPEC §5.3).
+pub const MAX_INPUTS: usize = estimator::SensorySet::MAX_INPUTS;
+
+/// The longest postcard payload of any message (before COBS), in bytes.
+pub const MAX_PAYLOAD_LEN: usize = 64;
+
+/// The longest frame on the wire, delimiter included, in bytes. Longer frames are answered with
+/// [`FrameError::TooLong`].
+pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_PAYLOAD_LEN) + 1;
+
+/// The frame delimiter.
+pub const DELIMITER: u8 = 0x00;
+
+/// A message from the host to the firmware.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Request {
+    /// Estimate the joint angle from one sample of the model's sensory set (in the set's input order).
+    Estimate {
+        /// Echoed in the reply.
+        seq: u32,
+        /// One value per signal of the model's sensory set, in SI units (rad, rad/s, N, …).
+        sensors: Vec<f32, MAX_INPUTS>,
+    },
+    /// Ask for the state of the model in flash.
+    Status {
+        /// Echoed in the reply.
+        seq: u32,
+    },
+    /// Run the estimate `repetitions` times and measure it (SysTick ticks, stack depth).
+    Profile {
+        /// Echoed in the reply.
+        seq: u32,
+        /// As in [`Request::Estimate`].
+        sensors: Vec<f32, MAX_INPUTS>,
+        /// How many back-to-back estimates the measurement covers (at least 1).
+        repetitions: u16,
+    },
+    /// Test hook: make the firmware fail on purpose (it must end a QEMU run with a failure code, never hang).
+    Fault {
+        /// Not answered: the firmware stops.
+        seq: u32,
+        /// Which failure.
+        kind: FaultKind,
+    },
+}
+
+/// A failure the host can trigger with [`Request::Fault`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum FaultKind {
+    /// A Rust panic.
+    Panic,
+    /// A HardFault (an undefined instruction, escalated).
+    HardFault,
+}
+
+/// A message from the firmware to the host.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Reply {
+    /// The answer to [`Request::Estimate`].
+    Estimate {
+        /// The request's sequence number.
+        seq: u32,
+        /// Estimated joint angle x1 (rad, π = upright; SPEC §1.2).
+        joint_angle_rad: f32,
+        /// Whether some input lay outside the babbling range the network was trained on.
+        extrapolating: bool,
+    },
+    /// The request could not be served.
+    Error {
+        /// The request's sequence number, `None` when the frame could not be decoded far enough to read it.
+        seq: Option<u32>,
+        /// What was wrong.
+        error: FrameError,
+    },
+    /// The state of the model; sent once at boot with `seq: None`, and in answer to [`Request::Status`].
+    Status {
+        /// The request's sequence number, `None` for the boot report.
+        seq: Option<u32>,
+        /// The model in flash.
+        model: ModelStatus,
+    },
+    /// The answer to [`Request::Profile`].
+    Profile(ProfileReport),
+}
+
+/// Measurements of the estimate path taken by the firmware ([`Request::Profile`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ProfileReport {
+    /// The request's sequence number.
+    pub seq: u32,
+    /// The estimate (the same as [`Reply::Estimate`] would give).
+    pub joint_angle_rad: f32,
+    /// How many estimates ran.
+    pub repetitions: u16,
+    /// SysTick ticks (core clock) over all the repetitions.
+    pub estimate_ticks: u32,
+    /// SysTick ticks over the same measurement loop with the estimate left out (its overhead).
+    pub empty_loop_ticks: u32,
+    /// SysTick ticks over a calibration loop of exactly [`ProfileReport::calibration_instructions`] instructions.
+    pub calibration_ticks: u32,
+    /// Instructions in the calibration loop.
+    pub calibration_instructions: u32,
+    /// The deepest stack one estimate used below its caller, in bytes (stack painting).
+    pub estimate_stack_bytes: u32,
+    /// The deepest the whole firmware's stack has been since boot (blob decoding included), in bytes.
+    pub peak_stack_bytes: u32,
+}
+
+impl ProfileReport {
+    /// Instructions per estimate, assuming SysTick ticks are proportional to executed instructions (QEMU with
+    /// `-icount shift=N`): `(estimate_ticks − empty_loop_ticks) / repetitions` converted with the calibration.
+    pub fn instructions_per_estimate(&self) -> f64 {
+        let net_ticks = f64::from(self.estimate_ticks) - f64::from(self.empty_loop_ticks);
+        let per_tick = f64::from(self.calibration_instructions) / f64::from(self.calibration_ticks.max(1));
+        net_ticks * per_tick / f64::from(self.repetitions.max(1))
+    }
+}
+
+/// The state of the weight blob in flash, as the firmware found it at boot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ModelStatus {
+    /// The blob decoded and validated; the estimator is on.
+    Ready {
+        /// The blob's sensory-set code (`SensorySet::code`).
+        sensory_set: u8,
+        /// Network inputs R.
+        inputs: u8,
+        /// Hidden units H.
+        hidden: u8,
+    },
+    /// The blob did not decode; the estimator is off and estimate requests get [`FrameError::NoModel`].
+    Invalid {
+        /// Why the blob was rejected.
+        error: BlobFault,
+    },
+}
+
+/// Why the firmware rejected the weight blob in flash: a wire-stable mirror of [`estimator::BlobError`] (the
+/// field names of the estimator's error are left out; numbers are kept).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum BlobFault {
+    /// Not an insideout weight blob (erased or never-flashed memory reads as this).
+    BadMagic,
+    /// A format version this firmware's estimator cannot read.
+    UnsupportedVersion {
+        /// The version byte found.
+        found: u8,
+    },
+    /// The blob ends before its content does.
+    Truncated,
+    /// The CRC-32 does not match: the blob is corrupt.
+    BadCrc {
+        /// The CRC-32 stored in the blob.
+        stored: u32,
+        /// The CRC-32 computed over the blob.
+        computed: u32,
+    },
+    /// Bytes follow the blob's CRC.
+    TrailingBytes {
+        /// How many.
+        count: u32,
+    },
+    /// A field could not be decoded.
+    Malformed,
+    /// An unknown sensory-set code.
+    UnknownSensorySet {
+        /// The code found.
+        code: u8,
+    },
+    /// The network is for another sensory set than expected.
+    WrongSensorySet,
+    /// The dimensions disagree.
+    DimensionMismatch {
+        /// The length the dimensions call for.
+        expected: u32,
+        /// The length found.
+        found: u32,
+    },
+    /// The network is larger than the firmware's fixed storage.
+    TooLarge {
+        /// Inputs of the network.
+        inputs: u32,
+        /// Hidden units of the network.
+        hidden: u32,
+    },
+    /// A weight, bias or bound is not finite.
+    NonFiniteWeight {
+        /// Its index in its array.
+        index: u32,
+    },
+    /// A normalisation range is empty or reversed.
+    InvalidRange {
+        /// The input index (0 for the target).
+        index: u32,
+    },
+    /// No prefix of the flash region ends with its own CRC-32: the blob is corrupt or cut off (the firmware finds
+    /// the blob's length by its CRC; see [`crate::flash`]).
+    NoCrcMatch,
+    /// Another error (a variant newer than this mirror).
+    Other,
+}
+
+fn saturate(value: usize) -> u32 {
+    u32::try_from(value).unwrap_or(u32::MAX)
+}
+
+impl From<estimator::BlobError> for BlobFault {
+    fn from(error: estimator::BlobError) -> Self {
+        use estimator::BlobError as E;
+        match error {
+            E::BadMagic => BlobFault::BadMagic,
+            E::UnsupportedVersion { found } => BlobFault::UnsupportedVersion { found },
+            E::Truncated => BlobFault::Truncated,
+            E::BadCrc { stored, computed } => BlobFault::BadCrc { stored, computed },
+            E::TrailingBytes { count } => BlobFault::TrailingBytes {
+                count: saturate(count),
+            },
+            E::Malformed { .. } => BlobFault::Malformed,
+            E::UnknownSensorySet { code } => BlobFault::UnknownSensorySet { code },
+            E::WrongSensorySet { .. } => BlobFault::WrongSensorySet,
+            E::DimensionMismatch { expected, found, .. } => BlobFault::DimensionMismatch {
+                expected: saturate(expected),
+                found: saturate(found),
+            },
+            E::TooLarge { inputs, hidden, .. } => BlobFault::TooLarge {
+                inputs: saturate(inputs),
+                hidden: saturate(hidden),
+            },
+            E::NonFiniteWeight { index, .. } => BlobFault::NonFiniteWeight {
+                index: saturate(index),
+            },
+            E::InvalidRange { index, .. } => BlobFault::InvalidRange {
+                index: saturate(index),
+            },
+            _ => BlobFault::Other,
+        }
+    }
+}
+
+impl core::fmt::Display for BlobFault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())?;
+        match *self {
+            BlobFault::UnsupportedVersion { found } => write!(f, " (version {found})"),
+            BlobFault::BadCrc { stored, computed } => {
+                write!(f, " (stored {stored:#010x}, computed {computed:#010x})")
+            }
+            BlobFault::TrailingBytes { count } => write!(f, " ({count} bytes)"),
+            BlobFault::UnknownSensorySet { code } => write!(f, " (code {code})"),
+            BlobFault::DimensionMismatch { expected, found } => {
+                write!(f, " (expected {expected}, found {found})")
+            }
+            BlobFault::TooLarge { inputs, hidden } => write!(f, " ({inputs}-{hidden}-1)"),
+            BlobFault::NonFiniteWeight { index } | BlobFault::InvalidRange { index } => {
+                write!(f, " (index {index})")
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+impl BlobFault {
+    /// A short name of the fault, as the firmware prints it on its console.
+    pub const fn name(&self) -> &'static str {
+        match self {
+            BlobFault::BadMagic => "bad magic",
+            BlobFault::UnsupportedVersion { .. } => "unsupported version",
+            BlobFault::Truncated => "truncated",
+            BlobFault::BadCrc { .. } => "bad CRC",
+            BlobFault::TrailingBytes { .. } => "trailing bytes",
+            BlobFault::Malformed => "malformed field",
+            BlobFault::UnknownSensorySet { .. } => "unknown sensory set",
+            BlobFault::WrongSensorySet => "wrong sensory set",
+            BlobFault::DimensionMismatch { .. } => "dimension mismatch",
+            BlobFault::TooLarge { .. } => "too large for the firmware",
+            BlobFault::NonFiniteWeight { .. } => "non-finite weight",
+            BlobFault::InvalidRange { .. } => "invalid range",
+            BlobFault::NoCrcMatch => "no CRC match",
+            BlobFault::Other => "other",
+        }
+    }
+}
+
+/// Why a request frame was refused (the firmware goes on with the next frame).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub enum FrameError {
+    /// The bytes between two delimiters are not valid COBS.
+    BadCobs,
+    /// The COBS payload is not a postcard-encoded [`Request`].
+    BadEncoding,
+    /// The frame is longer than [`MAX_FRAME_LEN`].
+    TooLong,
+    /// The request carries a different number of sensor values than the model's sensory set has.
+    WrongInputCount {
+        /// The model's input count R.
+        expected: u8,
+        /// The number of values received.
+        got: u8,
+    },
+    /// A sensor value is NaN or infinite.
+    NonFinite {
+        /// Its index in the request.
+        index: u8,
+    },
+    /// No valid model is in flash (see [`ModelStatus::Invalid`]); the estimator is off.
+    NoModel,
+    /// A [`Request::Profile`] with zero repetitions.
+    BadRepetitions,
+}
+
+impl core::fmt::Display for FrameError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            FrameError::BadCobs => f.write_str("frame is not valid COBS"),
+            FrameError::BadEncoding => f.write_str("frame payload is not a postcard request"),
+            FrameError::TooLong => write!(f, "frame longer than {MAX_FRAME_LEN} bytes"),
+            FrameError::WrongInputCount { expected, got } => {
+                write!(f, "expected {expected} sensor values, got {got}")
+            }
+            FrameError::NonFinite { index } => write!(f, "sensor value {index} is not finite"),
+            FrameError::NoModel => f.write_str("no valid model in flash; the estimator is off"),
+            FrameError::BadRepetitions => f.write_str("a profile needs at least one repetition"),
+        }
+    }
+}
+
+impl core::error::Error for FrameError {}
+
+/// Why a message could not be encoded into a frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum EncodeError {
+    /// The message is longer than [`MAX_PAYLOAD_LEN`], or the output buffer is too small.
+    TooLong,
+}
+
+impl core::fmt::Display for EncodeError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            EncodeError::TooLong => f.write_str("message does not fit in a frame"),
+        }
+    }
+}
+
+impl core::error::Error for EncodeError {}
+
+/// Encodes `message` as one wire frame (COBS of the postcard bytes, then the delimiter) into `out`; returns the
+/// frame.
+pub fn encode_frame<'a, T: Serialize>(message: &T, out: &'a mut [u8]) -> Result<&'a [u8], EncodeError> {
+    let mut payload = [0u8; MAX_PAYLOAD_LEN];
+    let used = postcard::to_slice(message, &mut payload)
+        .map_err(|_| EncodeError::TooLong)?
+        .len();
+    let n = cobs::encode(&payload[..used], out).map_err(|_| EncodeError::TooLong)?;
+    *out.get_mut(n).ok_or(EncodeError::TooLong)? = DELIMITER;
+    Ok(&out[..=n])
+}
+
+/// Decodes one frame (the bytes between two delimiters, the delimiter excluded) in place.
+pub fn decode_frame<T: serde::de::DeserializeOwned>(frame: &mut [u8]) -> Result<T, FrameError> {
+    let len = cobs::decode_in_place(frame).map_err(|_| FrameError::BadCobs)?;
+    let (message, rest) = postcard::take_from_bytes(&frame[..len]).map_err(|_| FrameError::BadEncoding)?;
+    if rest.is_empty() {
+        Ok(message)
+    } else {
+        Err(FrameError::BadEncoding)
+    }
+}
+
+/// Checks a request's sensor values against the model's input count: the count first, then finiteness.
+pub fn validate_sensors(sensors: &[f32], expected_inputs: usize) -> Result<(), FrameError> {
+    if sensors.len() != expected_inputs {
+        return Err(FrameError::WrongInputCount {
+            expected: expected_inputs.min(u8::MAX as usize) as u8,
+            got: sensors.len().min(u8::MAX as usize) as u8,
+        });
+    }
+    match sensors.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(FrameError::NonFinite { index: index as u8 }),
+        None => Ok(()),
+    }
+}
+
+/// What [`FrameAccumulator::push`] found.
+#[derive(Debug, PartialEq, Eq)]
+pub enum Pushed<'a> {
+    /// The byte was stored; the frame is not complete.
+    Pending,
+    /// A delimiter ended a frame; here are its bytes (delimiter excluded, still COBS-encoded).
+    Frame(&'a mut [u8]),
+    /// A delimiter ended a frame that overflowed the buffer (its bytes are lost).
+    Overflow,
+}
+
+/// Collects bytes from the link into frames of at most `N` bytes (delimiter excluded).
+#[derive(Debug)]
+pub struct FrameAccumulator<const N: usize> {
+    buffer: [u8; N],
+    len: usize,
+    overflowed: bool,
+}
+
+impl<const N: usize> Default for FrameAccumulator<N> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const N: usize> FrameAccumulator<N> {
+    /// An empty accumulator.
+    pub const fn new() -> Self {
+        Self {
+            buffer: [0; N],
+            len: 0,
+            overflowed: false,
+        }
+    }
+
+    /// Feeds one byte. Empty frames (two delimiters in a row) are skipped.
+    pub fn push(&mut self, byte: u8) -> Pushed<'_> {
+        if byte == DELIMITER {
+            let len = core::mem::take(&mut self.len);
+            if core::mem::take(&mut self.overflowed) {
+                return Pushed::Overflow;
+            }
+            if len == 0 {
+                return Pushed::Pending;
+            }
+            return Pushed::Frame(&mut self.buffer[..len]);
+        }
+        if self.len < N {
+            self.buffer[self.len] = byte;
+            self.len += 1;
+        } else {
+            self.overflowed = true;
+        }
+        Pushed::Pending
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sensors(values: &[f32]) -> Vec<f32, MAX_INPUTS> {
+        Vec::from_slice(values).unwrap()
+    }
+
+    fn frame_round_trip<T>(message: &T) -> T
+    where
+        T: Serialize + serde::de::DeserializeOwned,
+    {
+        let mut out = [0u8; MAX_FRAME_LEN];
+        let frame = encode_frame(message, &mut out).unwrap();
+        assert_eq!(frame.last(), Some(&DELIMITER));
+        assert!(!frame[..frame.len() - 1].contains(&DELIMITER));
+        let mut bytes = frame[..frame.len() - 1].to_vec();
+        decode_frame(&mut bytes).unwrap()
+    }
+
+    #[test]
+    fn every_message_survives_a_frame_round_trip() {
+        let all_inputs = sensors(&[f32::MAX; MAX_INPUTS]);
+        let requests = [
+            Request::Estimate {
+                seq: u32::MAX,
+                sensors: all_inputs.clone(),
+            },
+            Request::Estimate {
+                seq: 0,
+                sensors: sensors(&[0.0, -0.0, 1e-30, 7.85, -7.85, 400.0]),
+            },
+            Request::Status { seq: 7 },
+            Request::Profile {
+                seq: 9,
+                sensors: all_inputs,
+                repetitions: u16::MAX,
+            },
+            Request::Fault {
+                seq: 1,
+                kind: FaultKind::HardFault,
+            },
+        ];
+        for request in &requests {
+            assert_eq!(&frame_round_trip(request), request);
+        }
+        let replies = [
+            Reply::Estimate {
+                seq: u32::MAX,
+                joint_angle_rad: core::f32::consts::PI,
+                extrapolating: true,
+            },
+            Reply::Error {
+                seq: None,
+                error: FrameError::BadCobs,
+            },
+            Reply::Error {
+                seq: Some(3),
+                error: FrameError::WrongInputCount { expected: 6, got: 12 },
+            },
+            Reply::Status {
+                seq: None,
+                model: ModelStatus::Invalid {
+                    error: BlobFault::BadCrc {
+                        stored: 1,
+                        computed: u32::MAX,
+                    },
+                },
+            },
+            Reply::Status {
+                seq: Some(2),
+                model: ModelStatus::Ready {
+                    sensory_set: 1,
+                    inputs: 6,
+                    hidden: 15,
+                },
+            },
+            Reply::Profile(ProfileReport {
+                seq: u32::MAX,
+                joint_angle_rad: -1.0,
+                repetitions: u16::MAX,
+                estimate_ticks: u32::MAX,
+                empty_loop_ticks: u32::MAX,
+                calibration_ticks: u32::MAX,
+                calibration_instructions: u32::MAX,
+                estimate_stack_bytes: u32::MAX,
+                peak_stack_bytes: u32::MAX,
+            }),
+        ];
+        for reply in &replies {
+            assert_eq!(&frame_round_trip(reply), reply);
+        }
+    }
+
+    #[test]
+    fn estimate_values_keep_their_bits() {
+        let values = [f32::MIN_POSITIVE, -f32::EPSILON, 1.0e-45, 123.456_79];
+        let request = Request::Estimate {
+            seq: 5,
+            sensors: sensors(&values),
+        };
+        let Request::Estimate { sensors: back, .. } = frame_round_trip(&request) else {
+            panic!("wrong variant")
+        };
+        let bits: std::vec::Vec<u32> = back.iter().map(|v| v.to_bits()).collect();
+        let expected: std::vec::Vec<u32> = values.iter().map(|v| v.to_bits()).collect();
+        assert_eq!(bits, expected);
+    }
+
+    #[test]
+    fn bad_cobs_and_bad_postcard_are_told_apart() {
+        assert_eq!(
+            decode_frame::<Request>(&mut [0x05, 0x01]),
+            Err(FrameError::BadCobs)
+        );
+        // Valid COBS of the payload [0x09]: no Request variant has index 9.
+        assert_eq!(
+            decode_frame::<Request>(&mut [0x02, 0x09]),
+            Err(FrameError::BadEncoding)
+        );
+        // A valid Status request followed by a stray byte.
+        let mut out = [0u8; 8];
+        let n = cobs::encode(&[0x01, 0x07, 0x55], &mut out).unwrap();
+        assert_eq!(
+            decode_frame::<Request>(&mut out[..n]),
+            Err(FrameError::BadEncoding)
+        );
+        let n = cobs::encode(&[0x01, 0x07], &mut out).unwrap();
+        assert_eq!(
+            decode_frame::<Request>(&mut out[..n]),
+            Ok(Request::Status { seq: 7 })
+        );
+    }
+
+    #[test]
+    fn more_sensor_values_than_any_set_is_a_bad_encoding() {
+        // Estimate, seq 1, 13 values: postcard refuses the 13th element of a Vec<f32, 12>.
+        let mut payload = std::vec![0x00, 0x01, 13];
+        payload.extend(std::iter::repeat_n(0x3F, 13 * 4));
+        let mut out = [0u8; 128];
+        let n = cobs::encode(&payload, &mut out).unwrap();
+        assert_eq!(
+            decode_frame::<Request>(&mut out[..n]),
+            Err(FrameError::BadEncoding)
+        );
+    }
+
+    #[test]
+    fn sensor_validation_checks_count_then_finiteness() {
+        assert_eq!(validate_sensors(&[1.0; 6], 6), Ok(()));
+        assert_eq!(
+            validate_sensors(&[1.0; 4], 6),
+            Err(FrameError::WrongInputCount { expected: 6, got: 4 })
+        );
+        assert_eq!(
+            validate_sensors(&[1.0, f32::NAN, 1.0, 1.0], 4),
+            Err(FrameError::NonFinite { index: 1 })
+        );
+        assert_eq!(
+            validate_sensors(&[1.0, 1.0, f32::NEG_INFINITY], 3),
+            Err(FrameError::NonFinite { index: 2 })
+        );
+        assert_eq!(
+            validate_sensors(&[f32::NAN; 5], 6),
+            Err(FrameError::WrongInputCount { expected: 6, got: 5 })
+        );
+    }
+
+    #[test]
+    fn accumulator_splits_frames_and_reports_overflow() {
+        let mut acc = FrameAccumulator::<4>::new();
+        let mut frames = std::vec::Vec::new();
+        for &b in &[0u8, 1, 2, 0, 0, 9, 9, 9, 9, 9, 9, 0, 3, 0] {
+            match acc.push(b) {
+                Pushed::Pending => {}
+                Pushed::Frame(f) => frames.push(Some(f.to_vec())),
+                Pushed::Overflow => frames.push(None),
+            }
+        }
+        assert_eq!(frames, std::vec![Some(std::vec![1, 2]), None, Some(std::vec![3])]);
+    }
+
+    #[test]
+    fn the_largest_messages_fit_in_a_frame() {
+        let request = Request::Profile {
+            seq: u32::MAX,
+            sensors: sensors(&[f32::NAN; MAX_INPUTS]),
+            repetitions: 1,
+        };
+        let mut out = [0u8; MAX_FRAME_LEN];
+        assert!(encode_frame(&request, &mut out).is_ok());
+        let mut small = [0u8; 8];
+        assert_eq!(encode_frame(&request, &mut small), Err(EncodeError::TooLong));
+    }
+}

@@ -1,0 +1,149 @@
+//! Test fixtures shared by the HIL tests and the HIL measurement example: a weight blob, sensor windows of the four
+//! test movements, helpers to corrupt blobs.
+
+use std::path::{Path, PathBuf};
+
+use estimator::{NetworkWeights, Provenance, SensorySet};
+use host_sim::{babble, simulate_movement, BabblingConfig, Movement, MovementConfig, Recording};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// The host estimator at the trainer's capacity (the firmware holds up to 32 hidden units, the host 64).
+pub type HostModel = trainer::evaluate::HostModel;
+
+/// A weight blob and the model it decodes to on the host.
+#[derive(Debug, Clone)]
+pub struct BlobFixture {
+    /// The encoded blob, as `insideout train` would write it.
+    pub bytes: Vec<u8>,
+    /// Its decoding on the host.
+    pub model: HostModel,
+}
+
+impl BlobFixture {
+    /// Decodes `bytes` on the host.
+    pub fn from_bytes(bytes: Vec<u8>) -> Result<Self, estimator::BlobError> {
+        let model = estimator::decode(&bytes)?;
+        Ok(BlobFixture { bytes, model })
+    }
+
+    /// Writes the blob to `path` (for QEMU's `-device loader`) and returns the path.
+    pub fn write_to(&self, path: &Path) -> std::io::Result<PathBuf> {
+        write_blob(&self.bytes, path)
+    }
+}
+
+/// Writes `bytes` to `path`, creating its directory.
+pub fn write_blob(bytes: &[u8], path: &Path) -> std::io::Result<PathBuf> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(path, bytes)?;
+    Ok(path.to_path_buf())
+}
+
+/// A blob for `set` with `hidden` units whose input and target ranges come from `babbling` (mapminmax over the
+/// whole record, SPEC §6.3) and whose weights are drawn U[−1, 1] from a ChaCha8 seeded with `seed` (the paper's
+/// initialisation, SPEC §9.1): an untrained but well-scaled network, enough for bit-identity and error-path tests.
+pub fn seeded_blob(set: SensorySet, hidden: usize, babbling: &Recording, seed: u64) -> Vec<u8> {
+    let (input_min, input_max): (Vec<f32>, Vec<f32>) = set
+        .signals()
+        .iter()
+        .map(|&s| {
+            let column = babbling.signal(s);
+            let min = column.iter().copied().fold(f64::INFINITY, f64::min);
+            let max = column.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (min as f32, max as f32)
+        })
+        .unzip();
+    let angles = babbling.joint_angle_rad();
+    let target_min = angles.iter().copied().fold(f64::INFINITY, f64::min) as f32;
+    let target_max = angles.iter().copied().fold(f64::NEG_INFINITY, f64::max) as f32;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut draw = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0f32..=1.0)).collect() };
+    let inputs = set.input_count();
+    let w1 = draw(hidden * inputs);
+    let b1 = draw(hidden);
+    let w2 = draw(hidden);
+    let b2 = draw(1)[0];
+    encode_weights(
+        set,
+        &NetworkWeights {
+            inputs,
+            hidden,
+            input_min: &input_min,
+            input_max: &input_max,
+            target_min_rad: target_min,
+            target_max_rad: target_max,
+            w1: &w1,
+            b1: &b1,
+            w2: &w2,
+            b2,
+        },
+        &Provenance {
+            seed,
+            ..Provenance::default()
+        },
+    )
+}
+
+/// Encodes `weights` as a blob (panics on weights the estimator refuses: fixtures are meant to be valid).
+pub fn encode_weights(set: SensorySet, weights: &NetworkWeights<'_>, provenance: &Provenance) -> Vec<u8> {
+    let mut out = vec![0u8; estimator::max_encoded_len(weights.inputs, weights.hidden)];
+    let n = estimator::encode(set, weights, provenance, &mut out).expect("fixture weights encode");
+    out.truncate(n);
+    out
+}
+
+/// Recomputes a blob's trailing CRC-32 after its body was edited, so that the edit reaches the body checks.
+pub fn reseal(blob: &mut [u8]) {
+    let n = blob.len();
+    let crc = estimator::crc32(&blob[..n - 4]);
+    blob[n - 4..].copy_from_slice(&crc.to_le_bytes());
+}
+
+/// A short babbling run (the plant of the main experiment).
+pub fn babbling(duration_s: f64, seed: u64) -> Recording {
+    babble(&BabblingConfig {
+        duration_s,
+        seed,
+        ..BabblingConfig::default()
+    })
+    .expect("babbling accepted")
+    .recording
+}
+
+/// A contiguous window of one test movement's scored samples.
+#[derive(Debug, Clone)]
+pub struct MovementWindow {
+    /// Which movement.
+    pub movement: Movement,
+    /// The window's samples (a [`Recording`] of `len` samples, from the middle of the scored part).
+    pub recording: Recording,
+}
+
+impl MovementWindow {
+    /// The sensor values of each sample, in the order of `set` (f32, as sent to the firmware).
+    pub fn sensor_rows(&self, set: SensorySet) -> Vec<Vec<f32>> {
+        let columns: Vec<&[f64]> = set.signals().iter().map(|&s| self.recording.signal(s)).collect();
+        (0..self.recording.len())
+            .map(|k| columns.iter().map(|c| c[k] as f32).collect())
+            .collect()
+    }
+}
+
+/// `len` samples from the middle of each of the four test movements (main experiment, seed `seed`).
+pub fn movement_windows(len: usize, seed: u64) -> Vec<MovementWindow> {
+    Movement::ALL
+        .iter()
+        .map(|&movement| {
+            let run = simulate_movement(&MovementConfig::main(movement, seed)).expect("movement simulates");
+            let mut recording = run.recording;
+            let n = recording.len();
+            let start = n.saturating_sub(len) / 2;
+            let keep: Vec<bool> = (0..n).map(|k| (start..start + len).contains(&k)).collect();
+            recording.retain(&keep);
+            MovementWindow { movement, recording }
+        })
+        .collect()
+}

@@ -1,0 +1,426 @@
+//! Hardware-in-the-loop tests: the firmware under QEMU (mps2-an386, Cortex-M4F), driven over its UART.
+//!
+//! Needs `qemu-system-arm` (`./ci.sh` installs it) and the firmware ELF (found as [`Firmware::locate`] says:
+//! `$INSIDEOUT_FIRMWARE_ELF`, the `cargo fw-build` output, or a nested build). Every QEMU run has a time limit.
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use estimator::SensorySet;
+use firmware_example::protocol::MAX_INPUTS;
+use firmware_example::{BlobFault, FaultKind, FrameError, ModelStatus, Reply, Request, MAX_HIDDEN};
+use insideout_tests::fixtures::{self, BlobFixture, MovementWindow};
+use insideout_tests::{Firmware, QemuOptions, QemuSession};
+
+/// Generous: a session normally lasts well under a second.
+const SESSION_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Samples per movement window.
+const WINDOW_LEN: usize = 250;
+
+const SEED: u64 = 2021;
+
+struct Setup {
+    firmware: Firmware,
+    blob: BlobFixture,
+    blob_path: PathBuf,
+    windows: Vec<MovementWindow>,
+}
+
+fn setup() -> &'static Setup {
+    static SETUP: OnceLock<Setup> = OnceLock::new();
+    SETUP.get_or_init(|| {
+        if !insideout_tests::qemu_available() {
+            panic!("{}", insideout_tests::HarnessError::QemuMissing);
+        }
+        let firmware = Firmware::locate().unwrap_or_else(|e| panic!("{e}"));
+        let babbling = fixtures::babbling(5.0, SEED);
+        let blob = BlobFixture::from_bytes(fixtures::seeded_blob(
+            SensorySet::BioInspired,
+            15,
+            &babbling,
+            SEED,
+        ))
+        .expect("fixture blob decodes on the host");
+        let blob_path = blob.write_to(&tmp("bio-6-15-1.blob")).expect("write blob");
+        let windows = fixtures::movement_windows(WINDOW_LEN, SEED);
+        Setup {
+            firmware,
+            blob,
+            blob_path,
+            windows,
+        }
+    })
+}
+
+fn tmp(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("hil").join(name)
+}
+
+fn start(blob: Option<&std::path::Path>) -> QemuSession {
+    QemuSession::start(&setup().firmware.elf, blob, SESSION_TIMEOUT).unwrap_or_else(|e| panic!("{e}"))
+}
+
+fn sensors(values: &[f32]) -> heapless::Vec<f32, { firmware_example::protocol::MAX_INPUTS }> {
+    heapless::Vec::from_slice(values).expect("at most 12 values")
+}
+
+#[test]
+fn valid_blob_boots_ready_with_its_dimensions() {
+    let s = setup();
+    let qemu = start(Some(&s.blob_path));
+    assert_eq!(
+        qemu.boot_status(),
+        Some(ModelStatus::Ready {
+            sensory_set: SensorySet::BioInspired.code(),
+            inputs: 6,
+            hidden: 15
+        })
+    );
+}
+
+#[test]
+fn firmware_estimates_are_bit_identical_to_the_host_estimator() {
+    let s = setup();
+    let mut qemu = start(Some(&s.blob_path));
+    let mut compared = 0usize;
+    for window in &s.windows {
+        let rows = window.sensor_rows(SensorySet::BioInspired);
+        let replies = qemu
+            .estimate_stream(1, &rows, 8)
+            .unwrap_or_else(|e| panic!("{e}"));
+        for (k, (row, reply)) in rows.iter().zip(&replies).enumerate() {
+            let host = s.blob.model.estimate(row).expect("host estimate");
+            let Reply::Estimate {
+                seq,
+                joint_angle_rad,
+                extrapolating,
+            } = *reply
+            else {
+                panic!("{:?} sample {k}: {reply:?}", window.movement)
+            };
+            assert_eq!(seq, 1 + k as u32, "replies come in order");
+            assert_eq!(
+                joint_angle_rad.to_bits(),
+                host.joint_angle_rad.to_bits(),
+                "{:?} sample {k}: firmware {joint_angle_rad} vs host {}",
+                window.movement,
+                host.joint_angle_rad
+            );
+            assert_eq!(
+                extrapolating, host.extrapolating,
+                "{:?} sample {k}",
+                window.movement
+            );
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 4 * WINDOW_LEN);
+}
+
+#[test]
+fn firmware_mae_matches_the_trainers_f32_evaluation() {
+    let s = setup();
+    let mut qemu = start(Some(&s.blob_path));
+    for window in &s.windows {
+        let rows = window.sensor_rows(SensorySet::BioInspired);
+        let replies = qemu
+            .estimate_stream(0, &rows, 8)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let firmware_rad: Vec<f64> = replies
+            .iter()
+            .map(|r| match r {
+                Reply::Estimate { joint_angle_rad, .. } => f64::from(*joint_angle_rad),
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        let firmware =
+            trainer::report::ErrorMetrics::from_rad(window.recording.joint_angle_rad(), &firmware_rad);
+        let data = trainer::evaluate::EvalData::from_recording(
+            window.movement.name(),
+            SensorySet::BioInspired,
+            &window.recording,
+        );
+        let report = trainer::evaluate::evaluate(&s.blob.model.network, None, &data)
+            .expect("evaluates")
+            .report;
+        assert_eq!(report.samples, WINDOW_LEN);
+        assert_eq!(firmware.samples, report.samples);
+        assert!(firmware.mae_deg.is_finite() && firmware.mae_deg > 0.0);
+        assert_eq!(firmware.mae_deg, report.mae_deg, "{:?}", window.movement);
+    }
+}
+
+#[test]
+fn erased_blob_region_reports_bad_magic_and_refuses_estimates() {
+    let mut qemu = start(None);
+    assert_eq!(
+        qemu.boot_status(),
+        Some(ModelStatus::Invalid {
+            error: BlobFault::BadMagic
+        })
+    );
+    let reply = qemu.estimate(5, &[0.0; 6]).expect("link works");
+    assert_eq!(
+        reply,
+        Err(Reply::Error {
+            seq: Some(5),
+            error: FrameError::NoModel
+        })
+    );
+    let status = qemu.request(&Request::Status { seq: 6 }).expect("link works");
+    assert_eq!(
+        status,
+        Reply::Status {
+            seq: Some(6),
+            model: ModelStatus::Invalid {
+                error: BlobFault::BadMagic
+            }
+        }
+    );
+}
+
+#[test]
+fn corrupt_blob_in_flash_is_reported_and_the_firmware_keeps_answering() {
+    let s = setup();
+    // One flipped bit in a weight: no prefix of the flash region ends with a matching CRC any more.
+    let mut flipped = s.blob.bytes.clone();
+    let middle = flipped.len() / 2;
+    flipped[middle] ^= 0x10;
+    assert!(matches!(
+        estimator::decode::<{ MAX_INPUTS }, { MAX_HIDDEN }>(&flipped),
+        Err(estimator::BlobError::BadCrc { .. })
+    ));
+    let path = fixtures::write_blob(&flipped, &tmp("flipped.blob")).expect("write");
+    let mut qemu = start(Some(&path));
+    assert_eq!(
+        qemu.boot_status(),
+        Some(ModelStatus::Invalid {
+            error: BlobFault::NoCrcMatch
+        })
+    );
+    let reply = qemu.estimate(1, &[0.0; 6]).expect("link works");
+    assert_eq!(
+        reply,
+        Err(Reply::Error {
+            seq: Some(1),
+            error: FrameError::NoModel
+        })
+    );
+
+    // A future format version: reported with the version found.
+    let mut future = s.blob.bytes.clone();
+    future[4] = 2;
+    let path = fixtures::write_blob(&future, &tmp("future.blob")).expect("write");
+    let qemu = start(Some(&path));
+    assert_eq!(
+        qemu.boot_status(),
+        Some(ModelStatus::Invalid {
+            error: BlobFault::UnsupportedVersion { found: 2 }
+        })
+    );
+}
+
+#[test]
+fn blob_refused_by_the_estimator_reports_the_estimators_error() {
+    let s = setup();
+    let babbling = fixtures::babbling(5.0, SEED);
+    // One hidden unit more than the firmware holds: a valid blob, refused for its size.
+    let hidden = MAX_HIDDEN + 1;
+    let too_large = fixtures::seeded_blob(SensorySet::MotorPosVel, hidden, &babbling, 7);
+    let expected = BlobFault::from(
+        estimator::decode::<{ MAX_INPUTS }, { MAX_HIDDEN }>(&too_large)
+            .expect_err("too large for the firmware"),
+    );
+    assert_eq!(
+        expected,
+        BlobFault::TooLarge {
+            inputs: 4,
+            hidden: hidden as u32
+        }
+    );
+    let path = fixtures::write_blob(&too_large, &tmp("too-large.blob")).expect("write");
+    let qemu = start(Some(&path));
+    assert_eq!(qemu.boot_status(), Some(ModelStatus::Invalid { error: expected }));
+
+    // An unknown sensory-set code (byte 5, right after magic and version), with a valid CRC.
+    let mut unknown_set = s.blob.bytes.clone();
+    unknown_set[5] = 9;
+    fixtures::reseal(&mut unknown_set);
+    let expected = BlobFault::from(
+        estimator::decode::<{ MAX_INPUTS }, { MAX_HIDDEN }>(&unknown_set).expect_err("unknown set"),
+    );
+    assert_eq!(expected, BlobFault::UnknownSensorySet { code: 9 });
+    let path = fixtures::write_blob(&unknown_set, &tmp("unknown-set.blob")).expect("write");
+    let qemu = start(Some(&path));
+    assert_eq!(qemu.boot_status(), Some(ModelStatus::Invalid { error: expected }));
+}
+
+#[test]
+fn malformed_frames_get_error_replies_and_later_good_frames_are_answered() {
+    let s = setup();
+    let mut qemu = start(Some(&s.blob_path));
+    let good_row = s.windows[0].sensor_rows(SensorySet::BioInspired)[0].clone();
+    let host = s.blob.model.estimate(&good_row).expect("host estimate");
+    let expect_error = |qemu: &mut QemuSession, bytes: &[u8], expected: Reply| {
+        qemu.send_raw(bytes).expect("send");
+        assert_eq!(
+            qemu.receive().expect("reply"),
+            expected,
+            "after sending {bytes:02x?}"
+        );
+    };
+    // A code byte pointing past the frame's end: not COBS.
+    expect_error(
+        &mut qemu,
+        &[0x09, 0x01, 0x02, 0x00],
+        Reply::Error {
+            seq: None,
+            error: FrameError::BadCobs,
+        },
+    );
+    // Valid COBS of a payload that is no request (variant 9).
+    expect_error(
+        &mut qemu,
+        &[0x02, 0x09, 0x00],
+        Reply::Error {
+            seq: None,
+            error: FrameError::BadEncoding,
+        },
+    );
+    // Longer than any frame.
+    let mut long = vec![0x55u8; 300];
+    long.push(0);
+    expect_error(
+        &mut qemu,
+        &long,
+        Reply::Error {
+            seq: None,
+            error: FrameError::TooLong,
+        },
+    );
+    // Wrong number of values for the bio-inspired set (6).
+    let reply = qemu
+        .request(&Request::Estimate {
+            seq: 10,
+            sensors: sensors(&good_row[..4]),
+        })
+        .expect("reply");
+    assert_eq!(
+        reply,
+        Reply::Error {
+            seq: Some(10),
+            error: FrameError::WrongInputCount { expected: 6, got: 4 }
+        }
+    );
+    // Non-finite values.
+    for (seq, bad) in [(11u32, f32::NAN), (12, f32::INFINITY), (13, f32::NEG_INFINITY)] {
+        let mut row = good_row.clone();
+        row[3] = bad;
+        let reply = qemu
+            .request(&Request::Estimate {
+                seq,
+                sensors: sensors(&row),
+            })
+            .expect("reply");
+        assert_eq!(
+            reply,
+            Reply::Error {
+                seq: Some(seq),
+                error: FrameError::NonFinite { index: 3 }
+            }
+        );
+    }
+    // A profile with no repetitions.
+    let reply = qemu
+        .request(&Request::Profile {
+            seq: 14,
+            sensors: sensors(&good_row),
+            repetitions: 0,
+        })
+        .expect("reply");
+    assert_eq!(
+        reply,
+        Reply::Error {
+            seq: Some(14),
+            error: FrameError::BadRepetitions
+        }
+    );
+    // Still serving.
+    let reply = qemu.estimate(15, &good_row).expect("reply");
+    assert_eq!(reply, Ok((host.joint_angle_rad, host.extrapolating)));
+}
+
+#[test]
+fn panic_ends_the_qemu_run_with_a_failure_code() {
+    let mut qemu = start(None);
+    qemu.send(&Request::Fault {
+        seq: 1,
+        kind: FaultKind::Panic,
+    })
+    .expect("send");
+    let (status, console) = qemu.wait_exit().expect("QEMU exits");
+    assert_eq!(status.code(), Some(1), "console: {console}");
+    assert!(console.contains("panic"), "console: {console}");
+}
+
+#[test]
+fn hard_fault_ends_the_qemu_run_with_a_failure_code() {
+    let mut qemu = start(None);
+    qemu.send(&Request::Fault {
+        seq: 1,
+        kind: FaultKind::HardFault,
+    })
+    .expect("send");
+    let (status, console) = qemu.wait_exit().expect("QEMU exits");
+    assert_eq!(status.code(), Some(1), "console: {console}");
+    assert!(console.contains("HardFault"), "console: {console}");
+}
+
+#[test]
+fn self_test_boot_mode_passes_and_exits_zero() {
+    let s = setup();
+    let mut options = QemuOptions::new(&s.firmware.elf);
+    options.blob = Some(s.blob_path.clone());
+    options.timeout = SESSION_TIMEOUT;
+    options.firmware_args = vec!["self-test".into()];
+    let qemu = QemuSession::start_with(&options).unwrap_or_else(|e| panic!("{e}"));
+    let (status, console) = qemu.wait_exit().expect("QEMU exits");
+    assert_eq!(status.code(), Some(0), "console: {console}");
+    assert!(console.contains("self-test: estimate ok"), "console: {console}");
+    assert!(console.contains("self-test: passed"), "console: {console}");
+}
+
+#[test]
+fn profile_reply_carries_the_estimate_and_consistent_counts() {
+    let s = setup();
+    let mut options = QemuOptions::new(&s.firmware.elf);
+    options.blob = Some(s.blob_path.clone());
+    options.timeout = SESSION_TIMEOUT;
+    options.icount_shift = Some(3);
+    let mut qemu = QemuSession::start_with(&options).unwrap_or_else(|e| panic!("{e}"));
+    let row = s.windows[1].sensor_rows(SensorySet::BioInspired)[7].clone();
+    let host = s.blob.model.estimate(&row).expect("host estimate");
+    let reply = qemu
+        .request(&Request::Profile {
+            seq: 3,
+            sensors: sensors(&row),
+            repetitions: 100,
+        })
+        .expect("reply");
+    let Reply::Profile(report) = reply else {
+        panic!("{reply:?}")
+    };
+    assert_eq!(report.seq, 3);
+    assert_eq!(report.repetitions, 100);
+    assert_eq!(report.joint_angle_rad.to_bits(), host.joint_angle_rad.to_bits());
+    // Under -icount the calibration loop's ticks are exactly proportional to its instructions.
+    assert!(report.estimate_ticks > report.empty_loop_ticks);
+    assert!(report.calibration_ticks > 0);
+    assert!(report.estimate_stack_bytes > 0 && report.estimate_stack_bytes < report.peak_stack_bytes);
+    assert!(
+        report.peak_stack_bytes <= 8 * 1024,
+        "the stack fits the 8 KiB RAM budget"
+    );
+}
