@@ -125,6 +125,15 @@ struct TrainArgs {
     /// Seed of the test movements' reference trajectories.
     #[arg(long, default_value_t = 0)]
     movement_seed: u64,
+    /// Tendon preset of the plant (SPEC §1.7): low (the paper's default), medium, high, very-high.
+    #[arg(long, default_value = "low")]
+    tendon: String,
+    /// Motor damping preset: 0.5x, 1x (default), 2x.
+    #[arg(long, default_value = "1x")]
+    motor_damping: String,
+    /// Integration sub-steps per 1 kHz babbling sample: 1, or 50 for the 20 µs babbling of the plant sweeps.
+    #[arg(long, default_value_t = 1)]
+    babbling_sub_steps: u32,
     /// Output directory.
     #[arg(long, default_value = "out")]
     out: PathBuf,
@@ -225,6 +234,15 @@ fn run(cli: Cli) -> Result<()> {
             run_job(&job, quiet)
         }
         Some(Command::Train(args)) => {
+            let label = format!("{}/{}", args.tendon, args.motor_damping);
+            let Some(plant) = pipeline::plant_from_preset_label(&label) else {
+                bail!(
+                    "unknown plant preset --tendon {} --motor-damping {}; use --tendon low|medium|high|very-high \
+                     and --motor-damping 0.5x|1x|2x",
+                    args.tendon,
+                    args.motor_damping
+                );
+            };
             let lm = LmConfig {
                 mode: match args.mode {
                     ModeArg::Trainlm => LmMode::TrainLm,
@@ -239,7 +257,8 @@ fn run(cli: Cli) -> Result<()> {
                     hidden: args.hidden,
                     babbling_seconds: args.babble_seconds,
                     seed: args.seed,
-                    plant: PlantParams::default(),
+                    plant,
+                    babbling_sub_steps: args.babbling_sub_steps,
                     lm,
                     initialisation: match args.init {
                         InitArg::Uniform => Initialisation::Uniform,
@@ -387,7 +406,14 @@ fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             results.insert(csv.display().to_string(), e.report);
         }
         None => {
-            let movements = pipeline::simulate_test_movements(&PlantParams::default(), args.movement_seed)?;
+            let label = model.provenance.plant_preset.as_str();
+            let plant = pipeline::plant_from_preset_label(label).unwrap_or_else(|| {
+                eprintln!(
+                    "note: the blob's plant preset `{label}` is not a preset; simulating the default plant"
+                );
+                PlantParams::default()
+            });
+            let movements = pipeline::simulate_test_movements(&plant, args.movement_seed)?;
             for (name, e) in pipeline::evaluate_model(&model, Some(&f64_network), &movements)? {
                 results.insert(name, e.report);
             }

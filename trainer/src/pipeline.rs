@@ -12,7 +12,10 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use estimator::{BlobError, Provenance, SensorySet};
-use host_sim::{Babbling, BabblingConfig, Movement, PlantParams, Recording, SimError};
+use host_sim::{
+    Babbling, BabblingConfig, MotorDampingPreset, Movement, MovementConfig, PlantParams, Recording, SimError,
+    TendonPreset,
+};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -129,8 +132,11 @@ pub struct TrainRequest {
     pub babbling_seconds: f64,
     /// The run's seed ([`Seeds::derive`]).
     pub seed: u64,
-    /// Plant parameters of the babbling.
+    /// Plant parameters of the babbling (and of the test movements of [`run_job`]).
     pub plant: PlantParams,
+    /// Integration sub-steps per 1 kHz babbling sample: 1 (Exps 1–3) or 50 (the 20 µs babbling of Exps 4–5,
+    /// SPEC §9.15).
+    pub babbling_sub_steps: u32,
     /// LM settings (mode, epochs, …).
     pub lm: LmConfig,
     /// Weight initialisation.
@@ -145,6 +151,7 @@ impl Default for TrainRequest {
             babbling_seconds: 15.0,
             seed: 0,
             plant: PlantParams::default(),
+            babbling_sub_steps: 1,
             lm: LmConfig::default(),
             initialisation: Initialisation::Uniform,
         }
@@ -262,6 +269,7 @@ pub fn babble_for(request: &TrainRequest) -> Result<Babbling, PipelineError> {
         duration_s: request.babbling_seconds,
         seed: Seeds::derive(request.seed).babbling,
         plant: request.plant,
+        sub_steps_per_sample: request.babbling_sub_steps,
         ..BabblingConfig::default()
     };
     Ok(host_sim::babble(&config)?)
@@ -388,7 +396,30 @@ pub struct TestMovement {
     pub excluded_out_of_bounds: usize,
 }
 
-/// Simulates the four test movements of the main experiment (SPEC §3.5) with reference seed `movement_seed`.
+/// The plant of a provenance label `"<tendon>/<damping>"` ([`PlantParams::preset_name`]), if it names presets.
+pub fn plant_from_preset_label(label: &str) -> Option<PlantParams> {
+    let (tendon, damping) = label.split_once('/')?;
+    Some(PlantParams::with_presets(
+        TendonPreset::from_name(tendon)?,
+        MotorDampingPreset::from_name(damping)?,
+    ))
+}
+
+/// The test-movement settings for `plant`: the main experiment's (stiffness [20, 50] N·m/rad, SPEC §3.5), or the
+/// very-high-stiffness experiment's ([150, 650], SPEC §3.7) when the plant has the very-high tendon preset.
+pub fn movement_config(movement: Movement, plant: &PlantParams, movement_seed: u64) -> MovementConfig {
+    let base = if plant.tendon_preset() == Some(TendonPreset::VeryHigh) {
+        MovementConfig::very_high_stiffness(movement, movement_seed)
+    } else {
+        MovementConfig::main(movement, movement_seed)
+    };
+    MovementConfig {
+        plant: *plant,
+        ..base
+    }
+}
+
+/// Simulates the four test movements (SPEC §3.5; [`movement_config`]) with reference seed `movement_seed`.
 pub fn simulate_test_movements(
     plant: &PlantParams,
     movement_seed: u64,
@@ -396,11 +427,7 @@ pub fn simulate_test_movements(
     Movement::ALL
         .iter()
         .map(|&movement| {
-            let config = host_sim::MovementConfig {
-                plant: *plant,
-                ..host_sim::MovementConfig::main(movement, movement_seed)
-            };
-            let run = host_sim::simulate_movement(&config)?;
+            let run = host_sim::simulate_movement(&movement_config(movement, plant, movement_seed))?;
             Ok(TestMovement {
                 movement,
                 recording: run.recording,
@@ -497,15 +524,27 @@ pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Resu
     outputs.insert("curve".to_string(), files::CURVE_CSV.to_string());
     written.push(path(files::CURVE_CSV));
     if job.plots {
-        plot_training_curve(&path(files::CURVE_PNG), &curve, trained.outcome.best_epoch)?;
+        let t = &job.train;
+        let run_label = format!(
+            "{}, H = {}, {} s babbling, seed {}, {}",
+            t.sensory_set.cli_name(),
+            t.hidden,
+            t.babbling_seconds,
+            t.seed,
+            mode_name(t.lm.mode)
+        );
+        let title = format!("LM training curve: {run_label}");
+        plot_training_curve(
+            &path(files::CURVE_PNG),
+            &title,
+            &curve,
+            trained.outcome.best_epoch,
+        )?;
         outputs.insert("plot_curve".to_string(), files::CURVE_PNG.to_string());
         written.push(path(files::CURVE_PNG));
         for (name, e) in &evaluations {
             let file = files::movement_png(name);
-            let title = format!(
-                "{name}: {} network, f32 estimator",
-                trained.sensory_set.cli_name()
-            );
+            let title = format!("{name} (seed {}): {run_label}, f32", job.movement_seed);
             plot_movement(&path(&file), &title, &e.time_s, &e.truth_rad, &e.estimate_rad)?;
             outputs.insert(format!("plot_{name}"), file.clone());
             written.push(path(&file));
@@ -555,6 +594,7 @@ pub fn build_report(
             seconds: t.babbling_seconds,
             samples: babbling.recording.len(),
             retries: babbling.retries,
+            sub_steps_per_sample: t.babbling_sub_steps,
         },
         training: TrainingReport {
             epochs: o.epochs,

@@ -144,7 +144,12 @@ fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 }
 
 /// The training curve: train and validation MSE (rad², log scale) vs epoch, the best epoch marked.
-pub fn plot_training_curve(path: &Path, curve: &[CurvePoint], best_epoch: usize) -> Result<(), PlotError> {
+pub fn plot_training_curve(
+    path: &Path,
+    title: &str,
+    curve: &[CurvePoint],
+    best_epoch: usize,
+) -> Result<(), PlotError> {
     let positive = |v: f64| v.is_finite() && v > 0.0;
     let values = curve
         .iter()
@@ -183,7 +188,7 @@ pub fn plot_training_curve(path: &Path, curve: &[CurvePoint], best_epoch: usize)
         builder.margin(20);
         if with_text {
             builder
-                .caption("LM training curve", ("sans-serif", 28))
+                .caption(title, ("sans-serif", 24))
                 .x_label_area_size(45)
                 .y_label_area_size(90);
         }
@@ -350,7 +355,7 @@ mod tests {
                 gradient: 1.0,
             })
             .collect();
-        plot_training_curve(&path, &curve, 44).unwrap();
+        plot_training_curve(&path, "curve", &curve, 44).unwrap();
         assert!(is_png(&path));
         assert_eq!(only_file(dir.path()), vec!["training_curve.png".to_string()]);
     }
@@ -360,7 +365,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("c.png");
         assert!(matches!(
-            plot_training_curve(&path, &[], 0),
+            plot_training_curve(&path, "empty", &[], 0),
             Err(PlotError::NoData { .. })
         ));
         assert!(only_file(dir.path()).is_empty());

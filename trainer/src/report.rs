@@ -112,6 +112,8 @@ pub struct BabblingReport {
     pub samples: usize,
     /// Rejected babbling attempts before the accepted one (SPEC §9.10).
     pub retries: u32,
+    /// Integration sub-steps per 1 kHz sample (1, or 50 for 20 µs babbling).
+    pub sub_steps_per_sample: u32,
 }
 
 /// The whole `report.json` of a training run.

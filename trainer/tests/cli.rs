@@ -418,6 +418,8 @@ fn invalid_arguments_are_refused_with_advice() {
         dir.path().join("m.csv").to_str().unwrap(),
     ]);
     assert_failure_mentions(&o, "angle-sin-stiff-sin");
+    let o = insideout(&["train", "--tendon", "soft", "--out", out.to_str().unwrap()]);
+    assert_failure_mentions(&o, "--tendon low|medium|high|very-high");
     // clap's own usage errors exit with 2.
     let o = insideout(&["train", "--set", "everything"]);
     assert_eq!(o.status.code(), Some(2));

@@ -187,3 +187,28 @@ fn bad_requests_fail_before_any_output() {
     assert!(pipeline::run_job(&job(no_babbling), &mut |_| {}).is_err());
     assert!(!out.exists());
 }
+
+#[test]
+fn plant_preset_labels_round_trip_and_pick_the_movement_settings() {
+    use host_sim::{MotorDampingPreset, TendonPreset};
+    for tendon in TendonPreset::ALL {
+        for damping in MotorDampingPreset::ALL {
+            let plant = PlantParams::with_presets(tendon, damping);
+            assert_eq!(
+                pipeline::plant_from_preset_label(&plant.preset_name()),
+                Some(plant)
+            );
+            let config = pipeline::movement_config(Movement::AngleSinStiffSin, &plant, 3);
+            assert_eq!(config.plant, plant);
+            assert_eq!(config.seed, 3);
+            let expected = if tendon == TendonPreset::VeryHigh {
+                (150.0, 650.0)
+            } else {
+                (20.0, 50.0)
+            };
+            assert_eq!(config.stiffness_range_nm_per_rad, expected, "SPEC §3.5, §3.7");
+        }
+    }
+    assert_eq!(pipeline::plant_from_preset_label("custom"), None);
+    assert_eq!(pipeline::plant_from_preset_label("low/3x"), None);
+}
