@@ -32,6 +32,7 @@ cargo clippy -p firmware-example --release --target thumbv7em-none-eabihf --lock
 
 step "estimator no_std builds"
 cargo build -p estimator --release --locked --target thumbv6m-none-eabi
+cargo build -p estimator --release --locked --target thumbv6m-none-eabi --all-features
 cargo build -p estimator --release --locked --target thumbv7em-none-eabihf
 cargo build -p estimator --release --locked --target thumbv7em-none-eabihf --all-features
 

@@ -1,7 +1,7 @@
 //! The versioned weight blob: magic, format version, a postcard-encoded body, a CRC-32 (layout: `BLOB.md`).
 //!
 //! Decoding ([`decode`], [`decode_expecting`], [`inspect`]) works in `no_std` into fixed storage and never panics
-//! on any bytes. Encoding ([`encode`], [`crate::Model::encode`]) needs feature `encode` and writes into a caller's
+//! on any bytes. Encoding (`encode`, `Model::encode`) needs feature `encode` and writes into a caller's
 //! buffer ([`max_encoded_len`] bytes are always enough).
 //!
 //! Decoding checks, in this order: length ≥ 4 and the magic, the version byte, length ≥ 9, the CRC-32 of everything
