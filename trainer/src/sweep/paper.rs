@@ -1,7 +1,9 @@
 //! The paper's published values, as read off its figures (SPEC §7.2: approximate, ±10–30 %), for the comparison
 //! tables of `docs/results.md`.
 
-use super::plan::{Experiment, PlantDamping, PlantTendon, SweepValue};
+use host_sim::{MotorDampingPreset, TendonPreset};
+
+use super::plan::{Experiment, SweepValue};
 
 /// One published MAE value (degrees) for an experiment value × set × movement.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,8 +21,12 @@ pub struct PaperValue {
 }
 
 /// SPEC §7.2 lists movements in the order SinSin, StepSin, SinStep, StepStep.
-const SPEC_ORDER: [&str; 4] =
-    ["angle_sin_stiff_sin", "angle_step_stiff_sin", "angle_sin_stiff_step", "angle_step_stiff_step"];
+const SPEC_ORDER: [&str; 4] = [
+    "angle_sin_stiff_sin",
+    "angle_step_stiff_sin",
+    "angle_sin_stiff_step",
+    "angle_step_stiff_step",
+];
 
 fn four(
     out: &mut Vec<PaperValue>,
@@ -30,7 +36,13 @@ fn four(
     maes: [f64; 4],
 ) {
     for (movement, mae_deg) in SPEC_ORDER.into_iter().zip(maes) {
-        out.push(PaperValue { experiment, value, set, movement, mae_deg });
+        out.push(PaperValue {
+            experiment,
+            value,
+            set,
+            movement,
+            mae_deg,
+        });
     }
 }
 
@@ -39,12 +51,36 @@ pub fn published_values() -> Vec<PaperValue> {
     let mut v = Vec::new();
     let t15 = SweepValue::BabblingSeconds(15.0);
     // Exp 1, exact linear-scale bars at 15 s.
-    four(&mut v, Experiment::Babbling, t15, "motor-pos-vel", [1.01, 0.87, 1.00, 0.89]);
-    four(&mut v, Experiment::Babbling, t15, "all-motor", [0.90, 0.83, 0.93, 0.86]);
+    four(
+        &mut v,
+        Experiment::Babbling,
+        t15,
+        "motor-pos-vel",
+        [1.01, 0.87, 1.00, 0.89],
+    );
+    four(
+        &mut v,
+        Experiment::Babbling,
+        t15,
+        "all-motor",
+        [0.90, 0.83, 0.93, 0.86],
+    );
     // Exp 2, bars at H = 15.
     let h15 = SweepValue::Hidden(15);
-    four(&mut v, Experiment::Hidden, h15, "motor-pos-vel", [0.87, 0.81, 0.83, 0.80]);
-    four(&mut v, Experiment::Hidden, h15, "all-motor", [0.86, 0.75, 0.79, 0.76]);
+    four(
+        &mut v,
+        Experiment::Hidden,
+        h15,
+        "motor-pos-vel",
+        [0.87, 0.81, 0.83, 0.80],
+    );
+    four(
+        &mut v,
+        Experiment::Hidden,
+        h15,
+        "all-motor",
+        [0.86, 0.75, 0.79, 0.76],
+    );
     // Exp 3, SinSin / SinStep per frequency.
     let freq: [(f64, [f64; 8]); 4] = [
         (0.5, [4.8e-4, 4.5e-4, 4.3e-4, 4.2e-4, 0.78, 0.85, 0.82, 0.86]),
@@ -54,31 +90,99 @@ pub fn published_values() -> Vec<PaperValue> {
     ];
     for (f, values) in freq {
         let value = SweepValue::FrequencyHz(f);
-        for (k, set) in ["all", "bio", "motor-pos-vel", "all-motor"].into_iter().enumerate() {
-            for (j, movement) in ["angle_sin_stiff_sin", "angle_sin_stiff_step"].into_iter().enumerate() {
-                v.push(PaperValue { experiment: Experiment::Frequency, value, set, movement, mae_deg: values[2 * k + j] });
+        for (k, set) in ["all", "bio", "motor-pos-vel", "all-motor"]
+            .into_iter()
+            .enumerate()
+        {
+            for (j, movement) in ["angle_sin_stiff_sin", "angle_sin_stiff_step"]
+                .into_iter()
+                .enumerate()
+            {
+                v.push(PaperValue {
+                    experiment: Experiment::Frequency,
+                    value,
+                    set,
+                    movement,
+                    mae_deg: values[2 * k + j],
+                });
             }
         }
     }
     // Exp 4, the two plants SPEC §7.2 gives per movement.
-    let default_plant = SweepValue::Plant { tendon: PlantTendon::Low, damping: PlantDamping::Nominal };
-    four(&mut v, Experiment::Plant, default_plant, "motor-pos-vel", [1.01, 0.89, 1.00, 0.91]);
-    four(&mut v, Experiment::Plant, default_plant, "all-motor", [0.74, 0.70, 0.71, 0.65]);
-    let high = SweepValue::Plant { tendon: PlantTendon::High, damping: PlantDamping::Nominal };
-    four(&mut v, Experiment::Plant, high, "motor-pos-vel", [1.16, 0.93, 1.20, 1.02]);
-    four(&mut v, Experiment::Plant, high, "all-motor", [0.85, 0.74, 0.87, 0.79]);
+    let default_plant = SweepValue::Plant {
+        tendon: TendonPreset::Low,
+        damping: MotorDampingPreset::Nominal,
+    };
+    four(
+        &mut v,
+        Experiment::Plant,
+        default_plant,
+        "motor-pos-vel",
+        [1.01, 0.89, 1.00, 0.91],
+    );
+    four(
+        &mut v,
+        Experiment::Plant,
+        default_plant,
+        "all-motor",
+        [0.74, 0.70, 0.71, 0.65],
+    );
+    let high = SweepValue::Plant {
+        tendon: TendonPreset::High,
+        damping: MotorDampingPreset::Nominal,
+    };
+    four(
+        &mut v,
+        Experiment::Plant,
+        high,
+        "motor-pos-vel",
+        [1.16, 0.93, 1.20, 1.02],
+    );
+    four(
+        &mut v,
+        Experiment::Plant,
+        high,
+        "all-motor",
+        [0.85, 0.74, 0.87, 0.79],
+    );
     // Exp 5.
     let vh = SweepValue::VeryHighStiffness;
-    four(&mut v, Experiment::HighStiffness, vh, "all", [7.2e-3, 8.4e-3, 7.1e-3, 5.8e-3]);
-    four(&mut v, Experiment::HighStiffness, vh, "bio", [5.5e-3, 5.7e-3, 5.2e-3, 4.0e-3]);
-    four(&mut v, Experiment::HighStiffness, vh, "motor-pos-vel", [0.083, 0.077, 0.090, 0.073]);
-    four(&mut v, Experiment::HighStiffness, vh, "all-motor", [0.072, 0.074, 0.082, 0.070]);
+    four(
+        &mut v,
+        Experiment::HighStiffness,
+        vh,
+        "all",
+        [7.2e-3, 8.4e-3, 7.1e-3, 5.8e-3],
+    );
+    four(
+        &mut v,
+        Experiment::HighStiffness,
+        vh,
+        "bio",
+        [5.5e-3, 5.7e-3, 5.2e-3, 4.0e-3],
+    );
+    four(
+        &mut v,
+        Experiment::HighStiffness,
+        vh,
+        "motor-pos-vel",
+        [0.083, 0.077, 0.090, 0.073],
+    );
+    four(
+        &mut v,
+        Experiment::HighStiffness,
+        vh,
+        "all-motor",
+        [0.072, 0.074, 0.082, 0.070],
+    );
     v
 }
 
 /// The paper's curve values that SPEC §7.2 gives only as a range or for all movements together (Exp 1 and 2),
 /// as text per experiment value and set.
-pub fn published_curve_notes(experiment: Experiment) -> &'static [(&'static str, &'static str, &'static str)] {
+pub fn published_curve_notes(
+    experiment: Experiment,
+) -> &'static [(&'static str, &'static str, &'static str)] {
     match experiment {
         Experiment::Babbling => &[
             ("babble-1s", "all", "0.12–0.15"),
@@ -134,16 +238,26 @@ mod tests {
     #[test]
     fn published_values_cover_every_experiment_with_per_movement_numbers() {
         let values = published_values();
-        for e in [Experiment::Babbling, Experiment::Hidden, Experiment::Frequency, Experiment::Plant] {
+        for e in [
+            Experiment::Babbling,
+            Experiment::Hidden,
+            Experiment::Frequency,
+            Experiment::Plant,
+        ] {
             assert!(values.iter().any(|v| v.experiment == e), "{e}");
         }
-        let vh: Vec<&PaperValue> = values.iter().filter(|v| v.experiment == Experiment::HighStiffness).collect();
+        let vh: Vec<&PaperValue> = values
+            .iter()
+            .filter(|v| v.experiment == Experiment::HighStiffness)
+            .collect();
         assert_eq!(vh.len(), 16);
         // Exp 3 at 4 Hz, bio on SinStep: 2.6e-2 (SPEC §7.2).
         let bio_4hz = values
             .iter()
             .find(|v| {
-                v.value == SweepValue::FrequencyHz(4.0) && v.set == "bio" && v.movement == "angle_sin_stiff_step"
+                v.value == SweepValue::FrequencyHz(4.0)
+                    && v.set == "bio"
+                    && v.movement == "angle_sin_stiff_step"
             })
             .unwrap();
         assert_eq!(bio_4hz.mae_deg, 2.6e-2);

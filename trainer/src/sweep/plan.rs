@@ -10,6 +10,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use estimator::SensorySet;
+use host_sim::{MotorDampingPreset, TendonPreset};
 use serde::{Deserialize, Serialize};
 
 /// One of the paper's five experiments (SPEC §7.1).
@@ -71,11 +72,14 @@ impl Experiment {
                 .map(SweepValue::BabblingSeconds)
                 .collect(),
             Experiment::Hidden => (1..=19).step_by(2).map(SweepValue::Hidden).collect(),
-            Experiment::Frequency => [0.5, 1.0, 2.0, 4.0].into_iter().map(SweepValue::FrequencyHz).collect(),
+            Experiment::Frequency => [0.5, 1.0, 2.0, 4.0]
+                .into_iter()
+                .map(SweepValue::FrequencyHz)
+                .collect(),
             Experiment::Plant => {
                 let mut values = Vec::with_capacity(9);
-                for tendon in PlantTendon::SWEPT {
-                    for damping in PlantDamping::ALL {
+                for tendon in PLANT_SWEEP_TENDONS {
+                    for damping in MotorDampingPreset::ALL {
                         values.push(SweepValue::Plant { tendon, damping });
                     }
                 }
@@ -103,57 +107,9 @@ impl fmt::Display for Experiment {
     }
 }
 
-/// Tendon presets of the plant sweep (SPEC §1.7, §9.19).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PlantTendon {
-    /// k_T = 100 N, b_T = 20 /m (the default plant).
-    Low,
-    /// k_T = 33.3 N, b_T = 60 /m.
-    Medium,
-    /// k_T = 16 N, b_T = 125 /m.
-    High,
-}
-
-impl PlantTendon {
-    /// The three tendons of Exp 4.
-    pub const SWEPT: [PlantTendon; 3] = [PlantTendon::Low, PlantTendon::Medium, PlantTendon::High];
-
-    /// Short name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            PlantTendon::Low => "low",
-            PlantTendon::Medium => "medium",
-            PlantTendon::High => "high",
-        }
-    }
-}
-
-/// Motor-damping presets of the plant sweep (SPEC §1.7, §9.19).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PlantDamping {
-    /// 0.5 × 0.00462 N·m·s/rad.
-    Half,
-    /// 0.00462 N·m·s/rad.
-    Nominal,
-    /// 2 × 0.00462 N·m·s/rad.
-    Double,
-}
-
-impl PlantDamping {
-    /// The three dampings of Exp 4.
-    pub const ALL: [PlantDamping; 3] = [PlantDamping::Half, PlantDamping::Nominal, PlantDamping::Double];
-
-    /// Short name.
-    pub const fn name(self) -> &'static str {
-        match self {
-            PlantDamping::Half => "0.5x",
-            PlantDamping::Nominal => "1x",
-            PlantDamping::Double => "2x",
-        }
-    }
-}
+/// The tendons of the plant sweep, Exp 4 (SPEC §1.7; the very-high plant is Exp 5).
+pub const PLANT_SWEEP_TENDONS: [TendonPreset; 3] =
+    [TendonPreset::Low, TendonPreset::Medium, TendonPreset::High];
 
 /// The value an experiment varies, for one group of trials.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -167,10 +123,10 @@ pub enum SweepValue {
     FrequencyHz(f64),
     /// Plant preset (Exp 4).
     Plant {
-        /// Tendon preset.
-        tendon: PlantTendon,
+        /// Tendon preset (Low, Medium or High in the paper's sweep).
+        tendon: TendonPreset,
         /// Motor-damping preset.
-        damping: PlantDamping,
+        damping: MotorDampingPreset,
     },
     /// The very-high-stiffness plant (Exp 5).
     VeryHighStiffness,
@@ -196,8 +152,11 @@ impl SweepValue {
             SweepValue::Hidden(h) => h as f64,
             SweepValue::FrequencyHz(f) => f,
             SweepValue::Plant { tendon, damping } => {
-                let t = PlantTendon::SWEPT.iter().position(|&x| x == tendon).unwrap_or(0);
-                let d = PlantDamping::ALL.iter().position(|&x| x == damping).unwrap_or(0);
+                let t = TendonPreset::ALL.iter().position(|&x| x == tendon).unwrap_or(0);
+                let d = MotorDampingPreset::ALL
+                    .iter()
+                    .position(|&x| x == damping)
+                    .unwrap_or(0);
                 (3 * t + d) as f64
             }
             SweepValue::VeryHighStiffness => 0.0,
@@ -325,7 +284,10 @@ impl SweepPlan {
                 _ => true,
             };
             if !ok {
-                return Err(SweepError::InvalidPlan(format!("invalid parameter value {}", value.label())));
+                return Err(SweepError::InvalidPlan(format!(
+                    "invalid parameter value {}",
+                    value.label()
+                )));
             }
         }
         Ok(())
@@ -399,7 +361,10 @@ pub struct Task {
 impl Task {
     /// Where this task's result lives under a sweep directory.
     pub fn result_path(&self, sweep_dir: &Path) -> PathBuf {
-        sweep_dir.join("trials").join(self.value.label()).join(format!("trial-{:04}.json", self.trial))
+        sweep_dir
+            .join("trials")
+            .join(self.value.label())
+            .join(format!("trial-{:04}.json", self.trial))
     }
 }
 
@@ -413,7 +378,9 @@ fn mix64(mut z: u64) -> u64 {
 
 /// FNV-1a of a string: the value label enters the seed, so a custom list reproduces the same trials per value.
 fn fnv1a(text: &str) -> u64 {
-    text.bytes().fold(0xCBF2_9CE4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01B3))
+    text.bytes().fold(0xCBF2_9CE4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01B3)
+    })
 }
 
 /// The seed of trial `trial` of `value` in `experiment` under experiment seed `seed` (SPEC §9.4).
@@ -458,6 +425,8 @@ pub enum SweepError {
         /// The error.
         source: std::io::Error,
     },
+    /// An output file could not be written.
+    Output(crate::output::OutputError),
     /// A trial failed.
     Trial {
         /// The task's value label.
@@ -473,7 +442,10 @@ impl fmt::Display for SweepError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             SweepError::BadShard(text) => {
-                write!(f, "--shard {text:?} is not of the form i/n with 1 <= i <= n (e.g. --shard 2/4)")
+                write!(
+                    f,
+                    "--shard {text:?} is not of the form i/n with 1 <= i <= n (e.g. --shard 2/4)"
+                )
             }
             SweepError::InvalidPlan(why) => write!(f, "invalid sweep: {why}"),
             SweepError::PlanMismatch { path, detail } => write!(
@@ -485,7 +457,10 @@ impl fmt::Display for SweepError {
                 write!(f, "cannot read trial result {}: {detail}", path.display())
             }
             SweepError::Io { path, source } => write!(f, "{}: {source}", path.display()),
-            SweepError::Trial { value, trial, detail } => write!(f, "trial {trial} of {value} failed: {detail}"),
+            SweepError::Output(e) => e.fmt(f),
+            SweepError::Trial { value, trial, detail } => {
+                write!(f, "trial {trial} of {value} failed: {detail}")
+            }
         }
     }
 }
@@ -494,6 +469,7 @@ impl std::error::Error for SweepError {
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
         match self {
             SweepError::Io { source, .. } => Some(source),
+            SweepError::Output(e) => Some(e),
             _ => None,
         }
     }
@@ -573,9 +549,14 @@ pub enum TaskState {
 
 /// Reads a trial file.
 pub fn read_trial(path: &Path) -> Result<TrialResult, SweepError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io { path: path.to_path_buf(), source })?;
-    serde_json::from_str(&text)
-        .map_err(|e| SweepError::BadResultFile { path: path.to_path_buf(), detail: e.to_string() })
+    let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| SweepError::BadResultFile {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    })
 }
 
 /// Whether `task` is already finished in `sweep_dir` under `plan`. A file of another plan is an error, never
@@ -594,7 +575,10 @@ pub fn task_state(plan: &SweepPlan, task: &Task, sweep_dir: &Path) -> Result<Tas
         });
     }
     if result.trial_seed != task.trial_seed || result.value != task.value {
-        return Err(SweepError::PlanMismatch { path, detail: "trial seed or parameter value differ".into() });
+        return Err(SweepError::PlanMismatch {
+            path,
+            detail: "trial seed or parameter value differ".into(),
+        });
     }
     Ok(TaskState::Finished(Box::new(result)))
 }
@@ -602,30 +586,15 @@ pub fn task_state(plan: &SweepPlan, task: &Task, sweep_dir: &Path) -> Result<Tas
 /// Writes a finished trial atomically to its file.
 pub fn write_trial(result: &TrialResult, task: &Task, sweep_dir: &Path) -> Result<PathBuf, SweepError> {
     let path = task.result_path(sweep_dir);
-    let json = serde_json::to_vec_pretty(result)
-        .map_err(|e| SweepError::BadResultFile { path: path.clone(), detail: e.to_string() })?;
-    write_atomic(&path, &json)?;
-    Ok(path)
-}
-
-/// Temp file in the same directory, then rename: a reader never sees half a file.
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SweepError> {
-    use std::io::Write;
-    let io = |source| SweepError::Io { path: path.to_path_buf(), source };
-    let dir = path.parent().unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let file_name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{file_name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(bytes)?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
+    let json = serde_json::to_vec_pretty(result).map_err(|e| SweepError::BadResultFile {
+        path: path.clone(),
+        detail: e.to_string(),
+    })?;
+    if let Some(dir) = path.parent() {
+        crate::output::prepare_output_dir(dir).map_err(SweepError::Output)?;
     }
-    result.map_err(io)
+    crate::output::write_atomic(&path, &json).map_err(SweepError::Output)?;
+    Ok(path)
 }
 
 /// Every trial result file below `dir` (recursively), sorted by path.
@@ -633,14 +602,22 @@ pub fn find_trial_files(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
     let mut found = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
-        let entries = std::fs::read_dir(&d).map_err(|source| SweepError::Io { path: d.clone(), source })?;
+        let entries = std::fs::read_dir(&d).map_err(|source| SweepError::Io {
+            path: d.clone(),
+            source,
+        })?;
         for entry in entries {
-            let entry = entry.map_err(|source| SweepError::Io { path: d.clone(), source })?;
+            let entry = entry.map_err(|source| SweepError::Io {
+                path: d.clone(),
+                source,
+            })?;
             let path = entry.path();
             if path.is_dir() {
                 stack.push(path);
             } else if path.extension().is_some_and(|e| e == "json")
-                && path.file_name().is_some_and(|n| n.to_string_lossy().starts_with("trial-"))
+                && path
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("trial-"))
             {
                 found.push(path);
             }
@@ -665,7 +642,10 @@ mod tests {
         assert_eq!(hs, vec![1.0, 3.0, 5.0, 7.0, 9.0, 11.0, 13.0, 15.0, 17.0, 19.0]);
         assert_eq!(hidden.trials, 10);
         assert_eq!(SweepPlan::published(Experiment::Plant, 0).values.len(), 9);
-        assert_eq!(SweepPlan::published(Experiment::HighStiffness, 0).tasks().len(), 50);
+        assert_eq!(
+            SweepPlan::published(Experiment::HighStiffness, 0).tasks().len(),
+            50
+        );
         for e in Experiment::ALL {
             SweepPlan::published(e, 0).validate().unwrap();
             assert_eq!(Experiment::from_name(e.name()), Some(e));
@@ -682,9 +662,16 @@ mod tests {
         assert_eq!(seeds.len(), tasks.len());
         let mut reordered = plan.clone();
         reordered.values.reverse();
-        let moved = reordered.tasks().into_iter().find(|t| t.value == tasks[0].value && t.trial == 0).unwrap();
+        let moved = reordered
+            .tasks()
+            .into_iter()
+            .find(|t| t.value == tasks[0].value && t.trial == 0)
+            .unwrap();
         assert_eq!(moved.trial_seed, tasks[0].trial_seed);
-        assert_ne!(trial_seed(8, Experiment::Babbling, &tasks[0].value, 0), tasks[0].trial_seed);
+        assert_ne!(
+            trial_seed(8, Experiment::Babbling, &tasks[0].value, 0),
+            tasks[0].trial_seed
+        );
     }
 
     #[test]
@@ -696,7 +683,10 @@ mod tests {
         }
         assert_eq!("2/3".parse::<Shard>().unwrap(), shards[1]);
         for bad in ["0/3", "4/3", "1/0", "x", "1-2"] {
-            assert!(matches!(bad.parse::<Shard>(), Err(SweepError::BadShard(_))), "{bad}");
+            assert!(
+                matches!(bad.parse::<Shard>(), Err(SweepError::BadShard(_))),
+                "{bad}"
+            );
         }
     }
 

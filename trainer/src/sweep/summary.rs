@@ -55,7 +55,10 @@ pub struct SummaryRow {
 }
 
 fn set_rank(name: &str) -> usize {
-    SensorySet::ALL.iter().position(|s| s.cli_name() == name).unwrap_or(usize::MAX)
+    SensorySet::ALL
+        .iter()
+        .position(|s| s.cli_name() == name)
+        .unwrap_or(usize::MAX)
 }
 
 /// Groups trials by (value, set, movement), in value order (by axis value), the paper's set order and first-seen
@@ -75,14 +78,22 @@ pub fn summarise(trials: &[TrialResult]) -> Vec<SummaryRow> {
                 if !movement_order.contains(&score.movement) {
                     movement_order.push(score.movement.clone());
                 }
-                let key = (trial.value_label.clone(), network.set.clone(), score.movement.clone());
-                groups.entry(key).or_insert_with(|| (trial.plan.experiment, trial.value, Vec::new())).2.push([
-                    score.mae_deg,
-                    score.rmse_deg,
-                    score.max_abs_deg,
-                    network.epochs as f64,
-                    network.best_epoch as f64,
-                ]);
+                let key = (
+                    trial.value_label.clone(),
+                    network.set.clone(),
+                    score.movement.clone(),
+                );
+                groups
+                    .entry(key)
+                    .or_insert_with(|| (trial.plan.experiment, trial.value, Vec::new()))
+                    .2
+                    .push([
+                        score.mae_deg,
+                        score.rmse_deg,
+                        score.max_abs_deg,
+                        network.epochs as f64,
+                        network.best_epoch as f64,
+                    ]);
             }
         }
     }
@@ -173,7 +184,10 @@ pub fn summary_markdown(rows: &[SummaryRow]) -> String {
                 movements.push(&r.movement);
             }
         }
-        let _ = writeln!(out, "### Experiment `{experiment}`: MAE in degrees, mean ± population SD over trials\n");
+        let _ = writeln!(
+            out,
+            "### Experiment `{experiment}`: MAE in degrees, mean ± population SD over trials\n"
+        );
         let _ = write!(out, "| value | set | trials |");
         for m in &movements {
             let _ = write!(out, " {m} |");
@@ -191,13 +205,21 @@ pub fn summary_markdown(rows: &[SummaryRow]) -> String {
             }
         }
         for (value, set) in keys {
-            let cells: Vec<&&SummaryRow> = rows.iter().filter(|r| r.value_label == value && r.set == set).collect();
+            let cells: Vec<&&SummaryRow> = rows
+                .iter()
+                .filter(|r| r.value_label == value && r.set == set)
+                .collect();
             let trials = cells.first().map_or(0, |r| r.trials);
             let _ = write!(out, "| {value} | {set} | {trials} |");
             for m in &movements {
                 match cells.iter().find(|r| r.movement == *m) {
                     Some(r) => {
-                        let _ = write!(out, " {} ± {} |", format_deg(r.mae_deg.mean), format_deg(r.mae_deg.sd));
+                        let _ = write!(
+                            out,
+                            " {} ± {} |",
+                            format_deg(r.mae_deg.mean),
+                            format_deg(r.mae_deg.sd)
+                        );
                     }
                     None => out.push_str(" — |"),
                 }
@@ -294,7 +316,12 @@ mod tests {
     fn summary_groups_by_value_and_counts_duplicates_once() {
         let v5 = SweepValue::BabblingSeconds(5.0);
         let v1 = SweepValue::BabblingSeconds(1.0);
-        let trials = vec![trial(v5, 0, 1.0), trial(v5, 1, 3.0), trial(v1, 0, 10.0), trial(v5, 1, 3.0)];
+        let trials = vec![
+            trial(v5, 0, 1.0),
+            trial(v5, 1, 3.0),
+            trial(v1, 0, 10.0),
+            trial(v5, 1, 3.0),
+        ];
         let rows = summarise(&trials);
         assert_eq!(rows.len(), 2);
         assert_eq!(rows[0].value, v1, "values sorted by axis value");

@@ -1,0 +1,208 @@
+//! The `insideout sweep` and `insideout report` subcommands (their arguments and what they print).
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use estimator::SensorySet;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::plan::{Experiment, Shard, SweepError, SweepPlan};
+use super::report::{parse_values, write_report, write_run_record};
+use super::run::{run_sweep, SweepProgress, SweepRun};
+
+/// `insideout sweep <experiment>`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// babbling | hidden | frequency | plant | high-stiffness (SPEC §7.1).
+    #[arg(value_parser = parse_experiment)]
+    pub experiment: Experiment,
+    /// Trials per parameter value (default: the paper's N: 25, 10, 50, 50, 50).
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Parameter values, comma-separated: seconds (babbling), units (hidden), Hz (frequency), or tendon-damping
+    /// plant names such as low-1x,high-0.5x (plant). Default: the paper's list.
+    #[arg(long)]
+    pub values: Option<String>,
+    /// Experiment seed: trial seeds and the movement realisation derive from it.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// LM epoch limit.
+    #[arg(long, default_value_t = 10_000)]
+    pub epochs: usize,
+    /// LM mode: trainlm (the paper's rules) or fast.
+    #[arg(long, default_value = "trainlm", value_parser = ["trainlm", "fast"])]
+    pub mode: String,
+    /// Hidden units where the experiment does not vary them.
+    #[arg(long, default_value_t = 15)]
+    pub hidden: usize,
+    /// Babbling seconds where the experiment does not vary them.
+    #[arg(long, default_value_t = 15.0)]
+    pub babbling_seconds: f64,
+    /// Sensory sets to train, comma-separated (all,bio,motor-pos-vel,all-motor).
+    #[arg(long, default_value = "all,bio,motor-pos-vel,all-motor")]
+    pub sets: String,
+    /// Run only shard i of n (e.g. 2/4): tasks k with k mod n = i − 1.
+    #[arg(long, default_value = "1/1")]
+    pub shard: Shard,
+    /// Trials run at once (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output directory (default: out/sweep-<experiment>). Rerunning into it skips the finished trials.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+fn parse_experiment(text: &str) -> Result<Experiment, String> {
+    Experiment::from_name(text).ok_or_else(|| {
+        let names: Vec<&str> = Experiment::ALL.iter().map(|e| e.name()).collect();
+        format!("unknown experiment {text:?}; use one of {}", names.join(", "))
+    })
+}
+
+impl SweepArgs {
+    /// The plan these arguments describe.
+    pub fn plan(&self) -> Result<SweepPlan, SweepError> {
+        let mut plan = SweepPlan::published(self.experiment, self.seed);
+        if let Some(values) = &self.values {
+            plan.values = parse_values(self.experiment, values)?;
+        }
+        if let Some(trials) = self.trials {
+            plan.trials = trials;
+        }
+        plan.epochs = self.epochs;
+        plan.mode = self.mode.clone();
+        plan.hidden = self.hidden;
+        plan.babbling_seconds = self.babbling_seconds;
+        plan.sets = self
+            .sets
+            .split(',')
+            .map(str::trim)
+            .filter(|s| !s.is_empty())
+            .map(|s| {
+                SensorySet::from_cli_name(s).ok_or_else(|| {
+                    SweepError::InvalidPlan(format!(
+                        "--sets: unknown set {s:?} (all, bio, motor-pos-vel, all-motor)"
+                    ))
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        plan.validate()?;
+        Ok(plan)
+    }
+
+    /// The output directory.
+    pub fn out_dir(&self) -> PathBuf {
+        self.out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("out/sweep-{}", self.experiment)))
+    }
+}
+
+/// Runs `insideout sweep`; prints progress (unless `quiet`) and a closing line. Failed trials make it an error
+/// after all others have run.
+pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
+    let plan = args.plan()?;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let run = SweepRun {
+        plan: plan.clone(),
+        out_dir: args.out_dir(),
+        shard: args.shard,
+        jobs,
+        stop_after: None,
+    };
+    let bar = if quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(0)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} trials, {elapsed} elapsed, ETA {eta} {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(format!("sweep {}", plan.experiment));
+    let progress = |event: &SweepProgress| match event {
+        SweepProgress::Start { pending, skipped } => {
+            bar.set_length(*pending as u64);
+            if !quiet {
+                eprintln!(
+                    "sweep {}: shard {}, {pending} trials to run, {skipped} already finished, {jobs} at once",
+                    plan.experiment, args.shard
+                );
+            }
+        }
+        SweepProgress::TrialDone { value, trial, failed } => {
+            bar.inc(1);
+            bar.set_message(format!(
+                "last: {value} #{trial}{}",
+                if *failed { " FAILED" } else { "" }
+            ));
+        }
+    };
+    let outcome = run_sweep(&run, &progress)?;
+    bar.finish_and_clear();
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    write_run_record(&run.out_dir, command, &plan, args.shard, jobs, &outcome)?;
+    if !quiet {
+        eprintln!(
+            "sweep {}: {} trials run, {} skipped, {} failed in {:.1} s; results in {}",
+            plan.experiment,
+            outcome.ran,
+            outcome.skipped,
+            outcome.failed.len(),
+            outcome.seconds,
+            run.out_dir.join("trials").display()
+        );
+    }
+    if !outcome.failed.is_empty() {
+        return Err(SweepError::Trial {
+            value: format!("{} trials", outcome.failed.len()),
+            trial: 0,
+            detail: format!(
+                "{}; rerun the same command to retry them",
+                outcome.failed.join("; ")
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// `insideout report DIR…`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ReportArgs {
+    /// Sweep directories (e.g. the shards' --out directories) to merge.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Where the tables and plots go (default: <first DIR>/report).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also write this Markdown file with the tables beside the paper's values (e.g. docs/results.md).
+    #[arg(long)]
+    pub results_md: Option<PathBuf>,
+}
+
+/// Runs `insideout report`; prints what it wrote (unless `quiet`).
+pub fn report_command(args: &ReportArgs, quiet: bool) -> Result<(), SweepError> {
+    let out = args.out.clone().unwrap_or_else(|| args.dirs[0].join("report"));
+    let dirs: Vec<&std::path::Path> = args.dirs.iter().map(PathBuf::as_path).collect();
+    let outcome = write_report(&dirs, &out, args.results_md.as_deref())?;
+    if !quiet {
+        println!(
+            "{} trials merged into {} rows",
+            outcome.trials,
+            outcome.rows.len()
+        );
+        for path in &outcome.written {
+            println!("wrote {}", path.display());
+        }
+        for e in &outcome.plot_errors {
+            eprintln!("warning: {e}");
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,487 @@
+//! `insideout report DIR…`: merges the trial files of one or more sweep directories (shards) into the per-trial
+//! CSV, the summary table (CSV and Markdown), the plots, and optionally `docs/results.md` beside the paper's values.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::paper::{published_curve_notes, published_values};
+use super::plan::{Experiment, Shard, SweepError, SweepPlan, SweepValue, TrialResult};
+use super::plots::plot_experiment;
+use super::run::{collect_trials, SweepOutcome};
+use super::summary::{format_deg, summarise, summary_csv, summary_markdown, trials_csv, SummaryRow};
+use crate::output::{prepare_output_dir, write_atomic};
+
+/// The record of one `insideout sweep` invocation, written to `<dir>/runs/…json` so the report can cite the exact
+/// command and its wall time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// The command line, as typed.
+    pub command: String,
+    /// The plan.
+    pub plan: SweepPlan,
+    /// The shard.
+    pub shard: Shard,
+    /// Trials run in parallel.
+    pub jobs: usize,
+    /// Trials skipped as finished.
+    pub skipped: usize,
+    /// Trials run.
+    pub ran: usize,
+    /// Trials failed.
+    pub failed: usize,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+/// Writes the record of a sweep invocation under `dir/runs/`.
+pub fn write_run_record(
+    dir: &Path,
+    command: String,
+    plan: &SweepPlan,
+    shard: Shard,
+    jobs: usize,
+    outcome: &SweepOutcome,
+) -> Result<PathBuf, SweepError> {
+    let record = RunRecord {
+        command,
+        plan: plan.clone(),
+        shard,
+        jobs,
+        skipped: outcome.skipped,
+        ran: outcome.ran,
+        failed: outcome.failed.len(),
+        seconds: outcome.seconds,
+    };
+    let runs = dir.join("runs");
+    prepare_output_dir(&runs).map_err(SweepError::Output)?;
+    let stamp = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_millis())
+        .unwrap_or(0);
+    let path = runs.join(format!(
+        "run-{stamp}-shard-{}-of-{}.json",
+        shard.index, shard.count
+    ));
+    let json = serde_json::to_vec_pretty(&record).map_err(|e| SweepError::BadResultFile {
+        path: path.clone(),
+        detail: e.to_string(),
+    })?;
+    write_atomic(&path, &json).map_err(SweepError::Output)?;
+    Ok(path)
+}
+
+fn read_run_records(dir: &Path) -> Vec<RunRecord> {
+    let Ok(entries) = std::fs::read_dir(dir.join("runs")) else {
+        return Vec::new();
+    };
+    let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    paths.sort();
+    paths
+        .into_iter()
+        .filter_map(|p| {
+            std::fs::read_to_string(p)
+                .ok()
+                .and_then(|t| serde_json::from_str(&t).ok())
+        })
+        .collect()
+}
+
+/// What `insideout report` wrote.
+#[derive(Debug, Clone)]
+pub struct ReportOutcome {
+    /// Trials merged.
+    pub trials: usize,
+    /// The summary rows.
+    pub rows: Vec<SummaryRow>,
+    /// Files written.
+    pub written: Vec<PathBuf>,
+    /// Plots that could not be drawn (with why); the tables are written regardless.
+    pub plot_errors: Vec<String>,
+}
+
+fn find<'a>(rows: &'a [SummaryRow], value: &str, set: &str, movement: &str) -> Option<&'a SummaryRow> {
+    rows.iter()
+        .find(|r| r.value_label == value && r.set == set && r.movement == movement)
+}
+
+/// Worst (largest) tension-set MAE and best (smallest) motor-only MAE at one value and movement, and their ratio.
+fn gap(rows: &[SummaryRow], value: &str, movement: &str) -> Option<(f64, f64, f64)> {
+    let tension = ["all", "bio"]
+        .iter()
+        .filter_map(|s| find(rows, value, s, movement))
+        .map(|r| r.mae_deg.mean);
+    let motor = ["motor-pos-vel", "all-motor"]
+        .iter()
+        .filter_map(|s| find(rows, value, s, movement));
+    let worst_tension = tension.fold(f64::NAN, f64::max);
+    let best_motor = motor.map(|r| r.mae_deg.mean).fold(f64::NAN, f64::min);
+    (worst_tension.is_finite() && best_motor.is_finite())
+        .then(|| (worst_tension, best_motor, best_motor / worst_tension))
+}
+
+/// The qualitative claims of SPEC §7.2, checked one by one on whatever the rows hold.
+pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
+    let mut out = Vec::new();
+    let movements = |experiment: Experiment| {
+        let mut m: Vec<String> = Vec::new();
+        for r in rows.iter().filter(|r| r.experiment == experiment) {
+            if !m.contains(&r.movement) {
+                m.push(r.movement.clone());
+            }
+        }
+        m
+    };
+    for (experiment, value) in [
+        (Experiment::Babbling, "babble-15s"),
+        (Experiment::Hidden, "hidden-15"),
+    ] {
+        let of_exp: Vec<SummaryRow> = rows
+            .iter()
+            .filter(|r| r.experiment == experiment)
+            .cloned()
+            .collect();
+        for movement in movements(experiment) {
+            if let Some((t, m, ratio)) = gap(&of_exp, value, &movement) {
+                let verdict = if ratio >= 100.0 { "holds" } else { "does NOT hold" };
+                out.push(format!(
+                    "{experiment} {value}, {movement}: tension sets ≤ {} °, motor-only ≥ {} °: {:.0}× (claim ≥ 100×: \
+                     {verdict})",
+                    format_deg(t),
+                    format_deg(m),
+                    ratio
+                ));
+            }
+        }
+    }
+    let babbling: Vec<SummaryRow> = rows
+        .iter()
+        .filter(|r| r.experiment == Experiment::Babbling)
+        .cloned()
+        .collect();
+    for movement in movements(Experiment::Babbling) {
+        for set in ["all", "bio"] {
+            let at = |v: &str| find(&babbling, v, set, &movement).map(|r| r.mae_deg.mean);
+            if let (Some(a10), Some(a15)) = (at("babble-10s"), at("babble-15s")) {
+                let later = ["babble-20s", "babble-25s"]
+                    .iter()
+                    .filter_map(|v| at(v))
+                    .fold(a15, f64::min);
+                let plateau = a15 <= 2.0 * a10 && later >= a15 / 2.0;
+                out.push(format!(
+                    "babbling plateau, {set} on {movement}: 10 s {} °, 15 s {} °, best later {} ° (claim: flat from \
+                     10–15 s within 2×: {})",
+                    format_deg(a10),
+                    format_deg(a15),
+                    format_deg(later),
+                    if plateau { "holds" } else { "does NOT hold" }
+                ));
+            }
+        }
+    }
+    let stiff: Vec<SummaryRow> = rows
+        .iter()
+        .filter(|r| r.experiment == Experiment::HighStiffness)
+        .cloned()
+        .collect();
+    for movement in movements(Experiment::HighStiffness) {
+        if let Some((t, m, ratio)) = gap(&stiff, "very-high", &movement) {
+            let verdict = if (3.0..=30.0).contains(&ratio) {
+                "holds"
+            } else {
+                "does NOT hold"
+            };
+            out.push(format!(
+                "very-high stiffness, {movement}: tension ≤ {} °, motor-only ≥ {} °: {:.1}× (claim ≈ 10×, accepted \
+                 3–30×: {verdict})",
+                format_deg(t),
+                format_deg(m),
+                ratio
+            ));
+        }
+    }
+    let freq: Vec<SummaryRow> = rows
+        .iter()
+        .filter(|r| r.experiment == Experiment::Frequency)
+        .cloned()
+        .collect();
+    let mut values: Vec<(f64, String)> = Vec::new();
+    for r in &freq {
+        if !values.iter().any(|(_, l)| *l == r.value_label) {
+            values.push((r.value.axis_value(), r.value_label.clone()));
+        }
+    }
+    values.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if let (Some(first), Some(last)) = (values.first(), values.last()) {
+        if values.len() >= 2 {
+            for movement in movements(Experiment::Frequency) {
+                if let (Some((_, _, g0)), Some((_, _, g1))) =
+                    (gap(&freq, &first.1, &movement), gap(&freq, &last.1, &movement))
+                {
+                    out.push(format!(
+                        "frequency, {movement}: gap {:.0}× at {} Hz, {:.0}× at {} Hz (claim: narrows: {})",
+                        g0,
+                        first.0,
+                        g1,
+                        last.0,
+                        if g1 < g0 { "holds" } else { "does NOT hold" }
+                    ));
+                }
+            }
+        }
+    }
+    out
+}
+
+fn paper_comparison(rows: &[SummaryRow]) -> String {
+    let mut out = String::new();
+    let mut header_done = false;
+    for p in published_values() {
+        let Some(ours) = rows.iter().find(|r| {
+            r.experiment == p.experiment && r.value == p.value && r.set == p.set && r.movement == p.movement
+        }) else {
+            continue;
+        };
+        if !header_done {
+            out.push_str("| experiment | value | set | movement | paper MAE ° | ours MAE ° (mean ± SD, N) | ours / paper |\n");
+            out.push_str("|---|---|---|---|---|---|---|\n");
+            header_done = true;
+        }
+        let _ = writeln!(
+            out,
+            "| {} | {} | {} | {} | {} | {} ± {} ({}) | {:.2} |",
+            p.experiment,
+            ours.value_label,
+            p.set,
+            p.movement,
+            format_deg(p.mae_deg),
+            format_deg(ours.mae_deg.mean),
+            format_deg(ours.mae_deg.sd),
+            ours.trials,
+            ours.mae_deg.mean / p.mae_deg
+        );
+    }
+    let mut experiments: Vec<Experiment> = rows.iter().map(|r| r.experiment).collect();
+    experiments.dedup();
+    for experiment in experiments {
+        let notes = published_curve_notes(experiment);
+        if notes.is_empty() {
+            continue;
+        }
+        let _ = writeln!(out, "\nPaper values given for all movements together (`{experiment}`, SPEC §7.2), beside our mean over movements:\n");
+        out.push_str("| value | set | paper MAE ° | ours, mean over movements ° |\n|---|---|---|---|\n");
+        for (value, set, paper) in notes {
+            let ours: Vec<f64> = rows
+                .iter()
+                .filter(|r| r.experiment == experiment && (r.value_label == *value || *value == "*"))
+                .filter(|r| set.split(" / ").any(|s| s == r.set))
+                .map(|r| r.mae_deg.mean)
+                .collect();
+            let cell = if ours.is_empty() {
+                "—".to_string()
+            } else if *value == "*" {
+                let lo = ours.iter().cloned().fold(f64::INFINITY, f64::min);
+                let hi = ours.iter().cloned().fold(0.0, f64::max);
+                format!("{}–{}", format_deg(lo), format_deg(hi))
+            } else {
+                format_deg(ours.iter().sum::<f64>() / ours.len() as f64)
+            };
+            let _ = writeln!(out, "| {value} | {set} | {paper} | {cell} |");
+        }
+    }
+    out
+}
+
+fn results_markdown(
+    rows: &[SummaryRow],
+    trials: &[TrialResult],
+    runs: &[RunRecord],
+    plots: &[PathBuf],
+    md_dir: &Path,
+) -> String {
+    let mut out = String::from("# Reproduced results\n\nWritten by `insideout report`. Values are MAE in degrees of the f32 estimator (the code that runs on the MCU), mean ± population SD over trials (SPEC §6.11, §9.22). The paper's values were read off its figures (SPEC §7.2, ±10–30 %).\n\n");
+    out.push_str("## Commands and wall times\n\n");
+    if runs.is_empty() {
+        out.push_str("(no run records found)\n");
+    }
+    for r in runs {
+        let _ = writeln!(
+            out,
+            "- `{}` — shard {}, {} jobs: {} trials run, {} skipped, {} failed, {:.0} s wall",
+            r.command, r.shard, r.jobs, r.ran, r.skipped, r.failed, r.seconds
+        );
+    }
+    let cpu: f64 = trials.iter().map(|t| t.seconds).sum();
+    let _ = writeln!(
+        out,
+        "\n{} trials merged; {:.0} s of trial time in total ({:.1} s per trial).\n",
+        trials.len(),
+        cpu,
+        cpu / trials.len().max(1) as f64
+    );
+    out.push_str("## The paper's claims, checked\n\n");
+    let checks = claims(rows);
+    if checks.is_empty() {
+        out.push_str("(not enough data for any claim)\n");
+    }
+    for c in checks {
+        let _ = writeln!(out, "- {c}");
+    }
+    out.push_str("\n## Beside the paper\n\n");
+    out.push_str(&paper_comparison(rows));
+    out.push_str("\n## Summary tables\n\n");
+    out.push_str(&summary_markdown(rows));
+    if !plots.is_empty() {
+        out.push_str("## Plots\n\n");
+        for p in plots.iter().filter(|p| p.extension().is_some_and(|e| e == "png")) {
+            let shown = relative_to(p, md_dir);
+            let _ = writeln!(
+                out,
+                "![{}]({})\n",
+                p.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default(),
+                shown
+            );
+        }
+    }
+    out
+}
+
+/// `path` relative to `base` when it lies below it, otherwise as given.
+fn relative_to(path: &Path, base: &Path) -> String {
+    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let (p, b) = (canon(path), canon(base));
+    p.strip_prefix(&b)
+        .map(|r| r.display().to_string())
+        .unwrap_or_else(|_| path.display().to_string())
+}
+
+/// Merges the trials below `dirs` and writes `trials.csv`, `summary.csv`, `summary.md` and the plots to `out`;
+/// with `results_md`, also that Markdown file (plots referenced relative to it).
+pub fn write_report(
+    dirs: &[&Path],
+    out: &Path,
+    results_md: Option<&Path>,
+) -> Result<ReportOutcome, SweepError> {
+    let trials = collect_trials(dirs)?;
+    if trials.is_empty() {
+        let list: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+        return Err(SweepError::InvalidPlan(format!(
+            "no trial files (trials/*/trial-*.json) below {}",
+            list.join(", ")
+        )));
+    }
+    prepare_output_dir(out).map_err(SweepError::Output)?;
+    let rows = summarise(&trials);
+    let mut written = Vec::new();
+    for (name, text) in [
+        ("trials.csv", trials_csv(&trials)),
+        ("summary.csv", summary_csv(&rows)),
+        ("summary.md", summary_markdown(&rows)),
+    ] {
+        let path = out.join(name);
+        write_atomic(&path, text.as_bytes()).map_err(SweepError::Output)?;
+        written.push(path);
+    }
+    let mut experiments: Vec<Experiment> = rows.iter().map(|r| r.experiment).collect();
+    experiments.dedup();
+    let mut plots = Vec::new();
+    let mut plot_errors = Vec::new();
+    for e in experiments {
+        match plot_experiment(out, e, &rows) {
+            Ok(paths) => plots.extend(paths),
+            Err(err) => plot_errors.push(err.to_string()),
+        }
+    }
+    written.extend(plots.iter().cloned());
+    if let Some(md) = results_md {
+        let md_dir = md
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        prepare_output_dir(md_dir).map_err(SweepError::Output)?;
+        let runs: Vec<RunRecord> = dirs.iter().flat_map(|d| read_run_records(d)).collect();
+        let text = results_markdown(&rows, &trials, &runs, &plots, md_dir);
+        write_atomic(md, text.as_bytes()).map_err(SweepError::Output)?;
+        written.push(md.to_path_buf());
+    }
+    Ok(ReportOutcome {
+        trials: trials.len(),
+        rows,
+        written,
+        plot_errors,
+    })
+}
+
+/// Parses a comma-separated `--values` list for `experiment`: seconds, hidden units, Hz, or `tendon-damping`
+/// plant names (`low-1x`, `high-0.5x`, …).
+pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue>, SweepError> {
+    let bad = |item: &str, what: &str| SweepError::InvalidPlan(format!("--values: {item:?} is not {what}"));
+    text.split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|item| match experiment {
+            Experiment::Babbling => item
+                .trim_end_matches('s')
+                .parse()
+                .map(SweepValue::BabblingSeconds)
+                .map_err(|_| bad(item, "a duration in seconds")),
+            Experiment::Hidden => item
+                .parse()
+                .map(SweepValue::Hidden)
+                .map_err(|_| bad(item, "a hidden-unit count")),
+            Experiment::Frequency => item
+                .trim_end_matches("hz")
+                .trim_end_matches("Hz")
+                .parse()
+                .map(SweepValue::FrequencyHz)
+                .map_err(|_| bad(item, "a frequency in Hz")),
+            Experiment::Plant => {
+                let (t, d) = item
+                    .split_once('-')
+                    .ok_or_else(|| bad(item, "tendon-damping, e.g. low-1x"))?;
+                let tendon =
+                    host_sim::TendonPreset::from_name(t).ok_or_else(|| bad(t, "low, medium or high"))?;
+                let damping =
+                    host_sim::MotorDampingPreset::from_name(d).ok_or_else(|| bad(d, "0.5x, 1x or 2x"))?;
+                Ok(SweepValue::Plant { tendon, damping })
+            }
+            Experiment::HighStiffness => {
+                Err(bad(item, "accepted: the high-stiffness experiment has one value"))
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_parse_per_experiment_and_bad_ones_are_named() {
+        assert_eq!(
+            parse_values(Experiment::Babbling, "1, 2.5s").unwrap(),
+            vec![SweepValue::BabblingSeconds(1.0), SweepValue::BabblingSeconds(2.5)]
+        );
+        assert_eq!(parse_values(Experiment::Hidden, "3,5").unwrap().len(), 2);
+        assert_eq!(
+            parse_values(Experiment::Frequency, "4hz").unwrap(),
+            vec![SweepValue::FrequencyHz(4.0)]
+        );
+        assert_eq!(
+            parse_values(Experiment::Plant, "high-2x").unwrap(),
+            vec![SweepValue::Plant {
+                tendon: host_sim::TendonPreset::High,
+                damping: host_sim::MotorDampingPreset::Double
+            }]
+        );
+        let err = parse_values(Experiment::Plant, "stiff-1x")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("stiff"), "{err}");
+        assert!(parse_values(Experiment::Hidden, "three")
+            .unwrap_err()
+            .to_string()
+            .contains("three"));
+    }
+}

@@ -1,0 +1,345 @@
+//! Running a sweep: one babbling run per trial, the four sensory-set networks trained on it, each scored on the
+//! experiment's movements (SPEC §6.1, §7.1). Trials run in parallel (rayon), each finished one written at once.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::time::Instant;
+
+use host_sim::{BabblingConfig, MotorDampingPreset, Movement, MovementConfig, PlantParams, TendonPreset};
+use rayon::prelude::*;
+
+use super::plan::{
+    movement_seed, task_state, write_trial, Experiment, MovementScore, NetworkResult, Shard, SweepError,
+    SweepPlan, SweepValue, Task, TaskState, TrialResult,
+};
+use crate::init::Initialisation;
+use crate::lm::{LmConfig, LmMode};
+use crate::pipeline::{evaluate_model, train_on_recording, TestMovement};
+
+/// How to run a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepRun {
+    /// What to run.
+    pub plan: SweepPlan,
+    /// Where trial files go (`<dir>/trials/<value>/trial-NNNN.json`).
+    pub out_dir: PathBuf,
+    /// Which share of the tasks this process runs.
+    pub shard: Shard,
+    /// Trials run at once (default: the number of cores). Each trial's LM runs single-threaded when > 1.
+    pub jobs: usize,
+    /// Stop starting new trials after this many have finished (None: run all). For tests of interruption.
+    pub stop_after: Option<usize>,
+}
+
+/// What a sweep run did.
+#[derive(Debug, Clone, Default)]
+pub struct SweepOutcome {
+    /// Tasks of this shard.
+    pub tasks_in_shard: usize,
+    /// Trials found finished and skipped.
+    pub skipped: usize,
+    /// Trials run and written now.
+    pub ran: usize,
+    /// Files written.
+    pub written: Vec<PathBuf>,
+    /// Trials that failed (each with its error); their files were not written.
+    pub failed: Vec<String>,
+    /// Wall time (s).
+    pub seconds: f64,
+}
+
+/// Progress events, for a progress bar.
+#[derive(Debug, Clone)]
+pub enum SweepProgress {
+    /// The run starts `pending` trials (after skipping the finished ones).
+    Start {
+        /// Trials to run.
+        pending: usize,
+        /// Trials skipped as finished.
+        skipped: usize,
+    },
+    /// One trial finished (or failed).
+    TrialDone {
+        /// Its value label.
+        value: String,
+        /// Its trial number.
+        trial: usize,
+        /// Whether it failed.
+        failed: bool,
+    },
+}
+
+/// The babbling of one task (SPEC §7.1: duration, plant and 20 µs upsampling by experiment).
+pub fn babbling_config(plan: &SweepPlan, task: &Task) -> BabblingConfig {
+    let duration_s = match task.value {
+        SweepValue::BabblingSeconds(s) => s,
+        _ => plan.babbling_seconds,
+    };
+    match task.value {
+        SweepValue::Plant { tendon, damping } => BabblingConfig::upsampled(
+            PlantParams::with_presets(tendon, damping),
+            duration_s,
+            task.trial_seed,
+        ),
+        SweepValue::VeryHighStiffness => BabblingConfig::upsampled(
+            PlantParams::with_presets(TendonPreset::VeryHigh, MotorDampingPreset::Nominal),
+            duration_s,
+            task.trial_seed,
+        ),
+        _ => BabblingConfig {
+            duration_s,
+            seed: task.trial_seed,
+            ..BabblingConfig::default()
+        },
+    }
+}
+
+/// The test movements of one experiment value (SPEC §3.5–§3.7), all from the experiment's one realisation.
+pub fn movement_configs(
+    experiment: Experiment,
+    value: &SweepValue,
+    seed: u64,
+) -> Result<Vec<MovementConfig>, SweepError> {
+    let seed = movement_seed(seed, experiment);
+    let err = |e: host_sim::SimError| SweepError::InvalidPlan(format!("{}: {e}", value.label()));
+    Ok(match *value {
+        SweepValue::BabblingSeconds(_) | SweepValue::Hidden(_) => Movement::ALL
+            .iter()
+            .map(|&m| MovementConfig::main(m, seed))
+            .collect(),
+        SweepValue::FrequencyHz(f) => [Movement::AngleSinStiffSin, Movement::AngleSinStiffStep]
+            .into_iter()
+            .map(|m| MovementConfig::frequency_variant(m, f, seed).map_err(err))
+            .collect::<Result<_, _>>()?,
+        SweepValue::Plant { tendon, damping } => Movement::ALL
+            .iter()
+            .map(|&m| MovementConfig::plant_variant(m, tendon, damping, seed))
+            .collect(),
+        SweepValue::VeryHighStiffness => Movement::ALL
+            .iter()
+            .map(|&m| MovementConfig::very_high_stiffness(m, seed))
+            .collect(),
+    })
+}
+
+/// A key under which values share their movements (Exps 1–2 all use the main movements).
+fn movement_key(value: &SweepValue) -> String {
+    match value {
+        SweepValue::BabblingSeconds(_) | SweepValue::Hidden(_) => "main".to_string(),
+        other => other.label(),
+    }
+}
+
+fn simulate(configs: &[MovementConfig]) -> Result<Vec<TestMovement>, String> {
+    configs
+        .iter()
+        .map(|config| {
+            let run = host_sim::simulate_movement(config).map_err(|e| e.to_string())?;
+            Ok(TestMovement {
+                movement: config.movement,
+                recording: run.recording,
+                excluded_out_of_bounds: run.excluded_out_of_bounds,
+            })
+        })
+        .collect()
+}
+
+fn lm_config(plan: &SweepPlan, jobs: usize) -> Result<LmConfig, SweepError> {
+    let mode = match plan.mode.as_str() {
+        "trainlm" => LmMode::TrainLm,
+        "fast" => LmMode::Fast,
+        other => {
+            return Err(SweepError::InvalidPlan(format!(
+                "unknown --mode {other:?} (trainlm or fast)"
+            )))
+        }
+    };
+    Ok(LmConfig {
+        mode,
+        epochs: plan.epochs,
+        threads: (jobs > 1).then_some(1),
+        ..LmConfig::default()
+    })
+}
+
+/// Runs one trial: babble, train every set of the plan, score each on `movements`.
+pub fn run_trial(
+    plan: &SweepPlan,
+    task: &Task,
+    lm: &LmConfig,
+    movements: &[TestMovement],
+) -> Result<TrialResult, String> {
+    let started = Instant::now();
+    let babbling_config = babbling_config(plan, task);
+    let babbling = host_sim::babble(&babbling_config).map_err(|e| e.to_string())?;
+    let hidden = match task.value {
+        SweepValue::Hidden(h) => h,
+        _ => plan.hidden,
+    };
+    let mut networks = Vec::with_capacity(plan.sets.len());
+    for &set in &plan.sets {
+        let trained = train_on_recording(
+            set,
+            hidden,
+            &babbling.recording,
+            task.trial_seed,
+            babbling_config.duration_s,
+            &babbling_config.plant.preset_name(),
+            lm,
+            Initialisation::Uniform,
+            &mut |_| {},
+        )
+        .map_err(|e| format!("{} network: {e}", set.cli_name()))?;
+        let scores = evaluate_model(&trained.model, None, movements).map_err(|e| e.to_string())?;
+        networks.push(NetworkResult {
+            set: set.cli_name().to_string(),
+            hidden,
+            epochs: trained.outcome.epochs,
+            best_epoch: trained.outcome.best_epoch,
+            stop_reason: trained.outcome.stop_reason.as_str().to_string(),
+            best_val_mse: trained.outcome.best_validation_mse_rad2,
+            seconds: trained.outcome.seconds,
+            movements: movements
+                .iter()
+                .filter_map(|m| {
+                    let name = m.movement.name();
+                    scores.get(name).map(|e| MovementScore {
+                        movement: name.to_string(),
+                        mae_deg: e.report.mae_deg,
+                        rmse_deg: e.report.rmse_deg,
+                        max_abs_deg: e.report.max_abs_deg,
+                        samples: e.report.samples,
+                        extrapolating_fraction: e.report.extrapolating_fraction,
+                    })
+                })
+                .collect(),
+        });
+    }
+    Ok(TrialResult {
+        plan: plan.fingerprint(),
+        value: task.value,
+        value_label: task.value.label(),
+        trial: task.trial,
+        trial_seed: task.trial_seed,
+        movement_seed: movement_seed(plan.seed, plan.experiment),
+        babbling_retries: babbling.retries,
+        networks,
+        seconds: started.elapsed().as_secs_f64(),
+        version: env!("CARGO_PKG_VERSION").to_string(),
+    })
+}
+
+/// Runs the pending trials of `run.shard`, skipping finished ones; each finished trial is written at once.
+///
+/// A failed trial does not stop the others; it is listed in [`SweepOutcome::failed`] and has no file, so a rerun
+/// tries it again.
+pub fn run_sweep(
+    run: &SweepRun,
+    on_progress: &(dyn Fn(&SweepProgress) + Sync),
+) -> Result<SweepOutcome, SweepError> {
+    let started = Instant::now();
+    let plan = &run.plan;
+    plan.validate()?;
+    crate::output::prepare_output_dir(&run.out_dir).map_err(SweepError::Output)?;
+    let lm = lm_config(plan, run.jobs)?;
+
+    let mine: Vec<Task> = plan
+        .tasks()
+        .into_iter()
+        .filter(|t| run.shard.owns(t.index))
+        .collect();
+    let mut outcome = SweepOutcome {
+        tasks_in_shard: mine.len(),
+        ..SweepOutcome::default()
+    };
+    let mut pending = Vec::new();
+    for task in mine {
+        match task_state(plan, &task, &run.out_dir)? {
+            TaskState::Finished(_) => outcome.skipped += 1,
+            TaskState::Pending => pending.push(task),
+        }
+    }
+    on_progress(&SweepProgress::Start {
+        pending: pending.len(),
+        skipped: outcome.skipped,
+    });
+
+    // One realisation of the movements per experiment value, simulated once and shared by its trials.
+    let mut configs: HashMap<String, Vec<MovementConfig>> = HashMap::new();
+    for task in &pending {
+        let key = movement_key(&task.value);
+        if let std::collections::hash_map::Entry::Vacant(slot) = configs.entry(key) {
+            slot.insert(movement_configs(plan.experiment, &task.value, plan.seed)?);
+        }
+    }
+    let simulated: Vec<(String, Result<Vec<TestMovement>, String>)> = configs
+        .into_par_iter()
+        .map(|(key, c)| {
+            let m = simulate(&c);
+            (key, m)
+        })
+        .collect();
+    let mut movements: HashMap<String, Vec<TestMovement>> = HashMap::new();
+    for (key, result) in simulated {
+        let m = result.map_err(|detail| SweepError::Trial {
+            value: key.clone(),
+            trial: 0,
+            detail,
+        })?;
+        movements.insert(key, m);
+    }
+
+    let finished = AtomicUsize::new(0);
+    let stop = AtomicBool::new(false);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(run.jobs.max(1))
+        .build()
+        .map_err(|e| SweepError::InvalidPlan(format!("cannot start {} worker threads: {e}", run.jobs)))?;
+    let results: Vec<Result<PathBuf, String>> = pool.install(|| {
+        pending
+            .par_iter()
+            .with_max_len(1)
+            .filter_map(|task| {
+                if stop.load(Ordering::SeqCst) {
+                    return None;
+                }
+                let movements = &movements[&movement_key(&task.value)];
+                let result = run_trial(plan, task, &lm, movements)
+                    .and_then(|trial| write_trial(&trial, task, &run.out_dir).map_err(|e| e.to_string()));
+                let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                if run.stop_after.is_some_and(|n| done >= n) {
+                    stop.store(true, Ordering::SeqCst);
+                }
+                on_progress(&SweepProgress::TrialDone {
+                    value: task.value.label(),
+                    trial: task.trial,
+                    failed: result.is_err(),
+                });
+                Some(result.map_err(|e| format!("trial {} of {}: {e}", task.trial, task.value.label())))
+            })
+            .collect()
+    });
+    for result in results {
+        match result {
+            Ok(path) => {
+                outcome.ran += 1;
+                outcome.written.push(path);
+            }
+            Err(e) => outcome.failed.push(e),
+        }
+    }
+    outcome.seconds = started.elapsed().as_secs_f64();
+    Ok(outcome)
+}
+
+/// Reads every trial file below each of `dirs`.
+pub fn collect_trials(dirs: &[&Path]) -> Result<Vec<TrialResult>, SweepError> {
+    let mut trials = Vec::new();
+    for dir in dirs {
+        for path in super::plan::find_trial_files(dir)? {
+            trials.push(super::plan::read_trial(&path)?);
+        }
+    }
+    Ok(trials)
+}

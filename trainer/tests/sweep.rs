@@ -1,0 +1,114 @@
+//! Small sweeps: resume after an interruption, sharding, and the merged report.
+
+use std::path::Path;
+
+use estimator::SensorySet;
+use trainer::sweep::plan::find_trial_files;
+use trainer::sweep::report::write_report;
+use trainer::sweep::run::{collect_trials, run_sweep, SweepRun};
+use trainer::sweep::summary::{summarise, summary_csv};
+use trainer::sweep::{Experiment, Shard, SweepPlan, SweepValue};
+
+fn tiny_plan() -> SweepPlan {
+    SweepPlan {
+        values: vec![SweepValue::BabblingSeconds(3.0), SweepValue::BabblingSeconds(4.0)],
+        trials: 2,
+        epochs: 4,
+        sets: vec![SensorySet::BioInspired, SensorySet::MotorPosVel],
+        ..SweepPlan::published(Experiment::Babbling, 11)
+    }
+}
+
+fn run(
+    plan: &SweepPlan,
+    dir: &Path,
+    shard: Shard,
+    stop_after: Option<usize>,
+) -> trainer::sweep::run::SweepOutcome {
+    let run = SweepRun {
+        plan: plan.clone(),
+        out_dir: dir.to_path_buf(),
+        shard,
+        jobs: 1,
+        stop_after,
+    };
+    run_sweep(&run, &|_| {}).expect("sweep runs")
+}
+
+#[test]
+fn interrupted_sweep_resumes_without_recomputing_or_losing_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = tiny_plan();
+    let first = run(&plan, dir.path(), Shard::WHOLE, Some(1));
+    assert_eq!(first.ran, 1, "stopped after the first trial");
+    let files = find_trial_files(dir.path()).unwrap();
+    assert_eq!(files.len(), 1);
+    let kept = std::fs::read(&files[0]).unwrap();
+
+    let second = run(&plan, dir.path(), Shard::WHOLE, None);
+    assert_eq!((second.skipped, second.ran, second.failed.len()), (1, 3, 0));
+    assert_eq!(
+        std::fs::read(&files[0]).unwrap(),
+        kept,
+        "the finished trial was not rewritten"
+    );
+    assert_eq!(find_trial_files(dir.path()).unwrap().len(), 4);
+
+    let third = run(&plan, dir.path(), Shard::WHOLE, None);
+    assert_eq!(
+        (third.skipped, third.ran),
+        (4, 0),
+        "a finished sweep recomputes nothing"
+    );
+
+    let mut other = plan.clone();
+    other.epochs = 5;
+    let err = run_sweep(
+        &SweepRun {
+            plan: other,
+            out_dir: dir.path().to_path_buf(),
+            shard: Shard::WHOLE,
+            jobs: 1,
+            stop_after: None,
+        },
+        &|_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("different sweep"), "{err}");
+}
+
+#[test]
+fn two_shards_merge_into_the_same_table_as_one_run() {
+    let whole = tempfile::tempdir().unwrap();
+    let shard1 = tempfile::tempdir().unwrap();
+    let shard2 = tempfile::tempdir().unwrap();
+    let plan = tiny_plan();
+    run(&plan, whole.path(), Shard::WHOLE, None);
+    let a = run(&plan, shard1.path(), Shard { index: 1, count: 2 }, None);
+    let b = run(&plan, shard2.path(), Shard { index: 2, count: 2 }, None);
+    assert_eq!((a.ran, b.ran), (2, 2));
+
+    let one = summary_csv(&summarise(&collect_trials(&[whole.path()]).unwrap()));
+    let merged = summary_csv(&summarise(
+        &collect_trials(&[shard1.path(), shard2.path()]).unwrap(),
+    ));
+    assert_eq!(one, merged);
+    // 2 values × 2 sets × 4 movements.
+    assert_eq!(one.lines().count(), 1 + 2 * 2 * 4);
+
+    let report_dir = tempfile::tempdir().unwrap();
+    let md = report_dir.path().join("docs").join("results.md");
+    let outcome = write_report(&[shard1.path(), shard2.path()], report_dir.path(), Some(&md)).unwrap();
+    assert_eq!(outcome.trials, 4);
+    let text = std::fs::read_to_string(&md).unwrap();
+    assert!(text.contains("| babble-3s | bio | 2 |"), "{text}");
+    for name in ["trials.csv", "summary.csv", "summary.md"] {
+        assert!(report_dir.path().join(name).is_file(), "{name}");
+    }
+    let trials_csv = std::fs::read_to_string(report_dir.path().join("trials.csv")).unwrap();
+    assert_eq!(trials_csv.lines().count(), 1 + 4 * 2 * 4);
+    assert!(outcome.plot_errors.is_empty(), "{:?}", outcome.plot_errors);
+    assert!(report_dir.path().join("babbling_mae.png").is_file());
+    assert!(report_dir.path().join("babbling_mae.svg").is_file());
+}
