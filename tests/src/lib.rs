@@ -262,7 +262,7 @@ impl QemuOptions {
         .iter()
         .map(|s| s.to_string())
         .collect();
-        args.push(format!("tcp:127.0.0.1:{port}"));
+        args.push(format!("tcp:127.0.0.1:{port},nodelay=on"));
         args.extend(["-semihosting-config".to_string(), semihosting]);
         args.extend(["-kernel".to_string(), self.elf.display().to_string()]);
         if let Some(blob) = &self.blob {
