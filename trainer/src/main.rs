@@ -516,7 +516,7 @@ fn exported_model(bytes: Vec<u8>, model: &HostModel) -> Result<ExportedModel> {
     let (t_min, t_max) = net.target_range_rad();
     let mut w1 = Vec::with_capacity(net.inputs() * net.hidden());
     for j in 0..net.hidden() {
-        w1.extend_from_slice(net.w1_row(j).context("hidden row out of range")?);
+        w1.extend_from_slice(&net.w1_row(j).context("hidden row out of range")?);
     }
     let crc = estimator::inspect(&bytes)
         .ok()

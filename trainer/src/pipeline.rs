@@ -18,6 +18,7 @@ use host_sim::{
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 use crate::data::{DataError, TrainingData};
 use crate::evaluate::{evaluate, EvalData, EvalError, Evaluation, F64Network, HostModel, HOST_MAX_HIDDEN};
@@ -424,8 +425,9 @@ pub fn simulate_test_movements(
     plant: &PlantParams,
     movement_seed: u64,
 ) -> Result<Vec<TestMovement>, PipelineError> {
+    // The four movements are independent: simulate them in parallel (rayon keeps `Movement::ALL`'s order).
     Movement::ALL
-        .iter()
+        .par_iter()
         .map(|&movement| {
             let run = host_sim::simulate_movement(&movement_config(movement, plant, movement_seed))?;
             Ok(TestMovement {
@@ -443,14 +445,15 @@ pub fn evaluate_model(
     f64_network: Option<&F64Network>,
     movements: &[TestMovement],
 ) -> Result<BTreeMap<String, Evaluation>, PipelineError> {
-    let mut out = BTreeMap::new();
-    for m in movements {
-        let data = EvalData::from_recording(m.movement.name(), model.sensory_set, &m.recording);
-        let mut evaluation = evaluate(&model.network, f64_network, &data)?;
-        evaluation.report.excluded_out_of_bounds += m.excluded_out_of_bounds;
-        out.insert(m.movement.name().to_string(), evaluation);
-    }
-    Ok(out)
+    movements
+        .par_iter()
+        .map(|m| {
+            let data = EvalData::from_recording(m.movement.name(), model.sensory_set, &m.recording);
+            let mut evaluation = evaluate(&model.network, f64_network, &data)?;
+            evaluation.report.excluded_out_of_bounds += m.excluded_out_of_bounds;
+            Ok((m.movement.name().to_string(), evaluation))
+        })
+        .collect()
 }
 
 /// The main job: what `insideout` and `insideout train` run.
