@@ -6,11 +6,11 @@ use core::f64::consts::PI;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 use crate::integrate::{apply_hard_stop, check_finite, step, Integrator};
+use crate::math;
 use crate::plant::{Plant, PlantParams};
 use crate::signals::{RawSamples, Recording};
 
@@ -165,7 +165,7 @@ pub fn babbling_inputs(
         let start = m * level;
         let end = ((m + 1) * level).min(n_inputs);
         let a: f64 = rng.random_range(0.0..MAX_TORQUE_NM);
-        let z: f64 = rng.sample(StandardNormal);
+        let z = standard_normal(rng);
         let b = (a + cocontraction_sd_nm * z).clamp(0.0, MAX_TORQUE_NM);
         u1[start..end].fill(a);
         u2[start..end].fill(b);
@@ -180,6 +180,14 @@ pub fn babbling_inputs(
         levels_nm: [u1, u2],
         torque_nm: [s1, s2],
     })
+}
+
+/// One standard-normal draw by the Box–Muller transform from two uniforms of `rng` (portable: `libm` only).
+pub fn standard_normal(rng: &mut impl Rng) -> f64 {
+    // u1 in (0, 1] so that ln(u1) is finite.
+    let u1: f64 = 1.0 - rng.random::<f64>();
+    let u2: f64 = rng.random::<f64>();
+    math::sqrt(-2.0 * math::ln(u1)) * math::sin_cos(2.0 * PI * u2).1
 }
 
 /// Zero-phase moving average with `scipy.signal.filtfilt` semantics (SPEC §4.3): an FIR of `taps` coefficients

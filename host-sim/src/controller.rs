@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::math;
 use crate::plant::{Plant, State, Tendons};
 
 /// Gains of the linearised error dynamics (SPEC §2.5).
@@ -103,7 +104,7 @@ impl FblController {
         let g = self.plant.gravity_torque_nm();
         let [e1, e2] = tendons.exp_factor;
         let [t1, t2] = tendons.tension_n;
-        let (sin1, cos1) = x[0].sin_cos();
+        let (sin1, cos1) = math::sin_cos(x[0]);
         let c = kt * bt;
         let rj2 = rj * rj;
 

@@ -3,7 +3,7 @@
 //! One file per concern: [`plant`] (parameters, tension law, equations of motion), [`integrate`] (Euler, RK4,
 //! hard stops), [`babbling`] (motor babbling), [`controller`] (feedback linearisation), [`trajectory`]
 //! (reference trajectories), [`movement`] (the four test movements), [`signals`] (sensory signals,
-//! [`Recording`]), [`table`] (CSV), [`error`].
+//! [`Recording`]), [`table`] (CSV), [`error`], [`math`] (portable `libm` functions).
 //!
 //! Conventions: x1 = π is upright, the hard stops are at π/2 and 3π/2; every random draw comes from a
 //! `ChaCha8Rng` seeded with the configuration's `seed`, so the same seed gives bit-identical data.
@@ -23,6 +23,7 @@ pub mod babbling;
 pub mod controller;
 pub mod error;
 pub mod integrate;
+pub mod math;
 pub mod movement;
 pub mod plant;
 pub mod signals;

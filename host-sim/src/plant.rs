@@ -10,6 +10,7 @@ use core::f64::consts::PI;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
+use crate::math;
 
 /// The state vector `[x1, …, x6]` (rad, rad/s; SPEC §1.2).
 pub type State = [f64; 6];
@@ -264,7 +265,10 @@ impl PlantParams {
 
     /// Joint stiffness at zero tendon stretch, 2·r_j²·k_T·b_T (10 N·m/rad for every preset; SPEC §1.3).
     pub fn zero_stretch_joint_stiffness_nm_per_rad(&self) -> f64 {
-        2.0 * self.joint_moment_arm_m.powi(2) * self.tendon_stiffness_coeff_n * self.tendon_shape_coeff_per_m
+        2.0 * self.joint_moment_arm_m
+            * self.joint_moment_arm_m
+            * self.tendon_stiffness_coeff_n
+            * self.tendon_shape_coeff_per_m
     }
 }
 
@@ -325,7 +329,7 @@ impl Plant {
     pub fn tendon_tension_n(&self, stretch_m: f64) -> f64 {
         if stretch_m >= 0.0 {
             self.params.tendon_stiffness_coeff_n
-                * ((self.params.tendon_shape_coeff_per_m * stretch_m).exp() - 1.0)
+                * (math::exp(self.params.tendon_shape_coeff_per_m * stretch_m) - 1.0)
         } else {
             0.0
         }
@@ -341,7 +345,7 @@ impl Plant {
         let mut tension_n = [0.0; 2];
         for i in 0..2 {
             if stretch_m[i] >= 0.0 {
-                let e = (b_t * stretch_m[i]).exp();
+                let e = math::exp(b_t * stretch_m[i]);
                 exp_factor[i] = e;
                 tension_n[i] = k_t * (e - 1.0);
             }
@@ -357,7 +361,8 @@ impl Plant {
     #[inline]
     pub fn joint_stiffness_nm_per_rad(&self, tendons: &Tendons) -> f64 {
         let p = &self.params;
-        p.joint_moment_arm_m.powi(2)
+        p.joint_moment_arm_m
+            * p.joint_moment_arm_m
             * p.tendon_stiffness_coeff_n
             * p.tendon_shape_coeff_per_m
             * (tendons.exp_factor[0] + tendons.exp_factor[1])
@@ -371,7 +376,7 @@ impl Plant {
         let [f1, f2] = tendons.tension_n;
         [
             x[1],
-            (-p.joint_damping_nms_per_rad * x[1] - self.gravity_torque_nm * x[0].sin()
+            (-p.joint_damping_nms_per_rad * x[1] - self.gravity_torque_nm * math::sin(x[0])
                 + p.joint_moment_arm_m * (f1 - f2))
                 * self.inv_joint_inertia,
             x[3],
@@ -401,7 +406,8 @@ impl Plant {
         if tension_n <= 0.0 {
             0.0
         } else {
-            (tension_n / self.params.tendon_stiffness_coeff_n).ln_1p() / self.params.tendon_shape_coeff_per_m
+            math::ln_1p(tension_n / self.params.tendon_stiffness_coeff_n)
+                / self.params.tendon_shape_coeff_per_m
         }
     }
 
@@ -424,10 +430,13 @@ impl Plant {
     /// Fails if the requested stiffness cannot hold the joint there with both tendons taut.
     pub fn static_tracking_state(&self, x1_rad: f64, stiffness_nm_per_rad: f64) -> Result<State, SimError> {
         let p = &self.params;
-        let c = p.joint_moment_arm_m.powi(2) * p.tendon_stiffness_coeff_n * p.tendon_shape_coeff_per_m;
+        let c = p.joint_moment_arm_m
+            * p.joint_moment_arm_m
+            * p.tendon_stiffness_coeff_n
+            * p.tendon_shape_coeff_per_m;
         let sum = stiffness_nm_per_rad / c; // E1 + E2
         let diff =
-            self.gravity_torque_nm * x1_rad.sin() / (p.joint_moment_arm_m * p.tendon_stiffness_coeff_n); // E1 − E2
+            self.gravity_torque_nm * math::sin(x1_rad) / (p.joint_moment_arm_m * p.tendon_stiffness_coeff_n); // E1 − E2
         let e = [(sum + diff) / 2.0, (sum - diff) / 2.0];
         if !(e[0] >= 1.0 && e[1] >= 1.0 && e[0].is_finite() && e[1].is_finite()) {
             return Err(SimError::InvalidParameter {
@@ -437,8 +446,8 @@ impl Plant {
             });
         }
         let s = [
-            e[0].ln() / p.tendon_shape_coeff_per_m,
-            e[1].ln() / p.tendon_shape_coeff_per_m,
+            math::ln(e[0]) / p.tendon_shape_coeff_per_m,
+            math::ln(e[1]) / p.tendon_shape_coeff_per_m,
         ];
         let (x3, x5) = self.motor_angles_for_stretch(x1_rad, s);
         Ok([x1_rad, 0.0, x3, 0.0, x5, 0.0])

@@ -29,9 +29,9 @@ pub fn gradient(y: &[f64], dt_s: f64) -> Vec<f64> {
     }
     d[0] = (y[1] - y[0]) / dt_s;
     d[n - 1] = (y[n - 1] - y[n - 2]) / dt_s;
-    let inv_2dt = 1.0 / (2.0 * dt_s);
+    let two_dt = 2.0 * dt_s;
     for k in 1..n - 1 {
-        d[k] = (y[k + 1] - y[k - 1]) * inv_2dt;
+        d[k] = (y[k + 1] - y[k - 1]) / two_dt;
     }
     d
 }

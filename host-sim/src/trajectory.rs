@@ -6,6 +6,8 @@ use core::f64::consts::PI;
 
 use rand::Rng;
 
+use crate::math;
+
 /// Delay D before motion starts, s (SPEC §3.1). The start value is held until then.
 pub const DELAY_S: f64 = 0.3;
 /// Length of a point-to-point transition, s, independent of the frequency (SPEC §3.4).
@@ -116,8 +118,8 @@ impl BlendedSinusoid {
             [c, 0.0, 0.0, 0.0, 0.0]
         } else if piece == 1 {
             // x1d = c + (A·K/ω)(1 − cos(ω(t − D + T_f/2))), K = πf / sin(πf·T_f) (SPEC §3.2).
-            let gain = a * PI * self.frequency_hz / (PI * self.frequency_hz * self.blend_s).sin();
-            let (sin, cos) = (omega * (t_s - self.delay_s + self.blend_s / 2.0)).sin_cos();
+            let gain = a * PI * self.frequency_hz / math::sin(PI * self.frequency_hz * self.blend_s);
+            let (sin, cos) = math::sin_cos(omega * (t_s - self.delay_s + self.blend_s / 2.0));
             [
                 c + gain / omega * (1.0 - cos),
                 gain * sin,
@@ -126,7 +128,7 @@ impl BlendedSinusoid {
                 -gain * omega * omega * omega * cos,
             ]
         } else {
-            let (sin, cos) = (omega * (t_s - self.delay_s)).sin_cos();
+            let (sin, cos) = math::sin_cos(omega * (t_s - self.delay_s));
             let w2 = omega * omega;
             [
                 c + a * sin,
@@ -186,7 +188,7 @@ impl CosineStiffness {
         }
         let omega = 2.0 * PI * self.frequency_hz;
         let (mid, half) = ((self.lo + self.hi) / 2.0, (self.hi - self.lo) / 2.0);
-        let (sin, cos) = (omega * (t_s - self.delay_s)).sin_cos();
+        let (sin, cos) = math::sin_cos(omega * (t_s - self.delay_s));
         [mid - half * cos, half * omega * sin, half * omega * omega * cos]
     }
 }

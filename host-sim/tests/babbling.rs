@@ -336,3 +336,19 @@ fn stiff_tendons_need_sub_steps_and_the_error_says_so() {
         .iter()
         .all(|t| t.is_finite() && *t < 5000.0));
 }
+
+#[test]
+fn box_muller_normal_has_zero_mean_and_unit_variance() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let z: Vec<f64> = (0..200_000)
+        .map(|_| host_sim::babbling::standard_normal(&mut rng))
+        .collect();
+    let n = z.len() as f64;
+    let mean = z.iter().sum::<f64>() / n;
+    let var = z.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    let within_1 = z.iter().filter(|v| v.abs() < 1.0).count() as f64 / n;
+    assert!(mean.abs() < 0.01, "mean {mean}");
+    assert!((var - 1.0).abs() < 0.01, "variance {var}");
+    assert!((within_1 - 0.6827).abs() < 0.005, "P(|z| < 1) = {within_1}");
+    assert!(z.iter().all(|v| v.is_finite()));
+}
