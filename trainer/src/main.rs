@@ -214,8 +214,25 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("insideout: error: {e:#}");
+            if let Some(hint) = hint(&e) {
+                eprintln!("hint: {hint}");
+            }
             ExitCode::FAILURE
         }
+    }
+}
+
+/// What to try next, for the errors whose message alone does not say it.
+fn hint(e: &anyhow::Error) -> Option<&'static str> {
+    use trainer::pipeline::PipelineError;
+    match e.downcast_ref::<PipelineError>()? {
+        PipelineError::Sim(host_sim::SimError::BabblingRetriesExhausted { .. }) => {
+            Some("babbling that reaches both hard stops is rare for short runs: try a longer --babble-seconds or another --seed")
+        }
+        PipelineError::Sim(_) => Some("the simulator stopped; try another --seed or --movement-seed, or the default plant"),
+        PipelineError::Data(_) => Some("the babbling data cannot be trained on; try another --seed or a longer --babble-seconds"),
+        PipelineError::Train(_) => Some("try another --seed, --mode fast or --init nguyen-widrow"),
+        _ => None,
     }
 }
 
