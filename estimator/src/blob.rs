@@ -223,9 +223,7 @@ impl<const MI: usize, const MH: usize> Sink for NetworkSink<MI, MH> {
         self.network.set_input_range(i, min, v)
     }
     fn w1(&mut self, j: usize, i: usize, v: f32) {
-        if let Some(slot) = self.network.w1.get_mut(j).and_then(|row| row.get_mut(i)) {
-            *slot = v;
-        }
+        self.network.set_w1(j, i, v);
     }
     fn b1(&mut self, j: usize, v: f32) {
         if let Some(slot) = self.network.b1.get_mut(j) {
@@ -625,11 +623,7 @@ mod encoder {
             input_max: net.input_max(),
             target_min_rad: net.target_min_rad,
             target_max_rad: net.target_max_rad,
-            w1: net
-                .w1
-                .iter()
-                .take(net.hidden)
-                .flat_map(move |row| row.iter().copied().take(inputs)),
+            w1: (0..net.hidden).flat_map(move |j| (0..inputs).filter_map(move |i| net.w1(j, i))),
             b1: net.b1(),
             w2: net.w2(),
             b2: net.b2,

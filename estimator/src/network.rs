@@ -155,8 +155,9 @@ pub struct Network<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
     pub(crate) target_max_rad: f32,
     /// (t_max − t_min) · 0.5.
     pub(crate) target_half_range_rad: f32,
-    /// Row j holds hidden unit j's input weights in its first `inputs` entries.
-    pub(crate) w1: [[f32; MAX_INPUTS]; MAX_HIDDEN],
+    /// Input weights stored transposed: `w1t[i][j]` weighs input i into hidden unit j. Column-major storage lets
+    /// the host vectorise across hidden units while each unit still sums its inputs in order i = 0, 1, …
+    pub(crate) w1t: [[f32; MAX_HIDDEN]; MAX_INPUTS],
     pub(crate) b1: [f32; MAX_HIDDEN],
     pub(crate) w2: [f32; MAX_HIDDEN],
     pub(crate) b2: f32,
@@ -177,7 +178,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
             target_min_rad: 0.0,
             target_max_rad: 0.0,
             target_half_range_rad: 0.0,
-            w1: [[0.0; MAX_INPUTS]; MAX_HIDDEN],
+            w1t: [[0.0; MAX_HIDDEN]; MAX_INPUTS],
             b1: [0.0; MAX_HIDDEN],
             w2: [0.0; MAX_HIDDEN],
             b2: 0.0,
@@ -238,9 +239,9 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
             net.set_input_range(i, min, max)?;
         }
         net.set_target_range(weights.target_min_rad, weights.target_max_rad)?;
-        for (row, source) in net.w1.iter_mut().zip(weights.w1.chunks(weights.inputs.max(1))) {
-            for (w, &v) in row.iter_mut().zip(source) {
-                *w = v;
+        for (j, source) in weights.w1.chunks(weights.inputs.max(1)).enumerate() {
+            for (i, &v) in source.iter().enumerate() {
+                net.set_w1(j, i, v);
             }
         }
         for (b, &v) in net.b1.iter_mut().zip(weights.b1) {
@@ -278,13 +279,28 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         (self.target_min_rad, self.target_max_rad)
     }
 
-    /// Hidden unit j's input weights (R values), or `None` if j ≥ H.
-    pub fn w1_row(&self, j: usize) -> Option<&[f32]> {
-        if j < self.hidden {
-            self.w1.get(j).and_then(|row| row.get(..self.inputs))
+    /// Sets the weight of input i into hidden unit j (ignored outside the storage).
+    pub(crate) fn set_w1(&mut self, j: usize, i: usize, v: f32) {
+        if let Some(slot) = self.w1t.get_mut(i).and_then(|column| column.get_mut(j)) {
+            *slot = v;
+        }
+    }
+
+    /// The weight of input i into hidden unit j (MATLAB `IW{1,1}(j, i)`), or `None` if j ≥ H or i ≥ R.
+    pub fn w1(&self, j: usize, i: usize) -> Option<f32> {
+        if j < self.hidden && i < self.inputs {
+            self.w1t.get(i).and_then(|column| column.get(j)).copied()
         } else {
             None
         }
+    }
+
+    /// Hidden unit j's input weights (R values, a copy), or `None` if j ≥ H.
+    pub fn w1_row(&self, j: usize) -> Option<heapless::Vec<f32, MAX_INPUTS>> {
+        if j >= self.hidden {
+            return None;
+        }
+        Some((0..self.inputs).filter_map(|i| self.w1(j, i)).collect())
     }
 
     /// Hidden biases (H values).
@@ -365,14 +381,22 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
             extrapolating |= v > limit || v < -limit;
             *slot = v;
         }
-        // Steps 2–3: tanh hidden layer, linear output (SPEC §6.2).
-        let mut out = self.b2;
-        for ((row, &b1), &w2) in self.w1.iter().zip(&self.b1).zip(&self.w2).take(self.hidden) {
-            let mut a = b1;
-            for (&w, &x) in row.iter().zip(&scaled).take(r) {
-                a += w * x;
+        // Step 2: tanh hidden layer (SPEC §6.2). Every unit j accumulates its inputs in order i = 0 … R−1; looping
+        // over i outside and j inside keeps that order per unit and lets the host vectorise across units.
+        let h = self.hidden;
+        let mut act = self.b1;
+        for (column, &x) in self.w1t.iter().zip(&scaled).take(r) {
+            for (a, &w) in act.iter_mut().zip(column).take(h) {
+                *a += w * x;
             }
-            out += w2 * tanh(a);
+        }
+        for a in act.iter_mut().take(h) {
+            *a = tanh(*a);
+        }
+        // Step 3: linear output, units in order j = 0 … H−1.
+        let mut out = self.b2;
+        for (&hj, &w2) in act.iter().zip(&self.w2).take(h) {
+            out += w2 * hj;
         }
         // Step 4: reverse mapminmax to rad (SPEC §6.8).
         let joint_angle_rad = (out + 1.0) * self.target_half_range_rad + self.target_min_rad;

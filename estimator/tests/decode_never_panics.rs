@@ -107,7 +107,7 @@ proptest! {
         prop_assert_eq!(model.network.input_min(), &input_min[..]);
         prop_assert_eq!(model.network.input_max(), &input_max[..]);
         for j in 0..hidden {
-            prop_assert_eq!(model.network.w1_row(j).unwrap(), &w1[j * r..(j + 1) * r]);
+            prop_assert_eq!(&model.network.w1_row(j).unwrap()[..], &w1[j * r..(j + 1) * r]);
         }
         prop_assert_eq!(model.network.b1(), &b1[..]);
         prop_assert_eq!(model.network.w2(), &w2[..]);

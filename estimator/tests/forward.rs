@@ -203,7 +203,10 @@ fn from_weights_refuses_what_does_not_fit_and_keeps_what_does() {
     );
     let net = Network::<6, 15>::from_weights(&g.view()).unwrap();
     assert_eq!((net.inputs(), net.hidden()), (6, 15));
-    assert_eq!(net.w1_row(14).unwrap(), &g.w1[84..90]);
+    assert_eq!(&net.w1_row(14).unwrap()[..], &g.w1[84..90]);
+    assert_eq!(net.w1(14, 5), Some(g.w1[89]));
+    assert_eq!(net.w1(15, 0), None);
+    assert_eq!(net.w1(0, 6), None);
     assert_eq!(net.b1(), &g.b1[..]);
 }
 
@@ -216,4 +219,49 @@ fn golden_estimate_lies_inside_the_target_range_for_in_range_inputs() {
     let reference = estimate_f64(&golden_weights().view(), &golden_input());
     assert!(relative(e.joint_angle_rad, reference) <= 1e-6);
     assert!(lo - 5.0 < e.joint_angle_rad && e.joint_angle_rad < hi + 5.0);
+}
+
+/// The documented evaluation order (`network` module docs, `BLOB.md`), written out unit by unit in f32.
+fn documented_order_f32(w: &NetworkWeights<'_>, x: &[f32], tanh: fn(f32) -> f32) -> f32 {
+    let r = w.inputs;
+    let half = (w.target_max_rad - w.target_min_rad) * 0.5;
+    let scaled: Vec<f32> = (0..r)
+        .map(|i| (x[i] - w.input_min[i]) * (2.0 / (w.input_max[i] - w.input_min[i])) - 1.0)
+        .collect();
+    let mut y = w.b2;
+    let h: Vec<f32> = (0..w.hidden)
+        .map(|j| {
+            let mut a = w.b1[j];
+            for (i, &s) in scaled.iter().enumerate() {
+                a += w.w1[j * r + i] * s;
+            }
+            tanh(a)
+        })
+        .collect();
+    for (j, &hj) in h.iter().enumerate() {
+        y += w.w2[j] * hj;
+    }
+    (y + 1.0) * half + w.target_min_rad
+}
+
+proptest! {
+    #[test]
+    fn estimate_is_bit_identical_to_the_documented_evaluation_order(
+        hidden in 1usize..=32,
+        values in proptest::collection::vec(-3.0f32..3.0, 6 * 32 + 2 * 32 + 1),
+        fractions in proptest::collection::vec(-0.5f32..1.5, 6),
+    ) {
+        let r = 6;
+        let g = golden_weights();
+        let w1 = &values[..r * hidden];
+        let b1 = &values[r * hidden..r * hidden + hidden];
+        let w2 = &values[r * hidden + hidden..r * hidden + 2 * hidden];
+        let weights = NetworkWeights { hidden, w1, b1, w2, b2: values[values.len() - 1], ..g.view() };
+        let net: Network<12, 32> = Network::from_weights(&weights).unwrap();
+        let x: Vec<f32> = (0..r).map(|i| g.input_min[i] + (g.input_max[i] - g.input_min[i]) * fractions[i]).collect();
+        for tanh in [math::tanh_libm as fn(f32) -> f32, math::tanh_rational] {
+            let estimate = net.estimate_with_tanh(&x, tanh).unwrap().joint_angle_rad;
+            prop_assert_eq!(estimate.to_bits(), documented_order_f32(&weights, &x, tanh).to_bits());
+        }
+    }
 }
