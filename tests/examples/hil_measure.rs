@@ -24,8 +24,13 @@ fn main() -> Result<(), HarnessError> {
     println!("firmware: {}", firmware.elf.display());
     let seed = 2021;
     let babbling = fixtures::babbling(5.0, seed);
-    let blob = BlobFixture::from_bytes(fixtures::seeded_blob(SensorySet::BioInspired, 15, &babbling, seed))
-        .expect("fixture decodes");
+    let blob = BlobFixture::from_bytes(fixtures::seeded_blob(
+        SensorySet::BioInspired,
+        15,
+        &babbling,
+        seed,
+    ))
+    .expect("fixture decodes");
     let blob_path = blob.write_to(&std::env::temp_dir().join("insideout-hil-measure.blob"))?;
     let windows = fixtures::movement_windows(500, seed);
 
@@ -41,7 +46,11 @@ fn main() -> Result<(), HarnessError> {
         let rows = window.sensor_rows(SensorySet::BioInspired);
         for row in rows.iter().step_by(100) {
             let sensors = heapless::Vec::from_slice(row).expect("6 values");
-            match qemu.request(&Request::Profile { seq: 0, sensors, repetitions: REPETITIONS })? {
+            match qemu.request(&Request::Profile {
+                seq: 0,
+                sensors,
+                repetitions: REPETITIONS,
+            })? {
                 Reply::Profile(report) => {
                     per_estimate.push(report.instructions_per_estimate());
                     stack = stack.max(report.estimate_stack_bytes);

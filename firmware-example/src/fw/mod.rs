@@ -127,7 +127,7 @@ fn profile(
     };
     let estimate_ticks = profile::ticks(|| {
         for _ in 0..repetitions {
-            let _ = black_box(model.estimate(black_box(sensors)));
+            let _ = black_box(estimate_once(model, black_box(sensors)));
         }
     });
     let empty_loop_ticks = profile::ticks(|| {
