@@ -6,6 +6,8 @@
 pub mod blob;
 pub mod crc;
 pub mod error;
+#[cfg(feature = "ffi")]
+pub mod ffi;
 pub mod math;
 pub mod model;
 pub mod network;

@@ -1,0 +1,236 @@
+//! A C surface (feature `ffi`): decode a blob into caller-provided storage and estimate from it. The header is
+//! `include/insideout.h`; `ffi-staticlib/` builds these functions into a static library for C firmware.
+//!
+//! The model type is the default [`Model`] (`Model<6, 32>`: any network of up to 6 inputs and 32 hidden units).
+//! Every function returns 0 on success and a negative `INSIDEOUT_E_*` code otherwise; no function panics.
+#![allow(unsafe_code)]
+
+use core::ffi::c_void;
+use core::mem::{align_of, size_of};
+
+use crate::error::{BlobError, EstimateError};
+use crate::model::Model;
+
+/// The model type behind the C surface.
+pub type FfiModel = Model<6, 32>;
+
+/// Success.
+pub const INSIDEOUT_OK: i32 = 0;
+/// A null pointer, storage too small or misaligned.
+pub const INSIDEOUT_E_ARGUMENT: i32 = -1;
+/// [`BlobError::BadMagic`].
+pub const INSIDEOUT_E_BAD_MAGIC: i32 = -2;
+/// [`BlobError::UnsupportedVersion`].
+pub const INSIDEOUT_E_UNSUPPORTED_VERSION: i32 = -3;
+/// [`BlobError::Truncated`].
+pub const INSIDEOUT_E_TRUNCATED: i32 = -4;
+/// [`BlobError::BadCrc`].
+pub const INSIDEOUT_E_BAD_CRC: i32 = -5;
+/// [`BlobError::TooLarge`]: the network does not fit `Model<6, 32>`.
+pub const INSIDEOUT_E_TOO_LARGE: i32 = -6;
+/// Any other [`BlobError`] (malformed, wrong dimensions, non-finite weights, empty ranges, …).
+pub const INSIDEOUT_E_INVALID_BLOB: i32 = -7;
+/// [`EstimateError::WrongInputCount`].
+pub const INSIDEOUT_E_INPUT_COUNT: i32 = -8;
+/// [`EstimateError::NonFiniteInput`].
+pub const INSIDEOUT_E_NON_FINITE_INPUT: i32 = -9;
+/// [`EstimateError::NonFiniteOutput`] (or any other estimate error).
+pub const INSIDEOUT_E_NON_FINITE_OUTPUT: i32 = -10;
+
+/// One estimate, as C sees it.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InsideoutEstimate {
+    /// The estimated joint angle (rad, π = upright).
+    pub joint_angle_rad: f32,
+    /// 1 if some input lies beyond the babbled range by more than the margin, else 0.
+    pub extrapolating: u8,
+}
+
+fn blob_code(e: BlobError) -> i32 {
+    match e {
+        BlobError::BadMagic => INSIDEOUT_E_BAD_MAGIC,
+        BlobError::UnsupportedVersion { .. } => INSIDEOUT_E_UNSUPPORTED_VERSION,
+        BlobError::Truncated => INSIDEOUT_E_TRUNCATED,
+        BlobError::BadCrc { .. } => INSIDEOUT_E_BAD_CRC,
+        BlobError::TooLarge { .. } => INSIDEOUT_E_TOO_LARGE,
+        _ => INSIDEOUT_E_INVALID_BLOB,
+    }
+}
+
+fn estimate_code(e: EstimateError) -> i32 {
+    match e {
+        EstimateError::WrongInputCount { .. } => INSIDEOUT_E_INPUT_COUNT,
+        EstimateError::NonFiniteInput { .. } => INSIDEOUT_E_NON_FINITE_INPUT,
+        _ => INSIDEOUT_E_NON_FINITE_OUTPUT,
+    }
+}
+
+/// Bytes of storage a decoded model needs (`sizeof` of the Rust `Model<6, 32>` on this target).
+#[no_mangle]
+pub extern "C" fn insideout_model_size() -> usize {
+    size_of::<FfiModel>()
+}
+
+/// Alignment the storage must have.
+#[no_mangle]
+pub extern "C" fn insideout_model_align() -> usize {
+    align_of::<FfiModel>()
+}
+
+/// Decodes the `len`-byte blob at `blob` into `storage` (`storage_len` bytes, aligned to
+/// [`insideout_model_align`]). On failure `storage` is left as it was.
+///
+/// # Safety
+/// `blob` must point to `len` readable bytes and `storage` to `storage_len` writable bytes (or be null, which is
+/// reported as `INSIDEOUT_E_ARGUMENT`).
+#[no_mangle]
+pub unsafe extern "C" fn insideout_decode(
+    blob: *const u8,
+    len: usize,
+    storage: *mut c_void,
+    storage_len: usize,
+) -> i32 {
+    if blob.is_null() || storage.is_null() || storage_len < size_of::<FfiModel>() {
+        return INSIDEOUT_E_ARGUMENT;
+    }
+    if (storage as usize) % align_of::<FfiModel>() != 0 {
+        return INSIDEOUT_E_ARGUMENT;
+    }
+    // SAFETY: the caller guarantees `len` readable bytes at `blob`.
+    let bytes = unsafe { core::slice::from_raw_parts(blob, len) };
+    match crate::blob::decode::<6, 32>(bytes) {
+        Ok(model) => {
+            // SAFETY: non-null, aligned and large enough (checked above); writable per the caller's contract.
+            unsafe { storage.cast::<FfiModel>().write(model) };
+            INSIDEOUT_OK
+        }
+        Err(e) => blob_code(e),
+    }
+}
+
+/// Estimates the joint angle from `count` inputs (the sensory set's order) with the model in `storage`.
+///
+/// # Safety
+/// `storage` must hold a model written by a successful [`insideout_decode`]; `inputs` must point to `count`
+/// readable floats; `out` must be writable. Null pointers are reported as `INSIDEOUT_E_ARGUMENT`.
+#[no_mangle]
+pub unsafe extern "C" fn insideout_estimate(
+    storage: *const c_void,
+    inputs: *const f32,
+    count: usize,
+    out: *mut InsideoutEstimate,
+) -> i32 {
+    if storage.is_null() || inputs.is_null() || out.is_null() {
+        return INSIDEOUT_E_ARGUMENT;
+    }
+    if (storage as usize) % align_of::<FfiModel>() != 0 || (inputs as usize) % align_of::<f32>() != 0 {
+        return INSIDEOUT_E_ARGUMENT;
+    }
+    // SAFETY: per the caller's contract, `storage` holds a decoded model and `inputs` `count` floats.
+    let (model, x) = unsafe {
+        (
+            &*storage.cast::<FfiModel>(),
+            core::slice::from_raw_parts(inputs, count),
+        )
+    };
+    match model.estimate(x) {
+        Ok(e) => {
+            let value = InsideoutEstimate {
+                joint_angle_rad: e.joint_angle_rad,
+                extrapolating: u8::from(e.extrapolating),
+            };
+            // SAFETY: non-null; writable per the caller's contract.
+            unsafe { out.write_unaligned(value) };
+            INSIDEOUT_OK
+        }
+        Err(e) => estimate_code(e),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOLDEN: &[u8] = include_bytes!("../tests/fixtures/golden-v1.blob");
+
+    /// Storage as a C caller would declare it: an aligned byte buffer.
+    #[repr(C, align(8))]
+    struct Storage([u8; 2048]);
+
+    #[test]
+    fn c_surface_decodes_and_estimates_like_the_rust_api() {
+        assert!(insideout_model_size() <= 2048 && insideout_model_align() <= 8);
+        let mut storage = Storage([0; 2048]);
+        let p = storage.0.as_mut_ptr().cast::<c_void>();
+        let rc = unsafe { insideout_decode(GOLDEN.as_ptr(), GOLDEN.len(), p, 2048) };
+        assert_eq!(rc, INSIDEOUT_OK);
+        let x = [-0.5_f32, -0.5, 0.6, 2.6, 5.0, 8.3];
+        let mut out = InsideoutEstimate {
+            joint_angle_rad: 0.0,
+            extrapolating: 9,
+        };
+        let rc = unsafe { insideout_estimate(p, x.as_ptr(), x.len(), &mut out) };
+        assert_eq!(rc, INSIDEOUT_OK);
+        let model: FfiModel = crate::blob::decode(GOLDEN).unwrap();
+        let e = model.estimate(&x).unwrap();
+        assert_eq!(
+            out,
+            InsideoutEstimate {
+                joint_angle_rad: e.joint_angle_rad,
+                extrapolating: 0
+            }
+        );
+        // Errors come back as codes.
+        let rc = unsafe { insideout_estimate(p, x.as_ptr(), 5, &mut out) };
+        assert_eq!(rc, INSIDEOUT_E_INPUT_COUNT);
+        let nan = [f32::NAN; 6];
+        assert_eq!(
+            unsafe { insideout_estimate(p, nan.as_ptr(), 6, &mut out) },
+            INSIDEOUT_E_NON_FINITE_INPUT
+        );
+    }
+
+    #[test]
+    fn c_surface_reports_bad_arguments_and_bad_blobs() {
+        let mut storage = Storage([0; 2048]);
+        let p = storage.0.as_mut_ptr().cast::<c_void>();
+        let null = core::ptr::null();
+        assert_eq!(
+            unsafe { insideout_decode(null, 0, p, 2048) },
+            INSIDEOUT_E_ARGUMENT
+        );
+        assert_eq!(
+            unsafe { insideout_decode(GOLDEN.as_ptr(), GOLDEN.len(), p, 16) },
+            INSIDEOUT_E_ARGUMENT
+        );
+        let misaligned = unsafe { storage.0.as_mut_ptr().add(1) }.cast::<c_void>();
+        assert_eq!(
+            unsafe { insideout_decode(GOLDEN.as_ptr(), GOLDEN.len(), misaligned, 2000) },
+            INSIDEOUT_E_ARGUMENT
+        );
+        let mut bad = GOLDEN.to_vec();
+        bad[100] ^= 1;
+        assert_eq!(
+            unsafe { insideout_decode(bad.as_ptr(), bad.len(), p, 2048) },
+            INSIDEOUT_E_BAD_CRC
+        );
+        assert_eq!(
+            unsafe { insideout_decode(GOLDEN.as_ptr(), 3, p, 2048) },
+            INSIDEOUT_E_TRUNCATED
+        );
+        bad[0] = 0;
+        assert_eq!(
+            unsafe { insideout_decode(bad.as_ptr(), bad.len(), p, 2048) },
+            INSIDEOUT_E_BAD_MAGIC
+        );
+        let mut out = InsideoutEstimate {
+            joint_angle_rad: 0.0,
+            extrapolating: 0,
+        };
+        assert_eq!(
+            unsafe { insideout_estimate(null.cast(), null.cast(), 0, &mut out) },
+            INSIDEOUT_E_ARGUMENT
+        );
+    }
+}
