@@ -36,6 +36,15 @@ cargo build -p estimator --release --locked --target thumbv6m-none-eabi --all-fe
 cargo build -p estimator --release --locked --target thumbv7em-none-eabihf
 cargo build -p estimator --release --locked --target thumbv7em-none-eabihf --all-features
 
+step "estimator: decode + estimate link without any panic path (thumbv7em size probe)"
+cargo build --release --locked --manifest-path estimator/size-probe/Cargo.toml --target thumbv7em-none-eabihf
+probe="${CARGO_TARGET_DIR:-estimator/size-probe/target}/thumbv7em-none-eabihf/release/estimator-size-probe"
+llvm_bin="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin"
+if [ -x "$llvm_bin/llvm-nm" ]; then
+  if "$llvm_bin/llvm-nm" -C "$probe" | grep -i panic; then echo "panic machinery linked" >&2; exit 1; fi
+  "$llvm_bin/llvm-size" -A "$probe" | grep -E '^\.(text|rodata|golden_blob|probe_model)'
+fi
+
 step "firmware build"
 cargo build -p firmware-example --release --locked --target thumbv7em-none-eabihf
 firmware_elf="${CARGO_TARGET_DIR:-$PWD/target}/thumbv7em-none-eabihf/release/firmware-example"
