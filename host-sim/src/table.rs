@@ -2,8 +2,9 @@
 //! `insideout evaluate --data FILE`.
 //!
 //! Format: one header line of column names (units in the names, `time_s` first for recordings), then one line per
-//! sample, fields separated by `,`. Values are written with Rust's shortest round-trip `Display` of `f64`, so
-//! reading a file back gives bit-identical values. NaN and infinities are rejected both ways.
+//! sample, fields separated by `,`. Values are written with Rust's shortest round-trip formatting of `f64`
+//! (`Display`, or `LowerExp` below 1e-5 and from 1e16), so reading a file back gives bit-identical values. NaN
+//! and infinities are rejected both ways.
 
 use std::fs;
 use std::io::{BufWriter, Write};
@@ -105,7 +106,7 @@ impl SignalTable {
                     if i > 0 {
                         w.write_all(b",")?;
                     }
-                    write!(w, "{}", column[row])?;
+                    write_value(&mut w, column[row])?;
                 }
                 w.write_all(b"\n")?;
             }
@@ -128,6 +129,17 @@ impl SignalTable {
             source,
         })?;
         parse_csv(&text, path)
+    }
+}
+
+/// Shortest round-trip text of `v`: plain decimals in [1e-5, 1e16), exponent notation outside (so that tiny
+/// derivatives do not become 30-digit strings). Both forms parse back to the same bits.
+fn write_value(w: &mut impl Write, v: f64) -> std::io::Result<()> {
+    let magnitude = v.abs();
+    if v != 0.0 && !(1e-5..1e16).contains(&magnitude) {
+        write!(w, "{v:e}")
+    } else {
+        write!(w, "{v}")
     }
 }
 

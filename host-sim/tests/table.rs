@@ -168,6 +168,8 @@ fn writing_rejects_non_finite_values_and_ragged_columns() {
         .iter()
         .zip(&values)
         .all(|(a, b)| a.to_bits() == b.to_bits()));
+    let text = fs::read_to_string(&path).unwrap();
+    assert!(text.contains("\n1e-300\n") && text.contains("\n-0.1\n"), "{text}");
     fs::remove_dir_all(&dir).unwrap();
 }
 
