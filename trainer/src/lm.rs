@@ -33,7 +33,7 @@ use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector};
 use rayon::prelude::*;
 
 use crate::data::TrainingData;
-use crate::network::{hidden_layer, jacobian_row_from_hidden, output_from_hidden, Mlp};
+use crate::network::{jacobian_row_from_hidden, Forward, Mlp};
 
 /// Fixed number of chunks the training set is cut into for parallel accumulation.
 pub const CHUNKS: usize = 4;
@@ -57,10 +57,11 @@ pub enum LmMode {
 /// The damping matrix D of the fast mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FastDamping {
-    /// D = I (as `trainlm`).
+    /// D = I (as `trainlm`); the default: on babbling data it reached trainlm's validation error in fewer
+    /// epochs on every seed tried, while Marquardt's scaling once stalled into an early validation stop.
+    #[default]
     Identity,
     /// D = diag(JᵀJ) (Marquardt's scaling; each diagonal entry floored at 1e-12 · its largest entry).
-    #[default]
     Marquardt,
 }
 
@@ -116,7 +117,7 @@ impl Default for LmConfig {
             min_gradient: 1e-7,
             goal_mse_rad2: 0.0,
             gradient_norm: GradientNorm::PerSampleMean,
-            fast_damping: FastDamping::Marquardt,
+            fast_damping: FastDamping::Identity,
             threads: None,
         }
     }
@@ -461,13 +462,14 @@ impl Engine {
     pub fn trial_sse(&mut self, params: &[f64]) -> f64 {
         let (r, h, s) = (self.inputs, self.hidden, self.scale_rad);
         let train = &self.train;
+        let net = Forward::new(params, r, h);
         self.exec.for_each(&mut self.chunks, |c| {
             let mut sse = 0.0;
             for k in 0..c.len {
                 let n = c.start + k;
                 let hk = &mut c.hidden_trial[k * h..(k + 1) * h];
-                hidden_layer(params, r, h, &train.x[n * r..(n + 1) * r], hk);
-                let e = s * (train.t[n] - output_from_hidden(params, r, h, hk));
+                net.hidden(&train.x[n * r..(n + 1) * r], hk);
+                let e = s * (train.t[n] - net.output(hk));
                 sse += e * e;
             }
             c.sse = sse;
@@ -544,12 +546,13 @@ impl Engine {
     /// Validation and test SSE (rad²) of `params`.
     pub fn validation_test_sse(&self, params: &[f64]) -> (f64, f64) {
         let (r, h, s) = (self.inputs, self.hidden, self.scale_rad);
+        let net = Forward::new(params, r, h);
         let sse = |set: &Set| {
             let mut hk = vec![0.0; h];
             let mut sse = 0.0;
             for n in 0..set.len() {
-                hidden_layer(params, r, h, &set.x[n * r..(n + 1) * r], &mut hk);
-                let e = s * (set.t[n] - output_from_hidden(params, r, h, &hk));
+                net.hidden(&set.x[n * r..(n + 1) * r], &mut hk);
+                let e = s * (set.t[n] - net.output(&hk));
                 sse += e * e;
             }
             sse

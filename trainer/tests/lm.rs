@@ -338,17 +338,25 @@ fn engine_gradient_and_jtj_match_finite_differences_and_dense_rows() {
             }
         }
     }
-    assert!((sse - sse_ref).abs() < 1e-10 * sse_ref);
-    let upper = engine.jtj_upper();
-    for a in 0..p {
-        assert!((engine.jte()[a] - jte[a]).abs() < 1e-9 * (1.0 + jte[a].abs()));
-        for b in a..p {
+    let check = |engine: &Engine, sse: f64, method: &str| {
+        assert!((sse - sse_ref).abs() < 1e-10 * sse_ref, "{method}: SSE");
+        let upper = engine.jtj_upper();
+        for a in 0..p {
+            let g = engine.jte()[a];
             assert!(
-                (upper[(a, b)] - jtj[a * p + b]).abs() < 1e-9 * (1.0 + jtj[a * p + b].abs()),
-                "({a}, {b})"
+                (g - jte[a]).abs() < 1e-9 * (1.0 + jte[a].abs()),
+                "{method}: Jᵀe[{a}]"
             );
+            for b in a..p {
+                let v = jtj[a * p + b];
+                assert!(
+                    (upper[(a, b)] - v).abs() < 1e-9 * (1.0 + v.abs()),
+                    "{method}: JᵀJ({a}, {b})"
+                );
+            }
         }
-    }
+    };
+    check(&engine, sse, "accumulate");
     // d(SSE)/dw = −2·Jᵀe, by central differences.
     let step = 1e-6;
     for a in 0..p {
