@@ -5,13 +5,13 @@
 //! cargo fw-build && cargo run --release -p insideout-tests --example hil_measure
 //! INSIDEOUT_FIRMWARE_ELF=path/to/other.elf cargo run --release -p insideout-tests --example hil_measure
 //! ```
-//! The model is the HIL tests' 6-15-1 bio-inspired fixture (the paper's default size).
+//! The model is the HIL tests' 6-15-1 bio-inspired fixture (the paper's default size, briefly trained).
 
 use std::time::{Duration, Instant};
 
 use estimator::SensorySet;
 use firmware_example::{Reply, Request};
-use insideout_tests::fixtures::{self, BlobFixture};
+use insideout_tests::fixtures;
 use insideout_tests::{Firmware, HarnessError, QemuOptions, QemuSession};
 
 /// QEMU `-icount shift=3`: 8 ns of virtual time per instruction, 5 instructions per 25 MHz SysTick tick.
@@ -23,14 +23,7 @@ fn main() -> Result<(), HarnessError> {
     let firmware = Firmware::locate()?;
     println!("firmware: {}", firmware.elf.display());
     let seed = 2021;
-    let babbling = fixtures::babbling(5.0, seed);
-    let blob = BlobFixture::from_bytes(fixtures::seeded_blob(
-        SensorySet::BioInspired,
-        15,
-        &babbling,
-        seed,
-    ))
-    .expect("fixture decodes");
+    let (blob, _) = fixtures::trained_blob(SensorySet::BioInspired, 15, 3.0, 100, seed).expect("training");
     let blob_path = blob.write_to(&std::env::temp_dir().join("insideout-hil-measure.blob"))?;
     let windows = fixtures::movement_windows(500, seed);
 

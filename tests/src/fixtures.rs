@@ -42,6 +42,37 @@ pub fn write_blob(bytes: &[u8], path: &Path) -> std::io::Result<PathBuf> {
     Ok(path.to_path_buf())
 }
 
+/// A network trained by the trainer's pipeline (motor babbling, then Levenberg–Marquardt) on a short babbling run
+/// with a reduced epoch limit, so that it trains in seconds: `insideout train` at small settings. Also returns the
+/// babbling record it was trained on.
+pub fn trained_blob(
+    set: SensorySet,
+    hidden: usize,
+    babbling_seconds: f64,
+    epochs: usize,
+    seed: u64,
+) -> Result<(BlobFixture, Recording), trainer::pipeline::PipelineError> {
+    let request = trainer::pipeline::TrainRequest {
+        sensory_set: set,
+        hidden,
+        babbling_seconds,
+        seed,
+        lm: trainer::lm::LmConfig {
+            epochs,
+            ..trainer::lm::LmConfig::default()
+        },
+        ..trainer::pipeline::TrainRequest::default()
+    };
+    let (babbling, trained) = trainer::pipeline::train_model(&request, &mut |_| {})?;
+    Ok((
+        BlobFixture {
+            bytes: trained.blob,
+            model: trained.model,
+        },
+        babbling.recording,
+    ))
+}
+
 /// A blob for `set` with `hidden` units whose input and target ranges come from `babbling` (mapminmax over the
 /// whole record, SPEC §6.3) and whose weights are drawn U[−1, 1] from a ChaCha8 seeded with `seed` (the paper's
 /// initialisation, SPEC §9.1): an untrained but well-scaled network, enough for bit-identity and error-path tests.

@@ -24,6 +24,7 @@ const SEED: u64 = 2021;
 struct Setup {
     firmware: Firmware,
     blob: BlobFixture,
+    babbling: host_sim::Recording,
     blob_path: PathBuf,
     windows: Vec<MovementWindow>,
 }
@@ -35,19 +36,15 @@ fn setup() -> &'static Setup {
             panic!("{}", insideout_tests::HarnessError::QemuMissing);
         }
         let firmware = Firmware::locate().unwrap_or_else(|e| panic!("{e}"));
-        let babbling = fixtures::babbling(5.0, SEED);
-        let blob = BlobFixture::from_bytes(fixtures::seeded_blob(
-            SensorySet::BioInspired,
-            15,
-            &babbling,
-            SEED,
-        ))
-        .expect("fixture blob decodes on the host");
+        // A real (if briefly) trained network: 3 s of babbling, at most 100 LM epochs.
+        let (blob, babbling) = fixtures::trained_blob(SensorySet::BioInspired, 15, 3.0, 100, SEED)
+            .unwrap_or_else(|e| panic!("training the HIL model: {e}"));
         let blob_path = blob.write_to(&tmp("bio-6-15-1.blob")).expect("write blob");
         let windows = fixtures::movement_windows(WINDOW_LEN, SEED);
         Setup {
             firmware,
             blob,
+            babbling,
             blob_path,
             windows,
         }
@@ -149,6 +146,10 @@ fn firmware_mae_matches_the_trainers_f32_evaluation() {
         assert_eq!(firmware.samples, report.samples);
         assert!(firmware.mae_deg.is_finite() && firmware.mae_deg > 0.0);
         assert_eq!(firmware.mae_deg, report.mae_deg, "{:?}", window.movement);
+        eprintln!(
+            "{:?}: firmware MAE {:.4}° over {} samples",
+            window.movement, firmware.mae_deg, firmware.samples
+        );
     }
 }
 
@@ -225,10 +226,10 @@ fn corrupt_blob_in_flash_is_reported_and_the_firmware_keeps_answering() {
 #[test]
 fn blob_refused_by_the_estimator_reports_the_estimators_error() {
     let s = setup();
-    let babbling = fixtures::babbling(5.0, SEED);
+    let babbling = &s.babbling;
     // One hidden unit more than the firmware holds: a valid blob, refused for its size.
     let hidden = MAX_HIDDEN + 1;
-    let too_large = fixtures::seeded_blob(SensorySet::MotorPosVel, hidden, &babbling, 7);
+    let too_large = fixtures::seeded_blob(SensorySet::MotorPosVel, hidden, babbling, 7);
     let expected = BlobFault::from(
         estimator::decode::<{ MAX_INPUTS }, { MAX_HIDDEN }>(&too_large)
             .expect_err("too large for the firmware"),
