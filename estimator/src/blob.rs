@@ -125,20 +125,54 @@ fn decode_inner<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     if let Some(e) = framed.crc_error() {
         return Err(e);
     }
-    let mut sink = NetworkSink {
-        network: Network::<MAX_INPUTS, MAX_HIDDEN>::zeroed(),
-    };
-    let body = parse_body(framed.body, expected, &mut sink)?;
-    let mut network = sink.network;
+    let mut network = Network::<MAX_INPUTS, MAX_HIDDEN>::zeroed();
+    let body = parse_body(
+        framed.body,
+        expected,
+        &mut NetworkSink {
+            network: &mut network,
+        },
+    )?;
+    network.set_target_range(body.target_min_rad, body.target_max_rad)?;
     network.inputs = body.inputs;
     network.hidden = body.hidden;
     network.b2 = body.b2;
-    network.set_target_range(body.target_min_rad, body.target_max_rad)?;
     Ok(Model {
         sensory_set: body.sensory_set,
         network,
         provenance: body.provenance,
     })
+}
+
+/// Decodes a weight blob straight into `model`, optionally refusing any set but `expected`: no model-sized
+/// temporaries, so a firmware can decode into a `static` model with a small stack ([`decode`] needs about twice
+/// the model's size of stack). On error `model` holds an empty network (0 inputs) that refuses every estimate
+/// with [`crate::EstimateError::WrongInputCount`].
+pub fn decode_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+    bytes: &[u8],
+    expected: Option<SensorySet>,
+    model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
+) -> Result<(), BlobError> {
+    model.network.clear();
+    let framed = Framed::split(bytes)?;
+    if let Some(e) = framed.crc_error() {
+        return Err(e);
+    }
+    let mut sink = NetworkSink {
+        network: &mut model.network,
+    };
+    let body = parse_body(framed.body, expected, &mut sink)?;
+    let network = &mut model.network;
+    if let Err(e) = network.set_target_range(body.target_min_rad, body.target_max_rad) {
+        network.clear();
+        return Err(e);
+    }
+    network.inputs = body.inputs;
+    network.hidden = body.hidden;
+    network.b2 = body.b2;
+    model.sensory_set = body.sensory_set;
+    model.provenance = body.provenance;
+    Ok(())
 }
 
 /// A blob split into version, body and CRC (magic and version checked, CRC computed but not yet judged).
@@ -205,11 +239,11 @@ trait Sink {
 }
 
 /// Fills a [`Network`], checking capacity.
-struct NetworkSink<const MI: usize, const MH: usize> {
-    network: Network<MI, MH>,
+struct NetworkSink<'a, const MI: usize, const MH: usize> {
+    network: &'a mut Network<MI, MH>,
 }
 
-impl<const MI: usize, const MH: usize> Sink for NetworkSink<MI, MH> {
+impl<const MI: usize, const MH: usize> Sink for NetworkSink<'_, MI, MH> {
     fn dims(&mut self, inputs: usize, hidden: usize) -> Result<(), BlobError> {
         Network::<MI, MH>::check_capacity(inputs, hidden)
     }

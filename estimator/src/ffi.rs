@@ -79,7 +79,8 @@ pub extern "C" fn insideout_model_align() -> usize {
 }
 
 /// Decodes the `len`-byte blob at `blob` into `storage` (`storage_len` bytes, aligned to
-/// [`insideout_model_align`]). On failure `storage` is left as it was.
+/// [`insideout_model_align`]), in place. On failure (other than `INSIDEOUT_E_ARGUMENT`) `storage` holds an empty
+/// model that refuses every estimate with `INSIDEOUT_E_INPUT_COUNT`.
 ///
 /// # Safety
 /// `blob` must point to `len` readable bytes and `storage` to `storage_len` writable bytes (or be null, which is
@@ -99,12 +100,15 @@ pub unsafe extern "C" fn insideout_decode(
     }
     // SAFETY: the caller guarantees `len` readable bytes at `blob`.
     let bytes = unsafe { core::slice::from_raw_parts(blob, len) };
-    match crate::blob::decode::<6, 32>(bytes) {
-        Ok(model) => {
-            // SAFETY: non-null, aligned and large enough (checked above); writable per the caller's contract.
-            unsafe { storage.cast::<FfiModel>().write(model) };
-            INSIDEOUT_OK
-        }
+    let model = storage.cast::<FfiModel>();
+    // SAFETY: non-null, aligned and large enough (checked above); writable per the caller's contract. Writing an
+    // empty model first makes the storage a valid `Model`, which `decode_into` then fills in place.
+    let model = unsafe {
+        model.write(FfiModel::empty());
+        &mut *model
+    };
+    match crate::blob::decode_into(bytes, None, model) {
+        Ok(()) => INSIDEOUT_OK,
         Err(e) => blob_code(e),
     }
 }

@@ -16,7 +16,7 @@ pub mod sensory;
 
 #[cfg(feature = "encode")]
 pub use blob::encode;
-pub use blob::{decode, decode_expecting, inspect, max_encoded_len, BlobHeader};
+pub use blob::{decode, decode_expecting, decode_into, inspect, max_encoded_len, BlobHeader};
 pub use crc::crc32;
 pub use error::{BlobError, EstimateError};
 /// The `heapless` crate this one uses (for [`PlantPresetLabel`] and [`BlobHeader`]), so users need not depend on it.

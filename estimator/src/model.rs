@@ -17,6 +17,16 @@ pub struct Model<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
 }
 
 impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HIDDEN> {
+    /// An empty model (no inputs, no hidden units: it refuses every estimate), usable in `const` and `static`, to
+    /// decode into with [`crate::blob::decode_into`].
+    pub const fn empty() -> Self {
+        Model {
+            sensory_set: SensorySet::BioInspired,
+            network: Network::zeroed(),
+            provenance: Provenance::empty(),
+        }
+    }
+
     /// A model from a size-unlimited weight view; refuses weights whose input count is not the set's
     /// ([`BlobError::DimensionMismatch`]) and everything [`Network::from_weights`] refuses.
     pub fn from_weights(

@@ -187,6 +187,24 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         }
     }
 
+    /// Resets to the empty network of [`Network::zeroed`] in place (no temporary copy).
+    pub(crate) fn clear(&mut self) {
+        self.inputs = 0;
+        self.hidden = 0;
+        self.input_min = [0.0; MAX_INPUTS];
+        self.input_max = [0.0; MAX_INPUTS];
+        self.input_gain = [0.0; MAX_INPUTS];
+        self.target_min_rad = 0.0;
+        self.target_max_rad = 0.0;
+        self.target_half_range_rad = 0.0;
+        for column in self.w1t.iter_mut() {
+            *column = [0.0; MAX_HIDDEN];
+        }
+        self.b1 = [0.0; MAX_HIDDEN];
+        self.w2 = [0.0; MAX_HIDDEN];
+        self.b2 = 0.0;
+    }
+
     /// [`BlobError::TooLarge`] unless an `inputs`-`hidden`-1 network fits this storage.
     pub(crate) fn check_capacity(inputs: usize, hidden: usize) -> Result<(), BlobError> {
         if inputs > MAX_INPUTS || hidden > MAX_HIDDEN {

@@ -102,6 +102,22 @@ pub(crate) fn ascii_label(bytes: &[u8]) -> Option<PlantPresetLabel> {
 }
 
 impl Provenance {
+    /// All zeros, an empty label, [`StopReason::Unknown`]: the same as `Default`, usable in `const` and `static`.
+    pub const fn empty() -> Self {
+        Provenance {
+            seed: 0,
+            babbling_seconds: 0.0,
+            plant_preset: PlantPresetLabel::new(),
+            training_mse_rad2: 0.0,
+            validation_mse_rad2: 0.0,
+            test_mse_rad2: 0.0,
+            epochs_run: 0,
+            best_epoch: 0,
+            stop_reason: StopReason::Unknown,
+            training_mode: 0,
+        }
+    }
+
     /// A plant-preset label from `label`: [`BlobError::LabelTooLong`] beyond [`PLANT_PRESET_CAPACITY`] bytes,
     /// [`BlobError::InvalidLabel`] for anything but printable ASCII.
     pub fn preset_label(label: &str) -> Result<PlantPresetLabel, BlobError> {

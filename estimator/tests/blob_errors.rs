@@ -490,3 +490,38 @@ fn model_round_trips_through_encode_and_decode() {
     let again = Model::<6, 32>::from_weights(GOLDEN_SET, &w.view(), golden_provenance()).unwrap();
     assert_eq!(again, model);
 }
+
+#[test]
+fn decode_into_fills_a_model_in_place_and_empties_it_on_error() {
+    let b = golden();
+    let mut model = Model::<6, 32>::empty();
+    assert_eq!(
+        model.estimate(&[0.0; 6]).unwrap_err(),
+        estimator::EstimateError::WrongInputCount {
+            expected: 0,
+            found: 6
+        }
+    );
+    blob::decode_into(&b, Some(SensorySet::BioInspired), &mut model).unwrap();
+    assert_eq!(model, decode(&b).unwrap());
+    // A failed decode leaves an empty network that refuses every estimate, not the previous one.
+    let mut corrupt = b.clone();
+    corrupt[300] ^= 4;
+    assert!(matches!(
+        blob::decode_into(&corrupt, None, &mut model),
+        Err(BlobError::BadCrc { .. })
+    ));
+    assert_eq!(model.network.inputs(), 0);
+    assert!(model.estimate(&golden_input()).is_err());
+    assert_eq!(
+        blob::decode_into(&b, Some(SensorySet::AllMotor), &mut model).unwrap_err(),
+        BlobError::WrongSensorySet {
+            expected: SensorySet::AllMotor,
+            found: SensorySet::BioInspired
+        }
+    );
+    assert_eq!(model.network.hidden(), 0);
+    // And decoding again restores it exactly.
+    blob::decode_into(&b, None, &mut model).unwrap();
+    assert_eq!(model, decode(&b).unwrap());
+}

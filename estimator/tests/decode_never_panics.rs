@@ -15,6 +15,10 @@ fn decode_all(bytes: &[u8]) -> bool {
     let _ = blob::inspect(bytes);
     let _ = blob::decode::<12, 4>(bytes);
     let _ = blob::decode_expecting::<6, 32>(bytes, SensorySet::BioInspired);
+    let mut into = Model::<6, 32>::empty();
+    if blob::decode_into(bytes, None, &mut into).is_err() {
+        assert_eq!(into.network.inputs(), 0);
+    }
     let small = blob::decode::<6, 16>(bytes);
     if let Ok(model) = &small {
         // A decoded model must also evaluate without panicking.

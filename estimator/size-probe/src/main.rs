@@ -1,5 +1,5 @@
 //! Measures what decode + estimate cost a firmware: a bare-metal program whose only code is decoding the golden
-//! blob into a `Model<6, 32>` and estimating from it.
+//! blob into a `Model<6, 32>` and estimating from it (feature `in-place`: with `decode_into` instead of `decode`).
 //!
 //! ```sh
 //! export CARGO_TARGET_DIR=/work/targets/est
@@ -45,7 +45,13 @@ pub extern "C" fn _start() -> ! {
     loop {
         let bytes: &[u8] = black_box(&BLOB[..]);
         let inputs = black_box([0.5_f32, 0.25, 1.0, -0.5, 2.0, 3.0]);
-        match estimator::decode::<6, 32>(bytes) {
+        #[cfg(not(feature = "in-place"))]
+        let decoded = estimator::decode::<6, 32>(bytes);
+        #[cfg(feature = "in-place")]
+        let mut model = Model::<6, 32>::empty();
+        #[cfg(feature = "in-place")]
+        let decoded = estimator::decode_into(bytes, None, &mut model).map(|()| &model);
+        match decoded {
             Ok(model) => match model.estimate(&inputs) {
                 Ok(estimate) => sink = sink.wrapping_add(estimate.joint_angle_rad.to_bits()),
                 Err(_) => sink = sink.wrapping_add(1),
