@@ -100,6 +100,67 @@ mod tests {
         assert_eq!(found.first(), Some(&blob_len));
     }
 
+    fn small_blob() -> std::vec::Vec<u8> {
+        let (w1, b1, w2) = (
+            [0.5f32, -0.25, 0.125, 1.0, -1.0, 0.75, 0.3, -0.6],
+            [0.1f32, -0.2],
+            [0.9f32, -0.4],
+        );
+        let weights = estimator::NetworkWeights {
+            inputs: 4,
+            hidden: 2,
+            input_min: &[7.0, -5.0, -9.0, -5.0],
+            input_max: &[9.0, 5.0, -7.0, 5.0],
+            target_min_rad: 1.5,
+            target_max_rad: 4.7,
+            w1: &w1,
+            b1: &b1,
+            w2: &w2,
+            b2: 0.05,
+        };
+        let mut out = std::vec![0u8; estimator::max_encoded_len(4, 2)];
+        let n = estimator::encode(
+            estimator::SensorySet::MotorPosVel,
+            &weights,
+            &Default::default(),
+            &mut out,
+        )
+        .unwrap();
+        out.truncate(n);
+        out
+    }
+
+    #[test]
+    fn a_blob_followed_by_erased_flash_decodes_as_the_blob_alone() {
+        let blob = small_blob();
+        let alone = estimator::decode::<12, 20>(&blob).unwrap();
+        for erased in [0x00u8, 0xFF] {
+            let mut region = blob.clone();
+            region.resize(4096, erased);
+            assert_eq!(decode_region::<12, 20>(&region).unwrap(), alone);
+        }
+        assert_eq!(
+            decode_region::<12, 20>(&blob).unwrap(),
+            alone,
+            "a blob filling its region exactly"
+        );
+    }
+
+    #[test]
+    fn a_flipped_bit_or_a_cut_blob_is_no_crc_match() {
+        let blob = small_blob();
+        let mut flipped = blob.clone();
+        flipped[20] ^= 0x04;
+        flipped.resize(4096, 0xFF);
+        assert_eq!(
+            decode_region::<12, 20>(&flipped).unwrap_err(),
+            BlobFault::NoCrcMatch
+        );
+        let mut cut = blob[..blob.len() - 1].to_vec();
+        cut.resize(4096, 0x00);
+        assert_eq!(decode_region::<12, 20>(&cut).unwrap_err(), BlobFault::NoCrcMatch);
+    }
+
     #[test]
     fn erased_flash_is_bad_magic() {
         assert_eq!(

@@ -23,3 +23,48 @@ pub const WEIGHT_BLOB_REGION_LEN: u32 = 0x1000;
 /// 12-input model costs 56 bytes per hidden unit, and boot decoding holds about three copies on the stack, so 20
 /// (not the estimator's default 32) keeps the boot stack well inside the 8 KiB RAM budget.
 pub const MAX_HIDDEN: usize = 20;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ORIGIN and LENGTH (in bytes) of `region` in memory.x.
+    fn region(name: &str) -> (u32, u32) {
+        let line = include_str!("../memory.x")
+            .lines()
+            .find(|l| l.trim_start().starts_with(name) && l.contains("ORIGIN"))
+            .expect("region in memory.x");
+        let field = |key: &str| {
+            let value = line
+                .split(key)
+                .nth(1)
+                .expect("field")
+                .trim_start_matches([' ', '=']);
+            value.split([',', ' ']).next().expect("value").to_string()
+        };
+        let origin = u32::from_str_radix(field("ORIGIN").trim_start_matches("0x"), 16).expect("hex origin");
+        let length = field("LENGTH");
+        let length = match length.strip_suffix('K') {
+            Some(kib) => kib.parse::<u32>().expect("KiB") * 1024,
+            None => length.parse().expect("bytes"),
+        };
+        (origin, length)
+    }
+
+    #[test]
+    fn blob_constants_match_memory_x() {
+        assert_eq!(region("BLOB"), (WEIGHT_BLOB_ADDRESS, WEIGHT_BLOB_REGION_LEN));
+        let (flash_origin, flash_len) = region("FLASH");
+        assert!(
+            flash_origin + flash_len <= WEIGHT_BLOB_ADDRESS,
+            "the firmware must not reach into the blob region"
+        );
+        assert_eq!(region("RAM"), (0x2000_0000, 8 * 1024));
+    }
+
+    #[test]
+    fn the_largest_supported_blob_fits_the_region() {
+        let largest = estimator::max_encoded_len(protocol::MAX_INPUTS, MAX_HIDDEN);
+        assert!(largest <= WEIGHT_BLOB_REGION_LEN as usize, "{largest} bytes");
+    }
+}
