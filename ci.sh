@@ -60,7 +60,7 @@ else
 fi
 
 step "firmware self-test under QEMU (erased blob region; exit code 0 expected)"
-timeout 60 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none -serial null \
+timeout 60 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none -serial null -icount shift=3 \
   -semihosting-config enable=on,target=native,arg=firmware-example,arg=self-test -kernel "$firmware_elf"
 
 step "cargo test --workspace (includes the hil tests: the firmware under QEMU)"
