@@ -21,7 +21,8 @@
 //!   success, μ ← μ·ν and ν ← 2ν on failure; the damping matrix is chosen by [`LmConfig::fast_damping`].
 //!
 //! # Performance
-//! The training set is cut into [`CHUNKS`] fixed chunks (so results do not depend on the thread count), each
+//! The training set is cut into [`CHUNKS`] fixed chunks (so results do not depend on the thread count; across
+//! machines matrixmultiply may choose another SIMD kernel, so the last bits may differ), each
 //! processed by one rayon task: it builds blocks of [`BLOCK_ROWS`] Jacobian rows and adds their upper-triangular
 //! part of JᵀJ with a GEMM (nalgebra → matrixmultiply), panel by panel; the chunks' sums are then added. The hidden
 //! activations of the accepted trial step are cached, so the Jacobian pass of the next epoch evaluates no tanh.
@@ -57,8 +58,9 @@ pub enum LmMode {
 /// The damping matrix D of the fast mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FastDamping {
-    /// D = I (as `trainlm`); the default: on babbling data it reached trainlm's validation error in fewer
-    /// epochs on every seed tried, while Marquardt's scaling once stalled into an early validation stop.
+    /// D = I (as `trainlm`); the default. On 15 s babbling (bio-inspired set, H = 15, seeds 1–5) it reached
+    /// trainlm's best validation MSE in 1.4–4.7× fewer epochs (mean 1 740 vs 3 704); Marquardt's scaling was
+    /// faster on seed 1 (916 epochs) but stalled into a validation stop at 2e-2° RMSE on seed 2.
     #[default]
     Identity,
     /// D = diag(JᵀJ) (Marquardt's scaling; each diagonal entry floored at 1e-12 · its largest entry).
