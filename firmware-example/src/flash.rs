@@ -51,12 +51,13 @@ pub fn crc_candidates(region: &[u8]) -> impl Iterator<Item = usize> + '_ {
     })
 }
 
-/// Decodes the weight blob at the start of `region` (see the module docs for how its end is found).
-pub fn decode_region<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+/// Decodes the weight blob at the start of `region` (see the module docs for how its end is found) straight into
+/// `model` (no model-sized temporaries: `estimator::blob::decode_into`). On error `model` refuses every estimate.
+pub fn decode_region_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     region: &[u8],
-) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobFault> {
-    // Magic and version come first: a region that is no blob at all says so (checked here with the estimator's
-    // constants rather than by a decode, which would need a second model's worth of stack).
+    model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
+) -> Result<(), BlobFault> {
+    // Magic and version come first: a region that is no blob at all says so.
     if region.get(..MAGIC.len()) != Some(&MAGIC[..]) {
         return Err(BlobFault::BadMagic);
     }
@@ -67,14 +68,23 @@ pub fn decode_region<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     }
     let mut first_error = None;
     for len in crc_candidates(region) {
-        match estimator::decode::<MAX_INPUTS, MAX_HIDDEN>(&region[..len]) {
-            Ok(model) => return Ok(model),
+        match estimator::blob::decode_into(&region[..len], None, model) {
+            Ok(()) => return Ok(()),
             Err(e) => {
                 first_error.get_or_insert(e);
             }
         }
     }
     Err(first_error.map_or(BlobFault::NoCrcMatch, BlobFault::from))
+}
+
+/// [`decode_region_into`] returning the model by value (convenient on a host; on a target it costs a model-sized
+/// stack temporary).
+pub fn decode_region<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+    region: &[u8],
+) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobFault> {
+    let mut model = Model::empty();
+    decode_region_into(region, &mut model).map(|()| model)
 }
 
 #[cfg(test)]
@@ -133,14 +143,14 @@ mod tests {
     #[test]
     fn a_blob_followed_by_erased_flash_decodes_as_the_blob_alone() {
         let blob = small_blob();
-        let alone = estimator::decode::<12, 20>(&blob).unwrap();
+        let alone = estimator::decode::<12, 32>(&blob).unwrap();
         for erased in [0x00u8, 0xFF] {
             let mut region = blob.clone();
             region.resize(4096, erased);
-            assert_eq!(decode_region::<12, 20>(&region).unwrap(), alone);
+            assert_eq!(decode_region::<12, 32>(&region).unwrap(), alone);
         }
         assert_eq!(
-            decode_region::<12, 20>(&blob).unwrap(),
+            decode_region::<12, 32>(&blob).unwrap(),
             alone,
             "a blob filling its region exactly"
         );
@@ -153,12 +163,12 @@ mod tests {
         flipped[20] ^= 0x04;
         flipped.resize(4096, 0xFF);
         assert_eq!(
-            decode_region::<12, 20>(&flipped).unwrap_err(),
+            decode_region::<12, 32>(&flipped).unwrap_err(),
             BlobFault::NoCrcMatch
         );
         let mut cut = blob[..blob.len() - 1].to_vec();
         cut.resize(4096, 0x00);
-        assert_eq!(decode_region::<12, 20>(&cut).unwrap_err(), BlobFault::NoCrcMatch);
+        assert_eq!(decode_region::<12, 32>(&cut).unwrap_err(), BlobFault::NoCrcMatch);
     }
 
     #[test]

@@ -19,10 +19,9 @@ pub const WEIGHT_BLOB_ADDRESS: u32 = 0x0000_8000;
 /// The size of the weight-blob flash region, in bytes.
 pub const WEIGHT_BLOB_REGION_LEN: u32 = 0x1000;
 
-/// Hidden-unit capacity of the firmware's model storage: the paper sweeps H up to 19 (SPEC §7.1). Each copy of a
-/// 12-input model costs 56 bytes per hidden unit, and boot decoding holds about three copies on the stack, so 20
-/// (not the estimator's default 32) keeps the boot stack well inside the 8 KiB RAM budget.
-pub const MAX_HIDDEN: usize = 20;
+/// Hidden-unit capacity of the firmware's model storage (the estimator's default; the paper sweeps H up to 19,
+/// SPEC §7.1). The model (2 KiB at 12 inputs) lives in .bss and is decoded into in place.
+pub const MAX_HIDDEN: usize = 32;
 
 #[cfg(test)]
 mod tests {

@@ -1,6 +1,8 @@
 //! The weight blob in its flash region (`BLOB` in memory.x), decoded and validated once at boot, and the
 //! semihosting command line that selects the `self-test` boot mode.
 
+use core::mem::MaybeUninit;
+
 use firmware_example::protocol::MAX_INPUTS;
 use firmware_example::{BlobFault, MAX_HIDDEN};
 
@@ -25,9 +27,16 @@ fn region() -> &'static [u8] {
     }
 }
 
-/// Decodes and validates the blob in flash.
-pub fn load() -> Result<Model, BlobFault> {
-    firmware_example::flash::decode_region::<MAX_INPUTS, MAX_HIDDEN>(region())
+/// The model storage, in .bss (a `Model::empty()` initialiser would put 2 KiB of initial values in flash).
+static mut MODEL: MaybeUninit<Model> = MaybeUninit::uninit();
+
+/// Decodes and validates the blob in flash into the model storage, in place. Call once.
+pub fn load() -> Result<&'static Model, BlobFault> {
+    // SAFETY: called once, at boot, before anything else refers to MODEL; afterwards it is only read.
+    let slot: &'static mut MaybeUninit<Model> = unsafe { &mut *core::ptr::addr_of_mut!(MODEL) };
+    let model = slot.write(Model::empty());
+    firmware_example::flash::decode_region_into::<MAX_INPUTS, MAX_HIDDEN>(region(), model)?;
+    Ok(model)
 }
 
 /// Whether QEMU was started with the semihosting argument `self-test`

@@ -15,7 +15,7 @@ use blob::Model;
 use uart::Uart;
 
 /// The model, or why there is none: decided once at boot.
-type Loaded = Result<Model, firmware_example::BlobFault>;
+type Loaded = Result<&'static Model, firmware_example::BlobFault>;
 
 #[entry]
 fn main() -> ! {
