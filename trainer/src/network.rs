@@ -254,7 +254,12 @@ impl<'a> Forward<'a> {
                 w1t[i * hidden + j] = params[j * inputs + i];
             }
         }
-        Forward { inputs, hidden, params, w1t }
+        Forward {
+            inputs,
+            hidden,
+            params,
+            w1t,
+        }
     }
 
     /// h = tanh(W1·x + b1) into `h` (length H).
