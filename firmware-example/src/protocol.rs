@@ -319,6 +319,8 @@ pub enum FrameError {
     NoModel,
     /// A [`Request::Profile`] with zero repetitions.
     BadRepetitions,
+    /// The inputs are finite but so far outside the babbled range that the estimate overflowed.
+    EstimateOverflow,
 }
 
 impl core::fmt::Display for FrameError {
@@ -333,6 +335,9 @@ impl core::fmt::Display for FrameError {
             FrameError::NonFinite { index } => write!(f, "sensor value {index} is not finite"),
             FrameError::NoModel => f.write_str("no valid model in flash; the estimator is off"),
             FrameError::BadRepetitions => f.write_str("a profile needs at least one repetition"),
+            FrameError::EstimateOverflow => {
+                f.write_str("the estimate overflowed (inputs far outside the babbled range)")
+            }
         }
     }
 }

@@ -348,6 +348,19 @@ fn malformed_frames_get_error_replies_and_later_good_frames_are_answered() {
             error: FrameError::BadRepetitions
         }
     );
+    // Finite but absurd values: the host and the firmware agree, estimate or overflow.
+    let absurd = [f32::MAX, -f32::MAX, f32::MAX, -f32::MAX, f32::MAX, -f32::MAX];
+    let reply = qemu.estimate(16, &absurd).expect("reply");
+    match s.blob.model.estimate(&absurd) {
+        Ok(e) => assert_eq!(reply, Ok((e.joint_angle_rad, e.extrapolating))),
+        Err(_) => assert_eq!(
+            reply,
+            Err(Reply::Error {
+                seq: Some(16),
+                error: FrameError::EstimateOverflow
+            })
+        ),
+    }
     // Still serving.
     let reply = qemu.estimate(15, &good_row).expect("reply");
     assert_eq!(reply, Ok((host.joint_angle_rad, host.extrapolating)));

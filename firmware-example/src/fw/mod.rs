@@ -106,9 +106,7 @@ fn estimate(loaded: &Loaded, sensors: &[f32]) -> Result<estimator::Estimate, Fra
     let model = loaded.as_ref().map_err(|_| FrameError::NoModel)?;
     protocol::validate_sensors(sensors, model.network.inputs())?;
     // Validated above, so the only error left is an overflow on absurd (finite) inputs.
-    model
-        .estimate(sensors)
-        .map_err(|_| FrameError::NonFinite { index: u8::MAX })
+    model.estimate(sensors).map_err(|_| FrameError::EstimateOverflow)
 }
 
 /// Measures `repetitions` estimates: SysTick ticks, the loop overhead, the calibration loop, the stack depth.
