@@ -62,6 +62,10 @@ enum Command {
     /// Write simulator data as CSV (one row per 1 ms sample; the columns `evaluate --data` reads).
     #[command(subcommand)]
     Simulate(SimulateCommand),
+    /// Run one of the paper's five experiments (resumable; shardable with --shard i/n).
+    Sweep(trainer::sweep::cli::SweepArgs),
+    /// Merge sweep directories into tables, plots and (optionally) docs/results.md.
+    Report(trainer::sweep::cli::ReportArgs),
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
@@ -292,6 +296,8 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Inspect { file }) => run_inspect(&file),
         Some(Command::Export(args)) => run_export(&args),
         Some(Command::Simulate(cmd)) => run_simulate(cmd, quiet),
+        Some(Command::Sweep(args)) => Ok(trainer::sweep::cli::sweep_command(&args, quiet)?),
+        Some(Command::Report(args)) => Ok(trainer::sweep::cli::report_command(&args, quiet)?),
     }
 }
 

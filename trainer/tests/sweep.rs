@@ -112,3 +112,123 @@ fn two_shards_merge_into_the_same_table_as_one_run() {
     assert!(report_dir.path().join("babbling_mae.png").is_file());
     assert!(report_dir.path().join("babbling_mae.svg").is_file());
 }
+
+#[test]
+fn killed_sweep_command_resumes_and_report_merges_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    let args = [
+        "sweep",
+        "babbling",
+        "--values",
+        "3,4",
+        "--trials",
+        "2",
+        "--epochs",
+        "60",
+        "--sets",
+        "bio,motor-pos-vel",
+        "--jobs",
+        "1",
+        "--seed",
+        "5",
+        "--out",
+    ];
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+        .args(args)
+        .arg(&out)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while find_trial_files(&out).map_or(0, |f| f.len()) == 0 {
+        assert!(std::time::Instant::now() < deadline, "no trial finished in 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let before: Vec<(std::path::PathBuf, Vec<u8>)> = find_trial_files(&out)
+        .unwrap()
+        .into_iter()
+        .map(|p| (p.clone(), std::fs::read(p).unwrap()))
+        .collect();
+    assert!(!before.is_empty());
+
+    let rerun = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+        .args(args)
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        rerun.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rerun.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&rerun.stderr);
+    let expected = format!(
+        "{} trials run, {} skipped, 0 failed",
+        4 - before.len(),
+        before.len()
+    );
+    assert!(stderr.contains(&expected), "expected {expected:?} in {stderr}");
+    for (path, bytes) in &before {
+        assert_eq!(
+            &std::fs::read(path).unwrap(),
+            bytes,
+            "{} was recomputed",
+            path.display()
+        );
+    }
+    assert_eq!(find_trial_files(&out).unwrap().len(), 4);
+    let leftovers: Vec<_> = walk(&out)
+        .into_iter()
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| trainer::output::is_temporary_file_name(&n.to_string_lossy()))
+        })
+        .collect();
+    assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
+
+    let md = dir.path().join("results.md");
+    let report = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+        .args(["report", "--results-md"])
+        .arg(&md)
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let text = std::fs::read_to_string(&md).unwrap();
+    assert!(
+        text.contains("insideout sweep babbling --values 3,4"),
+        "the command is recorded: {text}"
+    );
+    assert!(text.contains("| babble-4s | motor-pos-vel | 2 |"), "{text}");
+
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+        .args(["sweep", "hidden", "--shard", "3/2"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("--shard"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+}
+
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            out.extend(walk(&path));
+        } else {
+            out.push(path);
+        }
+    }
+    out
+}
