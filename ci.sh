@@ -14,10 +14,17 @@ done
 rustup component list --installed | grep -q '^clippy' || rustup component add clippy
 rustup component list --installed | grep -q '^rustfmt' || rustup component add rustfmt
 rustup component list --installed | grep -q '^llvm-tools' || rustup component add llvm-tools || true
-if ! command -v qemu-system-arm >/dev/null 2>&1; then
+# System packages: QEMU for the firmware, and fontconfig (+ a font) for the plots' text (plotters' ttf feature).
+missing=()
+command -v qemu-system-arm >/dev/null 2>&1 || missing+=(qemu-system-arm)
+command -v pkg-config >/dev/null 2>&1 || missing+=(pkg-config)
+{ command -v pkg-config >/dev/null 2>&1 && pkg-config --exists fontconfig; } || missing+=(libfontconfig1-dev)
+{ command -v fc-list >/dev/null 2>&1 && [ -n "$(fc-list 2>/dev/null | head -1)" ]; } || missing+=(fonts-dejavu-core)
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "installing: ${missing[*]}"
   export DEBIAN_FRONTEND=noninteractive
   apt-get update -qq
-  apt-get install -y -qq qemu-system-arm >/dev/null
+  apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 qemu-system-arm --version | head -1
 
