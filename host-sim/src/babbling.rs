@@ -12,7 +12,7 @@ use crate::error::SimError;
 use crate::integrate::{apply_hard_stop, check_finite, step, Integrator};
 use crate::math;
 use crate::plant::{Plant, PlantParams};
-use crate::signals::{RawSamples, Recording};
+use crate::signals::{Recording, RecordingBuilder};
 
 /// Largest babbling torque, N·m: levels are drawn in [0, 10] (SPEC §4.2).
 pub const MAX_TORQUE_NM: f64 = 10.0;
@@ -213,34 +213,70 @@ pub fn filtfilt_moving_average(x: &[f64], taps: usize) -> Result<Vec<f64>, SimEr
     ext.extend_from_slice(x);
     ext.extend((0..pad).map(|j| 2.0 * x[n - 1] - x[n - 2 - j]));
     let inv = 1.0 / taps as f64;
-    let aligned = |i: usize| i >= pad && (i - pad) % taps == 0 || i < pad && (pad - i) % taps == 0;
+    // The running sums restart at every multiple of `taps` (`pad` is one, so this is the signal's alignment). Blocks
+    // away from the ends need no index clamping and run over plain slices (same additions, same order).
 
-    // Forward: y[i] = mean(ext[i−taps+1 ..= i]), ext[<0] = ext[0].
-    let at = |v: &[f64], i: isize| v[i.max(0) as usize];
-    let mut y = vec![0.0; len];
-    let mut sum = 0.0;
-    for i in 0..len {
-        if i == 0 || aligned(i) {
-            sum = (0..taps).map(|j| at(&ext, i as isize - j as isize)).sum();
+    // Forward: y[i] = mean(ext[i−taps+1 ..= i]), ext[<0] = ext[0]; re-summed at i ≡ 0 (mod taps).
+    let mut y = Vec::with_capacity(len);
+    for start in (0..len).step_by(taps) {
+        let end = (start + taps).min(len);
+        if start + 1 >= taps {
+            let mut sum: f64 = ext[start + 1 - taps..=start].iter().rev().copied().sum();
+            y.push(sum * inv);
+            y.extend(
+                ext[start + 1..end]
+                    .iter()
+                    .zip(&ext[start + 1 - taps..end - taps])
+                    .map(|(a, b)| {
+                        sum += a - b;
+                        sum * inv
+                    }),
+            );
         } else {
-            sum += ext[i] - at(&ext, i as isize - taps as isize);
+            let mut sum: f64 = (0..taps).map(|j| ext[start.saturating_sub(j)]).sum();
+            y.push(sum * inv);
+            for i in start + 1..end {
+                sum += ext[i] - ext[i.saturating_sub(taps)];
+                y.push(sum * inv);
+            }
         }
-        y[i] = sum * inv;
     }
-    // Backward: z[i] = mean(y[i ..= i+taps−1]), y[>len−1] = y[len−1].
+    // Backward: z[i] = mean(y[i ..= i+taps−1]), y[>len−1] = y[len−1]; re-summed at i = len−1 and at i ≡ 0
+    // (mod taps). Only z[pad ..] is stored (as z[i − pad]) and the pass stops at i = pad (a re-sum point).
     let last = len - 1;
     let at_end = |v: &[f64], i: usize| v[i.min(last)];
-    let mut z = vec![0.0; len];
-    for i in (0..len).rev() {
-        if i == last || aligned(i) {
-            sum = (0..taps).map(|j| at_end(&y, i + j)).sum();
+    let mut z = vec![0.0; len - pad];
+    let mut r = last;
+    loop {
+        let unclamped = r + taps <= len;
+        let mut sum: f64 = if unclamped {
+            y[r..r + taps].iter().copied().sum()
         } else {
-            sum += y[i] - at_end(&y, i + taps);
+            (0..taps).map(|j| at_end(&y, r + j)).sum()
+        };
+        z[r - pad] = sum * inv;
+        if r <= pad {
+            break;
         }
-        z[i] = sum * inv;
+        // The next re-sum point: the largest multiple of taps below r (≥ pad, itself a multiple of taps).
+        let next = (r - 1) / taps * taps;
+        if unclamped {
+            let out = &mut z[next + 1 - pad..r - pad];
+            let new = &y[next + 1..r];
+            let old = &y[next + 1 + taps..r + taps];
+            for ((o, a), b) in out.iter_mut().zip(new).zip(old).rev() {
+                sum += a - b;
+                *o = sum * inv;
+            }
+        } else {
+            for i in (next + 1..r).rev() {
+                sum += y[i] - at_end(&y, i + taps);
+                z[i - pad] = sum * inv;
+            }
+        }
+        r = next;
     }
-    z.truncate(pad + n);
-    z.drain(..pad);
+    z.truncate(n);
     Ok(z)
 }
 
@@ -306,7 +342,7 @@ impl Babbling {
 }
 
 enum Attempt {
-    Accepted(Box<RawSamples>),
+    Accepted(Box<Recording>),
     Rejected(Acceptance),
 }
 
@@ -324,13 +360,17 @@ pub fn babble(config: &BabblingConfig) -> Result<Babbling, SimError> {
     for attempt in 0..=config.max_retries {
         let inputs = babbling_inputs(&mut rng, n_inputs * sub, fine_dt, config.cocontraction_sd_nm)?;
         match run_attempt(&plant, config, &inputs.torque_nm, attempt)? {
-            Attempt::Accepted(raw) => {
-                let inputs_nm = [
-                    inputs.torque_nm[0].iter().step_by(sub).copied().collect(),
-                    inputs.torque_nm[1].iter().step_by(sub).copied().collect(),
-                ];
+            Attempt::Accepted(recording) => {
+                let inputs_nm = if sub == 1 {
+                    inputs.torque_nm
+                } else {
+                    [
+                        inputs.torque_nm[0].iter().step_by(sub).copied().collect(),
+                        inputs.torque_nm[1].iter().step_by(sub).copied().collect(),
+                    ]
+                };
                 return Ok(Babbling {
-                    recording: Recording::from_raw(*raw, config.plant.dt_s),
+                    recording: *recording,
                     retries: attempt,
                     slack_rejections: slack,
                     range_rejections: range,
@@ -361,11 +401,13 @@ fn run_attempt(
     let n_fine = u[0].len();
     let n_out = n_fine / sub + 1;
     let (lb, ub) = (p.joint_angle_lower_bound_rad, p.joint_angle_upper_bound_rad);
-    let mut raw = RawSamples::with_capacity(n_out, false);
+    let mut raw = RecordingBuilder::with_capacity(n_out, false, p.dt_s);
     let mut x = plant.static_motor_state(PI, [u[0][0], u[1][0]]);
     let (mut min_stretch, mut min_x1, mut max_x1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     let context = || format!("babbling attempt {}", attempt + 1);
     check_finite(&x, &context, 0, fine_dt)?;
+    // k % sub, kept as a counter.
+    let mut phase = 0;
     for k in 0..=n_fine {
         let tendons = plant.tendons(&x);
         min_stretch = min_stretch.min(tendons.stretch_m[0]).min(tendons.stretch_m[1]);
@@ -376,20 +418,22 @@ fn run_attempt(
             return Ok(Attempt::Rejected(Acceptance::RejectedSlack));
         }
         let input = [u[0][k.min(n_fine - 1)], u[1][k.min(n_fine - 1)]];
-        if k % sub == 0 {
-            raw.time_s.push((k / sub) as f64 * p.dt_s);
-            for (column, value) in raw.states.iter_mut().zip(x) {
-                column.push(value);
-            }
-            raw.tension_n[0].push(tendons.tension_n[0]);
-            raw.tension_n[1].push(tendons.tension_n[1]);
-            raw.torque_nm[0].push(input[0]);
-            raw.torque_nm[1].push(input[1]);
-            raw.joint_stiffness_nm_per_rad
-                .push(plant.joint_stiffness_nm_per_rad(&tendons));
+        if phase == 0 {
+            raw.push(
+                (k / sub) as f64 * p.dt_s,
+                &x,
+                tendons.tension_n,
+                input,
+                plant.joint_stiffness_nm_per_rad(&tendons),
+                None,
+            );
         }
         if k == n_fine {
             break;
+        }
+        phase += 1;
+        if phase == sub {
+            phase = 0;
         }
         let mut next = step(plant, config.integrator, &x, &tendons, input, fine_dt);
         apply_hard_stop(&mut next, x[0], lb, ub, fine_dt);
@@ -397,7 +441,94 @@ fn run_attempt(
         x = next;
     }
     match acceptance(min_stretch, min_x1, max_x1, p) {
-        Acceptance::Accepted => Ok(Attempt::Accepted(Box::new(raw))),
+        Acceptance::Accepted => Ok(Attempt::Accepted(Box::new(raw.finish()))),
         rejected => Ok(Attempt::Rejected(rejected)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The straightforward running-sum filter (re-summed where `aligned`, every index clamped), kept as the
+    /// definition the blocked implementation must reproduce bit for bit.
+    fn reference_filtfilt(x: &[f64], taps: usize) -> Option<Vec<f64>> {
+        let n = x.len();
+        let pad = 3 * taps;
+        if taps == 0 || n <= pad {
+            return None;
+        }
+        let len = n + 2 * pad;
+        let mut ext = Vec::with_capacity(len);
+        ext.extend((0..pad).map(|i| 2.0 * x[0] - x[pad - i]));
+        ext.extend_from_slice(x);
+        ext.extend((0..pad).map(|j| 2.0 * x[n - 1] - x[n - 2 - j]));
+        let inv = 1.0 / taps as f64;
+        let aligned = |i: usize| i >= pad && (i - pad) % taps == 0 || i < pad && (pad - i) % taps == 0;
+
+        // Forward: y[i] = mean(ext[i−taps+1 ..= i]), ext[<0] = ext[0].
+        let at = |v: &[f64], i: isize| v[i.max(0) as usize];
+        let mut y = vec![0.0; len];
+        let mut sum = 0.0;
+        for i in 0..len {
+            if i == 0 || aligned(i) {
+                sum = (0..taps).map(|j| at(&ext, i as isize - j as isize)).sum();
+            } else {
+                sum += ext[i] - at(&ext, i as isize - taps as isize);
+            }
+            y[i] = sum * inv;
+        }
+        // Backward: z[i] = mean(y[i ..= i+taps−1]), y[>len−1] = y[len−1].
+        let last = len - 1;
+        let at_end = |v: &[f64], i: usize| v[i.min(last)];
+        let mut z = vec![0.0; len];
+        for i in (0..len).rev() {
+            if i == last || aligned(i) {
+                sum = (0..taps).map(|j| at_end(&y, i + j)).sum();
+            } else {
+                sum += y[i] - at_end(&y, i + taps);
+            }
+            z[i] = sum * inv;
+        }
+        z.truncate(pad + n);
+        z.drain(..pad);
+        Some(z)
+    }
+
+    #[test]
+    fn filtfilt_matches_reference_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for taps in [1usize, 2, 3, 5, 7, 50, 64] {
+            for extra in [
+                1usize,
+                2,
+                3,
+                taps.saturating_sub(1),
+                taps,
+                taps + 1,
+                2 * taps + 3,
+                1000,
+            ] {
+                if extra == 0 {
+                    continue;
+                }
+                let n = 3 * taps + extra;
+                for kind in 0..3 {
+                    let x: Vec<f64> = (0..n)
+                        .map(|i| match kind {
+                            0 => rng.random_range(-10.0..10.0),
+                            1 if i < n / 3 => 0.0,
+                            1 => rng.random_range(0.0..10.0),
+                            _ if rng.random::<f64>() < 0.5 => -0.0,
+                            _ => 0.0,
+                        })
+                        .collect();
+                    let expected = reference_filtfilt(&x, taps).unwrap();
+                    let got = filtfilt_moving_average(&x, taps).unwrap();
+                    let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&got), bits(&expected), "taps {taps}, n {n}, kind {kind}");
+                }
+            }
+        }
     }
 }

@@ -78,54 +78,122 @@ pub struct FblController {
     gains: FblGains,
     inv_joint_inertia: f64,
     inv_motor_inertia: f64,
+    k: LieConstants,
+}
+
+/// The state-independent products of [`FblController::lie_terms`], each computed once with exactly the
+/// association (left to right) the expressions use, so the per-step arithmetic gives the same bits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LieConstants {
+    /// −b_j.
+    neg_bj: f64,
+    /// −b_m.
+    neg_bm: f64,
+    /// −G.
+    neg_g: f64,
+    /// r_j²·c (c = k_T·b_T).
+    rj2_c: f64,
+    /// −b_j / I_j.
+    d2: f64,
+    /// r_j·r_m·c.
+    rj_rm_c: f64,
+    /// (−r_j)·r_m·c.
+    nrj_rm_c: f64,
+    /// r_j²·r_j·c·b_T.
+    rj3_c_bt: f64,
+    /// (−r_j²)·r_m·c·b_T.
+    nrj2_rm_c_bt: f64,
+    /// r_j·r_m·r_m·c·b_T.
+    rj_rm2_c_bt: f64,
+    /// (−r_j)·r_m·r_m·c·b_T.
+    nrj_rm2_c_bt: f64,
+    /// cs = r_j²·c·b_T.
+    cs: f64,
+    /// cs·r_m.
+    cs_rm: f64,
+}
+
+impl LieConstants {
+    fn new(plant: &Plant, inv_i: f64) -> Self {
+        let p = plant.params();
+        let (rj, rm) = (p.joint_moment_arm_m, p.motor_moment_arm_m);
+        let (kt, bt) = (p.tendon_stiffness_coeff_n, p.tendon_shape_coeff_per_m);
+        let c = kt * bt;
+        let rj2 = rj * rj;
+        let cs = rj2 * c * bt;
+        LieConstants {
+            neg_bj: -p.joint_damping_nms_per_rad,
+            neg_bm: -p.motor_damping_nms_per_rad,
+            neg_g: -plant.gravity_torque_nm(),
+            rj2_c: rj2 * c,
+            d2: -p.joint_damping_nms_per_rad * inv_i,
+            rj_rm_c: rj * rm * c,
+            nrj_rm_c: -rj * rm * c,
+            rj3_c_bt: rj2 * rj * c * bt,
+            nrj2_rm_c_bt: -rj2 * rm * c * bt,
+            rj_rm2_c_bt: rj * rm * rm * c * bt,
+            nrj_rm2_c_bt: -rj * rm * rm * c * bt,
+            cs,
+            cs_rm: cs * rm,
+        }
+    }
 }
 
 impl FblController {
     /// A controller for `plant` with `gains`.
     pub fn new(plant: Plant, gains: FblGains) -> Self {
         let p = plant.params();
+        let inv_joint_inertia = 1.0 / p.joint_inertia_kg_m2;
         FblController {
             plant,
             gains,
-            inv_joint_inertia: 1.0 / p.joint_inertia_kg_m2,
+            inv_joint_inertia,
             inv_motor_inertia: 1.0 / p.motor_inertia_kg_m2,
+            k: LieConstants::new(&plant, inv_joint_inertia),
         }
     }
 
     /// The Lie derivatives and decoupling matrix at `x` (with `tendons = plant.tendons(x)`). Derivatives of the
     /// `[s ≥ 0]` indicator are ignored (SPEC §2.1).
-    #[inline]
+    #[inline(always)]
     pub fn lie_terms(&self, x: &State, tendons: &Tendons) -> LieTerms {
         let p = self.plant.params();
         let (rj, rm) = (p.joint_moment_arm_m, p.motor_moment_arm_m);
-        let (kt, bt) = (p.tendon_stiffness_coeff_n, p.tendon_shape_coeff_per_m);
+        let bt = p.tendon_shape_coeff_per_m;
         let inv_i = self.inv_joint_inertia;
         let inv_j = self.inv_motor_inertia;
-        let g = self.plant.gravity_torque_nm();
+        let k = &self.k;
         let [e1, e2] = tendons.exp_factor;
         let [t1, t2] = tendons.tension_n;
         let (sin1, cos1) = math::sin_cos(x[0]);
-        let c = kt * bt;
-        let rj2 = rj * rj;
 
-        // Drift terms f1 … f6 (SPEC §1.4 with τ = 0).
+        // Drift terms f1 … f6 (SPEC §1.4 with τ = 0). The constant factors come from `LieConstants`, computed with
+        // the same left-to-right association as the formulas written out in the comments.
         let f1 = x[1];
-        let f2 = (-p.joint_damping_nms_per_rad * x[1] - g * sin1 + rj * (t1 - t2)) * inv_i;
+        // (−b_j·x2 − G·sin x1 + r_j·(fT1 − fT2))/I_j
+        let f2 = (k.neg_bj * x[1] - self.plant.gravity_torque_nm() * sin1 + rj * (t1 - t2)) * inv_i;
         let f3 = x[3];
-        let f4 = (-p.motor_damping_nms_per_rad * x[3] - rm * t1) * inv_j;
+        // (−b_m·x4 − r_m·fT1)/J_m
+        let f4 = (k.neg_bm * x[3] - rm * t1) * inv_j;
         let f5 = x[5];
-        let f6 = (-p.motor_damping_nms_per_rad * x[5] - rm * t2) * inv_j;
+        let f6 = (k.neg_bm * x[5] - rm * t2) * inv_j;
 
-        // Partial derivatives of f2 (SPEC §2.2).
-        let d1 = (-g * cos1 - rj2 * c * (e1 + e2)) * inv_i;
-        let d2 = -p.joint_damping_nms_per_rad * inv_i;
-        let d3 = rj * rm * c * e1 * inv_i;
-        let d5 = -rj * rm * c * e2 * inv_i;
-        let d11 = (g * sin1 + rj2 * rj * c * bt * (e1 - e2)) * inv_i;
-        let d13 = -rj2 * rm * c * bt * e1 * inv_i;
-        let d15 = -rj2 * rm * c * bt * e2 * inv_i;
-        let d33 = rj * rm * rm * c * bt * e1 * inv_i;
-        let d55 = -rj * rm * rm * c * bt * e2 * inv_i;
+        // Partial derivatives of f2 (SPEC §2.2), c = k_T·b_T.
+        // (−G·cos x1 − r_j²·c·(E1 + E2))/I_j
+        let d1 = (k.neg_g * cos1 - k.rj2_c * (e1 + e2)) * inv_i;
+        // −b_j/I_j
+        let d2 = k.d2;
+        // r_j·r_m·c·E1/I_j, −r_j·r_m·c·E2/I_j
+        let d3 = k.rj_rm_c * e1 * inv_i;
+        let d5 = k.nrj_rm_c * e2 * inv_i;
+        // (G·sin x1 + r_j³·c·b_T·(E1 − E2))/I_j
+        let d11 = (self.plant.gravity_torque_nm() * sin1 + k.rj3_c_bt * (e1 - e2)) * inv_i;
+        // −r_j²·r_m·c·b_T·E/I_j
+        let d13 = k.nrj2_rm_c_bt * e1 * inv_i;
+        let d15 = k.nrj2_rm_c_bt * e2 * inv_i;
+        // ±r_j·r_m²·c·b_T·E/I_j
+        let d33 = k.rj_rm2_c_bt * e1 * inv_i;
+        let d55 = k.nrj_rm2_c_bt * e2 * inv_i;
 
         // Lie derivatives (SPEC §2.3); ∂12 = ∂22 = 0.
         let l3 = d1 * f1 + d2 * f2 + d3 * f3 + d5 * f5;
@@ -135,10 +203,11 @@ impl FblController {
             + d3 * f4
             + (d15 * f1 + d2 * d5 + d55 * f5) * f5
             + d5 * f6;
-        let stiffness = rj2 * c * (e1 + e2);
+        // r_j²·c·(E1 + E2)
+        let stiffness = k.rj2_c * (e1 + e2);
         let rate1 = rm * x[3] - rj * x[1];
         let rate2 = rm * x[5] + rj * x[1];
-        let cs = rj2 * c * bt;
+        let cs = k.cs;
         let lhs = cs * (rate1 * e1 + rate2 * e2);
         let l2hs = cs
             * ((bt * rate1 * rate1 + rm * f4 - rj * f2) * e1 + (bt * rate2 * rate2 + rm * f6 + rj * f2) * e2);
@@ -146,7 +215,7 @@ impl FblController {
         // Decoupling matrix (SPEC §2.4).
         let q = [
             [d3 * inv_j, d5 * inv_j],
-            [cs * rm * e1 * inv_j, cs * rm * e2 * inv_j],
+            [k.cs_rm * e1 * inv_j, k.cs_rm * e2 * inv_j],
         ];
         LieTerms {
             f2,
@@ -177,7 +246,7 @@ impl FblController {
 
     /// The torques of [`FblController::torques`] and the state derivative they produce, `f(X) + g·τ` with
     /// `g = [0, 0, 0, 1/J_m, 0, 1/J_m]` (SPEC §1.5), from one evaluation of the drift.
-    #[inline]
+    #[inline(always)]
     pub fn control(&self, x: &State, tendons: &Tendons, r: &ReferenceSample) -> Result<Control, SlackTendon> {
         if tendons.exp_factor[0] <= 0.0 {
             return Err(SlackTendon { tendon: 1 });

@@ -11,7 +11,7 @@ use crate::controller::{FblController, FblGains, ReferenceSample, SlackTendon};
 use crate::error::SimError;
 use crate::integrate::{check_finite, Integrator};
 use crate::plant::{MotorDampingPreset, Plant, PlantParams, State, TendonPreset, Tendons};
-use crate::signals::{RawSamples, Recording};
+use crate::signals::{Recording, RecordingBuilder};
 use crate::trajectory::{
     AngleReference, BlendedSinusoid, CosineStiffness, PointToPoint, StiffnessReference, DELAY_S, TRANSITION_S,
 };
@@ -417,8 +417,10 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
     let context = || format!("movement {movement}");
     check_finite(&x, &context, 0, dt)?;
 
-    let mut raw = RawSamples::with_capacity(n - trim, true);
+    let mut raw = RecordingBuilder::with_capacity(n - trim, true, dt);
     let (mut max_angle_error, mut max_stiffness_error) = (0.0f64, 0.0f64);
+    // (min, max) of fT1, fT2, τ1, τ2 over the recorded samples, one column each, merged in column order below.
+    let mut ranges = [(f64::INFINITY, f64::NEG_INFINITY); 4];
     for k in 0..n {
         let r = reference.at(k);
         let tendons = plant.tendons(&x);
@@ -435,19 +437,18 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
             let stiffness = plant.joint_stiffness_nm_per_rad(&tendons);
             max_angle_error = max_angle_error.max((x[0] - r.angle_rad[0]).abs());
             max_stiffness_error = max_stiffness_error.max((stiffness - r.stiffness_nm_per_rad[0]).abs());
-            raw.time_s.push(k as f64 * dt);
-            for (column, value) in raw.states.iter_mut().zip(x) {
-                column.push(value);
+            let [f1, f2] = tendons.tension_n;
+            for (range, v) in ranges.iter_mut().zip([f1, f2, u[0], u[1]]) {
+                *range = (range.0.min(v), range.1.max(v));
             }
-            raw.tension_n[0].push(tendons.tension_n[0]);
-            raw.tension_n[1].push(tendons.tension_n[1]);
-            raw.torque_nm[0].push(u[0]);
-            raw.torque_nm[1].push(u[1]);
-            raw.joint_stiffness_nm_per_rad.push(stiffness);
-            if let Some([angle, stiff]) = raw.desired.as_mut() {
-                angle.push(r.angle_rad[0]);
-                stiff.push(r.stiffness_nm_per_rad[0]);
-            }
+            raw.push(
+                k as f64 * dt,
+                &x,
+                [f1, f2],
+                u,
+                stiffness,
+                Some([r.angle_rad[0], r.stiffness_nm_per_rad[0]]),
+            );
         }
         if k + 1 < n {
             let next = match config.integrator {
@@ -464,29 +465,21 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
             x = next;
         }
     }
-    let range = |columns: &[Vec<f64>; 2]| {
-        columns
-            .iter()
-            .flatten()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-                (lo.min(v), hi.max(v))
-            })
-    };
-    let tension_range_n = range(&raw.tension_n);
-    let torque_range_nm = range(&raw.torque_nm);
-    let mut recording = Recording::from_raw(raw, dt);
+    // Each pair is a fold over its column in sample order; folding the second column's pair into the first's is
+    // the fold over both columns in turn.
+    let merge = |a: (f64, f64), b: (f64, f64)| (a.0.min(b.0), a.1.max(b.1));
+    let tension_range_n = merge(ranges[0], ranges[1]);
+    let torque_range_nm = merge(ranges[2], ranges[3]);
+    let mut recording: Recording = raw.finish();
     let (lb, ub) = (
         config.plant.joint_angle_lower_bound_rad,
         config.plant.joint_angle_upper_bound_rad,
     );
-    let keep: Vec<bool> = recording
-        .joint_angle_rad()
-        .iter()
-        .map(|&a| (lb..=ub).contains(&a))
-        .collect();
-    let excluded_out_of_bounds = if keep.iter().all(|&k| k) {
+    let in_bounds = |a: &f64| (lb..=ub).contains(a);
+    let excluded_out_of_bounds = if recording.joint_angle_rad().iter().all(in_bounds) {
         0
     } else {
+        let keep: Vec<bool> = recording.joint_angle_rad().iter().map(in_bounds).collect();
         recording.retain(&keep)
     };
     Ok(MovementRun {

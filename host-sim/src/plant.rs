@@ -290,6 +290,8 @@ pub struct Plant {
     inv_joint_inertia: f64,
     inv_motor_inertia: f64,
     gravity_torque_nm: f64,
+    /// r_j·r_j·k_T·b_T (left to right), the factor of `E1 + E2` in the joint stiffness.
+    stiffness_coeff: f64,
 }
 
 impl Plant {
@@ -301,6 +303,10 @@ impl Plant {
             inv_joint_inertia: 1.0 / params.joint_inertia_kg_m2,
             inv_motor_inertia: 1.0 / params.motor_inertia_kg_m2,
             gravity_torque_nm: params.joint_mass_kg * params.gravity_m_per_s2 * params.link_center_of_mass_m,
+            stiffness_coeff: params.joint_moment_arm_m
+                * params.joint_moment_arm_m
+                * params.tendon_stiffness_coeff_n
+                * params.tendon_shape_coeff_per_m,
         })
     }
 
@@ -360,12 +366,7 @@ impl Plant {
     /// Joint stiffness `S = r_j²·k_T·b_T·(E1 + E2)`, N·m/rad, with the `[s ≥ 0]` indicator (SPEC §1.3, §9.12).
     #[inline]
     pub fn joint_stiffness_nm_per_rad(&self, tendons: &Tendons) -> f64 {
-        let p = &self.params;
-        p.joint_moment_arm_m
-            * p.joint_moment_arm_m
-            * p.tendon_stiffness_coeff_n
-            * p.tendon_shape_coeff_per_m
-            * (tendons.exp_factor[0] + tendons.exp_factor[1])
+        self.stiffness_coeff * (tendons.exp_factor[0] + tendons.exp_factor[1])
     }
 
     /// Right-hand side `Ẋ = F(X, τ)` of the equations of motion (SPEC §1.4, no contact), given the tendons at
