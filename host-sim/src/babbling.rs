@@ -358,15 +358,17 @@ pub fn babble(config: &BabblingConfig) -> Result<Babbling, SimError> {
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let (mut slack, mut range) = (0u32, 0u32);
     for attempt in 0..=config.max_retries {
-        let inputs = babbling_inputs(&mut rng, n_inputs * sub, fine_dt, config.cocontraction_sd_nm)?;
-        match run_attempt(&plant, config, &inputs.torque_nm, attempt)? {
+        // The unsmoothed levels are not needed past the smoothing: freed here, before the recording is allocated.
+        let BabblingInputs { torque_nm, .. } =
+            babbling_inputs(&mut rng, n_inputs * sub, fine_dt, config.cocontraction_sd_nm)?;
+        match run_attempt(&plant, config, &torque_nm, attempt)? {
             Attempt::Accepted(recording) => {
                 let inputs_nm = if sub == 1 {
-                    inputs.torque_nm
+                    torque_nm
                 } else {
                     [
-                        inputs.torque_nm[0].iter().step_by(sub).copied().collect(),
-                        inputs.torque_nm[1].iter().step_by(sub).copied().collect(),
+                        torque_nm[0].iter().step_by(sub).copied().collect(),
+                        torque_nm[1].iter().step_by(sub).copied().collect(),
                     ]
                 };
                 return Ok(Babbling {
