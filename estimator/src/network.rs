@@ -382,6 +382,53 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
                 found: inputs.len(),
             });
         }
+        // Steps 1–3. The Cortex-M4 (any 32-bit Arm) takes the unit-outer nest unrolled by the input count; other
+        // targets the input-outer nest, which vectorises across hidden units. Both give the same bits: only the
+        // loop nest differs, never the order of the operations within one unit or within the output sum.
+        #[cfg(target_arch = "arm")]
+        let (out, extrapolating) = self.forward_unrolled(inputs, &tanh)?;
+        #[cfg(not(target_arch = "arm"))]
+        let (out, extrapolating) = self.forward_vectorised(inputs, &tanh)?;
+        // Step 4: reverse mapminmax to rad (SPEC §6.8).
+        let joint_angle_rad = (out + 1.0) * self.target_half_range_rad + self.target_min_rad;
+        if !joint_angle_rad.is_finite() {
+            return Err(EstimateError::NonFiniteOutput);
+        }
+        Ok(Estimate {
+            joint_angle_rad,
+            extrapolating,
+        })
+    }
+
+    /// Steps 1–3 unit-outer, unrolled for the sensory sets' input counts (12, 6, 4) and through
+    /// [`Network::forward_any`] for any other (the caller has checked `inputs.len()` = `self.inputs`). Returns
+    /// (ŷ, extrapolating).
+    #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
+    #[inline]
+    fn forward_unrolled(
+        &self,
+        inputs: &[f32],
+        tanh: &impl Fn(f32) -> f32,
+    ) -> Result<(f32, bool), EstimateError> {
+        match self.inputs {
+            4 => self.forward_fixed::<4>(inputs, tanh),
+            6 => self.forward_fixed::<6>(inputs, tanh),
+            12 => self.forward_fixed::<12>(inputs, tanh),
+            _ => self.forward_any(inputs, tanh),
+        }
+    }
+
+    /// Steps 1–3 input-outer: each step over the inputs updates every hidden unit's accumulator, so the host
+    /// vectorises across units while each unit still sums its inputs in order i = 0 … R−1 (the caller has checked
+    /// `inputs.len()` = `self.inputs`). Returns (ŷ, extrapolating).
+    #[cfg_attr(target_arch = "arm", allow(dead_code))]
+    #[inline]
+    fn forward_vectorised(
+        &self,
+        inputs: &[f32],
+        tanh: &impl Fn(f32) -> f32,
+    ) -> Result<(f32, bool), EstimateError> {
+        let r = self.inputs;
         // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
         let mut scaled = [0.0_f32; MAX_INPUTS];
         let mut extrapolating = false;
@@ -399,8 +446,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
             extrapolating |= v > limit || v < -limit;
             *slot = v;
         }
-        // Step 2: tanh hidden layer (SPEC §6.2). Every unit j accumulates its inputs in order i = 0 … R−1; looping
-        // over i outside and j inside keeps that order per unit and lets the host vectorise across units.
+        // Step 2: tanh hidden layer (SPEC §6.2).
         let h = self.hidden;
         let mut act = self.b1;
         for (column, &x) in self.w1t.iter().zip(&scaled).take(r) {
@@ -416,14 +462,182 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         for (&hj, &w2) in act.iter().zip(&self.w2).take(h) {
             out += w2 * hj;
         }
-        // Step 4: reverse mapminmax to rad (SPEC §6.8).
-        let joint_angle_rad = (out + 1.0) * self.target_half_range_rad + self.target_min_rad;
-        if !joint_angle_rad.is_finite() {
-            return Err(EstimateError::NonFiniteOutput);
+        Ok((out, extrapolating))
+    }
+
+    /// Steps 1–3 for exactly `R` inputs (`inputs.len()` = R = `self.inputs`, checked by the caller): the input
+    /// loops are unrolled and the scaled inputs stay in registers. Hidden units are visited in order j = 0 … H−1,
+    /// each accumulating into its own register (b1ⱼ, then + W1ⱼᵢ·x̃ᵢ for i = 0 … R−1), then tanh, then added to
+    /// the output sum; so nothing is stored per unit and nothing depends on the capacity `MAX_HIDDEN`. Returns
+    /// (ŷ, extrapolating).
+    #[inline]
+    // Indices, not iterators: j indexes three arrays and i two, and the iterator form compiles to a far longer loop
+    // on the Cortex-M4.
+    #[allow(clippy::needless_range_loop)]
+    fn forward_fixed<const R: usize>(
+        &self,
+        inputs: &[f32],
+        tanh: &impl Fn(f32) -> f32,
+    ) -> Result<(f32, bool), EstimateError> {
+        let (Some(inputs), Some(input_min), Some(input_gain), Some(w1t)) = (
+            inputs.first_chunk::<R>(),
+            self.input_min.first_chunk::<R>(),
+            self.input_gain.first_chunk::<R>(),
+            self.w1t.first_chunk::<R>(),
+        ) else {
+            // R > MAX_INPUTS: this instantiation is never reached (the storage cannot hold R inputs).
+            return self.forward_any(inputs, tanh);
+        };
+        // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
+        let mut scaled = [0.0_f32; R];
+        let mut extrapolating = false;
+        let limit = self.extrapolation_limit;
+        for (index, (slot, ((&x, &min), &gain))) in scaled
+            .iter_mut()
+            .zip(inputs.iter().zip(input_min).zip(input_gain))
+            .enumerate()
+        {
+            if !x.is_finite() {
+                return Err(EstimateError::NonFiniteInput { index });
+            }
+            let v = (x - min) * gain - 1.0;
+            extrapolating |= v > limit || v < -limit;
+            *slot = v;
         }
-        Ok(Estimate {
-            joint_angle_rad,
-            extrapolating,
-        })
+        // Steps 2 and 3: tanh hidden layer (SPEC §6.2) and linear output, units in order j = 0 … H−1.
+        let h = self.hidden.min(MAX_HIDDEN);
+        let mut out = self.b2;
+        // Plain indices: j < h ≤ MAX_HIDDEN and i < R ≤ MAX_INPUTS, so the compiler drops every bounds check.
+        for j in 0..h {
+            let mut a = self.b1[j];
+            for i in 0..R {
+                a += w1t[i][j] * scaled[i];
+            }
+            out += self.w2[j] * tanh(a);
+        }
+        Ok((out, extrapolating))
+    }
+
+    /// Steps 1–3 for any input count (the caller has checked `inputs.len()` = `self.inputs`); the same order as
+    /// [`Network::forward_fixed`]. Returns (ŷ, extrapolating).
+    #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
+    fn forward_any(&self, inputs: &[f32], tanh: &impl Fn(f32) -> f32) -> Result<(f32, bool), EstimateError> {
+        // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
+        let mut scaled = [0.0_f32; MAX_INPUTS];
+        let mut extrapolating = false;
+        let limit = self.extrapolation_limit;
+        for (index, ((slot, &x), (&min, &gain))) in scaled
+            .iter_mut()
+            .zip(inputs)
+            .zip(self.input_min.iter().zip(&self.input_gain))
+            .enumerate()
+        {
+            if !x.is_finite() {
+                return Err(EstimateError::NonFiniteInput { index });
+            }
+            let v = (x - min) * gain - 1.0;
+            extrapolating |= v > limit || v < -limit;
+            *slot = v;
+        }
+        // Steps 2 and 3, units in order j = 0 … H−1, each summing its inputs in order i = 0 … R−1.
+        let r = self.inputs.min(MAX_INPUTS);
+        let h = self.hidden.min(MAX_HIDDEN);
+        let mut out = self.b2;
+        for ((j, &b1), &w2) in self.b1.iter().enumerate().take(h).zip(&self.w2) {
+            let mut a = b1;
+            for (column, &x) in self.w1t.iter().zip(&scaled).take(r) {
+                a += column.get(j).copied().unwrap_or(0.0) * x;
+            }
+            out += w2 * tanh(a);
+        }
+        Ok((out, extrapolating))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The module documentation's evaluation order, written out directly (input-outer accumulation per unit).
+    /// Returns (y, ŷ).
+    fn reference(w: &NetworkWeights<'_>, x: &[f32], tanh: fn(f32) -> f32) -> (f32, f32) {
+        let (r, h) = (w.inputs, w.hidden);
+        let scaled: heapless::Vec<f32, 16> = (0..r)
+            .map(|i| (x[i] - w.input_min[i]) * (2.0 / (w.input_max[i] - w.input_min[i])) - 1.0)
+            .collect();
+        let mut out = w.b2;
+        for j in 0..h {
+            let mut a = w.b1[j];
+            for i in 0..r {
+                a += w.w1[j * r + i] * scaled[i];
+            }
+            out += w.w2[j] * tanh(a);
+        }
+        let half = (w.target_max_rad - w.target_min_rad) * 0.5;
+        ((out + 1.0) * half + w.target_min_rad, out)
+    }
+
+    /// A deterministic pseudo-random value in [−1, 1) (xorshift32).
+    fn next(state: &mut u32) -> f32 {
+        *state ^= *state << 13;
+        *state ^= *state >> 17;
+        *state ^= *state << 5;
+        (*state >> 8) as f32 / (1u32 << 23) as f32 - 1.0
+    }
+
+    /// Every input count, the unrolled (4, 6, 12) and the general ones, gives the documented order's bits.
+    fn check_all_input_counts<const MI: usize, const MH: usize>() {
+        let mut state = 0x1234_5678_u32;
+        for r in 1..=MI {
+            for h in [1, 2, 3, 7, 15, MH].into_iter().filter(|&h| h <= MH) {
+                let mut values = [0.0_f32; 16 * 64 + 2 * 64 + 1];
+                for v in values.iter_mut() {
+                    *v = next(&mut state);
+                }
+                let (w1, rest) = values.split_at(r * h);
+                let (b1, rest) = rest.split_at(h);
+                let (w2, rest) = rest.split_at(h);
+                let input_min = [-1.5_f32; 16];
+                let input_max = [2.5_f32; 16];
+                let weights = NetworkWeights {
+                    inputs: r,
+                    hidden: h,
+                    input_min: &input_min[..r],
+                    input_max: &input_max[..r],
+                    target_min_rad: 0.5,
+                    target_max_rad: 3.5,
+                    w1,
+                    b1,
+                    w2,
+                    b2: rest[0],
+                };
+                let net = Network::<MI, MH>::from_weights(&weights).unwrap();
+                for _ in 0..20 {
+                    let mut x = [0.0_f32; 16];
+                    for v in x.iter_mut() {
+                        *v = 2.0 * next(&mut state) + 0.5;
+                    }
+                    for tanh in [math::tanh_libm as fn(f32) -> f32, math::tanh_rational] {
+                        let got = net.estimate_with_tanh(&x[..r], tanh).unwrap().joint_angle_rad;
+                        let (want, want_out) = reference(&weights, &x[..r], tanh);
+                        assert_eq!(got.to_bits(), want.to_bits(), "R = {r}, H = {h}");
+                        let tanh = &tanh;
+                        for (out, _) in [
+                            net.forward_unrolled(&x[..r], tanh).unwrap(),
+                            net.forward_vectorised(&x[..r], tanh).unwrap(),
+                        ] {
+                            assert_eq!(out.to_bits(), want_out.to_bits(), "R = {r}, H = {h}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_input_count_follows_the_documented_order() {
+        check_all_input_counts::<6, 32>();
+        check_all_input_counts::<12, 32>();
+        check_all_input_counts::<13, 5>();
     }
 }
