@@ -422,6 +422,24 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
     /// vectorises across units while each unit still sums its inputs in order i = 0 … R−1 (the caller has checked
     /// `inputs.len()` = `self.inputs`). Returns (ŷ, extrapolating).
     #[cfg_attr(target_arch = "arm", allow(dead_code))]
+    /// Step 1 for one input: mapminmax to [−1, 1] (SPEC §6.3); sets `extrapolating` beyond the margin.
+    #[inline(always)]
+    fn scale_one(
+        &self,
+        index: usize,
+        x: f32,
+        min: f32,
+        gain: f32,
+        extrapolating: &mut bool,
+    ) -> Result<f32, EstimateError> {
+        if !x.is_finite() {
+            return Err(EstimateError::NonFiniteInput { index });
+        }
+        let v = (x - min) * gain - 1.0;
+        *extrapolating |= v > self.extrapolation_limit || v < -self.extrapolation_limit;
+        Ok(v)
+    }
+
     #[inline]
     fn forward_vectorised(
         &self,
@@ -432,19 +450,13 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
         let mut scaled = [0.0_f32; MAX_INPUTS];
         let mut extrapolating = false;
-        let limit = self.extrapolation_limit;
         for (index, ((slot, &x), (&min, &gain))) in scaled
             .iter_mut()
             .zip(inputs)
             .zip(self.input_min.iter().zip(&self.input_gain))
             .enumerate()
         {
-            if !x.is_finite() {
-                return Err(EstimateError::NonFiniteInput { index });
-            }
-            let v = (x - min) * gain - 1.0;
-            extrapolating |= v > limit || v < -limit;
-            *slot = v;
+            *slot = self.scale_one(index, x, min, gain, &mut extrapolating)?;
         }
         // Step 2: tanh hidden layer (SPEC §6.2).
         let h = self.hidden;
@@ -491,18 +503,12 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
         let mut scaled = [0.0_f32; R];
         let mut extrapolating = false;
-        let limit = self.extrapolation_limit;
         for (index, (slot, ((&x, &min), &gain))) in scaled
             .iter_mut()
             .zip(inputs.iter().zip(input_min).zip(input_gain))
             .enumerate()
         {
-            if !x.is_finite() {
-                return Err(EstimateError::NonFiniteInput { index });
-            }
-            let v = (x - min) * gain - 1.0;
-            extrapolating |= v > limit || v < -limit;
-            *slot = v;
+            *slot = self.scale_one(index, x, min, gain, &mut extrapolating)?;
         }
         // Steps 2 and 3: tanh hidden layer (SPEC §6.2) and linear output, units in order j = 0 … H−1.
         let h = self.hidden.min(MAX_HIDDEN);
@@ -525,19 +531,13 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
         let mut scaled = [0.0_f32; MAX_INPUTS];
         let mut extrapolating = false;
-        let limit = self.extrapolation_limit;
         for (index, ((slot, &x), (&min, &gain))) in scaled
             .iter_mut()
             .zip(inputs)
             .zip(self.input_min.iter().zip(&self.input_gain))
             .enumerate()
         {
-            if !x.is_finite() {
-                return Err(EstimateError::NonFiniteInput { index });
-            }
-            let v = (x - min) * gain - 1.0;
-            extrapolating |= v > limit || v < -limit;
-            *slot = v;
+            *slot = self.scale_one(index, x, min, gain, &mut extrapolating)?;
         }
         // Steps 2 and 3, units in order j = 0 … H−1, each summing its inputs in order i = 0 … R−1.
         let r = self.inputs.min(MAX_INPUTS);
