@@ -418,10 +418,6 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         }
     }
 
-    /// Steps 1–3 input-outer: each step over the inputs updates every hidden unit's accumulator, so the host
-    /// vectorises across units while each unit still sums its inputs in order i = 0 … R−1 (the caller has checked
-    /// `inputs.len()` = `self.inputs`). Returns (ŷ, extrapolating).
-    #[cfg_attr(target_arch = "arm", allow(dead_code))]
     /// Step 1 for one input: mapminmax to [−1, 1] (SPEC §6.3); sets `extrapolating` beyond the margin.
     #[inline(always)]
     fn scale_one(
@@ -440,6 +436,10 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         Ok(v)
     }
 
+    /// Steps 1–3 input-outer: each step over the inputs updates every hidden unit's accumulator, so the host
+    /// vectorises across units while each unit still sums its inputs in order i = 0 … R−1 (the caller has checked
+    /// `inputs.len()` = `self.inputs`). Returns (ŷ, extrapolating).
+    #[cfg_attr(target_arch = "arm", allow(dead_code))]
     #[inline]
     fn forward_vectorised(
         &self,
