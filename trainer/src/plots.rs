@@ -97,6 +97,45 @@ fn render_png(
     })
 }
 
+/// Draws `points` as a line in `style`; with text, also enters it in the legend as `label` (a short line in the
+/// same colour, 1 px wide).
+fn labelled_line<DB, CT>(
+    chart: &mut ChartContext<'_, DB, CT>,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    style: ShapeStyle,
+    label: &str,
+    with_text: bool,
+) -> DrawResult
+where
+    DB: DrawingBackend,
+    DB::ErrorType: 'static,
+    CT: CoordTranslate<From = (f64, f64)>,
+{
+    let series = chart.draw_series(LineSeries::new(points, style))?;
+    if with_text {
+        let colour = style.color;
+        series
+            .label(label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
+    }
+    Ok(())
+}
+
+/// The legend box of every plot.
+fn draw_legend<'a, DB, CT>(chart: &mut ChartContext<'a, DB, CT>) -> DrawResult
+where
+    DB: DrawingBackend + 'a,
+    DB::ErrorType: 'static,
+    CT: CoordTranslate,
+{
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
+    Ok(())
+}
+
 /// Reduces `(x, y)` to at most about [`MAX_POINTS`] points: for each bucket its min and max, in x order.
 fn decimate(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
     if points.len() <= MAX_POINTS {
@@ -204,31 +243,29 @@ pub fn plot_training_curve(
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw()?;
-        let best = chart.draw_series(LineSeries::new(
+        labelled_line(
+            &mut chart,
             [(best_epoch as f64, y_lo), (best_epoch as f64, y_hi)],
             BLACK.mix(0.4).stroke_width(1),
-        ))?;
+            &format!("best epoch {best_epoch}"),
+            with_text,
+        )?;
+        labelled_line(
+            &mut chart,
+            train.iter().copied(),
+            BLUE.stroke_width(2),
+            "training",
+            with_text,
+        )?;
+        labelled_line(
+            &mut chart,
+            validation.iter().copied(),
+            RED.stroke_width(2),
+            "validation",
+            with_text,
+        )?;
         if with_text {
-            best.label(format!("best epoch {best_epoch}"))
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK.mix(0.4)));
-        }
-        let train_series = chart.draw_series(LineSeries::new(train.iter().copied(), BLUE.stroke_width(2)))?;
-        if with_text {
-            train_series
-                .label("training")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLUE));
-        }
-        let val_series =
-            chart.draw_series(LineSeries::new(validation.iter().copied(), RED.stroke_width(2)))?;
-        if with_text {
-            val_series
-                .label("validation")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
+            draw_legend(&mut chart)?;
         }
         Ok(())
     })
@@ -287,22 +324,22 @@ pub fn plot_movement(
             mesh.x_labels(0).y_labels(0);
         }
         mesh.draw()?;
-        let true_series = chart.draw_series(LineSeries::new(truth.iter().copied(), BLACK.stroke_width(2)))?;
+        labelled_line(
+            &mut chart,
+            truth.iter().copied(),
+            BLACK.stroke_width(2),
+            "true",
+            with_text,
+        )?;
+        labelled_line(
+            &mut chart,
+            estimate.iter().copied(),
+            RED.stroke_width(1),
+            "estimated",
+            with_text,
+        )?;
         if with_text {
-            true_series
-                .label("true")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
-        }
-        let est_series = chart.draw_series(LineSeries::new(estimate.iter().copied(), RED.stroke_width(1)))?;
-        if with_text {
-            est_series
-                .label("estimated")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED));
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.8))
-                .border_style(BLACK)
-                .draw()?;
+            draw_legend(&mut chart)?;
         }
 
         let mut builder = ChartBuilder::on(&lower);
