@@ -3,7 +3,7 @@
 //! | function | used by the network | max abs error on \[−12, 12\] (dense grid, vs f64 `tanh`) | cost |
 //! |---|---|---|---|
 //! | [`tanh_libm`] (`libm::tanhf`) | by default | ≤ [`TANH_LIBM_MAX_ABS_ERROR`] (1.2e-7, about 1 ulp) | an `expm1f`, branches |
-//! | [`tanh_rational`] | with feature `fast-tanh` | ≤ [`TANH_RATIONAL_MAX_ABS_ERROR`] (3.6e-7) | 10 mul, 8 add, 1 div, 4 compares |
+//! | [`tanh_rational`] | with feature `fast-tanh` | ≤ [`TANH_RATIONAL_MAX_ABS_ERROR`] (3.6e-7) | 10 mul, 8 add, 1 div, 1 compare |
 //! | `tanh_micromath` (feature `micromath`) | never (comparison only) | ≤ `TANH_MICROMATH_MAX_ABS_ERROR` (1.1e-3) | micromath's `exp` + 1 div |
 //!
 //! What a tanh error costs at the output: an error of at most ε in every hidden unit moves the estimate by at most
@@ -52,7 +52,7 @@ pub fn tanh_libm(x: f32) -> f32 {
     libm::tanhf(x)
 }
 
-/// |x| beyond which [`tanh_rational`] holds its value at the clamp (tanh(9) = 1 − 3.0e-8, within f32 rounding of 1).
+/// |x| beyond which [`tanh_rational`] returns ±1 (tanh(9) = 1 − 3.0e-8, within f32 rounding of 1).
 const RATIONAL_CLAMP: f32 = 9.0;
 
 /// Numerator coefficients of [`tanh_rational`]: tanh x ≈ x·P(x²)/Q(x²), P(s) = Σ pₖ sᵏ.
@@ -67,25 +67,25 @@ const RATIONAL_P: [f32; 5] = [
 /// Denominator coefficients of [`tanh_rational`], Q(s) = Σ qₖ sᵏ.
 const RATIONAL_Q: [f32; 5] = [1.0, 0.467_064_7, 0.025_841_868, 3.271_333_4e-4, 7.702_338e-7];
 
-/// tanh by a rational approximation x·P(x²)/Q(x²) of degree (9, 8), its argument clamped to ±9.
+/// tanh by a rational approximation x·P(x²)/Q(x²) of degree (9, 8) on |x| ≤ 9, and ±1 beyond.
 ///
 /// The coefficients are a near-minimax fit of tanh on \[0, 9\] (iteratively reweighted least squares on the
 /// linearised error x·P − tanh·Q, done once offline for this crate and rounded to f32). All coefficients are
 /// positive, so Horner's rule has no cancellation. Max abs error: [`TANH_RATIONAL_MAX_ABS_ERROR`]; the function is
-/// odd, |result| ≤ 1, and NaN gives NaN. It is not strictly monotone
-/// in f32: near ±1 the rounding of P/Q wiggles by up to 8 ulp (4.8e-7).
+/// odd and NaN gives NaN. It is not strictly monotone in f32, and near ±1 the rounding of P/Q may exceed 1 by a
+/// few ulp (within the error bound); the result is not clamped, because on the Cortex-M4 (no `VMINNM`) each clamp
+/// costs four instructions. |x| > 9 takes one comparison and returns ±1 (tanh 9 = 1 − 3.0e-8).
 #[inline]
 pub fn tanh_rational(x: f32) -> f32 {
-    // clamp lets NaN through; its min ≤ max assertion is on constants, so it compiles away.
-    let x = x.clamp(-RATIONAL_CLAMP, RATIONAL_CLAMP);
+    if x.abs() > RATIONAL_CLAMP {
+        return if x > 0.0 { 1.0 } else { -1.0 };
+    }
     let s = x * x;
     let [p0, p1, p2, p3, p4] = RATIONAL_P;
     let [q0, q1, q2, q3, q4] = RATIONAL_Q;
     let p = (((p4 * s + p3) * s + p2) * s + p1) * s + p0;
     let q = (((q4 * s + q3) * s + q2) * s + q1) * s + q0;
-    let y = x * p / q;
-    // Near ±1 the rounding of P/Q can overshoot by an ulp or two; tanh never does.
-    y.clamp(-1.0, 1.0)
+    x * p / q
 }
 
 /// tanh from micromath's `exp`: 1 − 2/(e^(2x) + 1). For comparison only: micromath's `exp` is accurate to about
@@ -131,22 +131,28 @@ mod tests {
     }
 
     #[test]
-    fn rational_tanh_is_odd_and_bounded() {
+    fn rational_tanh_is_odd_and_within_rounding_of_one() {
+        let mut overshoot = 0.0_f32;
         for k in -196_608..=196_608_i32 {
             let x = k as f32 / 16_384.0;
             let y = tanh_rational(x);
             assert_eq!(y, -tanh_rational(-x), "odd at {x}");
-            assert!(y.abs() <= 1.0, "bounded at {x}");
+            overshoot = overshoot.max(y.abs() - 1.0);
         }
-        // An off-grid point where the unsaturated ratio exceeds 1.
-        assert_eq!(tanh_rational(8.9), 1.0);
+        // Unclamped, P/Q may round above 1 by a few ulp, never by more than the error bound.
+        assert!(
+            overshoot <= TANH_RATIONAL_MAX_ABS_ERROR,
+            "overshoot {overshoot:e}"
+        );
+        assert_eq!(tanh_rational(9.0 + 1e-6), 1.0);
+        assert_eq!(tanh_rational(-9.5), -1.0);
     }
 
     #[test]
     fn rational_tanh_handles_infinities_and_nan() {
-        assert_eq!(tanh_rational(f32::INFINITY), tanh_rational(RATIONAL_CLAMP));
-        assert_eq!(tanh_rational(f32::NEG_INFINITY), -tanh_rational(RATIONAL_CLAMP));
-        assert!((tanh_rational(f32::MAX) - 1.0).abs() < 1e-6);
+        assert_eq!(tanh_rational(f32::INFINITY), 1.0);
+        assert_eq!(tanh_rational(f32::NEG_INFINITY), -1.0);
+        assert_eq!(tanh_rational(f32::MAX), 1.0);
         assert!(tanh_rational(f32::NAN).is_nan());
         assert_eq!(tanh_rational(0.0), 0.0);
     }

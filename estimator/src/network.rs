@@ -155,8 +155,13 @@ pub struct Network<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
     pub(crate) target_max_rad: f32,
     /// (t_max − t_min) · 0.5.
     pub(crate) target_half_range_rad: f32,
-    /// Input weights stored transposed: `w1t[i][j]` weighs input i into hidden unit j. Column-major storage lets
-    /// the host vectorise across hidden units while each unit still sums its inputs in order i = 0, 1, …
+    /// Input weights, unit-major on 32-bit Arm: `w1[j][i]` weighs input i into hidden unit j, so one unit's
+    /// weights are consecutive and load as one block (`VLDM`).
+    #[cfg(target_arch = "arm")]
+    pub(crate) w1: [[f32; MAX_INPUTS]; MAX_HIDDEN],
+    /// Input weights, input-major elsewhere: `w1t[i][j]` weighs input i into hidden unit j, so the host vectorises
+    /// across hidden units while each unit still sums its inputs in order i = 0, 1, …
+    #[cfg(not(target_arch = "arm"))]
     pub(crate) w1t: [[f32; MAX_HIDDEN]; MAX_INPUTS],
     pub(crate) b1: [f32; MAX_HIDDEN],
     pub(crate) w2: [f32; MAX_HIDDEN],
@@ -178,6 +183,9 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
             target_min_rad: 0.0,
             target_max_rad: 0.0,
             target_half_range_rad: 0.0,
+            #[cfg(target_arch = "arm")]
+            w1: [[0.0; MAX_INPUTS]; MAX_HIDDEN],
+            #[cfg(not(target_arch = "arm"))]
             w1t: [[0.0; MAX_HIDDEN]; MAX_INPUTS],
             b1: [0.0; MAX_HIDDEN],
             w2: [0.0; MAX_HIDDEN],
@@ -197,6 +205,11 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         self.target_min_rad = 0.0;
         self.target_max_rad = 0.0;
         self.target_half_range_rad = 0.0;
+        #[cfg(target_arch = "arm")]
+        for row in self.w1.iter_mut() {
+            *row = [0.0; MAX_INPUTS];
+        }
+        #[cfg(not(target_arch = "arm"))]
         for column in self.w1t.iter_mut() {
             *column = [0.0; MAX_HIDDEN];
         }
@@ -299,18 +312,41 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
 
     /// Sets the weight of input i into hidden unit j (ignored outside the storage).
     pub(crate) fn set_w1(&mut self, j: usize, i: usize, v: f32) {
-        if let Some(slot) = self.w1t.get_mut(i).and_then(|column| column.get_mut(j)) {
+        #[cfg(target_arch = "arm")]
+        let slot = self.w1.get_mut(j).and_then(|row| row.get_mut(i));
+        #[cfg(not(target_arch = "arm"))]
+        let slot = self.w1t.get_mut(i).and_then(|column| column.get_mut(j));
+        if let Some(slot) = slot {
             *slot = v;
         }
     }
 
     /// The weight of input i into hidden unit j (MATLAB `IW{1,1}(j, i)`), or `None` if j ≥ H or i ≥ R.
     pub fn w1(&self, j: usize, i: usize) -> Option<f32> {
-        if j < self.hidden && i < self.inputs {
-            self.w1t.get(i).and_then(|column| column.get(j)).copied()
-        } else {
-            None
+        if j >= self.hidden || i >= self.inputs {
+            return None;
         }
+        #[cfg(target_arch = "arm")]
+        let slot = self.w1.get(j).and_then(|row| row.get(i));
+        #[cfg(not(target_arch = "arm"))]
+        let slot = self.w1t.get(i).and_then(|column| column.get(j));
+        slot.copied()
+    }
+
+    /// Hidden unit j's first `R` input weights (j < `MAX_HIDDEN`, R ≤ `MAX_INPUTS`: the caller's bounds), as one
+    /// block: a single `VLDM` on the Cortex-M4 with the unit-major storage.
+    #[inline(always)]
+    fn unit_weights<const R: usize>(&self, j: usize) -> [f32; R] {
+        let mut w = [0.0_f32; R];
+        #[cfg(target_arch = "arm")]
+        if let Some(row) = self.w1.get(j).and_then(|row| row.first_chunk::<R>()) {
+            w = *row;
+        }
+        #[cfg(not(target_arch = "arm"))]
+        for (slot, column) in w.iter_mut().zip(&self.w1t) {
+            *slot = column.get(j).copied().unwrap_or(0.0);
+        }
+        w
     }
 
     /// Hidden unit j's input weights (R values, a copy), or `None` if j ≥ H.
@@ -418,28 +454,46 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         }
     }
 
-    /// Step 1 for one input: mapminmax to [−1, 1] (SPEC §6.3); sets `extrapolating` beyond the margin.
+    /// Step 1: mapminmax to \[−1, 1\] (SPEC §6.3) of `inputs` into `scaled` (as many as both hold). Returns
+    /// whether some input lies beyond the extrapolation margin, or [`EstimateError::NonFiniteInput`] for the first
+    /// non-finite one. The common case costs one comparison per input: only when some |x̃| is not within the limit
+    /// (which a NaN or infinite input also fails) does [`Network::outside_range`] look at the inputs again.
     #[inline(always)]
-    fn scale_one(
-        &self,
-        index: usize,
-        x: f32,
-        min: f32,
-        gain: f32,
-        extrapolating: &mut bool,
-    ) -> Result<f32, EstimateError> {
-        if !x.is_finite() {
-            return Err(EstimateError::NonFiniteInput { index });
+    fn scale_into(&self, inputs: &[f32], scaled: &mut [f32]) -> Result<bool, EstimateError> {
+        let mut within = true;
+        for ((slot, &x), (&min, &gain)) in scaled
+            .iter_mut()
+            .zip(inputs)
+            .zip(self.input_min.iter().zip(&self.input_gain))
+        {
+            let v = (x - min) * gain - 1.0;
+            within &= v.abs() <= self.extrapolation_limit;
+            *slot = v;
         }
-        let v = (x - min) * gain - 1.0;
-        *extrapolating |= v > self.extrapolation_limit || v < -self.extrapolation_limit;
-        Ok(v)
+        if within {
+            Ok(false)
+        } else {
+            Self::outside_range(inputs)
+        }
+    }
+
+    /// Some scaled input was not within the limit: [`EstimateError::NonFiniteInput`] for the first non-finite
+    /// input, else `Ok(true)` (extrapolating; a finite input so large that x̃ overflows counts as one).
+    #[cold]
+    #[inline(never)]
+    fn outside_range(inputs: &[f32]) -> Result<bool, EstimateError> {
+        for (index, x) in inputs.iter().enumerate() {
+            if !x.is_finite() {
+                return Err(EstimateError::NonFiniteInput { index });
+            }
+        }
+        Ok(true)
     }
 
     /// Steps 1–3 input-outer: each step over the inputs updates every hidden unit's accumulator, so the host
     /// vectorises across units while each unit still sums its inputs in order i = 0 … R−1 (the caller has checked
     /// `inputs.len()` = `self.inputs`). Returns (ŷ, extrapolating).
-    #[cfg_attr(target_arch = "arm", allow(dead_code))]
+    #[cfg(not(target_arch = "arm"))]
     #[inline]
     fn forward_vectorised(
         &self,
@@ -447,17 +501,8 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         tanh: &impl Fn(f32) -> f32,
     ) -> Result<(f32, bool), EstimateError> {
         let r = self.inputs;
-        // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
         let mut scaled = [0.0_f32; MAX_INPUTS];
-        let mut extrapolating = false;
-        for (index, ((slot, &x), (&min, &gain))) in scaled
-            .iter_mut()
-            .zip(inputs)
-            .zip(self.input_min.iter().zip(&self.input_gain))
-            .enumerate()
-        {
-            *slot = self.scale_one(index, x, min, gain, &mut extrapolating)?;
-        }
+        let extrapolating = self.scale_into(inputs, &mut scaled)?;
         // Step 2: tanh hidden layer (SPEC §6.2).
         let h = self.hidden;
         let mut act = self.b1;
@@ -491,33 +536,21 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         inputs: &[f32],
         tanh: &impl Fn(f32) -> f32,
     ) -> Result<(f32, bool), EstimateError> {
-        let (Some(inputs), Some(input_min), Some(input_gain), Some(w1t)) = (
-            inputs.first_chunk::<R>(),
-            self.input_min.first_chunk::<R>(),
-            self.input_gain.first_chunk::<R>(),
-            self.w1t.first_chunk::<R>(),
-        ) else {
+        let (Some(inputs), true) = (inputs.first_chunk::<R>(), R <= MAX_INPUTS) else {
             // R > MAX_INPUTS: this instantiation is never reached (the storage cannot hold R inputs).
             return self.forward_any(inputs, tanh);
         };
-        // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
         let mut scaled = [0.0_f32; R];
-        let mut extrapolating = false;
-        for (index, (slot, ((&x, &min), &gain))) in scaled
-            .iter_mut()
-            .zip(inputs.iter().zip(input_min).zip(input_gain))
-            .enumerate()
-        {
-            *slot = self.scale_one(index, x, min, gain, &mut extrapolating)?;
-        }
+        let extrapolating = self.scale_into(inputs, &mut scaled)?;
         // Steps 2 and 3: tanh hidden layer (SPEC §6.2) and linear output, units in order j = 0 … H−1.
         let h = self.hidden.min(MAX_HIDDEN);
         let mut out = self.b2;
-        // Plain indices: j < h ≤ MAX_HIDDEN and i < R ≤ MAX_INPUTS, so the compiler drops every bounds check.
+        // Plain indices: j < h ≤ MAX_HIDDEN and i < R, so the compiler drops every bounds check.
         for j in 0..h {
+            let w = self.unit_weights::<R>(j);
             let mut a = self.b1[j];
             for i in 0..R {
-                a += w1t[i][j] * scaled[i];
+                a += w[i] * scaled[i];
             }
             out += self.w2[j] * tanh(a);
         }
@@ -528,25 +561,16 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
     /// [`Network::forward_fixed`]. Returns (ŷ, extrapolating).
     #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
     fn forward_any(&self, inputs: &[f32], tanh: &impl Fn(f32) -> f32) -> Result<(f32, bool), EstimateError> {
-        // Step 1: mapminmax to [−1, 1] (SPEC §6.3), flagging extrapolation.
         let mut scaled = [0.0_f32; MAX_INPUTS];
-        let mut extrapolating = false;
-        for (index, ((slot, &x), (&min, &gain))) in scaled
-            .iter_mut()
-            .zip(inputs)
-            .zip(self.input_min.iter().zip(&self.input_gain))
-            .enumerate()
-        {
-            *slot = self.scale_one(index, x, min, gain, &mut extrapolating)?;
-        }
+        let extrapolating = self.scale_into(inputs, &mut scaled)?;
         // Steps 2 and 3, units in order j = 0 … H−1, each summing its inputs in order i = 0 … R−1.
         let r = self.inputs.min(MAX_INPUTS);
         let h = self.hidden.min(MAX_HIDDEN);
         let mut out = self.b2;
         for ((j, &b1), &w2) in self.b1.iter().enumerate().take(h).zip(&self.w2) {
             let mut a = b1;
-            for (column, &x) in self.w1t.iter().zip(&scaled).take(r) {
-                a += column.get(j).copied().unwrap_or(0.0) * x;
+            for (i, &x) in scaled.iter().enumerate().take(r) {
+                a += self.w1(j, i).unwrap_or(0.0) * x;
             }
             out += w2 * tanh(a);
         }
