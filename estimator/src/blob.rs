@@ -98,8 +98,10 @@ pub fn inspect(bytes: &[u8]) -> Result<BlobHeader, BlobError> {
         input_min: heapless::Vec::new(),
         input_max: heapless::Vec::new(),
     };
-    match parse_body(framed.body, None, &mut sink) {
-        Ok(body) => Ok(BlobHeader {
+    let mut provenance = Provenance::empty();
+    let mut r = Reader::new(framed.body);
+    match parse_body(&mut r, None, &mut sink, &mut provenance) {
+        Some(body) => Ok(BlobHeader {
             format_version: framed.version,
             sensory_set: body.sensory_set,
             inputs: body.inputs,
@@ -108,12 +110,12 @@ pub fn inspect(bytes: &[u8]) -> Result<BlobHeader, BlobError> {
             input_max: sink.input_max,
             target_min_rad: body.target_min_rad,
             target_max_rad: body.target_max_rad,
-            provenance: body.provenance,
+            provenance,
             crc_stored: framed.crc_stored,
             crc_computed: framed.crc_computed,
             encoded_len: bytes.len(),
         }),
-        Err(e) => Err(framed.crc_error().unwrap_or(e)),
+        None => Err(framed.crc_error().unwrap_or(r.error)),
     }
 }
 
@@ -121,27 +123,9 @@ fn decode_inner<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     bytes: &[u8],
     expected: Option<SensorySet>,
 ) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobError> {
-    let framed = Framed::split(bytes)?;
-    if let Some(e) = framed.crc_error() {
-        return Err(e);
-    }
-    let mut network = Network::<MAX_INPUTS, MAX_HIDDEN>::zeroed();
-    let body = parse_body(
-        framed.body,
-        expected,
-        &mut NetworkSink {
-            network: &mut network,
-        },
-    )?;
-    network.set_target_range(body.target_min_rad, body.target_max_rad)?;
-    network.inputs = body.inputs;
-    network.hidden = body.hidden;
-    network.b2 = body.b2;
-    Ok(Model {
-        sensory_set: body.sensory_set,
-        network,
-        provenance: body.provenance,
-    })
+    let mut model = Model::empty();
+    decode_into(bytes, expected, &mut model)?;
+    Ok(model)
 }
 
 /// Decodes a weight blob straight into `model`, optionally refusing any set but `expected`: no model-sized
@@ -158,21 +142,30 @@ pub fn decode_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     if let Some(e) = framed.crc_error() {
         return Err(e);
     }
+    let mut r = Reader::new(framed.body);
+    let mut provenance = Provenance::empty();
     let mut sink = NetworkSink {
         network: &mut model.network,
     };
-    let body = parse_body(framed.body, expected, &mut sink)?;
-    let network = &mut model.network;
-    if let Err(e) = network.set_target_range(body.target_min_rad, body.target_max_rad) {
-        network.clear();
-        return Err(e);
+    let parsed = parse_body(&mut r, expected, &mut sink, &mut provenance).and_then(|body| {
+        let network = &mut model.network;
+        r.lift(network.set_target_range(body.target_min_rad, body.target_max_rad))?;
+        network.inputs = body.inputs;
+        network.hidden = body.hidden;
+        network.b2 = body.b2;
+        Some(body.sensory_set)
+    });
+    match parsed {
+        Some(set) => {
+            model.sensory_set = set;
+            model.provenance = provenance;
+            Ok(())
+        }
+        None => {
+            model.network.clear();
+            Err(r.error)
+        }
     }
-    network.inputs = body.inputs;
-    network.hidden = body.hidden;
-    network.b2 = body.b2;
-    model.sensory_set = body.sensory_set;
-    model.provenance = body.provenance;
-    Ok(())
 }
 
 /// A blob split into version, body and CRC (magic and version checked, CRC computed but not yet judged).
@@ -211,7 +204,7 @@ impl<'a> Framed<'a> {
     }
 }
 
-/// The fixed-size part of a parsed body; the arrays went to a [`Sink`].
+/// The fixed-size part of a parsed body; the arrays went to a [`Sink`], the provenance to the caller's.
 struct Body {
     sensory_set: SensorySet,
     inputs: usize,
@@ -219,23 +212,25 @@ struct Body {
     target_min_rad: f32,
     target_max_rad: f32,
     b2: f32,
-    provenance: Provenance,
 }
 
-/// Where [`parse_body`] puts the arrays. Values arrive checked finite, ranges checked non-empty.
+/// The body's f32 arrays, in blob order.
+#[derive(Clone, Copy)]
+enum Array {
+    InputMin,
+    InputMax,
+    W1,
+    B1,
+    W2,
+}
+
+/// Where [`parse_body`] puts the arrays. Values arrive checked finite.
 trait Sink {
     /// Called once the dimensions are known (R is already the set's input count, H ≥ 1), before any array.
     fn dims(&mut self, inputs: usize, hidden: usize) -> Result<(), BlobError>;
-    /// Input i's mapminmax lower bound (all of them arrive before any upper bound).
-    fn input_min(&mut self, i: usize, v: f32);
-    /// Input i's upper bound; may refuse the range.
-    fn input_max(&mut self, i: usize, v: f32) -> Result<(), BlobError>;
-    /// W1 row j, column i.
-    fn w1(&mut self, j: usize, i: usize, v: f32);
-    /// b1 entry j.
-    fn b1(&mut self, j: usize, v: f32);
-    /// w2 entry j.
-    fn w2(&mut self, j: usize, v: f32);
+    /// Entry (`row`, `col`) of `array` (row 0 for the one-dimensional arrays; W1 is H rows of R). All the input
+    /// lower bounds arrive before any upper bound, and an upper bound may refuse its range.
+    fn put(&mut self, array: Array, row: usize, col: usize, v: f32) -> Result<(), BlobError>;
 }
 
 /// Fills a [`Network`], checking capacity.
@@ -247,27 +242,25 @@ impl<const MI: usize, const MH: usize> Sink for NetworkSink<'_, MI, MH> {
     fn dims(&mut self, inputs: usize, hidden: usize) -> Result<(), BlobError> {
         Network::<MI, MH>::check_capacity(inputs, hidden)
     }
-    fn input_min(&mut self, i: usize, v: f32) {
-        if let Some(slot) = self.network.input_min.get_mut(i) {
+    fn put(&mut self, array: Array, row: usize, col: usize, v: f32) -> Result<(), BlobError> {
+        let net = &mut *self.network;
+        let slot = match array {
+            Array::InputMax => {
+                let min = net.input_min.get(col).copied().unwrap_or(0.0);
+                return net.set_input_range(col, min, v);
+            }
+            Array::W1 => {
+                net.set_w1(row, col, v);
+                return Ok(());
+            }
+            Array::InputMin => net.input_min.get_mut(col),
+            Array::B1 => net.b1.get_mut(col),
+            Array::W2 => net.w2.get_mut(col),
+        };
+        if let Some(slot) = slot {
             *slot = v;
         }
-    }
-    fn input_max(&mut self, i: usize, v: f32) -> Result<(), BlobError> {
-        let min = self.network.input_min.get(i).copied().unwrap_or(0.0);
-        self.network.set_input_range(i, min, v)
-    }
-    fn w1(&mut self, j: usize, i: usize, v: f32) {
-        self.network.set_w1(j, i, v);
-    }
-    fn b1(&mut self, j: usize, v: f32) {
-        if let Some(slot) = self.network.b1.get_mut(j) {
-            *slot = v;
-        }
-    }
-    fn w2(&mut self, j: usize, v: f32) {
-        if let Some(slot) = self.network.w2.get_mut(j) {
-            *slot = v;
-        }
+        Ok(())
     }
 }
 
@@ -281,204 +274,244 @@ impl Sink for HeaderSink {
     fn dims(&mut self, _inputs: usize, _hidden: usize) -> Result<(), BlobError> {
         Ok(())
     }
-    fn input_min(&mut self, _i: usize, v: f32) {
-        // R ≤ SensorySet::MAX_INPUTS, so this never fails; ignoring the result keeps the path panic-free.
-        let _ = self.input_min.push(v);
-    }
-    fn input_max(&mut self, i: usize, v: f32) -> Result<(), BlobError> {
-        let min = self.input_min.get(i).copied().unwrap_or(0.0);
-        range_gain("input_range", i, min, v)?;
-        let _ = self.input_max.push(v);
+    fn put(&mut self, array: Array, _row: usize, col: usize, v: f32) -> Result<(), BlobError> {
+        // R ≤ SensorySet::MAX_INPUTS, so the pushes never fail; ignoring their result keeps the path panic-free.
+        match array {
+            Array::InputMin => {
+                let _ = self.input_min.push(v);
+            }
+            Array::InputMax => {
+                let min = self.input_min.get(col).copied().unwrap_or(0.0);
+                range_gain("input_range", col, min, v)?;
+                let _ = self.input_max.push(v);
+            }
+            Array::W1 | Array::B1 | Array::W2 => {}
+        }
         Ok(())
     }
-    fn w1(&mut self, _j: usize, _i: usize, _v: f32) {}
-    fn b1(&mut self, _j: usize, _v: f32) {}
-    fn w2(&mut self, _j: usize, _v: f32) {}
 }
 
 /// Reads postcard's wire format (LEB128 varints, little-endian f32, raw u8) one value after another.
 ///
 /// Hand-written rather than `postcard::take_from_bytes`, which costs ≈ 1 KiB more flash through serde's generic
 /// machinery; it accepts exactly what postcard 1.x accepts for these types (a test decodes the body with postcard
-/// itself and compares).
+/// itself and compares). Every read returns `None` on failure and leaves the reason in `error`: one small
+/// `Option` per read instead of a `Result` carrying the whole [`BlobError`] back through every caller.
 struct Reader<'a> {
     rest: &'a [u8],
+    /// Why the last read that returned `None` failed.
+    error: BlobError,
 }
 
-impl Reader<'_> {
-    /// One raw byte (postcard's `u8`).
-    fn u8(&mut self) -> Result<u8, BlobError> {
-        let (&byte, rest) = self.rest.split_first().ok_or(BlobError::Truncated)?;
-        self.rest = rest;
-        Ok(byte)
+impl<'a> Reader<'a> {
+    fn new(rest: &'a [u8]) -> Self {
+        Reader {
+            rest,
+            error: BlobError::Truncated,
+        }
     }
 
-    /// An unsigned LEB128 varint of at most `BITS` bits (postcard's `u32` for 32, `u64` for 64): 7 bits per byte,
-    /// least significant first, high bit set on every byte but the last; longer than ⌈BITS/7⌉ bytes, or bits set
-    /// beyond `BITS` in the last byte, is malformed.
-    fn varint_bits<const BITS: u32>(&mut self, field: &'static str) -> Result<u64, BlobError> {
-        let max_bytes = BITS.div_ceil(7);
+    /// Records `error` and fails.
+    fn fail<T>(&mut self, error: BlobError) -> Option<T> {
+        self.error = error;
+        None
+    }
+
+    /// `Some` of an `Ok`, or records the error and fails.
+    fn lift<T>(&mut self, result: Result<T, BlobError>) -> Option<T> {
+        match result {
+            Ok(v) => Some(v),
+            Err(e) => self.fail(e),
+        }
+    }
+
+    /// The next `n` bytes.
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        match self.rest.split_at_checked(n) {
+            Some((taken, rest)) => {
+                self.rest = rest;
+                Some(taken)
+            }
+            None => self.fail(BlobError::Truncated),
+        }
+    }
+
+    /// One raw byte (postcard's `u8`).
+    fn u8(&mut self) -> Option<u8> {
+        self.take(1)?.first().copied()
+    }
+
+    /// An unsigned LEB128 varint (postcard's `u32` with `max_bytes` 5 and `last_max` 0x0F, `u64` with 10 and
+    /// 0x01): 7 bits per byte, least significant first, high bit set on every byte but the last; longer than
+    /// `max_bytes`, or a last (`max_bytes`-th) byte above `last_max`, is malformed.
+    #[inline(never)]
+    fn varint(&mut self, field: &'static str, max_bytes: u32, last_max: u8) -> Option<u64> {
         let mut value = 0_u64;
-        for i in 0..max_bytes {
+        let mut shift = 0;
+        for i in 1..=max_bytes {
             let byte = self.u8()?;
-            value |= u64::from(byte & 0x7F) << (7 * i);
+            value |= u64::from(byte & 0x7F) << shift;
+            shift += 7;
             if byte & 0x80 == 0 {
-                let last_bits = BITS - 7 * (max_bytes - 1);
-                if i == max_bytes - 1 && u32::from(byte) >> last_bits != 0 {
-                    return Err(BlobError::Malformed { field });
+                if i == max_bytes && byte > last_max {
+                    break;
                 }
-                return Ok(value);
+                return Some(value);
             }
         }
-        Err(BlobError::Malformed { field })
+        self.fail(BlobError::Malformed { field })
+    }
+
+    /// A 32-bit varint (postcard's `u32`).
+    fn u32(&mut self, field: &'static str) -> Option<u32> {
+        // At most 32 bits by construction.
+        Some(self.varint(field, 5, 0x0F)? as u32)
     }
 
     /// A 32-bit varint (postcard's `u32`, and the same bytes as a sequence length) as a usize.
-    fn varint(&mut self, field: &'static str) -> Result<usize, BlobError> {
-        let v = self.varint_bits::<32>(field)?;
-        usize::try_from(v).map_err(|_| BlobError::Malformed { field })
-    }
-
-    /// A 32-bit varint as a u32.
-    fn u32(&mut self, field: &'static str) -> Result<u32, BlobError> {
-        // At most 32 bits by construction.
-        Ok(self.varint_bits::<32>(field)? as u32)
+    fn usize(&mut self, field: &'static str) -> Option<usize> {
+        let v = self.u32(field)?;
+        match usize::try_from(v) {
+            Ok(v) => Some(v),
+            Err(_) => self.fail(BlobError::Malformed { field }),
+        }
     }
 
     /// An f32 of any value: four bytes, little-endian IEEE-754.
-    fn raw_f32(&mut self) -> Result<f32, BlobError> {
-        let (bytes, rest) = self.rest.split_first_chunk::<4>().ok_or(BlobError::Truncated)?;
-        self.rest = rest;
-        Ok(f32::from_le_bytes(*bytes))
+    fn raw_f32(&mut self) -> Option<f32> {
+        let bytes = self.take(4)?;
+        Some(f32::from_le_bytes(bytes.try_into().ok()?))
     }
 
     /// A finite f32.
-    fn f32(&mut self, field: &'static str, index: usize) -> Result<f32, BlobError> {
+    fn f32(&mut self, field: &'static str, index: usize) -> Option<f32> {
         let v = self.raw_f32()?;
-        finite(field, index, v)
-    }
-
-    /// The provenance, field by field in declaration order (what postcard's derived encoding writes).
-    fn provenance(&mut self) -> Result<Provenance, BlobError> {
-        let seed = self.varint_bits::<64>("provenance.seed")?;
-        let babbling_seconds = self.raw_f32()?;
-        let len = self.varint("provenance.plant_preset")?;
-        let (label, rest) = self.rest.split_at_checked(len).ok_or(BlobError::Truncated)?;
-        self.rest = rest;
-        let plant_preset = ascii_label(label).ok_or(BlobError::Malformed {
-            field: "provenance.plant_preset",
-        })?;
-        let training_mse_rad2 = self.raw_f32()?;
-        let validation_mse_rad2 = self.raw_f32()?;
-        let test_mse_rad2 = self.raw_f32()?;
-        let epochs_run = self.u32("provenance.epochs_run")?;
-        let best_epoch = self.u32("provenance.best_epoch")?;
-        let code = self.u32("provenance.stop_reason")?;
-        let stop_reason = StopReason::from_code(code).ok_or(BlobError::Malformed {
-            field: "provenance.stop_reason",
-        })?;
-        let training_mode = self.u8()?;
-        Ok(Provenance {
-            seed,
-            babbling_seconds,
-            plant_preset,
-            training_mse_rad2,
-            validation_mse_rad2,
-            test_mse_rad2,
-            epochs_run,
-            best_epoch,
-            stop_reason,
-            training_mode,
-        })
+        self.lift(finite(field, index, v))
     }
 
     /// A sequence length prefix that must equal `expected`.
-    fn length(&mut self, field: &'static str, expected: usize) -> Result<(), BlobError> {
-        let found = self.varint(field)?;
+    fn length(&mut self, field: &'static str, expected: usize) -> Option<()> {
+        let found = self.usize(field)?;
         if found != expected {
-            return Err(BlobError::DimensionMismatch {
+            return self.fail(BlobError::DimensionMismatch {
                 field,
                 expected,
                 found,
             });
         }
-        Ok(())
+        Some(())
+    }
+
+    /// A sequence of `rows · cols` finite f32, row-major, into `sink`.
+    fn f32s(
+        &mut self,
+        sink: &mut impl Sink,
+        array: Array,
+        field: &'static str,
+        rows: usize,
+        cols: usize,
+    ) -> Option<()> {
+        // cols ≤ 12, so this only overflows for absurd hidden counts on 16/32-bit targets.
+        let Some(len) = rows.checked_mul(cols) else {
+            return self.fail(BlobError::Malformed { field: "hidden" });
+        };
+        self.length(field, len)?;
+        for row in 0..rows {
+            for col in 0..cols {
+                let v = self.f32(field, row * cols + col)?;
+                let put = sink.put(array, row, col, v);
+                self.lift(put)?;
+            }
+        }
+        Some(())
+    }
+
+    /// The provenance, field by field in declaration order (what postcard's derived encoding writes), into `p`.
+    fn provenance(&mut self, p: &mut Provenance) -> Option<()> {
+        p.seed = self.varint("provenance.seed", 10, 0x01)?;
+        p.babbling_seconds = self.raw_f32()?;
+        let len = self.usize("provenance.plant_preset")?;
+        let label = self.take(len)?;
+        p.plant_preset = match ascii_label(label) {
+            Some(label) => label,
+            None => {
+                return self.fail(BlobError::Malformed {
+                    field: "provenance.plant_preset",
+                })
+            }
+        };
+        p.training_mse_rad2 = self.raw_f32()?;
+        p.validation_mse_rad2 = self.raw_f32()?;
+        p.test_mse_rad2 = self.raw_f32()?;
+        p.epochs_run = self.u32("provenance.epochs_run")?;
+        p.best_epoch = self.u32("provenance.best_epoch")?;
+        let code = self.u32("provenance.stop_reason")?;
+        p.stop_reason = match StopReason::from_code(code) {
+            Some(reason) => reason,
+            None => {
+                return self.fail(BlobError::Malformed {
+                    field: "provenance.stop_reason",
+                })
+            }
+        };
+        p.training_mode = self.u8()?;
+        Some(())
     }
 }
 
-/// Parses the postcard body (everything between the version byte and the CRC), in the order of `BLOB.md`.
-fn parse_body(body: &[u8], expected: Option<SensorySet>, sink: &mut impl Sink) -> Result<Body, BlobError> {
-    let mut r = Reader { rest: body };
+/// Parses the postcard body (everything between the version byte and the CRC), in the order of `BLOB.md`: the
+/// arrays into `sink`, the provenance into `provenance`. On `None` the reason is in `r.error`.
+fn parse_body(
+    r: &mut Reader<'_>,
+    expected: Option<SensorySet>,
+    sink: &mut impl Sink,
+    provenance: &mut Provenance,
+) -> Option<Body> {
     let code = r.u8()?;
-    let sensory_set = SensorySet::from_code(code).ok_or(BlobError::UnknownSensorySet { code })?;
+    let Some(sensory_set) = SensorySet::from_code(code) else {
+        return r.fail(BlobError::UnknownSensorySet { code });
+    };
     if let Some(expected) = expected {
         if expected != sensory_set {
-            return Err(BlobError::WrongSensorySet {
+            return r.fail(BlobError::WrongSensorySet {
                 expected,
                 found: sensory_set,
             });
         }
     }
-    let inputs = r.varint("inputs")?;
-    check_input_count(sensory_set, inputs)?;
-    let hidden = r.varint("hidden")?;
+    let inputs = r.usize("inputs")?;
+    r.lift(check_input_count(sensory_set, inputs))?;
+    let hidden = r.usize("hidden")?;
     if hidden == 0 {
-        return Err(BlobError::DimensionMismatch {
+        return r.fail(BlobError::DimensionMismatch {
             field: "hidden",
             expected: 1,
             found: 0,
         });
     }
-    sink.dims(inputs, hidden)?;
+    r.lift(sink.dims(inputs, hidden))?;
 
-    r.length("input_min", inputs)?;
-    for i in 0..inputs {
-        let v = r.f32("input_min", i)?;
-        sink.input_min(i, v);
-    }
-    r.length("input_max", inputs)?;
-    for i in 0..inputs {
-        let v = r.f32("input_max", i)?;
-        sink.input_max(i, v)?;
-    }
+    r.f32s(sink, Array::InputMin, "input_min", 1, inputs)?;
+    r.f32s(sink, Array::InputMax, "input_max", 1, inputs)?;
     let target_min_rad = r.f32("target_min_rad", 0)?;
     let target_max_rad = r.f32("target_max_rad", 0)?;
-    range_gain("target_range", 0, target_min_rad, target_max_rad)?;
-
-    // inputs ≤ 12, so this only overflows for absurd hidden counts on 16/32-bit targets.
-    let w1_len = hidden
-        .checked_mul(inputs)
-        .ok_or(BlobError::Malformed { field: "hidden" })?;
-    r.length("w1", w1_len)?;
-    for j in 0..hidden {
-        for i in 0..inputs {
-            let v = r.f32("w1", j * inputs + i)?;
-            sink.w1(j, i, v);
-        }
-    }
-    r.length("b1", hidden)?;
-    for j in 0..hidden {
-        let v = r.f32("b1", j)?;
-        sink.b1(j, v);
-    }
-    r.length("w2", hidden)?;
-    for j in 0..hidden {
-        let v = r.f32("w2", j)?;
-        sink.w2(j, v);
-    }
+    r.lift(range_gain("target_range", 0, target_min_rad, target_max_rad))?;
+    r.f32s(sink, Array::W1, "w1", hidden, inputs)?;
+    r.f32s(sink, Array::B1, "b1", 1, hidden)?;
+    r.f32s(sink, Array::W2, "w2", 1, hidden)?;
     let b2 = r.f32("b2", 0)?;
-    let provenance = r.provenance()?;
+    r.provenance(provenance)?;
     if !r.rest.is_empty() {
-        return Err(BlobError::TrailingBytes { count: r.rest.len() });
+        let count = r.rest.len();
+        return r.fail(BlobError::TrailingBytes { count });
     }
-    Ok(Body {
+    Some(Body {
         sensory_set,
         inputs,
         hidden,
         target_min_rad,
         target_max_rad,
         b2,
-        provenance,
     })
 }
 
