@@ -147,17 +147,13 @@ pub fn decode_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     let mut sink = NetworkSink {
         network: &mut model.network,
     };
-    let parsed = parse_body(&mut r, expected, &mut sink, &mut provenance).and_then(|body| {
-        let network = &mut model.network;
-        r.lift(network.set_target_range(body.target_min_rad, body.target_max_rad))?;
-        network.inputs = body.inputs;
-        network.hidden = body.hidden;
-        network.b2 = body.b2;
-        Some(body.sensory_set)
-    });
-    match parsed {
-        Some(set) => {
-            model.sensory_set = set;
+    match parse_body(&mut r, expected, &mut sink, &mut provenance) {
+        Some(body) => {
+            let network = &mut model.network;
+            network.inputs = body.inputs;
+            network.hidden = body.hidden;
+            network.b2 = body.b2;
+            model.sensory_set = body.sensory_set;
             model.provenance = provenance;
             Ok(())
         }
@@ -228,6 +224,8 @@ enum Array {
 trait Sink {
     /// Called once the dimensions are known (R is already the set's input count, H ≥ 1), before any array.
     fn dims(&mut self, inputs: usize, hidden: usize) -> Result<(), BlobError>;
+    /// The target range (both ends checked finite); refuses an empty one.
+    fn target_range(&mut self, min_rad: f32, max_rad: f32) -> Result<(), BlobError>;
     /// Entry (`row`, `col`) of `array` (row 0 for the one-dimensional arrays; W1 is H rows of R). All the input
     /// lower bounds arrive before any upper bound, and an upper bound may refuse its range.
     fn put(&mut self, array: Array, row: usize, col: usize, v: f32) -> Result<(), BlobError>;
@@ -241,6 +239,9 @@ struct NetworkSink<'a, const MI: usize, const MH: usize> {
 impl<const MI: usize, const MH: usize> Sink for NetworkSink<'_, MI, MH> {
     fn dims(&mut self, inputs: usize, hidden: usize) -> Result<(), BlobError> {
         Network::<MI, MH>::check_capacity(inputs, hidden)
+    }
+    fn target_range(&mut self, min_rad: f32, max_rad: f32) -> Result<(), BlobError> {
+        self.network.set_target_range(min_rad, max_rad)
     }
     fn put(&mut self, array: Array, row: usize, col: usize, v: f32) -> Result<(), BlobError> {
         let net = &mut *self.network;
@@ -273,6 +274,9 @@ struct HeaderSink {
 impl Sink for HeaderSink {
     fn dims(&mut self, _inputs: usize, _hidden: usize) -> Result<(), BlobError> {
         Ok(())
+    }
+    fn target_range(&mut self, min_rad: f32, max_rad: f32) -> Result<(), BlobError> {
+        range_gain("target_range", 0, min_rad, max_rad).map(|_| ())
     }
     fn put(&mut self, array: Array, _row: usize, col: usize, v: f32) -> Result<(), BlobError> {
         // R ≤ SensorySet::MAX_INPUTS, so the pushes never fail; ignoring their result keeps the path panic-free.
@@ -495,7 +499,7 @@ fn parse_body(
     r.f32s(sink, Array::InputMax, "input_max", 1, inputs)?;
     let target_min_rad = r.f32("target_min_rad", 0)?;
     let target_max_rad = r.f32("target_max_rad", 0)?;
-    r.lift(range_gain("target_range", 0, target_min_rad, target_max_rad))?;
+    r.lift(sink.target_range(target_min_rad, target_max_rad))?;
     r.f32s(sink, Array::W1, "w1", hidden, inputs)?;
     r.f32s(sink, Array::B1, "b1", 1, hidden)?;
     r.f32s(sink, Array::W2, "w2", 1, hidden)?;
