@@ -366,7 +366,9 @@ impl<'a> Reader<'a> {
         self.fail(BlobError::Malformed { field })
     }
 
-    /// A 32-bit varint (postcard's `u32`).
+    /// A 32-bit varint (postcard's `u32`). Not inlined: its `Option<u32>` comes back in registers, where the
+    /// `Option<u64>` of [`Reader::varint`] goes through memory.
+    #[inline(never)]
     fn u32(&mut self, field: &'static str) -> Option<u32> {
         // At most 32 bits by construction.
         Some(self.varint(field, 5, 0x0F)? as u32)
