@@ -12,7 +12,7 @@ use crate::crc::crc32;
 use crate::error::BlobError;
 use crate::model::{check_input_count, Model};
 use crate::network::{finite, range_gain, Network};
-use crate::provenance::{ascii_label, Provenance, StopReason};
+use crate::provenance::{set_ascii_label, Provenance, StopReason};
 use crate::sensory::SensorySet;
 
 /// The four magic bytes every weight blob starts with.
@@ -330,6 +330,7 @@ impl<'a> Reader<'a> {
     }
 
     /// The next `n` bytes.
+    #[inline(never)]
     fn take(&mut self, n: usize) -> Option<&'a [u8]> {
         match self.rest.split_at_checked(n) {
             Some((taken, rest)) => {
@@ -384,6 +385,7 @@ impl<'a> Reader<'a> {
     }
 
     /// An f32 of any value: four bytes, little-endian IEEE-754.
+    #[inline(never)]
     fn raw_f32(&mut self) -> Option<f32> {
         let bytes = self.take(4)?;
         Some(f32::from_le_bytes(bytes.try_into().ok()?))
@@ -438,14 +440,11 @@ impl<'a> Reader<'a> {
         p.babbling_seconds = self.raw_f32()?;
         let len = self.usize("provenance.plant_preset")?;
         let label = self.take(len)?;
-        p.plant_preset = match ascii_label(label) {
-            Some(label) => label,
-            None => {
-                return self.fail(BlobError::Malformed {
-                    field: "provenance.plant_preset",
-                })
-            }
-        };
+        if !set_ascii_label(&mut p.plant_preset, label) {
+            return self.fail(BlobError::Malformed {
+                field: "provenance.plant_preset",
+            });
+        }
         p.training_mse_rad2 = self.raw_f32()?;
         p.validation_mse_rad2 = self.raw_f32()?;
         p.test_mse_rad2 = self.raw_f32()?;

@@ -89,16 +89,16 @@ const fn is_label_byte(byte: u8) -> bool {
     matches!(byte, 0x20..=0x7E)
 }
 
-/// `bytes` as a label, if they are at most 16 printable ASCII bytes (no UTF-8 tables needed to check that).
-pub(crate) fn ascii_label(bytes: &[u8]) -> Option<PlantPresetLabel> {
-    let mut out = PlantPresetLabel::new();
+/// Sets `out` to `bytes` if they are at most 16 printable ASCII bytes (no UTF-8 tables needed to check that);
+/// otherwise returns false, `out` holding some prefix of them. Fills the label in place (no label-sized copy).
+pub(crate) fn set_ascii_label(out: &mut PlantPresetLabel, bytes: &[u8]) -> bool {
+    out.clear();
     for &byte in bytes {
-        if !is_label_byte(byte) {
-            return None;
+        if !is_label_byte(byte) || out.push(char::from(byte)).is_err() {
+            return false;
         }
-        out.push(char::from(byte)).ok()?;
     }
-    Some(out)
+    true
 }
 
 impl Provenance {
@@ -124,7 +124,12 @@ impl Provenance {
         if label.len() > PLANT_PRESET_CAPACITY {
             return Err(BlobError::LabelTooLong);
         }
-        ascii_label(label.as_bytes()).ok_or(BlobError::InvalidLabel)
+        let mut out = PlantPresetLabel::new();
+        if set_ascii_label(&mut out, label.as_bytes()) {
+            Ok(out)
+        } else {
+            Err(BlobError::InvalidLabel)
+        }
     }
 
     /// [`BlobError::InvalidLabel`] unless the plant-preset label is printable ASCII (what the encoder checks).
