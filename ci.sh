@@ -36,6 +36,7 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 
 step "clippy (firmware, thumbv7em-none-eabihf)"
 cargo clippy -p firmware-example --release --target thumbv7em-none-eabihf --locked -- -D warnings
+cargo clippy -p firmware-example --release --target thumbv7em-none-eabihf --locked --features fast-tanh -- -D warnings
 
 step "estimator no_std builds"
 cargo build -p estimator --release --locked --target thumbv6m-none-eabi
@@ -44,13 +45,18 @@ cargo build -p estimator --release --locked --target thumbv7em-none-eabihf
 cargo build -p estimator --release --locked --target thumbv7em-none-eabihf --all-features
 
 step "estimator: decode + estimate link without any panic path (thumbv7em size probe)"
-cargo build --release --locked --manifest-path estimator/size-probe/Cargo.toml --target thumbv7em-none-eabihf
 probe="${CARGO_TARGET_DIR:-estimator/size-probe/target}/thumbv7em-none-eabihf/release/estimator-size-probe"
 llvm_bin="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin"
-if [ -x "$llvm_bin/llvm-nm" ]; then
-  if "$llvm_bin/llvm-nm" -C "$probe" | grep -i panic; then echo "panic machinery linked" >&2; exit 1; fi
-  "$llvm_bin/llvm-size" -A "$probe" | grep -E '^\.(text|rodata|golden_blob|probe_model)'
-fi
+# decode by value, decode_into (what a firmware does), each with libm's and the fast tanh.
+for probe_features in "" "in-place" "fast-tanh" "in-place fast-tanh"; do
+  cargo build --release --locked --manifest-path estimator/size-probe/Cargo.toml --target thumbv7em-none-eabihf \
+    --features "$probe_features"
+  if [ -x "$llvm_bin/llvm-nm" ]; then
+    if "$llvm_bin/llvm-nm" -C "$probe" | grep -i panic; then echo "panic machinery linked" >&2; exit 1; fi
+    echo "size probe, features: ${probe_features:-(none: decode by value, libm tanh)}"
+    "$llvm_bin/llvm-size" -A "$probe" | grep -E '^\.(text|rodata|golden_blob|probe_model)'
+  fi
+done
 
 step "firmware build"
 cargo build -p firmware-example --release --locked --target thumbv7em-none-eabihf
@@ -72,6 +78,10 @@ timeout 60 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -mon
 
 step "cargo test --workspace (includes the hil tests: the firmware under QEMU)"
 cargo test --workspace --locked
+
+step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
+cargo build -p firmware-example --release --locked --target thumbv7em-none-eabihf --features fast-tanh
+cargo test -p insideout-tests --test hil --locked --features estimator/fast-tanh
 
 step "done"
 echo "ci.sh: every check passed"

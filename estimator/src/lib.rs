@@ -8,6 +8,13 @@ pub mod crc;
 pub mod error;
 #[cfg(feature = "ffi")]
 pub mod ffi;
+#[cfg(all(
+    feature = "fast-tanh",
+    target_arch = "arm",
+    target_abi = "eabihf",
+    target_os = "none"
+))]
+mod m4;
 pub mod math;
 pub mod model;
 pub mod network;

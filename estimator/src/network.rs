@@ -400,6 +400,23 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
     /// NaN or infinite input, [`EstimateError::NonFiniteOutput`] if finite but absurd inputs overflow.
     #[inline]
     pub fn estimate(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
+        // A fast-tanh build for a bare-metal hard-float Arm core takes the hand-scheduled loop of `m4` for the
+        // bio-inspired storage (6 inputs): the same operations in the same order, so the same bits.
+        #[cfg(all(
+            feature = "fast-tanh",
+            target_arch = "arm",
+            target_abi = "eabihf",
+            target_os = "none"
+        ))]
+        if let (6, Some(inputs)) = (self.inputs, inputs.first_chunk::<6>()) {
+            let mut scaled = [0.0_f32; 6];
+            let extrapolating = self.scale_into(inputs, &mut scaled)?;
+            let h = self.hidden;
+            if let Some(out) = crate::m4::hidden_and_output(&self.w1, &self.b1, &self.w2, h, &scaled, self.b2)
+            {
+                return self.finish(out, extrapolating);
+            }
+        }
         self.estimate_with_tanh(inputs, math::tanh)
     }
 
@@ -425,7 +442,12 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         let (out, extrapolating) = self.forward_unrolled(inputs, &tanh)?;
         #[cfg(not(target_arch = "arm"))]
         let (out, extrapolating) = self.forward_vectorised(inputs, &tanh)?;
-        // Step 4: reverse mapminmax to rad (SPEC §6.8).
+        self.finish(out, extrapolating)
+    }
+
+    /// Step 4: reverse mapminmax of ŷ to rad (SPEC §6.8); [`EstimateError::NonFiniteOutput`] if it overflowed.
+    #[inline(always)]
+    fn finish(&self, out: f32, extrapolating: bool) -> Result<Estimate, EstimateError> {
         let joint_angle_rad = (out + 1.0) * self.target_half_range_rad + self.target_min_rad;
         if !joint_angle_rad.is_finite() {
             return Err(EstimateError::NonFiniteOutput);

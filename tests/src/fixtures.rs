@@ -77,6 +77,18 @@ pub fn trained_blob(
 /// whole record, SPEC §6.3) and whose weights are drawn U[−1, 1] from a ChaCha8 seeded with `seed` (the paper's
 /// initialisation, SPEC §9.1): an untrained but well-scaled network, enough for bit-identity and error-path tests.
 pub fn seeded_blob(set: SensorySet, hidden: usize, babbling: &Recording, seed: u64) -> Vec<u8> {
+    scaled_seeded_blob(set, hidden, babbling, seed, 1.0)
+}
+
+/// [`seeded_blob`] with the input weights and hidden biases drawn U[−`scale`, `scale`] instead: with a large scale
+/// many hidden units saturate (|a| beyond the fast tanh's ±9 cut-off), which exercises that path.
+pub fn scaled_seeded_blob(
+    set: SensorySet,
+    hidden: usize,
+    babbling: &Recording,
+    seed: u64,
+    scale: f32,
+) -> Vec<u8> {
     let (input_min, input_max): (Vec<f32>, Vec<f32>) = set
         .signals()
         .iter()
@@ -93,8 +105,8 @@ pub fn seeded_blob(set: SensorySet, hidden: usize, babbling: &Recording, seed: u
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut draw = |n: usize| -> Vec<f32> { (0..n).map(|_| rng.random_range(-1.0f32..=1.0)).collect() };
     let inputs = set.input_count();
-    let w1 = draw(hidden * inputs);
-    let b1 = draw(hidden);
+    let w1: Vec<f32> = draw(hidden * inputs).iter().map(|w| w * scale).collect();
+    let b1: Vec<f32> = draw(hidden).iter().map(|b| b * scale).collect();
     let w2 = draw(hidden);
     let b2 = draw(1)[0];
     encode_weights(

@@ -116,6 +116,89 @@ fn firmware_estimates_are_bit_identical_to_the_host_estimator() {
     assert_eq!(compared, 4 * WINDOW_LEN);
 }
 
+/// Weights 20× the usual draw make most hidden units saturate, and inputs up to twice their babbled range away
+/// extrapolate: the firmware's estimates (its fast-tanh build takes a hand-written loop with a saturation branch)
+/// must still match the host's bit for bit, extrapolation flag included.
+#[test]
+fn firmware_matches_the_host_on_saturating_units_and_extrapolating_inputs() {
+    let s = setup();
+    let set = SensorySet::BioInspired;
+    let bytes = fixtures::scaled_seeded_blob(set, 15, &s.babbling, SEED + 7, 20.0);
+    let blob = fixtures::BlobFixture::from_bytes(bytes).expect("valid blob");
+    let path = blob
+        .write_to(&tmp("bio-6-15-1-saturating.blob"))
+        .expect("write blob");
+    let mut qemu = start(Some(&path));
+    let net = &blob.model.network;
+    let (min, max) = (net.input_min().to_vec(), net.input_max().to_vec());
+    let mut state = 0x2545_f491_u32;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        state as f32 / u32::MAX as f32
+    };
+    let rows: Vec<Vec<f32>> = (0..400)
+        .map(|k| {
+            // The first half within the babbled range, the second half up to one range width beyond either end.
+            let spread = if k < 200 { 1.0 } else { 3.0 };
+            (0..6)
+                .map(|i| {
+                    let mid = 0.5 * (min[i] + max[i]);
+                    mid + (uniform() - 0.5) * spread * (max[i] - min[i])
+                })
+                .collect()
+        })
+        .collect();
+    let (mut saturated, mut units, mut flagged) = (0usize, 0usize, 0usize);
+    for row in &rows {
+        for j in 0..net.hidden() {
+            let mut a = net.b1()[j];
+            for (i, &x) in row.iter().enumerate() {
+                let scaled = (x - min[i]) * (2.0 / (max[i] - min[i])) - 1.0;
+                a += net.w1(j, i).unwrap() * scaled;
+            }
+            saturated += usize::from(a.abs() > 9.0);
+            units += 1;
+        }
+    }
+    let replies = qemu
+        .estimate_stream(1, &rows, 8)
+        .unwrap_or_else(|e| panic!("{e}"));
+    for (k, (row, reply)) in rows.iter().zip(&replies).enumerate() {
+        let host = blob.model.estimate(row).expect("host estimate");
+        let Reply::Estimate {
+            joint_angle_rad,
+            extrapolating,
+            ..
+        } = *reply
+        else {
+            panic!("sample {k}: {reply:?}")
+        };
+        assert_eq!(
+            joint_angle_rad.to_bits(),
+            host.joint_angle_rad.to_bits(),
+            "sample {k}: firmware {joint_angle_rad} vs host {}",
+            host.joint_angle_rad
+        );
+        assert_eq!(extrapolating, host.extrapolating, "sample {k}");
+        if k < 200 {
+            assert!(!extrapolating, "sample {k} lies within the babbled range");
+        }
+        flagged += usize::from(extrapolating);
+    }
+    assert_eq!(replies.len(), rows.len());
+    assert!(
+        saturated * 4 > units,
+        "only {saturated} of {units} units saturate"
+    );
+    assert!(saturated < units, "every unit saturates");
+    assert!(
+        flagged > 100,
+        "{flagged} of the 200 wide samples flagged as extrapolating"
+    );
+}
+
 #[test]
 fn firmware_mae_matches_the_trainers_f32_evaluation() {
     let s = setup();
