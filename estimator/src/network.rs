@@ -15,7 +15,9 @@
 //! Rust never contracts `a * b + c` into an FMA by itself (Cortex-M4's `VMLA` rounds the product first, so it gives
 //! the same bits). The tanh is [`crate::math::tanh`]: `libm::tanhf`, or the rational approximation with feature
 //! `fast-tanh`; both are plain Rust, so the same build gives the same bits on the host and on a Cortex-M4F
-//! (provided the FPU's flush-to-zero mode stays off, its reset default).
+//! (provided the FPU's flush-to-zero mode stays off, its reset default). A `fast-tanh` build for bare-metal
+//! hard-float Arm runs steps 2–3 of a 6-input network in a hand-written loop (private module `m4`) that performs
+//! exactly these operations in this order; the HIL tests compare it with the host bit for bit.
 
 use crate::error::{BlobError, EstimateError};
 use crate::math;
