@@ -7,12 +7,10 @@ use crate::sensory::SensorySet;
 
 /// A network together with its sensory set and provenance: what one weight blob holds.
 ///
-/// `repr(C)`, the one-byte set first, only for flash: it puts the network at offset 4, so that zeroing it is a
-/// 4-aligned memset. With the default layout the network sat at an 8-aligned offset (the provenance's u64 first) and
-/// LLVM called `__aeabi_memclr8` besides the `__aeabi_memclr4` the rest needs: 174 B more on a Cortex-M. The size
-/// is the same (1192 B for `Model<6, 32>` on thumbv7em).
+/// The default (Rust) layout on purpose: `repr(C)` with the one-byte set first saves 174 B of flash on a Cortex-M
+/// (one memclr variant instead of two) but makes `MaybeUninit::write(Model::empty())` build the 2 KiB model on the
+/// stack first (the firmware's peak stack went from 788 B to 2 724 B).
 #[derive(Debug, Clone, PartialEq)]
-#[repr(C)]
 pub struct Model<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
     /// The signals the network reads, in input order (SPEC §5.3).
     pub sensory_set: SensorySet,
