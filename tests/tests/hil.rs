@@ -520,4 +520,17 @@ fn profile_reply_carries_the_estimate_and_consistent_counts() {
         report.peak_stack_bytes <= 8 * 1024,
         "the stack fits the 8 KiB RAM budget"
     );
+    // The model (2 KiB for 12 inputs × 32 units) is decoded in place into .bss: no model-sized temporary on the
+    // stack at boot (one crept in once through a layout change of `Model`).
+    let model_bytes = std::mem::size_of::<estimator::Model<12, 32>>();
+    assert!(
+        (report.peak_stack_bytes as usize) < model_bytes / 2,
+        "peak stack {} B: a model-sized ({model_bytes} B) temporary?",
+        report.peak_stack_bytes
+    );
+    assert!(
+        report.estimate_stack_bytes <= 512,
+        "estimate path {} B",
+        report.estimate_stack_bytes
+    );
 }
