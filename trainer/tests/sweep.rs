@@ -99,10 +99,20 @@ fn two_shards_merge_into_the_same_table_as_one_run() {
 
     let report_dir = tempfile::tempdir().unwrap();
     let md = report_dir.path().join("docs").join("results.md");
-    let outcome = write_report(&[shard1.path(), shard2.path()], report_dir.path(), Some(&md)).unwrap();
+    let outcome = write_report(
+        &[shard1.path(), shard2.path()],
+        report_dir.path(),
+        Some(&md),
+        Some("NOTES-MARKER"),
+    )
+    .unwrap();
     assert_eq!(outcome.trials, 4);
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(text.contains("| babble-3s | bio | 2 |"), "{text}");
+    assert!(text.contains("## Where the reproduction differs"), "{text}");
+    assert!(text.contains("NOTES-MARKER"), "{text}");
+    // 4 trials of the full 25 × 8.
+    assert!(text.contains("| babbling | 4 | 200 |"), "{text}");
     for name in ["trials.csv", "summary.csv", "summary.md"] {
         assert!(report_dir.path().join(name).is_file(), "{name}");
     }

@@ -146,7 +146,11 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
     };
     let outcome = run_sweep(&run, &progress)?;
     bar.finish_and_clear();
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    // Recorded as `insideout …` whatever the binary's path, so the results file shows a command a user can type.
+    let command = std::iter::once("insideout".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
     write_run_record(&run.out_dir, command, &plan, args.shard, jobs, &outcome)?;
     if !quiet {
         eprintln!(
@@ -184,13 +188,26 @@ pub struct ReportArgs {
     /// Also write this Markdown file with the tables beside the paper's values (e.g. docs/results.md).
     #[arg(long)]
     pub results_md: Option<PathBuf>,
+    /// Markdown to put under the results file's "Where the reproduction differs" (the why, written by a person;
+    /// e.g. docs/results-notes.md).
+    #[arg(long, requires = "results_md")]
+    pub notes: Option<PathBuf>,
 }
 
 /// Runs `insideout report`; prints what it wrote (unless `quiet`).
 pub fn report_command(args: &ReportArgs, quiet: bool) -> Result<(), SweepError> {
     let out = args.out.clone().unwrap_or_else(|| args.dirs[0].join("report"));
     let dirs: Vec<&std::path::Path> = args.dirs.iter().map(PathBuf::as_path).collect();
-    let outcome = write_report(&dirs, &out, args.results_md.as_deref())?;
+    let notes = match &args.notes {
+        Some(path) => Some(
+            std::fs::read_to_string(path).map_err(|e| SweepError::BadResultFile {
+                path: path.clone(),
+                detail: format!("cannot read the --notes file: {e}"),
+            })?,
+        ),
+        None => None,
+    };
+    let outcome = write_report(&dirs, &out, args.results_md.as_deref(), notes.as_deref())?;
     if !quiet {
         println!(
             "{} trials merged into {} rows",

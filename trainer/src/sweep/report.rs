@@ -293,12 +293,94 @@ fn paper_comparison(rows: &[SummaryRow]) -> String {
     out
 }
 
+/// Ours / paper beyond this factor (either way) is a difference, not figure-reading error (SPEC §7.2: ±10–30 %).
+const DIFFERENCE_FACTOR: f64 = 1.5;
+
+/// The paper comparisons where ours / paper lies outside [1/[`DIFFERENCE_FACTOR`], [`DIFFERENCE_FACTOR`]].
+fn differences(rows: &[SummaryRow]) -> String {
+    let mut out = String::new();
+    let mut compared = 0;
+    for p in published_values() {
+        let Some(ours) = rows.iter().find(|r| {
+            r.experiment == p.experiment && r.value == p.value && r.set == p.set && r.movement == p.movement
+        }) else {
+            continue;
+        };
+        compared += 1;
+        let ratio = ours.mae_deg.mean / p.mae_deg;
+        if (1.0 / DIFFERENCE_FACTOR..=DIFFERENCE_FACTOR).contains(&ratio) {
+            continue;
+        }
+        let _ = writeln!(
+            out,
+            "- {} {} {} {}: ours {} ± {} (N = {}) vs the paper's {}: {:.2}×",
+            p.experiment,
+            ours.value_label,
+            p.set,
+            p.movement,
+            format_deg(ours.mae_deg.mean),
+            format_deg(ours.mae_deg.sd),
+            ours.trials,
+            format_deg(p.mae_deg),
+            ratio
+        );
+    }
+    if compared == 0 {
+        return "(no value of the paper to compare with yet)\n".to_string();
+    }
+    if out.is_empty() {
+        let _ = writeln!(
+            out,
+            "All {compared} compared values lie within {DIFFERENCE_FACTOR}× of the paper's."
+        );
+    } else {
+        out.insert_str(
+            0,
+            &format!(
+                "Of {compared} values compared, these lie more than {DIFFERENCE_FACTOR}× from the paper's (beyond the \
+                 ±10–30 % of reading its figures):\n\n"
+            ),
+        );
+    }
+    out
+}
+
+/// Per experiment: trials merged, the mean trial time, and the projected wall time of the full-N sweep.
+fn time_table(trials: &[TrialResult]) -> String {
+    let parallel = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut out = format!(
+        "| experiment | trials merged | of the full N | mean trial time (s) | projected full-N wall time on {parallel} cores |\n\
+         |---|---|---|---|---|\n"
+    );
+    for experiment in Experiment::ALL {
+        let times: Vec<f64> = trials
+            .iter()
+            .filter(|t| t.plan.experiment == experiment)
+            .map(|t| t.seconds)
+            .collect();
+        if times.is_empty() {
+            continue;
+        }
+        let full = experiment.default_trials() * experiment.default_values().len();
+        let mean = times.iter().sum::<f64>() / times.len() as f64;
+        // Trial times were measured with `jobs` trials sharing the cores, so they are wall times of one slot.
+        let projected_h = mean * full as f64 / parallel as f64 / 3600.0;
+        let _ = writeln!(
+            out,
+            "| {experiment} | {} | {full} | {mean:.0} | {projected_h:.1} h |",
+            times.len()
+        );
+    }
+    out
+}
+
 fn results_markdown(
     rows: &[SummaryRow],
     trials: &[TrialResult],
     runs: &[RunRecord],
     plots: &[PathBuf],
     md_dir: &Path,
+    notes: Option<&str>,
 ) -> String {
     let mut out = String::from("# Reproduced results\n\nWritten by `insideout report`. Values are MAE in degrees of the f32 estimator (the code that runs on the MCU), mean ± population SD over trials (SPEC §6.11, §9.22). The paper's values were read off its figures (SPEC §7.2, ±10–30 %).\n\n");
     out.push_str("## Commands and wall times\n\n");
@@ -320,13 +402,21 @@ fn results_markdown(
         cpu,
         cpu / trials.len().max(1) as f64
     );
-    out.push_str("## The paper's claims, checked\n\n");
+    out.push_str(&time_table(trials));
+    out.push_str("\n## The paper's claims, checked\n\n");
     let checks = claims(rows);
     if checks.is_empty() {
         out.push_str("(not enough data for any claim)\n");
     }
     for c in checks {
         let _ = writeln!(out, "- {c}");
+    }
+    out.push_str("\n## Where the reproduction differs\n\n");
+    out.push_str(&differences(rows));
+    if let Some(notes) = notes {
+        out.push('\n');
+        out.push_str(notes.trim_end());
+        out.push('\n');
     }
     out.push_str("\n## Beside the paper\n\n");
     out.push_str(&paper_comparison(rows));
@@ -357,11 +447,13 @@ fn relative_to(path: &Path, base: &Path) -> String {
 }
 
 /// Merges the trials below `dirs` and writes `trials.csv`, `summary.csv`, `summary.md` and the plots to `out`;
-/// with `results_md`, also that Markdown file (plots referenced relative to it).
+/// with `results_md`, also that Markdown file (plots referenced relative to it), with `notes` (Markdown written by
+/// a person: why the reproduction differs) under its differences.
 pub fn write_report(
     dirs: &[&Path],
     out: &Path,
     results_md: Option<&Path>,
+    notes: Option<&str>,
 ) -> Result<ReportOutcome, SweepError> {
     let trials = collect_trials(dirs)?;
     if trials.is_empty() {
@@ -401,7 +493,7 @@ pub fn write_report(
             .unwrap_or(Path::new("."));
         prepare_output_dir(md_dir).map_err(SweepError::Output)?;
         let runs: Vec<RunRecord> = dirs.iter().flat_map(|d| read_run_records(d)).collect();
-        let text = results_markdown(&rows, &trials, &runs, &plots, md_dir);
+        let text = results_markdown(&rows, &trials, &runs, &plots, md_dir, notes);
         write_atomic(md, text.as_bytes()).map_err(SweepError::Output)?;
         written.push(md.to_path_buf());
     }
