@@ -318,8 +318,13 @@ pub fn plot_movement(
         }
         let mut chart = builder.build_cartesian_2d(t_lo..t_hi, angle_range.0..angle_range.1)?;
         let mut mesh = chart.configure_mesh();
+        let angle_span = angle_range.1 - angle_range.0;
+        let angle_label = move |v: &f64| tick_label(*v, angle_span, false);
+        let error_span = error_range.1 - error_range.0;
+        let error_label = move |v: &f64| tick_label(*v, error_span, true);
         if with_text {
-            mesh.y_desc("joint angle from upright (°)");
+            mesh.y_desc("joint angle from upright (°)")
+                .y_label_formatter(&angle_label);
         } else {
             mesh.x_labels(0).y_labels(0);
         }
@@ -352,7 +357,7 @@ pub fn plot_movement(
         if with_text {
             mesh.x_desc("time (s)")
                 .y_desc("error (°)")
-                .y_label_formatter(&|v| format!("{v:.1e}"));
+                .y_label_formatter(&error_label);
         } else {
             mesh.x_labels(0).y_labels(0);
         }
@@ -362,9 +367,38 @@ pub fn plot_movement(
     })
 }
 
+/// An axis tick's label: 0 for a value that is zero up to rounding of the tick arithmetic (which otherwise prints as
+/// `2.2e-19`), else as many decimals as the axis span needs, or scientific notation.
+fn tick_label(v: f64, span: f64, scientific: bool) -> String {
+    let span = span.abs();
+    if v.abs() <= span * 1e-9 {
+        return "0".to_string();
+    }
+    if scientific {
+        return format!("{v:.1e}");
+    }
+    let decimals = if span >= 10.0 {
+        0
+    } else {
+        // One decimal for a span of 1–10, two for 0.1–1, …
+        (1.0 - span.log10().floor()).clamp(1.0, 9.0) as usize
+    };
+    format!("{v:.decimals$}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tick_labels_show_zero_as_zero_and_enough_decimals() {
+        assert_eq!(tick_label(2.2e-19, 90.0, false), "0");
+        assert_eq!(tick_label(-1.3e-20, 0.004, true), "0");
+        assert_eq!(tick_label(45.0, 90.0, false), "45");
+        assert_eq!(tick_label(2.5, 5.0, false), "2.5");
+        assert_eq!(tick_label(0.25, 0.5, false), "0.25");
+        assert_eq!(tick_label(0.0015, 0.004, true), "1.5e-3");
+    }
 
     fn is_png(path: &Path) -> bool {
         let bytes = fs::read(path).unwrap();
