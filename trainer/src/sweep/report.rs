@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::paper::{published_curve_notes, published_values};
+use super::paper::{published_curve_notes, published_values, PUBLISHED_BEST_EPOCHS};
 use super::plan::{Experiment, Shard, SweepError, SweepPlan, SweepValue, TrialResult};
 use super::plots::plot_experiment;
 use super::run::{collect_trials, SweepOutcome};
@@ -374,6 +374,59 @@ fn time_table(trials: &[TrialResult]) -> String {
     out
 }
 
+/// Whether a trial trained on the paper's main configuration: 15 s of babbling on the default plant, 15 hidden units.
+fn main_configuration(t: &TrialResult) -> bool {
+    let (babbling_s, hidden) = match t.value {
+        SweepValue::BabblingSeconds(s) => (s, t.plan.hidden),
+        SweepValue::Hidden(h) => (t.plan.babbling_seconds, h),
+        SweepValue::FrequencyHz(_) => (t.plan.babbling_seconds, t.plan.hidden),
+        SweepValue::Plant { .. } | SweepValue::VeryHighStiffness => return false,
+    };
+    babbling_s == 15.0 && hidden == 15
+}
+
+/// Best-validation epochs and stop reasons per set over the trials of the main configuration, beside SPEC §6.9.
+fn training_statistics(trials: &[TrialResult]) -> String {
+    let main: Vec<&TrialResult> = trials.iter().filter(|t| main_configuration(t)).collect();
+    if main.is_empty() {
+        return "(no trial of the main configuration yet)\n".to_string();
+    }
+    let mut out = format!(
+        "Trials at 15 s of babbling, 15 hidden units, default plant ({} trials, from every experiment that has \
+         them):\n\n| set | networks | best epoch, ours (mean ± SD) | paper (SPEC §6.9) | stop reasons (ours) |\n\
+         |---|---|---|---|---|\n",
+        main.len()
+    );
+    for (set, paper_mean, paper_sd) in PUBLISHED_BEST_EPOCHS {
+        let networks: Vec<&super::plan::NetworkResult> = main
+            .iter()
+            .flat_map(|t| t.networks.iter().filter(|n| n.set == set))
+            .collect();
+        if networks.is_empty() {
+            continue;
+        }
+        let epochs: Vec<f64> = networks.iter().map(|n| n.best_epoch as f64).collect();
+        let mean = epochs.iter().sum::<f64>() / epochs.len() as f64;
+        let sd = (epochs.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / epochs.len() as f64).sqrt();
+        let mut reasons: Vec<(String, usize)> = Vec::new();
+        for n in &networks {
+            match reasons.iter_mut().find(|(r, _)| *r == n.stop_reason) {
+                Some((_, count)) => *count += 1,
+                None => reasons.push((n.stop_reason.clone(), 1)),
+            }
+        }
+        reasons.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+        let reasons: Vec<String> = reasons.iter().map(|(r, c)| format!("{r} {c}")).collect();
+        let _ = writeln!(
+            out,
+            "| {set} | {} | {mean:.0} ± {sd:.0} | {paper_mean:.0} ± {paper_sd:.0} | {} |",
+            networks.len(),
+            reasons.join(", ")
+        );
+    }
+    out
+}
+
 fn results_markdown(
     rows: &[SummaryRow],
     trials: &[TrialResult],
@@ -420,6 +473,8 @@ fn results_markdown(
     }
     out.push_str("\n## Beside the paper\n\n");
     out.push_str(&paper_comparison(rows));
+    out.push_str("\n## Training statistics\n\n");
+    out.push_str(&training_statistics(trials));
     out.push_str("\n## Summary tables\n\n");
     out.push_str(&summary_markdown(rows));
     if !plots.is_empty() {
@@ -548,6 +603,66 @@ pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sweep::plan::{NetworkResult, PlanFingerprint};
+
+    fn trial(value: SweepValue, networks: &[(&str, usize, &str)]) -> TrialResult {
+        TrialResult {
+            plan: PlanFingerprint {
+                experiment: Experiment::Babbling,
+                seed: 0,
+                epochs: 10000,
+                mode: "trainlm".into(),
+                hidden: 15,
+                babbling_seconds: 15.0,
+                sets: networks.iter().map(|n| n.0.to_string()).collect(),
+            },
+            value,
+            value_label: String::new(),
+            trial: 0,
+            trial_seed: 1,
+            movement_seed: 2,
+            babbling_retries: 0,
+            networks: networks
+                .iter()
+                .map(|&(set, best_epoch, stop)| NetworkResult {
+                    set: set.into(),
+                    hidden: 15,
+                    epochs: best_epoch + 6,
+                    best_epoch,
+                    stop_reason: stop.into(),
+                    best_val_mse: 1e-9,
+                    seconds: 1.0,
+                    movements: Vec::new(),
+                })
+                .collect(),
+            seconds: 10.0,
+            version: "test".into(),
+        }
+    }
+
+    #[test]
+    fn training_statistics_pool_the_main_configuration_only() {
+        let trials = [
+            trial(
+                SweepValue::BabblingSeconds(15.0),
+                &[("bio", 1000, "min_gradient")],
+            ),
+            trial(
+                SweepValue::BabblingSeconds(15.0),
+                &[("bio", 3000, "validation_failures")],
+            ),
+            // Not the main configuration: left out.
+            trial(SweepValue::BabblingSeconds(5.0), &[("bio", 9000, "epoch_limit")]),
+        ];
+        let table = training_statistics(&trials);
+        assert!(table.contains("(2 trials"), "{table}");
+        assert!(
+            table.contains("| bio | 2 | 2000 ± 1000 | 2900 ± 1600 | min_gradient 1, validation_failures 1 |"),
+            "{table}"
+        );
+        assert!(!table.contains("| all |"), "{table}");
+        assert!(training_statistics(&trials[2..]).contains("no trial of the main configuration"));
+    }
 
     #[test]
     fn values_parse_per_experiment_and_bad_ones_are_named() {
