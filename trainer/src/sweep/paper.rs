@@ -231,6 +231,15 @@ pub fn published_curve_notes(
     }
 }
 
+/// Mean ± SD of the best-validation epoch per sensory set at 15 s of babbling and 15 hidden units, N = 25
+/// (SPEC §6.9, read off the paper's figure): (set, mean, SD).
+pub const PUBLISHED_BEST_EPOCHS: [(&str, f64, f64); 4] = [
+    ("all", 5250.0, 2550.0),
+    ("bio", 2900.0, 1600.0),
+    ("motor-pos-vel", 650.0, 300.0),
+    ("all-motor", 520.0, 400.0),
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -263,12 +272,3 @@ mod tests {
         assert_eq!(bio_4hz.mae_deg, 2.6e-2);
     }
 }
-
-/// Mean ± SD of the best-validation epoch per sensory set at 15 s of babbling and 15 hidden units, N = 25
-/// (SPEC §6.9, read off the paper's figure): (set, mean, SD).
-pub const PUBLISHED_BEST_EPOCHS: [(&str, f64, f64); 4] = [
-    ("all", 5250.0, 2550.0),
-    ("bio", 2900.0, 1600.0),
-    ("motor-pos-vel", 650.0, 300.0),
-    ("all-motor", 520.0, 400.0),
-];
