@@ -155,28 +155,48 @@ pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
             }
         }
     }
-    let babbling: Vec<SummaryRow> = rows
-        .iter()
-        .filter(|r| r.experiment == Experiment::Babbling)
-        .cloned()
-        .collect();
-    for movement in movements(Experiment::Babbling) {
-        for set in ["all", "bio"] {
-            let at = |v: &str| find(&babbling, v, set, &movement).map(|r| r.mae_deg.mean);
-            if let (Some(a10), Some(a15)) = (at("babble-10s"), at("babble-15s")) {
-                let later = ["babble-20s", "babble-25s"]
-                    .iter()
-                    .filter_map(|v| at(v))
-                    .fold(a15, f64::min);
-                let plateau = a15 <= 2.0 * a10 && later >= a15 / 2.0;
-                out.push(format!(
-                    "babbling plateau, {set} on {movement}: 10 s {} °, 15 s {} °, best later {} ° (claim: flat from \
-                     10–15 s within 2×: {})",
-                    format_deg(a10),
-                    format_deg(a15),
-                    format_deg(later),
-                    if plateau { "holds" } else { "does NOT hold" }
-                ));
+    // Plateaus: the tension sets' error at the plateau's start is within 2× of its end, and nothing later is more
+    // than 2× better (SPEC §7.2: babbling 10–15 s, hidden units 9–15).
+    for (experiment, what, start, end, later) in [
+        (
+            Experiment::Babbling,
+            "babbling plateau",
+            ("babble-10s", "10 s"),
+            ("babble-15s", "15 s"),
+            &["babble-20s", "babble-25s"][..],
+        ),
+        (
+            Experiment::Hidden,
+            "hidden-unit plateau",
+            ("hidden-9", "9 units"),
+            ("hidden-15", "15 units"),
+            &["hidden-17", "hidden-19"][..],
+        ),
+    ] {
+        let of_exp: Vec<SummaryRow> = rows
+            .iter()
+            .filter(|r| r.experiment == experiment)
+            .cloned()
+            .collect();
+        for movement in movements(experiment) {
+            for set in ["all", "bio"] {
+                let at = |v: &str| find(&of_exp, v, set, &movement).map(|r| r.mae_deg.mean);
+                if let (Some(first), Some(last)) = (at(start.0), at(end.0)) {
+                    let best_later = later.iter().filter_map(|v| at(v)).fold(last, f64::min);
+                    let plateau = last <= 2.0 * first && best_later >= last / 2.0;
+                    out.push(format!(
+                        "{what}, {set} on {movement}: {} {} °, {} {} °, best later {} ° (claim: flat from {} to {} \
+                         within 2×: {})",
+                        start.1,
+                        format_deg(first),
+                        end.1,
+                        format_deg(last),
+                        format_deg(best_later),
+                        start.1,
+                        end.1,
+                        if plateau { "holds" } else { "does NOT hold" }
+                    ));
+                }
             }
         }
     }
@@ -604,6 +624,7 @@ pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue
 mod tests {
     use super::*;
     use crate::sweep::plan::{NetworkResult, PlanFingerprint};
+    use crate::sweep::summary::MeanSd;
 
     fn trial(value: SweepValue, networks: &[(&str, usize, &str)]) -> TrialResult {
         TrialResult {
@@ -638,6 +659,70 @@ mod tests {
             seconds: 10.0,
             version: "test".into(),
         }
+    }
+
+    fn row(experiment: Experiment, value: SweepValue, label: &str, set: &str, mae_deg: f64) -> SummaryRow {
+        let m = |mean| MeanSd { mean, sd: 0.0 };
+        SummaryRow {
+            experiment,
+            value,
+            value_label: label.into(),
+            set: set.into(),
+            movement: "angle_sin_stiff_sin".into(),
+            trials: 5,
+            mae_deg: m(mae_deg),
+            rmse_deg: m(mae_deg),
+            max_abs_deg: m(mae_deg),
+            epochs: m(100.0),
+            best_epoch: m(90.0),
+        }
+    }
+
+    #[test]
+    fn claims_check_the_gap_and_both_plateaus() {
+        let h = |units: usize, set: &str, mae| {
+            row(
+                Experiment::Hidden,
+                SweepValue::Hidden(units),
+                &format!("hidden-{units}"),
+                set,
+                mae,
+            )
+        };
+        let mut rows = vec![
+            h(9, "bio", 4e-4),
+            h(15, "bio", 3e-4),
+            h(19, "bio", 2e-4),
+            h(9, "all", 4e-4),
+            h(15, "all", 3e-4),
+            // 19 units are 3× better than 15: no plateau for this set.
+            h(19, "all", 1e-4),
+            h(15, "motor-pos-vel", 0.9),
+            h(15, "all-motor", 0.8),
+        ];
+        let checks = claims(&rows);
+        let find = |prefix: &str| {
+            checks
+                .iter()
+                .find(|c| c.starts_with(prefix))
+                .cloned()
+                .unwrap_or_default()
+        };
+        assert!(find("hidden hidden-15").contains("2667×") && find("hidden hidden-15").ends_with("holds)"));
+        assert!(
+            find("hidden-unit plateau, bio").ends_with(": holds)"),
+            "{checks:?}"
+        );
+        assert!(
+            find("hidden-unit plateau, all").ends_with("does NOT hold)"),
+            "{checks:?}"
+        );
+        // A motor-only set only 50× worse: the gap claim fails.
+        rows.push(h(15, "all-motor", 0.015));
+        rows.retain(|r| !(r.set == "all-motor" && r.mae_deg.mean == 0.8));
+        assert!(claims(&rows)
+            .iter()
+            .any(|c| c.starts_with("hidden hidden-15") && c.contains("does NOT hold")));
     }
 
     #[test]
