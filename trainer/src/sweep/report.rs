@@ -251,7 +251,66 @@ pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
             }
         }
     }
+    plant_claims(rows, &mut out);
     out
+}
+
+/// Exp 4 (SPEC §7.2): on every plant the tension sets stay far ahead of the motor-only ones, and their error rises
+/// with tendon stiffness (low → medium → high) at each motor damping. Errors are means over the movements.
+fn plant_claims(rows: &[SummaryRow], out: &mut Vec<String>) {
+    let plant: Vec<&SummaryRow> = rows
+        .iter()
+        .filter(|r| r.experiment == Experiment::Plant)
+        .collect();
+    let mean_over_movements = |label: &str, sets: &[&str]| -> Option<f64> {
+        let values: Vec<f64> = plant
+            .iter()
+            .filter(|r| r.value_label == label && sets.contains(&r.set.as_str()))
+            .map(|r| r.mae_deg.mean)
+            .collect();
+        (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+    };
+    let mut labels: Vec<&str> = Vec::new();
+    for r in &plant {
+        if !labels.contains(&r.value_label.as_str()) {
+            labels.push(&r.value_label);
+        }
+    }
+    for label in &labels {
+        if let (Some(tension), Some(motor)) = (
+            mean_over_movements(label, &["all", "bio"]),
+            mean_over_movements(label, &["motor-pos-vel", "all-motor"]),
+        ) {
+            let ratio = motor / tension;
+            out.push(format!(
+                "plant {label}: tension sets {} °, motor-only {} ° (means over sets and movements): {ratio:.0}× \
+                 (claim: tension sets far ahead on every plant, ≥ 10×: {})",
+                format_deg(tension),
+                format_deg(motor),
+                if ratio >= 10.0 { "holds" } else { "does NOT hold" }
+            ));
+        }
+    }
+    for damping in ["0.5x", "1x", "2x"] {
+        let errors: Vec<Option<f64>> = ["low", "medium", "high"]
+            .iter()
+            .map(|tendon| mean_over_movements(&format!("plant-{tendon}-{damping}"), &["all", "bio"]))
+            .collect();
+        if let [Some(low), Some(medium), Some(high)] = errors[..] {
+            out.push(format!(
+                "plant, damping {damping}: tension-set error low {} °, medium {} °, high {} ° tendon stiffness \
+                 (claim: rises with stiffness: {})",
+                format_deg(low),
+                format_deg(medium),
+                format_deg(high),
+                if low <= medium && medium <= high {
+                    "holds"
+                } else {
+                    "does NOT hold"
+                }
+            ));
+        }
+    }
 }
 
 fn paper_comparison(rows: &[SummaryRow]) -> String {
@@ -723,6 +782,43 @@ mod tests {
         assert!(claims(&rows)
             .iter()
             .any(|c| c.starts_with("hidden hidden-15") && c.contains("does NOT hold")));
+    }
+
+    #[test]
+    fn plant_claims_check_the_gap_per_plant_and_the_rise_with_stiffness() {
+        let p = |tendon: &str, damping: &str, set: &str, mae| {
+            // plant_claims goes by the label; the value is not looked at.
+            row(
+                Experiment::Plant,
+                SweepValue::VeryHighStiffness,
+                &format!("plant-{tendon}-{damping}"),
+                set,
+                mae,
+            )
+        };
+        let mut rows = Vec::new();
+        for (tendon, tension) in [("low", 1e-4), ("medium", 1e-3), ("high", 1e-2)] {
+            rows.push(p(tendon, "1x", "bio", tension));
+            rows.push(p(tendon, "1x", "motor-pos-vel", 0.9));
+        }
+        let checks = claims(&rows);
+        assert!(
+            checks
+                .iter()
+                .any(|c| c.starts_with("plant plant-high-1x") && c.contains(": 90×")),
+            "{checks:?}"
+        );
+        assert!(
+            checks
+                .iter()
+                .any(|c| c.starts_with("plant, damping 1x") && c.ends_with("holds)")),
+            "{checks:?}"
+        );
+        rows[2].mae_deg.mean = 1e-5;
+        let checks = claims(&rows);
+        assert!(checks
+            .iter()
+            .any(|c| c.starts_with("plant, damping 1x") && c.ends_with("does NOT hold)")));
     }
 
     #[test]
