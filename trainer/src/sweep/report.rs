@@ -124,6 +124,12 @@ fn gap(rows: &[SummaryRow], value: &str, movement: &str) -> Option<(f64, f64, f6
 /// The qualitative claims of SPEC §7.2, checked one by one on whatever the rows hold.
 pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
     let mut out = Vec::new();
+    let of_experiment = |experiment: Experiment| -> Vec<SummaryRow> {
+        rows.iter()
+            .filter(|r| r.experiment == experiment)
+            .cloned()
+            .collect()
+    };
     let movements = |experiment: Experiment| {
         let mut m: Vec<String> = Vec::new();
         for r in rows.iter().filter(|r| r.experiment == experiment) {
@@ -137,11 +143,7 @@ pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
         (Experiment::Babbling, "babble-15s"),
         (Experiment::Hidden, "hidden-15"),
     ] {
-        let of_exp: Vec<SummaryRow> = rows
-            .iter()
-            .filter(|r| r.experiment == experiment)
-            .cloned()
-            .collect();
+        let of_exp = of_experiment(experiment);
         for movement in movements(experiment) {
             if let Some((t, m, ratio)) = gap(&of_exp, value, &movement) {
                 let verdict = if ratio >= 100.0 { "holds" } else { "does NOT hold" };
@@ -173,11 +175,7 @@ pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
             &["hidden-17", "hidden-19"][..],
         ),
     ] {
-        let of_exp: Vec<SummaryRow> = rows
-            .iter()
-            .filter(|r| r.experiment == experiment)
-            .cloned()
-            .collect();
+        let of_exp = of_experiment(experiment);
         for movement in movements(experiment) {
             for set in ["all", "bio"] {
                 let at = |v: &str| find(&of_exp, v, set, &movement).map(|r| r.mae_deg.mean);
@@ -200,11 +198,7 @@ pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
             }
         }
     }
-    let stiff: Vec<SummaryRow> = rows
-        .iter()
-        .filter(|r| r.experiment == Experiment::HighStiffness)
-        .cloned()
-        .collect();
+    let stiff = of_experiment(Experiment::HighStiffness);
     for movement in movements(Experiment::HighStiffness) {
         if let Some((t, m, ratio)) = gap(&stiff, "very-high", &movement) {
             let verdict = if (3.0..=30.0).contains(&ratio) {
@@ -221,11 +215,7 @@ pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
             ));
         }
     }
-    let freq: Vec<SummaryRow> = rows
-        .iter()
-        .filter(|r| r.experiment == Experiment::Frequency)
-        .cloned()
-        .collect();
+    let freq = of_experiment(Experiment::Frequency);
     let mut values: Vec<(f64, String)> = Vec::new();
     for r in &freq {
         if !values.iter().any(|(_, l)| *l == r.value_label) {
