@@ -9,6 +9,17 @@ use trainer::sweep::run::{collect_trials, run_sweep, SweepRun};
 use trainer::sweep::summary::{summarise, summary_csv};
 use trainer::sweep::{Experiment, Shard, SweepPlan, SweepValue};
 
+/// Runs an `insideout` command to completion; its output, after asserting that it succeeded.
+fn insideout_ok(command: &mut std::process::Command) -> std::process::Output {
+    let output = command.output().unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
 fn tiny_plan() -> SweepPlan {
     SweepPlan {
         values: vec![SweepValue::BabblingSeconds(3.0), SweepValue::BabblingSeconds(4.0)],
@@ -164,15 +175,10 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
         .collect();
     assert!(!before.is_empty());
 
-    let rerun = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
-        .args(args)
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        rerun.status.success(),
-        "{}",
-        String::from_utf8_lossy(&rerun.stderr)
+    let rerun = insideout_ok(
+        std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+            .args(args)
+            .arg(&out),
     );
     let stderr = String::from_utf8_lossy(&rerun.stderr);
     let expected = format!(
@@ -200,16 +206,11 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
 
     let md = dir.path().join("results.md");
-    let report = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
-        .args(["report", "--results-md"])
-        .arg(&md)
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        report.status.success(),
-        "{}",
-        String::from_utf8_lossy(&report.stderr)
+    insideout_ok(
+        std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+            .args(["report", "--results-md"])
+            .arg(&md)
+            .arg(&out),
     );
     let text = std::fs::read_to_string(&md).unwrap();
     assert!(
