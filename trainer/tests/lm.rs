@@ -4,7 +4,10 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use trainer::data::TrainingData;
 use trainer::init::{initialise, Initialisation};
-use trainer::lm::{train, Damping, Engine, EpochRecord, LmConfig, LmMode, StopReason, TrainError, MU_FLOOR};
+use trainer::lm::{
+    train, Damping, Engine, EpochRecord, LmConfig, LmMode, StopReason, TrainError, BLOCK_ROWS, CHUNKS,
+    MU_FLOOR,
+};
 use trainer::network::Mlp;
 
 /// `n` samples of `inputs` signals drawn from U[lo, hi] per signal, one Vec per signal.
@@ -311,18 +314,23 @@ fn best_validation_weights_are_returned() {
     assert_trainlm_mu_sequence(&outcome.curve);
 }
 
-#[test]
-fn engine_gradient_and_jtj_match_finite_differences_and_dense_rows() {
-    let (_, x, t) = teacher_data(6, 3, 4, 700, 0.02);
-    let data = TrainingData::new(&x, &t, 4).unwrap();
-    let net = student(3, 4, 2);
+/// Accumulates with the engine and checks SSE, Jᵀe and the upper triangle of JᵀJ against dense rows summed
+/// naively; returns the engine, the data and the network for further checks.
+fn engine_matching_dense_rows(
+    inputs: usize,
+    hidden: usize,
+    n: usize,
+    seed: u64,
+) -> (Engine, TrainingData, Mlp) {
+    let (_, x, t) = teacher_data(seed, inputs, hidden.max(2), n, 0.02);
+    let data = TrainingData::new(&x, &t, seed + 1).unwrap();
+    let net = student(inputs, hidden, seed + 2);
     let p = net.param_count();
-    let mut engine = Engine::new(&data, 4, Some(2)).unwrap();
+    let mut engine = Engine::new(&data, hidden, Some(2)).unwrap();
     engine.trial_sse(&net.params);
     engine.accept_trial();
     let sse = engine.accumulate(&net.params);
     let s = data.target_half_range_rad();
-    // Dense reference: rows in rad, summed naively.
     let mut jtj = vec![0.0; p * p];
     let mut jte = vec![0.0; p];
     let mut sse_ref = 0.0;
@@ -338,25 +346,45 @@ fn engine_gradient_and_jtj_match_finite_differences_and_dense_rows() {
             }
         }
     }
-    let check = |engine: &Engine, sse: f64, method: &str| {
-        assert!((sse - sse_ref).abs() < 1e-10 * sse_ref, "{method}: SSE");
-        let upper = engine.jtj_upper();
-        for a in 0..p {
-            let g = engine.jte()[a];
+    let shape = format!("R = {inputs}, H = {hidden}, n = {n}");
+    assert!((sse - sse_ref).abs() < 1e-10 * sse_ref, "{shape}: SSE");
+    let upper = engine.jtj_upper();
+    for a in 0..p {
+        let g = engine.jte()[a];
+        assert!(
+            (g - jte[a]).abs() < 1e-9 * (1.0 + jte[a].abs()),
+            "{shape}: Jᵀe[{a}]"
+        );
+        for b in a..p {
+            let v = jtj[a * p + b];
             assert!(
-                (g - jte[a]).abs() < 1e-9 * (1.0 + jte[a].abs()),
-                "{method}: Jᵀe[{a}]"
+                (upper[(a, b)] - v).abs() < 1e-9 * (1.0 + v.abs()),
+                "{shape}: JᵀJ({a}, {b}) = {} but the dense sum is {v}",
+                upper[(a, b)]
             );
-            for b in a..p {
-                let v = jtj[a * p + b];
-                assert!(
-                    (upper[(a, b)] - v).abs() < 1e-9 * (1.0 + v.abs()),
-                    "{method}: JᵀJ({a}, {b})"
-                );
-            }
         }
-    };
-    check(&engine, sse, "accumulate");
+    }
+    (engine, data, net)
+}
+
+#[test]
+fn engine_jtj_matches_dense_rows_for_every_shape() {
+    // One input and one unit; the paper's 12-input 'all' set with H = 15 and chunks longer than one block.
+    for (inputs, hidden, n, seed) in [
+        (1, 1, 40, 11),
+        (2, 7, 300, 12),
+        (12, 15, 1_600, 13),
+        (6, 15, 1_600, 14),
+    ] {
+        assert!(n * 7 / 10 / CHUNKS > BLOCK_ROWS || n < 1_000);
+        engine_matching_dense_rows(inputs, hidden, n, seed);
+    }
+}
+
+#[test]
+fn engine_gradient_and_jtj_match_finite_differences_and_dense_rows() {
+    let (mut engine, _data, net) = engine_matching_dense_rows(3, 4, 700, 6);
+    let p = net.param_count();
     // d(SSE)/dw = −2·Jᵀe, by central differences.
     let step = 1e-6;
     for a in 0..p {
