@@ -90,6 +90,27 @@ fn interrupted_sweep_resumes_without_recomputing_or_losing_trials() {
 }
 
 #[test]
+fn sweep_runs_round_by_round_so_a_stop_leaves_every_value_with_equal_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = tiny_plan();
+    let first = run(&plan, dir.path(), Shard::WHOLE, Some(2));
+    assert_eq!(first.ran, 2);
+    let names: Vec<String> = find_trial_files(dir.path())
+        .unwrap()
+        .iter()
+        .map(|p| p.strip_prefix(dir.path()).unwrap().display().to_string())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "trials/babble-3s/trial-0000.json",
+            "trials/babble-4s/trial-0000.json"
+        ],
+        "trial 0 of every value before trial 1 of any"
+    );
+}
+
+#[test]
 fn two_shards_merge_into_the_same_table_as_one_run() {
     let whole = tempfile::tempdir().unwrap();
     let shard1 = tempfile::tempdir().unwrap();

@@ -4,6 +4,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 use std::time::Instant;
 
 use host_sim::{BabblingConfig, MotorDampingPreset, Movement, MovementConfig, PlantParams, TendonPreset};
@@ -290,20 +291,28 @@ pub fn run_sweep(
         movements.insert(key, m);
     }
 
+    // Round by round: trial 0 of every value, then trial 1, …, each worker taking the next task as it frees up.
+    // A stopped sweep then leaves every value with N or N + 1 trials, and no core idles at the end of a round.
+    pending.sort_by_key(|t| (t.trial, t.value_index));
+    let next = AtomicUsize::new(0);
     let finished = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
+    let results: Mutex<Vec<(usize, Result<PathBuf, String>)>> = Mutex::new(Vec::new());
+    let workers = run.jobs.max(1).min(pending.len().max(1));
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(run.jobs.max(1))
+        .num_threads(workers)
         .build()
         .map_err(|e| SweepError::InvalidPlan(format!("cannot start {} worker threads: {e}", run.jobs)))?;
-    let results: Vec<Result<PathBuf, String>> = pool.install(|| {
-        pending
-            .par_iter()
-            .with_max_len(1)
-            .filter_map(|task| {
+    pool.scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|_| loop {
                 if stop.load(Ordering::SeqCst) {
-                    return None;
+                    break;
                 }
+                let position = next.fetch_add(1, Ordering::SeqCst);
+                let Some(task) = pending.get(position) else {
+                    break;
+                };
                 let movements = &movements[&movement_key(&task.value)];
                 let result = run_trial(plan, task, &lm, movements)
                     .and_then(|trial| write_trial(&trial, task, &run.out_dir).map_err(|e| e.to_string()));
@@ -316,10 +325,20 @@ pub fn run_sweep(
                     trial: task.trial,
                     failed: result.is_err(),
                 });
-                Some(result.map_err(|e| format!("trial {} of {}: {e}", task.trial, task.value.label())))
-            })
-            .collect()
+                let result =
+                    result.map_err(|e| format!("trial {} of {}: {e}", task.trial, task.value.label()));
+                results
+                    .lock()
+                    .unwrap_or_else(|poisoned| poisoned.into_inner())
+                    .push((position, result));
+            });
+        }
     });
+    let mut results = results
+        .into_inner()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    results.sort_by_key(|(position, _)| *position);
+    let results = results.into_iter().map(|(_, result)| result);
     for result in results {
         match result {
             Ok(path) => {
