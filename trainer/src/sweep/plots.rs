@@ -194,9 +194,8 @@ pub fn plot_experiment(
         return Err(PlotError::NoData { path: png });
     }
     let size = (1100, 800);
-    render(&png, |temp, with_text| {
-        let root = BitMapBackend::new(temp, size).into_drawing_area();
-        draw_panels(&root, experiment, &rows, with_text)
+    crate::plots::render_png_sized(&png, size, |root, with_text| {
+        draw_panels(root, experiment, &rows, with_text)
     })?;
     let svg = dir.join(format!("{experiment}_mae.svg"));
     render(&svg, |temp, with_text| {
