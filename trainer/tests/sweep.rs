@@ -3,8 +3,9 @@
 use std::path::Path;
 
 use estimator::SensorySet;
+use trainer::sweep::cli::parse_duration;
 use trainer::sweep::plan::find_trial_files;
-use trainer::sweep::report::write_report;
+use trainer::sweep::report::{write_report, write_run_record};
 use trainer::sweep::run::{collect_trials, run_sweep, SweepRun};
 use trainer::sweep::summary::{summarise, summary_csv};
 use trainer::sweep::{Experiment, Shard, SweepPlan, SweepValue};
@@ -42,6 +43,7 @@ fn run(
         shard,
         jobs: 1,
         stop_after,
+        time_limit: None,
     };
     run_sweep(&run, &|_| {}).expect("sweep runs")
 }
@@ -81,6 +83,7 @@ fn interrupted_sweep_resumes_without_recomputing_or_losing_trials() {
             shard: Shard::WHOLE,
             jobs: 1,
             stop_after: None,
+            time_limit: None,
         },
         &|_| {},
     )
@@ -108,6 +111,65 @@ fn sweep_runs_round_by_round_so_a_stop_leaves_every_value_with_equal_trials() {
         ],
         "trial 0 of every value before trial 1 of any"
     );
+}
+
+#[test]
+fn time_limit_stops_starting_trials_and_the_record_and_report_say_how_many_are_left() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = tiny_plan();
+    let timed = SweepRun {
+        plan: plan.clone(),
+        out_dir: dir.path().to_path_buf(),
+        shard: Shard::WHOLE,
+        jobs: 1,
+        stop_after: None,
+        time_limit: Some(std::time::Duration::ZERO),
+    };
+    let stopped = run_sweep(&timed, &|_| {}).unwrap();
+    assert_eq!((stopped.ran, stopped.not_started), (0, 4));
+    assert!(find_trial_files(dir.path()).unwrap().is_empty());
+    write_run_record(
+        dir.path(),
+        "insideout sweep …".into(),
+        &plan,
+        Shard::WHOLE,
+        1,
+        &stopped,
+    )
+    .unwrap();
+
+    let generous = SweepRun {
+        time_limit: Some(std::time::Duration::from_secs(3600)),
+        ..timed
+    };
+    let rest = run_sweep(&generous, &|_| {}).unwrap();
+    assert_eq!((rest.ran, rest.not_started), (4, 0));
+
+    let report = tempfile::tempdir().unwrap();
+    let md = report.path().join("results.md");
+    write_report(&[dir.path()], report.path(), Some(&md), None).unwrap();
+    let text = std::fs::read_to_string(&md).unwrap();
+    assert!(
+        text.contains("0 trials run, 0 skipped, 0 failed, 4 left by the time limit"),
+        "{text}"
+    );
+}
+
+#[test]
+fn durations_parse_with_units_and_bad_ones_are_named() {
+    for (text, seconds) in [
+        ("90m", 5_400),
+        ("2h30m", 9_000),
+        ("45s", 45),
+        ("1h", 3_600),
+        ("1m30s", 90),
+    ] {
+        assert_eq!(parse_duration(text).unwrap().as_secs(), seconds, "{text}");
+    }
+    for text in ["", "10", "5x", "m", "0s", "1.5h", "-3m"] {
+        let err = parse_duration(text).unwrap_err();
+        assert!(err.contains(&format!("{text:?}")), "{err}");
+    }
 }
 
 #[test]

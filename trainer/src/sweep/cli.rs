@@ -50,6 +50,40 @@ pub struct SweepArgs {
     /// Output directory (default: out/sweep-<experiment>). Rerunning into it skips the finished trials.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Start no new trial after this much wall time (e.g. 90m, 2h30m, 3600s); the trials in flight finish, the
+    /// run record is written, and rerunning the same command continues. For batch jobs with a time limit.
+    #[arg(long, value_parser = parse_duration)]
+    pub time_limit: Option<std::time::Duration>,
+}
+
+/// Parses a wall time such as `90m`, `2h30m`, `45s` or `1h` (units h, m, s; whole numbers).
+pub fn parse_duration(text: &str) -> Result<std::time::Duration, String> {
+    let bad =
+        || format!("invalid duration {text:?}: use whole numbers with units h, m, s, e.g. 90m or 2h30m");
+    let mut seconds: u64 = 0;
+    let mut number = String::new();
+    for c in text.trim().chars() {
+        if c.is_ascii_digit() {
+            number.push(c);
+            continue;
+        }
+        let unit = match c {
+            'h' => 3600,
+            'm' => 60,
+            's' => 1,
+            _ => return Err(bad()),
+        };
+        let value: u64 = number.parse().map_err(|_| bad())?;
+        seconds = value
+            .checked_mul(unit)
+            .and_then(|v| seconds.checked_add(v))
+            .ok_or_else(bad)?;
+        number.clear();
+    }
+    if !number.is_empty() || seconds == 0 {
+        return Err(bad());
+    }
+    Ok(std::time::Duration::from_secs(seconds))
 }
 
 fn parse_experiment(text: &str) -> Result<Experiment, String> {
@@ -112,6 +146,7 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
         shard: args.shard,
         jobs,
         stop_after: None,
+        time_limit: args.time_limit,
     };
     let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
@@ -161,6 +196,12 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
             outcome.failed.len(),
             outcome.seconds,
             run.out_dir.join("trials").display()
+        );
+    }
+    if outcome.not_started > 0 && !quiet {
+        eprintln!(
+            "sweep {}: time limit reached; {} trials not started: rerun the same command to run them",
+            plan.experiment, outcome.not_started
         );
     }
     if !outcome.failed.is_empty() {

@@ -31,6 +31,9 @@ pub struct RunRecord {
     pub ran: usize,
     /// Trials failed.
     pub failed: usize,
+    /// Trials left for a rerun because the run stopped early (`--time-limit`); 0 in records from before it.
+    #[serde(default)]
+    pub not_started: usize,
     /// Wall time (s).
     pub seconds: f64,
 }
@@ -52,6 +55,7 @@ pub fn write_run_record(
         skipped: outcome.skipped,
         ran: outcome.ran,
         failed: outcome.failed.len(),
+        not_started: outcome.not_started,
         seconds: outcome.seconds,
     };
     let runs = dir.join("runs");
@@ -510,9 +514,14 @@ fn results_markdown(
         out.push_str("(no run records found)\n");
     }
     for r in runs {
+        let left = if r.not_started > 0 {
+            format!(", {} left by the time limit", r.not_started)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             out,
-            "- `{}` — shard {}, {} jobs: {} trials run, {} skipped, {} failed, {:.0} s wall",
+            "- `{}` — shard {}, {} jobs: {} trials run, {} skipped, {} failed{left}, {:.0} s wall",
             r.command, r.shard, r.jobs, r.ran, r.skipped, r.failed, r.seconds
         );
     }

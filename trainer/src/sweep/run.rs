@@ -31,6 +31,9 @@ pub struct SweepRun {
     pub jobs: usize,
     /// Stop starting new trials after this many have finished (None: run all). For tests of interruption.
     pub stop_after: Option<usize>,
+    /// Stop starting new trials once this much wall time has passed; the trials in flight still finish and are
+    /// written (None: no limit). For batch jobs with a wall-time limit: the rest runs on a rerun.
+    pub time_limit: Option<std::time::Duration>,
 }
 
 /// What a sweep run did.
@@ -46,6 +49,8 @@ pub struct SweepOutcome {
     pub written: Vec<PathBuf>,
     /// Trials that failed (each with its error); their files were not written.
     pub failed: Vec<String>,
+    /// Pending trials not started because the run stopped early (time limit or `stop_after`).
+    pub not_started: usize,
     /// Wall time (s).
     pub seconds: f64,
 }
@@ -306,6 +311,9 @@ pub fn run_sweep(
     pool.scope(|scope| {
         for _ in 0..workers {
             scope.spawn(|_| loop {
+                if run.time_limit.is_some_and(|limit| started.elapsed() >= limit) {
+                    stop.store(true, Ordering::SeqCst);
+                }
                 if stop.load(Ordering::SeqCst) {
                     break;
                 }
@@ -338,6 +346,7 @@ pub fn run_sweep(
         .into_inner()
         .unwrap_or_else(|poisoned| poisoned.into_inner());
     results.sort_by_key(|(position, _)| *position);
+    outcome.not_started = pending.len() - results.len();
     let results = results.into_iter().map(|(_, result)| result);
     for result in results {
         match result {
