@@ -5,7 +5,7 @@ use std::path::Path;
 use estimator::SensorySet;
 use trainer::sweep::cli::parse_duration;
 use trainer::sweep::plan::find_trial_files;
-use trainer::sweep::report::{write_report, write_run_record};
+use trainer::sweep::report::{write_report, write_run_record, RunRecord};
 use trainer::sweep::run::{collect_trials, run_sweep, SweepRun};
 use trainer::sweep::summary::{summarise, summary_csv};
 use trainer::sweep::{Experiment, Shard, SweepPlan, SweepValue};
@@ -44,6 +44,7 @@ fn run(
         jobs: 1,
         stop_after,
         time_limit: None,
+        cancel: None,
     };
     run_sweep(&run, &|_| {}).expect("sweep runs")
 }
@@ -84,6 +85,7 @@ fn interrupted_sweep_resumes_without_recomputing_or_losing_trials() {
             jobs: 1,
             stop_after: None,
             time_limit: None,
+            cancel: None,
         },
         &|_| {},
     )
@@ -124,6 +126,7 @@ fn time_limit_stops_starting_trials_and_the_record_and_report_say_how_many_are_l
         jobs: 1,
         stop_after: None,
         time_limit: Some(std::time::Duration::ZERO),
+        cancel: None,
     };
     let stopped = run_sweep(&timed, &|_| {}).unwrap();
     assert_eq!((stopped.ran, stopped.not_started), (0, 4));
@@ -245,8 +248,8 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
         .spawn()
         .unwrap();
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    while find_trial_files(&out).map_or(0, |f| f.len()) == 0 {
-        assert!(std::time::Instant::now() < deadline, "no trial finished in 120 s");
+    while run_records(&out).iter().all(|r| r.ran == 0) {
+        assert!(std::time::Instant::now() < deadline, "no trial recorded in 120 s");
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
     child.kill().unwrap();
@@ -257,6 +260,14 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
         .map(|p| (p.clone(), std::fs::read(p).unwrap()))
         .collect();
     assert!(!before.is_empty());
+    let killed = run_records(&out);
+    assert_eq!(killed.len(), 1, "one record for the killed run");
+    assert!(killed[0].in_progress, "the killed run's record says so");
+    assert!(
+        (1..=before.len()).contains(&killed[0].ran) && killed[0].seconds > 0.0,
+        "the record counts the finished trials: {:?}",
+        killed[0]
+    );
 
     let rerun = insideout_ok(
         std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
@@ -301,6 +312,10 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
         "the command is recorded: {text}"
     );
     assert!(text.contains("| babble-4s | motor-pos-vel | 2 |"), "{text}");
+    assert!(
+        text.contains("s wall by its last finished trial: killed, or still running"),
+        "the killed run is listed as such: {text}"
+    );
 
     let bad = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
         .args(["sweep", "hidden", "--shard", "3/2"])
@@ -312,6 +327,77 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
         "{}",
         String::from_utf8_lossy(&bad.stderr)
     );
+}
+
+#[cfg(unix)]
+#[test]
+fn interrupted_sweep_command_finishes_the_trial_in_flight_and_records_what_is_left() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+        .args([
+            "sweep", "babbling", "--values", "3,4", "--trials", "2", "--epochs", "60", "--sets", "bio",
+            "--jobs", "1", "--seed", "6", "--out",
+        ])
+        .arg(&out)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while run_records(&out).iter().all(|r| r.ran == 0) {
+        assert!(std::time::Instant::now() < deadline, "no trial recorded in 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let signalled = std::process::Command::new("sh")
+        .args(["-c", &format!("kill -INT {}", child.id())])
+        .status()
+        .unwrap();
+    assert!(signalled.success());
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success(),
+        "an interrupted sweep is not a success: {stderr}"
+    );
+    assert!(
+        stderr.contains("trials not started; rerun the same command"),
+        "{stderr}"
+    );
+
+    let records = run_records(&out);
+    assert_eq!(records.len(), 1);
+    let record = &records[0];
+    assert!(record.interrupted && !record.in_progress, "{record:?}");
+    let files = find_trial_files(&out).unwrap().len();
+    assert_eq!(record.ran, files, "the trial in flight finished and was written");
+    assert!(
+        record.ran >= 2 && record.not_started >= 1,
+        "the trial in flight at the interrupt finished; the rest were left: {record:?}"
+    );
+    assert_eq!(record.ran + record.not_started, 4);
+
+    let report = tempfile::tempdir().unwrap();
+    let md = report.path().join("results.md");
+    write_report(&[out.as_path()], report.path(), Some(&md), None).unwrap();
+    let text = std::fs::read_to_string(&md).unwrap();
+    assert!(
+        text.contains(&format!("{} left by an interrupt", record.not_started)),
+        "{text}"
+    );
+}
+
+fn run_records(dir: &Path) -> Vec<RunRecord> {
+    let Ok(entries) = std::fs::read_dir(dir.join("runs")) else {
+        return Vec::new();
+    };
+    entries
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| !trainer::output::is_temporary_file_name(&n.to_string_lossy()))
+        })
+        .filter_map(|p| serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok())
+        .collect()
 }
 
 fn walk(dir: &Path) -> Vec<std::path::PathBuf> {

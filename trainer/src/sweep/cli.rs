@@ -2,13 +2,15 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
 
 use estimator::SensorySet;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::plan::{Experiment, Shard, SweepError, SweepPlan};
-use super::report::{parse_values, write_report, write_run_record};
-use super::run::{run_sweep, SweepProgress, SweepRun};
+use super::report::{parse_values, write_report, RunRecord, RunRecordFile};
+use super::run::{run_sweep, SweepOutcome, SweepProgress, SweepRun};
 
 /// `insideout sweep <experiment>`.
 #[derive(Debug, Clone, clap::Args)]
@@ -132,8 +134,30 @@ impl SweepArgs {
     }
 }
 
+/// Makes the first interrupt (Ctrl-C, SIGTERM, SIGHUP) set `cancel`, so no new trial starts and the run record is
+/// written; a second one exits at once (the trials in flight are lost, every finished one is kept).
+fn stop_on_interrupt(cancel: &Arc<AtomicBool>) {
+    let cancel = Arc::clone(cancel);
+    let interrupts = AtomicUsize::new(0);
+    let installed = ctrlc::set_handler(move || {
+        if interrupts.fetch_add(1, Ordering::SeqCst) == 0 {
+            cancel.store(true, Ordering::SeqCst);
+            eprintln!(
+                "\ninterrupted: no new trial starts; the trials in flight finish and are written \
+                 (interrupt again to abandon them)"
+            );
+        } else {
+            eprintln!("\nabandoned the trials in flight; every finished trial is kept");
+            std::process::exit(130);
+        }
+    });
+    if let Err(e) = installed {
+        eprintln!("warning: cannot catch interrupts ({e}); an interrupt loses the trials in flight");
+    }
+}
+
 /// Runs `insideout sweep`; prints progress (unless `quiet`) and a closing line. Failed trials make it an error
-/// after all others have run.
+/// after all others have run, and so does an interrupt, after the trials in flight have finished.
 pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
     let plan = args.plan()?;
     let jobs = args
@@ -147,6 +171,31 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
         jobs,
         stop_after: None,
         time_limit: args.time_limit,
+        cancel: Some(Arc::new(AtomicBool::new(false))),
+    };
+    if let Some(cancel) = &run.cancel {
+        stop_on_interrupt(cancel);
+    }
+    // Recorded as `insideout …` whatever the binary's path, so the results file shows a command a user can type.
+    let command = std::iter::once("insideout".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let record_file = RunRecordFile::create(&run.out_dir, args.shard)?;
+    let so_far = Mutex::new(SweepOutcome::default());
+    let warned = AtomicBool::new(false);
+    let record_so_far = |update: &dyn Fn(&mut SweepOutcome)| {
+        let mut outcome = so_far.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        update(&mut outcome);
+        let record = RunRecord {
+            in_progress: true,
+            ..RunRecord::new(command.clone(), &plan, args.shard, jobs, &outcome)
+        };
+        if let Err(e) = record_file.write(&record) {
+            if !warned.swap(true, Ordering::SeqCst) {
+                eprintln!("warning: cannot update the run record: {e}");
+            }
+        }
     };
     let bar = if quiet || !std::io::stderr().is_terminal() {
         ProgressBar::hidden()
@@ -163,6 +212,7 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
     bar.set_prefix(format!("sweep {}", plan.experiment));
     let progress = |event: &SweepProgress| match event {
         SweepProgress::Start { pending, skipped } => {
+            record_so_far(&|o| o.skipped = *skipped);
             bar.set_length(*pending as u64);
             if !quiet {
                 eprintln!(
@@ -171,7 +221,20 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
                 );
             }
         }
-        SweepProgress::TrialDone { value, trial, failed } => {
+        SweepProgress::TrialDone {
+            value,
+            trial,
+            failed,
+            elapsed_s,
+        } => {
+            record_so_far(&|o| {
+                if *failed {
+                    o.failed.push(format!("trial {trial} of {value}"));
+                } else {
+                    o.ran += 1;
+                }
+                o.seconds = *elapsed_s;
+            });
             bar.inc(1);
             bar.set_message(format!(
                 "last: {value} #{trial}{}",
@@ -181,12 +244,7 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
     };
     let outcome = run_sweep(&run, &progress)?;
     bar.finish_and_clear();
-    // Recorded as `insideout …` whatever the binary's path, so the results file shows a command a user can type.
-    let command = std::iter::once("insideout".to_string())
-        .chain(std::env::args().skip(1))
-        .collect::<Vec<_>>()
-        .join(" ");
-    write_run_record(&run.out_dir, command, &plan, args.shard, jobs, &outcome)?;
+    record_file.write(&RunRecord::new(command, &plan, args.shard, jobs, &outcome))?;
     if !quiet {
         eprintln!(
             "sweep {}: {} trials run, {} skipped, {} failed in {:.1} s; results in {}",
@@ -197,6 +255,11 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
             outcome.seconds,
             run.out_dir.join("trials").display()
         );
+    }
+    if outcome.cancelled {
+        return Err(SweepError::Interrupted {
+            not_started: outcome.not_started,
+        });
     }
     if outcome.not_started > 0 && !quiet {
         eprintln!(

@@ -436,6 +436,11 @@ pub enum SweepError {
         /// What went wrong.
         detail: String,
     },
+    /// An interrupt stopped the sweep after its trials in flight had finished.
+    Interrupted {
+        /// Trials left for a rerun.
+        not_started: usize,
+    },
 }
 
 impl fmt::Display for SweepError {
@@ -461,6 +466,10 @@ impl fmt::Display for SweepError {
             SweepError::Trial { value, trial, detail } => {
                 write!(f, "trial {trial} of {value} failed: {detail}")
             }
+            SweepError::Interrupted { not_started } => write!(
+                f,
+                "interrupted: {not_started} trials not started; rerun the same command to run them"
+            ),
         }
     }
 }

@@ -34,11 +34,76 @@ pub struct RunRecord {
     /// Trials left for a rerun because the run stopped early (`--time-limit`); 0 in records from before it.
     #[serde(default)]
     pub not_started: usize,
+    /// Whether an interrupt (Ctrl-C, SIGTERM) stopped the run early; false in records from before it.
+    #[serde(default)]
+    pub interrupted: bool,
+    /// Whether the run had not returned when this record was written: a run killed outright leaves it true, with
+    /// the counts and wall time as of its last finished trial.
+    #[serde(default)]
+    pub in_progress: bool,
     /// Wall time (s).
     pub seconds: f64,
 }
 
-/// Writes the record of a sweep invocation under `dir/runs/`.
+impl RunRecord {
+    /// The record of a run so far (or, once it has returned, of the whole run).
+    pub fn new(command: String, plan: &SweepPlan, shard: Shard, jobs: usize, outcome: &SweepOutcome) -> Self {
+        RunRecord {
+            command,
+            plan: plan.clone(),
+            shard,
+            jobs,
+            skipped: outcome.skipped,
+            ran: outcome.ran,
+            failed: outcome.failed.len(),
+            not_started: outcome.not_started,
+            interrupted: outcome.cancelled,
+            in_progress: false,
+            seconds: outcome.seconds,
+        }
+    }
+}
+
+/// The file under `<dir>/runs/` that holds one invocation's [`RunRecord`]. It is rewritten (atomically) as the run
+/// goes, so a run killed outright still leaves its command and wall time up to its last finished trial.
+#[derive(Debug, Clone)]
+pub struct RunRecordFile {
+    path: PathBuf,
+}
+
+impl RunRecordFile {
+    /// Creates `dir/runs/` and names this invocation's file after the current time and the shard.
+    pub fn create(dir: &Path, shard: Shard) -> Result<Self, SweepError> {
+        let runs = dir.join("runs");
+        prepare_output_dir(&runs).map_err(SweepError::Output)?;
+        let stamp = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_millis())
+            .unwrap_or(0);
+        Ok(RunRecordFile {
+            path: runs.join(format!(
+                "run-{stamp}-shard-{}-of-{}.json",
+                shard.index, shard.count
+            )),
+        })
+    }
+
+    /// The file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Writes `record`, replacing the previous version whole.
+    pub fn write(&self, record: &RunRecord) -> Result<(), SweepError> {
+        let json = serde_json::to_vec_pretty(record).map_err(|e| SweepError::BadResultFile {
+            path: self.path.clone(),
+            detail: e.to_string(),
+        })?;
+        write_atomic(&self.path, &json).map_err(SweepError::Output)
+    }
+}
+
+/// Writes the record of a finished sweep invocation under `dir/runs/`.
 pub fn write_run_record(
     dir: &Path,
     command: String,
@@ -47,40 +112,22 @@ pub fn write_run_record(
     jobs: usize,
     outcome: &SweepOutcome,
 ) -> Result<PathBuf, SweepError> {
-    let record = RunRecord {
-        command,
-        plan: plan.clone(),
-        shard,
-        jobs,
-        skipped: outcome.skipped,
-        ran: outcome.ran,
-        failed: outcome.failed.len(),
-        not_started: outcome.not_started,
-        seconds: outcome.seconds,
-    };
-    let runs = dir.join("runs");
-    prepare_output_dir(&runs).map_err(SweepError::Output)?;
-    let stamp = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_millis())
-        .unwrap_or(0);
-    let path = runs.join(format!(
-        "run-{stamp}-shard-{}-of-{}.json",
-        shard.index, shard.count
-    ));
-    let json = serde_json::to_vec_pretty(&record).map_err(|e| SweepError::BadResultFile {
-        path: path.clone(),
-        detail: e.to_string(),
-    })?;
-    write_atomic(&path, &json).map_err(SweepError::Output)?;
-    Ok(path)
+    let file = RunRecordFile::create(dir, shard)?;
+    file.write(&RunRecord::new(command, plan, shard, jobs, outcome))?;
+    Ok(file.path)
 }
 
 fn read_run_records(dir: &Path) -> Vec<RunRecord> {
     let Ok(entries) = std::fs::read_dir(dir.join("runs")) else {
         return Vec::new();
     };
-    let mut paths: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    let mut paths: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name()
+                .is_some_and(|n| !crate::output::is_temporary_file_name(&n.to_string_lossy()))
+        })
+        .collect();
     paths.sort();
     paths
         .into_iter()
@@ -514,14 +561,19 @@ fn results_markdown(
         out.push_str("(no run records found)\n");
     }
     for r in runs {
-        let left = if r.not_started > 0 {
-            format!(", {} left by the time limit", r.not_started)
+        let left = match (r.not_started, r.interrupted) {
+            (0, _) => String::new(),
+            (n, true) => format!(", {n} left by an interrupt"),
+            (n, false) => format!(", {n} left by the time limit"),
+        };
+        let killed = if r.in_progress {
+            " by its last finished trial: killed, or still running"
         } else {
-            String::new()
+            ""
         };
         let _ = writeln!(
             out,
-            "- `{}` — shard {}, {} jobs: {} trials run, {} skipped, {} failed{left}, {:.0} s wall",
+            "- `{}` — shard {}, {} jobs: {} trials run, {} skipped, {} failed{left}, {:.0} s wall{killed}",
             r.command, r.shard, r.jobs, r.ran, r.skipped, r.failed, r.seconds
         );
     }

@@ -34,6 +34,9 @@ pub struct SweepRun {
     /// Stop starting new trials once this much wall time has passed; the trials in flight still finish and are
     /// written (None: no limit). For batch jobs with a wall-time limit: the rest runs on a rerun.
     pub time_limit: Option<std::time::Duration>,
+    /// Set from outside (e.g. by a Ctrl-C handler) to start no new trial; the trials in flight still finish and
+    /// are written (None: no such flag).
+    pub cancel: Option<std::sync::Arc<AtomicBool>>,
 }
 
 /// What a sweep run did.
@@ -49,8 +52,10 @@ pub struct SweepOutcome {
     pub written: Vec<PathBuf>,
     /// Trials that failed (each with its error); their files were not written.
     pub failed: Vec<String>,
-    /// Pending trials not started because the run stopped early (time limit or `stop_after`).
+    /// Pending trials not started because the run stopped early (time limit, cancel flag or `stop_after`).
     pub not_started: usize,
+    /// Whether the cancel flag stopped the run (rather than the time limit or `stop_after`).
+    pub cancelled: bool,
     /// Wall time (s).
     pub seconds: f64,
 }
@@ -73,6 +78,8 @@ pub enum SweepProgress {
         trial: usize,
         /// Whether it failed.
         failed: bool,
+        /// Wall time since the run started (s).
+        elapsed_s: f64,
     },
 }
 
@@ -302,6 +309,7 @@ pub fn run_sweep(
     let next = AtomicUsize::new(0);
     let finished = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
+    let cancelled = AtomicBool::new(false);
     let results: Mutex<Vec<(usize, Result<PathBuf, String>)>> = Mutex::new(Vec::new());
     let workers = run.jobs.max(1).min(pending.len().max(1));
     let pool = rayon::ThreadPoolBuilder::new()
@@ -312,6 +320,10 @@ pub fn run_sweep(
         for _ in 0..workers {
             scope.spawn(|_| loop {
                 if run.time_limit.is_some_and(|limit| started.elapsed() >= limit) {
+                    stop.store(true, Ordering::SeqCst);
+                }
+                if run.cancel.as_ref().is_some_and(|c| c.load(Ordering::SeqCst)) {
+                    cancelled.store(true, Ordering::SeqCst);
                     stop.store(true, Ordering::SeqCst);
                 }
                 if stop.load(Ordering::SeqCst) {
@@ -332,6 +344,7 @@ pub fn run_sweep(
                     value: task.value.label(),
                     trial: task.trial,
                     failed: result.is_err(),
+                    elapsed_s: started.elapsed().as_secs_f64(),
                 });
                 let result =
                     result.map_err(|e| format!("trial {} of {}: {e}", task.trial, task.value.label()));
@@ -347,6 +360,7 @@ pub fn run_sweep(
         .unwrap_or_else(|poisoned| poisoned.into_inner());
     results.sort_by_key(|(position, _)| *position);
     outcome.not_started = pending.len() - results.len();
+    outcome.cancelled = outcome.not_started > 0 && cancelled.load(Ordering::SeqCst);
     let results = results.into_iter().map(|(_, result)| result);
     for result in results {
         match result {
