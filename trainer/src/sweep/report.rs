@@ -229,23 +229,41 @@ pub fn claims(rows: &[SummaryRow]) -> Vec<String> {
         let of_exp = of_experiment(experiment);
         for movement in movements(experiment) {
             for set in ["all", "bio"] {
-                let at = |v: &str| find(&of_exp, v, set, &movement).map(|r| r.mae_deg.mean);
-                if let (Some(first), Some(last)) = (at(start.0), at(end.0)) {
+                // (start, end, best later) of one statistic, and whether they make a plateau.
+                let plateau_of = |stat: &dyn Fn(&SummaryRow) -> f64| {
+                    let at = |v: &str| find(&of_exp, v, set, &movement).map(stat);
+                    let (first, last) = (at(start.0)?, at(end.0)?);
                     let best_later = later.iter().filter_map(|v| at(v)).fold(last, f64::min);
-                    let plateau = last <= 2.0 * first && best_later >= last / 2.0;
-                    out.push(format!(
-                        "{what}, {set} on {movement}: {} {} °, {} {} °, best later {} ° (claim: flat from {} to {} \
-                         within 2×: {})",
+                    let holds = last <= 2.0 * first && best_later >= last / 2.0;
+                    Some((first, last, best_later, holds))
+                };
+                let Some((first, last, best_later, holds)) = plateau_of(&|r| r.mae_deg.mean) else {
+                    continue;
+                };
+                let verdict = match plateau_of(&|r| r.mae_median_deg) {
+                    Some((m_first, m_last, m_later, m_holds)) if m_holds != holds => format!(
+                        "{} on the means; {} on the medians ({} {} °, {} {} °, best later {} °): outlier trials",
+                        if holds { "holds" } else { "does NOT hold" },
+                        if m_holds { "holds" } else { "does NOT hold" },
                         start.1,
-                        format_deg(first),
+                        format_deg(m_first),
                         end.1,
-                        format_deg(last),
-                        format_deg(best_later),
-                        start.1,
-                        end.1,
-                        if plateau { "holds" } else { "does NOT hold" }
-                    ));
-                }
+                        format_deg(m_last),
+                        format_deg(m_later)
+                    ),
+                    _ => (if holds { "holds" } else { "does NOT hold" }).to_string(),
+                };
+                out.push(format!(
+                    "{what}, {set} on {movement}: {} {} °, {} {} °, best later {} ° (claim: flat from {} to {} \
+                     within 2×: {verdict})",
+                    start.1,
+                    format_deg(first),
+                    end.1,
+                    format_deg(last),
+                    format_deg(best_later),
+                    start.1,
+                    end.1,
+                ));
             }
         }
     }
@@ -772,6 +790,17 @@ mod tests {
     }
 
     fn row(experiment: Experiment, value: SweepValue, label: &str, set: &str, mae_deg: f64) -> SummaryRow {
+        row_with_median(experiment, value, label, set, mae_deg, mae_deg)
+    }
+
+    fn row_with_median(
+        experiment: Experiment,
+        value: SweepValue,
+        label: &str,
+        set: &str,
+        mae_deg: f64,
+        mae_median_deg: f64,
+    ) -> SummaryRow {
         let m = |mean| MeanSd { mean, sd: 0.0 };
         SummaryRow {
             experiment,
@@ -781,6 +810,7 @@ mod tests {
             movement: "angle_sin_stiff_sin".into(),
             trials: 5,
             mae_deg: m(mae_deg),
+            mae_median_deg,
             rmse_deg: m(mae_deg),
             max_abs_deg: m(mae_deg),
             epochs: m(100.0),
@@ -826,6 +856,32 @@ mod tests {
         assert!(
             find("hidden-unit plateau, all").ends_with("does NOT hold)"),
             "{checks:?}"
+        );
+        // One outlier trial drags the 15-unit bio mean 3× above 9 units; its median still plateaus.
+        let mut outlier = rows.clone();
+        outlier.retain(|r| !(r.set == "bio" && r.value_label == "hidden-15"));
+        outlier.push(row_with_median(
+            Experiment::Hidden,
+            SweepValue::Hidden(15),
+            "hidden-15",
+            "bio",
+            1.2e-3,
+            3e-4,
+        ));
+        let checks = claims(&outlier);
+        let bio = checks
+            .iter()
+            .find(|c| c.starts_with("hidden-unit plateau, bio"))
+            .unwrap();
+        assert!(
+            bio.contains(
+                "does NOT hold on the means; holds on the medians (9 units 4.00e-4 °, 15 units 3.00e-4 °"
+            ),
+            "{bio}"
+        );
+        assert!(
+            find("hidden-unit plateau, all").ends_with("does NOT hold)"),
+            "medians shown only where they differ"
         );
         // A motor-only set only 50× worse: the gap claim fails.
         rows.push(h(15, "all-motor", 0.015));

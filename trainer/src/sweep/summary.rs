@@ -27,6 +27,17 @@ impl MeanSd {
     }
 }
 
+/// The median of `values` (the mean of the middle two for an even count; NaN for an empty list).
+pub fn median(values: &[f64]) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    match sorted.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => sorted[n / 2],
+        n => 0.5 * (sorted[n / 2 - 1] + sorted[n / 2]),
+    }
+}
+
 /// One row of the summary: one experiment value × sensory set × movement.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SummaryRow {
@@ -44,6 +55,8 @@ pub struct SummaryRow {
     pub trials: usize,
     /// MAE (degrees).
     pub mae_deg: MeanSd,
+    /// Median MAE over trials (degrees): robust to the odd network that stopped early.
+    pub mae_median_deg: f64,
     /// RMSE (degrees).
     pub rmse_deg: MeanSd,
     /// Max |error| (degrees).
@@ -109,6 +122,7 @@ pub fn summarise(trials: &[TrialResult]) -> Vec<SummaryRow> {
                 movement,
                 trials: metrics.len(),
                 mae_deg: column(0),
+                mae_median_deg: median(&metrics.iter().map(|m| m[0]).collect::<Vec<_>>()),
                 rmse_deg: column(1),
                 max_abs_deg: column(2),
                 epochs: column(3),
@@ -272,6 +286,13 @@ pub fn trials_csv(trials: &[TrialResult]) -> String {
 mod tests {
     use super::super::plan::{MovementScore, NetworkResult, SweepPlan};
     use super::*;
+
+    #[test]
+    fn median_takes_the_middle_or_the_mean_of_the_middle_two() {
+        assert_eq!(median(&[3.0, 1.0, 100.0]), 3.0);
+        assert_eq!(median(&[4.0, 1.0, 2.0, 100.0]), 3.0);
+        assert!(median(&[]).is_nan());
+    }
 
     fn trial(value: SweepValue, trial: usize, mae: f64) -> TrialResult {
         let plan = SweepPlan::published(Experiment::Babbling, 1);
