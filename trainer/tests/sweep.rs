@@ -247,11 +247,7 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    while run_records(&out).iter().all(|r| r.ran == 0) {
-        assert!(std::time::Instant::now() < deadline, "no trial recorded in 120 s");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    wait_for_a_recorded_trial(&out);
     child.kill().unwrap();
     child.wait().unwrap();
     let before: Vec<(std::path::PathBuf, Vec<u8>)> = find_trial_files(&out)
@@ -343,11 +339,7 @@ fn interrupted_sweep_command_finishes_the_trial_in_flight_and_records_what_is_le
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
-    while run_records(&out).iter().all(|r| r.ran == 0) {
-        assert!(std::time::Instant::now() < deadline, "no trial recorded in 120 s");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
+    wait_for_a_recorded_trial(&out);
     let signalled = std::process::Command::new("sh")
         .args(["-c", &format!("kill -INT {}", child.id())])
         .status()
@@ -384,6 +376,15 @@ fn interrupted_sweep_command_finishes_the_trial_in_flight_and_records_what_is_le
         text.contains(&format!("{} left by an interrupt", record.not_started)),
         "{text}"
     );
+}
+
+/// Waits (up to 120 s) until a running sweep's run record in `dir` counts a finished trial.
+fn wait_for_a_recorded_trial(dir: &Path) {
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    while run_records(dir).iter().all(|r| r.ran == 0) {
+        assert!(std::time::Instant::now() < deadline, "no trial recorded in 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
 }
 
 fn run_records(dir: &Path) -> Vec<RunRecord> {
