@@ -10,16 +10,16 @@
 
 use crate::crc::crc32;
 use crate::error::BlobError;
-use crate::model::{check_input_count, Model};
-use crate::network::{finite, range_gain, Network};
-use crate::provenance::{set_ascii_label, Provenance, StopReason};
+use crate::model::Model;
+use crate::network::Network;
+use crate::provenance::{set_ascii_label, Provenance, StopReason, PLANT_PRESET_CAPACITY};
 use crate::sensory::SensorySet;
+use crate::validate::{check_input_count, finite, range_gain};
 
 /// The four magic bytes every weight blob starts with.
 pub const MAGIC: [u8; 4] = *b"IOWB";
 
-/// The format version this build writes and reads (the fifth byte). History: `BLOB.md`.
-pub const FORMAT_VERSION: u8 = 1;
+pub use crate::format::FORMAT_VERSION;
 
 /// Bytes before the postcard body: magic and version.
 pub const HEADER_LEN: usize = 5;
@@ -28,8 +28,7 @@ pub const HEADER_LEN: usize = 5;
 pub const CRC_LEN: usize = 4;
 
 /// Most bytes [`Provenance`] takes in the body (u64 and u32 varints at their longest, a full label).
-pub const PROVENANCE_MAX_LEN: usize =
-    10 + 4 + 1 + crate::provenance::PLANT_PRESET_CAPACITY + 3 * 4 + 5 + 5 + 1 + 1;
+pub const PROVENANCE_MAX_LEN: usize = 10 + 4 + 1 + PLANT_PRESET_CAPACITY + 3 * 4 + 5 + 5 + 1 + 1;
 
 /// Everything [`inspect`] can tell about a blob without storage for its weights.
 #[derive(Debug, Clone, PartialEq)]
@@ -297,10 +296,10 @@ impl Sink for HeaderSink {
 
 /// Reads postcard's wire format (LEB128 varints, little-endian f32, raw u8) one value after another.
 ///
-/// Hand-written rather than `postcard::take_from_bytes`, which costs ≈ 1 KiB more flash through serde's generic
-/// machinery; it accepts exactly what postcard 1.x accepts for these types (a test decodes the body with postcard
-/// itself and compares). Every read returns `None` on failure and leaves the reason in `error`: one small
-/// `Option` per read instead of a `Result` carrying the whole [`BlobError`] back through every caller.
+/// Hand-written rather than `postcard::take_from_bytes`, which costs more flash through serde's generic machinery
+/// (README: Measurements); it accepts exactly what postcard 1.x accepts for these types (a test decodes the body
+/// with postcard itself and compares). Every read returns `None` on failure and leaves the reason in `error`: one
+/// small `Option` per read instead of a `Result` carrying the whole [`BlobError`] back through every caller.
 struct Reader<'a> {
     rest: &'a [u8],
     /// Why the last read that returned `None` failed.
@@ -551,8 +550,6 @@ pub const fn max_encoded_len(inputs: usize, hidden: usize) -> usize {
 
 #[cfg(feature = "encode")]
 pub use encoder::encode;
-#[cfg(feature = "encode")]
-pub(crate) use encoder::encode_model;
 
 #[cfg(feature = "encode")]
 mod encoder {
@@ -561,10 +558,11 @@ mod encoder {
     use super::{max_encoded_len, FORMAT_VERSION, MAGIC};
     use crate::crc::crc32;
     use crate::error::BlobError;
-    use crate::model::{check_input_count, Model};
+    use crate::model::Model;
     use crate::network::NetworkWeights;
     use crate::provenance::Provenance;
     use crate::sensory::SensorySet;
+    use crate::validate::check_input_count;
 
     /// Writes postcard values one after another into a byte slice.
     struct Writer<'a> {
@@ -679,27 +677,26 @@ mod encoder {
         write(sensory_set, parts, provenance, out)
     }
 
-    /// Encodes a decoded (or built) model; see [`Model::encode`].
-    pub(crate) fn encode_model<const MI: usize, const MH: usize>(
-        model: &Model<MI, MH>,
-        out: &mut [u8],
-    ) -> Result<usize, BlobError> {
-        let net = &model.network;
-        check_input_count(model.sensory_set, net.inputs)?;
-        model.provenance.validate()?;
-        let inputs = net.inputs;
-        let parts = Parts {
-            inputs,
-            hidden: net.hidden,
-            input_min: net.input_min(),
-            input_max: net.input_max(),
-            target_min_rad: net.target_min_rad,
-            target_max_rad: net.target_max_rad,
-            w1: (0..net.hidden).flat_map(move |j| (0..inputs).filter_map(move |i| net.w1(j, i))),
-            b1: net.b1(),
-            w2: net.w2(),
-            b2: net.b2,
-        };
-        write(model.sensory_set, parts, &model.provenance, out)
+    impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HIDDEN> {
+        /// Encodes the model as a weight blob into `out`; returns the number of bytes written.
+        pub fn encode(&self, out: &mut [u8]) -> Result<usize, BlobError> {
+            let net = &self.network;
+            check_input_count(self.sensory_set, net.inputs)?;
+            self.provenance.validate()?;
+            let inputs = net.inputs;
+            let parts = Parts {
+                inputs,
+                hidden: net.hidden,
+                input_min: net.input_min(),
+                input_max: net.input_max(),
+                target_min_rad: net.target_min_rad,
+                target_max_rad: net.target_max_rad,
+                w1: (0..net.hidden).flat_map(move |j| (0..inputs).filter_map(move |i| net.w1(j, i))),
+                b1: net.b1(),
+                w2: net.w2(),
+                b2: net.b2,
+            };
+            write(self.sensory_set, parts, &self.provenance, out)
+        }
     }
 }

@@ -3,6 +3,7 @@
 
 use core::fmt;
 
+use crate::format::{FORMAT_VERSION, PLANT_PRESET_CAPACITY};
 use crate::sensory::SensorySet;
 
 /// Why a weight blob (or a [`crate::NetworkWeights`] view) was refused. See `BLOB.md` for the byte layout.
@@ -101,8 +102,7 @@ impl fmt::Display for BlobError {
             BlobError::BadMagic => write!(f, "not an insideout weight blob (bad magic bytes)"),
             BlobError::UnsupportedVersion { found } => write!(
                 f,
-                "unsupported weight-blob format version {found} (this build reads version {})",
-                crate::blob::FORMAT_VERSION
+                "unsupported weight-blob format version {found} (this build reads version {FORMAT_VERSION})"
             ),
             BlobError::Truncated => write!(f, "weight blob is truncated"),
             BlobError::BadCrc { stored, computed } => {
@@ -129,7 +129,7 @@ impl fmt::Display for BlobError {
                 write!(f, "`{field}[{index}]` is empty, reversed or too narrow (need min < max)")
             }
             BlobError::LabelTooLong => {
-                write!(f, "plant-preset label is longer than {} bytes", crate::PLANT_PRESET_CAPACITY)
+                write!(f, "plant-preset label is longer than {PLANT_PRESET_CAPACITY} bytes")
             }
             BlobError::InvalidLabel => write!(f, "plant-preset label is not printable ASCII"),
             BlobError::BufferTooSmall { needed, available } => {

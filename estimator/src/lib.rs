@@ -8,18 +8,16 @@ pub mod crc;
 pub mod error;
 #[cfg(feature = "ffi")]
 pub mod ffi;
-#[cfg(all(
-    feature = "fast-tanh",
-    target_arch = "arm",
-    target_abi = "eabihf",
-    target_os = "none"
-))]
+mod format;
+// `m4_kernel`: feature `fast-tanh` on bare-metal hard-float Arm (set by `build.rs`).
+#[cfg(m4_kernel)]
 mod m4;
 pub mod math;
 pub mod model;
 pub mod network;
 pub mod provenance;
 pub mod sensory;
+mod validate;
 
 #[cfg(feature = "encode")]
 pub use blob::encode;
@@ -30,5 +28,5 @@ pub use error::{BlobError, EstimateError};
 pub use heapless;
 pub use model::Model;
 pub use network::{Estimate, Network, NetworkWeights, DEFAULT_EXTRAPOLATION_MARGIN};
-pub use provenance::{PlantPresetLabel, Provenance, StopReason, PLANT_PRESET_CAPACITY};
-pub use sensory::{SensorySet, Signal, JOINT_ANGLE_COLUMN};
+pub use provenance::{PlantPresetLabel, Provenance, StopReason, UnknownStopReason, PLANT_PRESET_CAPACITY};
+pub use sensory::{SensorySet, Signal, UnknownSensorySet, JOINT_ANGLE_COLUMN};

@@ -1,12 +1,12 @@
 //! Steps 2–3 of a 6-input network with the rational tanh, written for the Cortex-M4F's FPU (`fast-tanh` builds
-//! for bare-metal hard-float Arm only).
+//! for bare-metal hard-float Arm only: `cfg(m4_kernel)`, set by `build.rs`).
 //!
 //! The same operations as [`crate::Network`]'s Rust forward pass with [`crate::math::tanh_rational`], in the same
 //! order and with the same rounding, so the bits are the same: `VMLA` rounds the product before adding (it is not
 //! fused), and each unit computes aⱼ = b1ⱼ + W1ⱼ₀·x̃₀ + … + W1ⱼ₅·x̃₅, then tanh by Horner's rule on P and Q, then
-//! ŷ + w2ⱼ·hⱼ. What the hand-written loop saves is instructions, not operations: one `VLDM` loads a unit's six
-//! weights and one more the ten tanh coefficients (the compiler keeps the coefficients in registers and so must copy
-//! each before every destructive `VMLA`). 30 instructions per unit instead of about 41, plus 7 per estimate.
+//! ŷ + w2ⱼ·hⱼ. What the hand-written loop saves is instructions, not operations (counts: README, Measurements): one
+//! `VLDM` loads a unit's six weights and one more the ten tanh coefficients (the compiler keeps the coefficients in
+//! registers and so must copy each before every destructive `VMLA`).
 
 #![allow(unsafe_code)]
 

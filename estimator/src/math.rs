@@ -8,9 +8,8 @@
 //!
 //! What a tanh error costs at the output: an error of at most ε in every hidden unit moves the estimate by at most
 //! ε · Σⱼ|w2ⱼ| · (t_max − t_min)/2 radians ([`crate::Network::tanh_error_bound_rad`] computes this for a loaded
-//! network). For the golden 6-15-1 network that bound is 5.0e-5° with libm's tanh, 1.5e-4° with the rational one
-//! and 0.46° with micromath's; measured over 100 000 in-range inputs the deviations from an f64 evaluation are at
-//! most 3.1e-5°, 3.4e-5° and 9.9e-2° (`examples/tanh_cost.rs`; the README has the table).
+//! network). The README's tanh table gives that bound and the measured deviations for the golden network
+//! (`examples/tanh_cost.rs` measures them).
 //!
 //! [`tanh`] is the one the network calls; it is chosen at compile time by the `fast-tanh` feature, so a given build
 //! gives bit-identical results on every IEEE-754 target (no FMA is used anywhere; see [`crate::Network`]).

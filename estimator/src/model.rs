@@ -4,12 +4,13 @@ use crate::error::{BlobError, EstimateError};
 use crate::network::{Estimate, Network, NetworkWeights};
 use crate::provenance::Provenance;
 use crate::sensory::SensorySet;
+use crate::validate::check_input_count;
 
-/// A network together with its sensory set and provenance: what one weight blob holds.
+/// A network together with its sensory set and provenance: what one weight blob holds. With feature `encode`,
+/// `Model::encode` (defined with the encoder in `blob`) writes it back as a blob.
 ///
-/// The default (Rust) layout on purpose: `repr(C)` with the one-byte set first saves 174 B of flash on a Cortex-M
-/// (one memclr variant instead of two) but makes `MaybeUninit::write(Model::empty())` build the 2 KiB model on the
-/// stack first (the firmware's peak stack went from 788 B to 2 724 B).
+/// The default (Rust) layout on purpose: `repr(C)` with the one-byte set first saves a little flash but makes
+/// `MaybeUninit::write(Model::empty())` build the whole model on the stack first (README: Measurements).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Model<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
     /// The signals the network reads, in input order (SPEC §5.3).
@@ -51,24 +52,5 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HID
     #[inline]
     pub fn estimate(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
         self.network.estimate(inputs)
-    }
-
-    /// Encodes the model as a weight blob into `out`; returns the number of bytes written.
-    #[cfg(feature = "encode")]
-    pub fn encode(&self, out: &mut [u8]) -> Result<usize, BlobError> {
-        crate::blob::encode_model(self, out)
-    }
-}
-
-/// [`BlobError::DimensionMismatch`] unless `inputs` is the set's input count.
-pub(crate) fn check_input_count(set: SensorySet, inputs: usize) -> Result<(), BlobError> {
-    if inputs == set.input_count() {
-        Ok(())
-    } else {
-        Err(BlobError::DimensionMismatch {
-            field: "inputs",
-            expected: set.input_count(),
-            found: inputs,
-        })
     }
 }

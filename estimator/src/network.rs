@@ -21,6 +21,7 @@
 
 use crate::error::{BlobError, EstimateError};
 use crate::math;
+use crate::validate::{finite, range_gain};
 
 /// The default extrapolation margin: an input more than 5 % of its babbled range beyond either end is flagged.
 pub const DEFAULT_EXTRAPOLATION_MARGIN: f32 = 0.05;
@@ -58,27 +59,6 @@ pub struct NetworkWeights<'a> {
     pub w2: &'a [f32],
     /// Output bias (`b{2}`).
     pub b2: f32,
-}
-
-/// 2 / (max − min) for a mapminmax range, or [`BlobError::InvalidRange`].
-pub(crate) fn range_gain(field: &'static str, index: usize, min: f32, max: f32) -> Result<f32, BlobError> {
-    let width = max - min;
-    let gain = 2.0 / width;
-    // Written so that NaN fails every test.
-    let valid = width > 0.0 && width.is_finite() && gain.is_finite() && gain > 0.0;
-    if !valid {
-        return Err(BlobError::InvalidRange { field, index });
-    }
-    Ok(gain)
-}
-
-/// `Ok(v)` if `v` is finite, else [`BlobError::NonFiniteWeight`].
-pub(crate) fn finite(field: &'static str, index: usize, v: f32) -> Result<f32, BlobError> {
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(BlobError::NonFiniteWeight { field, index })
-    }
 }
 
 impl NetworkWeights<'_> {
@@ -157,20 +137,129 @@ pub struct Network<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
     pub(crate) target_max_rad: f32,
     /// (t_max − t_min) · 0.5.
     pub(crate) target_half_range_rad: f32,
-    /// Input weights, unit-major on 32-bit Arm: `w1[j][i]` weighs input i into hidden unit j, so one unit's
-    /// weights are consecutive and load as one block (`VLDM`).
-    #[cfg(target_arch = "arm")]
-    pub(crate) w1: [[f32; MAX_INPUTS]; MAX_HIDDEN],
-    /// Input weights, input-major elsewhere: `w1t[i][j]` weighs input i into hidden unit j, so the host vectorises
-    /// across hidden units while each unit still sums its inputs in order i = 0, 1, …
-    #[cfg(not(target_arch = "arm"))]
-    pub(crate) w1t: [[f32; MAX_HIDDEN]; MAX_INPUTS],
+    /// Input weights, in this target's layout.
+    w1: W1<MAX_INPUTS, MAX_HIDDEN>,
     pub(crate) b1: [f32; MAX_HIDDEN],
     pub(crate) w2: [f32; MAX_HIDDEN],
     pub(crate) b2: f32,
     pub(crate) extrapolation_margin: f32,
     /// 1 + 2·margin: the largest |x̃| that is not extrapolating.
     pub(crate) extrapolation_limit: f32,
+}
+
+// The input weights W1 as this target stores them: unit-major on 32-bit Arm, where `Network::forward_unrolled`
+// visits the units one by one, input-major elsewhere, where `Network::forward_vectorised` works across units. Both
+// give the same bits: only the loop nest differs, never the order of the operations within one unit or within the
+// output sum.
+#[cfg(target_arch = "arm")]
+type W1<const MI: usize, const MH: usize> = UnitMajor<MI, MH>;
+#[cfg(not(target_arch = "arm"))]
+type W1<const MI: usize, const MH: usize> = InputMajor<MI, MH>;
+
+/// W1 unit-major: `self.0[j][i]` weighs input i into hidden unit j, so one unit's weights are consecutive and load
+/// as one block (`VLDM`).
+// Both layouts compile on every target (the tests compare them on the host); each target uses one.
+#[allow(dead_code)]
+#[derive(Debug, Clone, PartialEq)]
+struct UnitMajor<const MI: usize, const MH: usize>([[f32; MI]; MH]);
+
+/// W1 input-major: `self.0[i][j]` weighs input i into hidden unit j, so the host vectorises across hidden units
+/// while each unit still sums its inputs in order i = 0, 1, …
+#[allow(dead_code)]
+#[derive(Debug, Clone, PartialEq)]
+struct InputMajor<const MI: usize, const MH: usize>([[f32; MH]; MI]);
+
+// The two layouts' methods have the same names and meanings; `j` is a hidden unit, `i` an input.
+#[allow(dead_code)]
+impl<const MI: usize, const MH: usize> UnitMajor<MI, MH> {
+    /// Whether [`Network::estimate_with_tanh`] takes the unit-outer nest.
+    const UNIT_MAJOR: bool = true;
+    const ZERO: Self = UnitMajor([[0.0; MI]; MH]);
+
+    /// Zeroes every weight in place (no temporary copy).
+    #[inline(always)]
+    fn clear(&mut self) {
+        for row in self.0.iter_mut() {
+            *row = [0.0; MI];
+        }
+    }
+
+    #[inline(always)]
+    fn get(&self, j: usize, i: usize) -> Option<&f32> {
+        self.0.get(j).and_then(|row| row.get(i))
+    }
+
+    #[inline(always)]
+    fn get_mut(&mut self, j: usize, i: usize) -> Option<&mut f32> {
+        self.0.get_mut(j).and_then(|row| row.get_mut(i))
+    }
+
+    /// Hidden unit j's first `R` input weights (j < `MH`, R ≤ `MI`: the caller's bounds), as one block: a single
+    /// `VLDM` on the Cortex-M4.
+    #[inline(always)]
+    fn unit<const R: usize>(&self, j: usize) -> [f32; R] {
+        let mut w = [0.0_f32; R];
+        if let Some(row) = self.0.get(j).and_then(|row| row.first_chunk::<R>()) {
+            w = *row;
+        }
+        w
+    }
+
+    /// `act[j] += W1ⱼᵢ · scaled[i]` for units j < `h`, each over inputs i = 0 … `r`−1 in order.
+    #[inline(always)]
+    fn accumulate(&self, act: &mut [f32; MH], scaled: &[f32; MI], r: usize, h: usize) {
+        for (a, row) in act.iter_mut().zip(&self.0).take(h) {
+            for (&w, &x) in row.iter().zip(scaled).take(r) {
+                *a += w * x;
+            }
+        }
+    }
+}
+
+#[allow(dead_code)]
+impl<const MI: usize, const MH: usize> InputMajor<MI, MH> {
+    /// Whether [`Network::estimate_with_tanh`] takes the unit-outer nest.
+    const UNIT_MAJOR: bool = false;
+    const ZERO: Self = InputMajor([[0.0; MH]; MI]);
+
+    /// Zeroes every weight in place (no temporary copy).
+    #[inline(always)]
+    fn clear(&mut self) {
+        for column in self.0.iter_mut() {
+            *column = [0.0; MH];
+        }
+    }
+
+    #[inline(always)]
+    fn get(&self, j: usize, i: usize) -> Option<&f32> {
+        self.0.get(i).and_then(|column| column.get(j))
+    }
+
+    #[inline(always)]
+    fn get_mut(&mut self, j: usize, i: usize) -> Option<&mut f32> {
+        self.0.get_mut(i).and_then(|column| column.get_mut(j))
+    }
+
+    /// Hidden unit j's first `R` input weights (j < `MH`, R ≤ `MI`: the caller's bounds), gathered.
+    #[inline(always)]
+    fn unit<const R: usize>(&self, j: usize) -> [f32; R] {
+        let mut w = [0.0_f32; R];
+        for (slot, column) in w.iter_mut().zip(&self.0) {
+            *slot = column.get(j).copied().unwrap_or(0.0);
+        }
+        w
+    }
+
+    /// `act[j] += W1ⱼᵢ · scaled[i]` for units j < `h`, each over inputs i = 0 … `r`−1 in order: input-outer, so it
+    /// vectorises across units.
+    #[inline(always)]
+    fn accumulate(&self, act: &mut [f32; MH], scaled: &[f32; MI], r: usize, h: usize) {
+        for (column, &x) in self.0.iter().zip(scaled).take(r) {
+            for (a, &w) in act.iter_mut().zip(column).take(h) {
+                *a += w * x;
+            }
+        }
+    }
 }
 
 impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_HIDDEN> {
@@ -185,10 +274,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
             target_min_rad: 0.0,
             target_max_rad: 0.0,
             target_half_range_rad: 0.0,
-            #[cfg(target_arch = "arm")]
-            w1: [[0.0; MAX_INPUTS]; MAX_HIDDEN],
-            #[cfg(not(target_arch = "arm"))]
-            w1t: [[0.0; MAX_HIDDEN]; MAX_INPUTS],
+            w1: W1::ZERO,
             b1: [0.0; MAX_HIDDEN],
             w2: [0.0; MAX_HIDDEN],
             b2: 0.0,
@@ -207,14 +293,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         self.target_min_rad = 0.0;
         self.target_max_rad = 0.0;
         self.target_half_range_rad = 0.0;
-        #[cfg(target_arch = "arm")]
-        for row in self.w1.iter_mut() {
-            *row = [0.0; MAX_INPUTS];
-        }
-        #[cfg(not(target_arch = "arm"))]
-        for column in self.w1t.iter_mut() {
-            *column = [0.0; MAX_HIDDEN];
-        }
+        self.w1.clear();
         self.b1 = [0.0; MAX_HIDDEN];
         self.w2 = [0.0; MAX_HIDDEN];
         self.b2 = 0.0;
@@ -314,11 +393,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
 
     /// Sets the weight of input i into hidden unit j (ignored outside the storage).
     pub(crate) fn set_w1(&mut self, j: usize, i: usize, v: f32) {
-        #[cfg(target_arch = "arm")]
-        let slot = self.w1.get_mut(j).and_then(|row| row.get_mut(i));
-        #[cfg(not(target_arch = "arm"))]
-        let slot = self.w1t.get_mut(i).and_then(|column| column.get_mut(j));
-        if let Some(slot) = slot {
+        if let Some(slot) = self.w1.get_mut(j, i) {
             *slot = v;
         }
     }
@@ -328,27 +403,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         if j >= self.hidden || i >= self.inputs {
             return None;
         }
-        #[cfg(target_arch = "arm")]
-        let slot = self.w1.get(j).and_then(|row| row.get(i));
-        #[cfg(not(target_arch = "arm"))]
-        let slot = self.w1t.get(i).and_then(|column| column.get(j));
-        slot.copied()
-    }
-
-    /// Hidden unit j's first `R` input weights (j < `MAX_HIDDEN`, R ≤ `MAX_INPUTS`: the caller's bounds), as one
-    /// block: a single `VLDM` on the Cortex-M4 with the unit-major storage.
-    #[inline(always)]
-    fn unit_weights<const R: usize>(&self, j: usize) -> [f32; R] {
-        let mut w = [0.0_f32; R];
-        #[cfg(target_arch = "arm")]
-        if let Some(row) = self.w1.get(j).and_then(|row| row.first_chunk::<R>()) {
-            w = *row;
-        }
-        #[cfg(not(target_arch = "arm"))]
-        for (slot, column) in w.iter_mut().zip(&self.w1t) {
-            *slot = column.get(j).copied().unwrap_or(0.0);
-        }
-        w
+        self.w1.get(j, i).copied()
     }
 
     /// Hidden unit j's input weights (R values, a copy), or `None` if j ≥ H.
@@ -404,18 +459,13 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
     pub fn estimate(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
         // A fast-tanh build for a bare-metal hard-float Arm core takes the hand-scheduled loop of `m4` for the
         // bio-inspired storage (6 inputs): the same operations in the same order, so the same bits.
-        #[cfg(all(
-            feature = "fast-tanh",
-            target_arch = "arm",
-            target_abi = "eabihf",
-            target_os = "none"
-        ))]
+        #[cfg(m4_kernel)]
         if let (6, Some(inputs)) = (self.inputs, inputs.first_chunk::<6>()) {
             let mut scaled = [0.0_f32; 6];
             let extrapolating = self.scale_into(inputs, &mut scaled)?;
             let h = self.hidden;
-            if let Some(out) = crate::m4::hidden_and_output(&self.w1, &self.b1, &self.w2, h, &scaled, self.b2)
-            {
+            let w1 = &self.w1.0;
+            if let Some(out) = crate::m4::hidden_and_output(w1, &self.b1, &self.w2, h, &scaled, self.b2) {
                 return self.finish(out, extrapolating);
             }
         }
@@ -437,13 +487,12 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
                 found: inputs.len(),
             });
         }
-        // Steps 1–3. The Cortex-M4 (any 32-bit Arm) takes the unit-outer nest unrolled by the input count; other
-        // targets the input-outer nest, which vectorises across hidden units. Both give the same bits: only the
-        // loop nest differs, never the order of the operations within one unit or within the output sum.
-        #[cfg(target_arch = "arm")]
-        let (out, extrapolating) = self.forward_unrolled(inputs, &tanh)?;
-        #[cfg(not(target_arch = "arm"))]
-        let (out, extrapolating) = self.forward_vectorised(inputs, &tanh)?;
+        // Steps 1–3 in the loop nest that suits this target's W1 layout (see `W1`).
+        let (out, extrapolating) = if W1::<MAX_INPUTS, MAX_HIDDEN>::UNIT_MAJOR {
+            self.forward_unrolled(inputs, &tanh)?
+        } else {
+            self.forward_vectorised(inputs, &tanh)?
+        };
         self.finish(out, extrapolating)
     }
 
@@ -463,7 +512,6 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
     /// Steps 1–3 unit-outer, unrolled for the sensory sets' input counts (12, 6, 4) and through
     /// [`Network::forward_any`] for any other (the caller has checked `inputs.len()` = `self.inputs`). Returns
     /// (ŷ, extrapolating).
-    #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
     #[inline]
     fn forward_unrolled(
         &self,
@@ -517,7 +565,6 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
     /// Steps 1–3 input-outer: each step over the inputs updates every hidden unit's accumulator, so the host
     /// vectorises across units while each unit still sums its inputs in order i = 0 … R−1 (the caller has checked
     /// `inputs.len()` = `self.inputs`). Returns (ŷ, extrapolating).
-    #[cfg(not(target_arch = "arm"))]
     #[inline]
     fn forward_vectorised(
         &self,
@@ -530,11 +577,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         // Step 2: tanh hidden layer (SPEC §6.2).
         let h = self.hidden;
         let mut act = self.b1;
-        for (column, &x) in self.w1t.iter().zip(&scaled).take(r) {
-            for (a, &w) in act.iter_mut().zip(column).take(h) {
-                *a += w * x;
-            }
-        }
+        self.w1.accumulate(&mut act, &scaled, r, h);
         for a in act.iter_mut().take(h) {
             *a = tanh(*a);
         }
@@ -571,7 +614,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         let mut out = self.b2;
         // Plain indices: j < h ≤ MAX_HIDDEN and i < R, so the compiler drops every bounds check.
         for j in 0..h {
-            let w = self.unit_weights::<R>(j);
+            let w = self.w1.unit::<R>(j);
             let mut a = self.b1[j];
             for i in 0..R {
                 a += w[i] * scaled[i];
@@ -583,7 +626,6 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
 
     /// Steps 1–3 for any input count (the caller has checked `inputs.len()` = `self.inputs`); the same order as
     /// [`Network::forward_fixed`]. Returns (ŷ, extrapolating).
-    #[cfg_attr(not(target_arch = "arm"), allow(dead_code))]
     fn forward_any(&self, inputs: &[f32], tanh: &impl Fn(f32) -> f32) -> Result<(f32, bool), EstimateError> {
         let mut scaled = [0.0_f32; MAX_INPUTS];
         let extrapolating = self.scale_into(inputs, &mut scaled)?;
@@ -687,5 +729,38 @@ mod tests {
         check_all_input_counts::<6, 32>();
         check_all_input_counts::<12, 32>();
         check_all_input_counts::<13, 5>();
+    }
+
+    /// The two W1 layouts (only one of which a target uses) hold, read and accumulate the same weights, bit for bit.
+    #[test]
+    fn both_w1_layouts_agree() {
+        let mut state = 0x9E37_79B9_u32;
+        let (mut unit_major, mut input_major) = (UnitMajor::<6, 5>::ZERO, InputMajor::<6, 5>::ZERO);
+        for j in 0..5 {
+            for i in 0..6 {
+                let v = next(&mut state);
+                *unit_major.get_mut(j, i).unwrap() = v;
+                *input_major.get_mut(j, i).unwrap() = v;
+            }
+        }
+        assert!(unit_major.get_mut(5, 0).is_none() && input_major.get_mut(0, 6).is_none());
+        for j in 0..5 {
+            assert_eq!(unit_major.unit::<6>(j), input_major.unit::<6>(j));
+            assert_eq!(unit_major.unit::<4>(j), input_major.unit::<4>(j));
+            for i in 0..6 {
+                assert_eq!(unit_major.get(j, i), input_major.get(j, i));
+            }
+        }
+        let scaled = [0.0; 6].map(|_: f32| next(&mut state));
+        for (r, h) in [(6, 5), (4, 3), (1, 1)] {
+            let start = [0.0; 5].map(|_: f32| next(&mut state));
+            let (mut a, mut b) = (start, start);
+            unit_major.accumulate(&mut a, &scaled, r, h);
+            input_major.accumulate(&mut b, &scaled, r, h);
+            assert_eq!(a.map(f32::to_bits), b.map(f32::to_bits), "r = {r}, h = {h}");
+        }
+        unit_major.clear();
+        input_major.clear();
+        assert_eq!((unit_major, input_major), (UnitMajor::ZERO, InputMajor::ZERO));
     }
 }

@@ -4,14 +4,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::BlobError;
 
-/// Most bytes of UTF-8 in [`Provenance::plant_preset`].
-pub const PLANT_PRESET_CAPACITY: usize = 16;
+pub use crate::format::PLANT_PRESET_CAPACITY;
 
 /// The plant-preset label: at most [`PLANT_PRESET_CAPACITY`] printable ASCII characters (0x20–0x7E).
 pub type PlantPresetLabel = heapless::String<PLANT_PRESET_CAPACITY>;
 
-/// How Levenberg–Marquardt training stopped (SPEC §6.8). Stored as one byte (its code) in the blob.
+/// How Levenberg–Marquardt training stopped (SPEC §6.8). Stored as one byte (its code) in the blob; its one spelling
+/// elsewhere is [`StopReason::name`] (`Display`, `FromStr` and serde).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 #[non_exhaustive]
 pub enum StopReason {
     /// Not recorded (code 0).
@@ -26,7 +27,39 @@ pub enum StopReason {
     /// μ exceeded `mu_max` (code 4).
     MuMax,
     /// The validation error failed to improve `max_fail` times in a row (code 5).
+    #[serde(rename = "validation_failures", alias = "validation_fail")]
     ValidationFail,
+}
+
+impl core::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is no stop reason (from [`StopReason`]'s `FromStr`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownStopReason;
+
+impl core::fmt::Display for UnknownStopReason {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(
+            "unknown stop reason (epoch_limit, goal, min_gradient, mu_max, validation_failures, unknown)",
+        )
+    }
+}
+
+impl core::error::Error for UnknownStopReason {}
+
+impl core::str::FromStr for StopReason {
+    type Err = UnknownStopReason;
+
+    fn from_str(name: &str) -> Result<StopReason, UnknownStopReason> {
+        StopReason::ALL
+            .into_iter()
+            .find(|r| r.name() == name)
+            .ok_or(UnknownStopReason)
+    }
 }
 
 /// Provenance of a trained network (blob format version 1). Every field is fixed-size, so it costs the same in any
@@ -58,6 +91,29 @@ pub struct Provenance {
 }
 
 impl StopReason {
+    /// Every reason, in code order.
+    pub const ALL: [StopReason; 6] = [
+        StopReason::Unknown,
+        StopReason::EpochLimit,
+        StopReason::Goal,
+        StopReason::MinGradient,
+        StopReason::MuMax,
+        StopReason::ValidationFail,
+    ];
+
+    /// Stable snake_case name, as in `report.json` and sweep trial files: `unknown`, `epoch_limit`, `goal`,
+    /// `min_gradient`, `mu_max`, `validation_failures`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            StopReason::Unknown => "unknown",
+            StopReason::EpochLimit => "epoch_limit",
+            StopReason::Goal => "goal",
+            StopReason::MinGradient => "min_gradient",
+            StopReason::MuMax => "mu_max",
+            StopReason::ValidationFail => "validation_failures",
+        }
+    }
+
     /// The one-byte code of this reason in a weight blob (stable; see `BLOB.md`).
     pub const fn code(self) -> u8 {
         match self {

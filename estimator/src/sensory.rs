@@ -95,17 +95,51 @@ impl Signal {
 }
 
 /// One of the paper's four sensory sets (SPEC §5.3): which signals a network reads, in which order.
+///
+/// Its one spelling is [`SensorySet::cli_name`]: `Display`, `FromStr` and serde all use it (serde also reads the
+/// variant names, which older run records hold). A weight blob stores [`SensorySet::code`] instead.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[non_exhaustive]
 pub enum SensorySet {
     /// "All Available Data" (code group `all`): 12 inputs.
+    #[serde(rename = "all", alias = "AllAvailable")]
     AllAvailable,
     /// "Bio-Inspired Set" (code group `bio`): motor angles, velocities and tendon tensions, 6 inputs.
+    #[serde(rename = "bio", alias = "BioInspired")]
     BioInspired,
     /// "Motor Position and Velocity Only" (code group `kinapprox`): 4 inputs.
+    #[serde(rename = "motor-pos-vel", alias = "MotorPosVel")]
     MotorPosVel,
     /// "All Motor Data" (code group `allmotor`): motor angles, velocities and accelerations, 6 inputs.
+    #[serde(rename = "all-motor", alias = "AllMotor")]
     AllMotor,
+}
+
+impl core::fmt::Display for SensorySet {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.cli_name())
+    }
+}
+
+/// A name that is no sensory set (from [`SensorySet`]'s `FromStr`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnknownSensorySet;
+
+impl core::fmt::Display for UnknownSensorySet {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("unknown sensory set (all, bio, motor-pos-vel, all-motor)")
+    }
+}
+
+impl core::error::Error for UnknownSensorySet {}
+
+impl core::str::FromStr for SensorySet {
+    type Err = UnknownSensorySet;
+
+    /// [`SensorySet::from_cli_name`].
+    fn from_str(name: &str) -> Result<SensorySet, UnknownSensorySet> {
+        SensorySet::from_cli_name(name).ok_or(UnknownSensorySet)
+    }
 }
 
 const ALL_AVAILABLE_SIGNALS: [Signal; 12] = Signal::ALL;
