@@ -22,7 +22,11 @@ pub const SINUSOID_AMPLITUDE_RAD: f64 = PI / 4.0;
 const STEPS: usize = 100;
 
 /// One of the four test movements (SPEC §3.5, paper eqs 14–17).
+///
+/// Its one spelling is [`Movement::name`] (`Display`, serde, JSON keys); `FromStr` also takes the command line's
+/// [`Movement::cli_name`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Movement {
     /// Sinusoidal angle (±45°, f), cosine stiffness at 2f (eq. 14).
     AngleSinStiffSin,
@@ -73,6 +77,39 @@ impl Movement {
     /// Whether the joint angle follows a sinusoid (the movements of the frequency sweep).
     pub fn angle_is_sinusoid(self) -> bool {
         matches!(self, Movement::AngleSinStiffSin | Movement::AngleSinStiffStep)
+    }
+}
+
+impl std::fmt::Display for Movement {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// A name that is no movement (from [`Movement`]'s `FromStr`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownMovement(pub String);
+
+impl std::fmt::Display for UnknownMovement {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let names: Vec<&str> = Movement::ALL.iter().map(|m| m.cli_name()).collect();
+        write!(
+            f,
+            "unknown movement `{}`; use one of: {}",
+            self.0,
+            names.join(", ")
+        )
+    }
+}
+
+impl std::error::Error for UnknownMovement {}
+
+impl std::str::FromStr for Movement {
+    type Err = UnknownMovement;
+
+    /// [`Movement::from_cli_name`]: the command-line or the snake-case name.
+    fn from_str(name: &str) -> Result<Movement, UnknownMovement> {
+        Movement::from_cli_name(name).ok_or_else(|| UnknownMovement(name.to_string()))
     }
 }
 

@@ -6,6 +6,8 @@
 //! larger x1 and is stretched by increasing x3; tendon 2 is the antagonist.
 
 use core::f64::consts::PI;
+use std::fmt;
+use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
@@ -17,15 +19,22 @@ pub type State = [f64; 6];
 
 /// Tendon stiffness presets (SPEC §1.7, §9.19). `k_T·b_T = 2000` in every preset, so the joint stiffness at zero
 /// stretch stays 10 N·m/rad.
+///
+/// Its one spelling is [`TendonPreset::name`] (`Display`, `FromStr`, serde; serde also reads the variant names that
+/// older sweep files hold).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum TendonPreset {
     /// k_T = 100 N, b_T = 20 /m: the paper's default plant (code label "kT1").
+    #[serde(rename = "low", alias = "Low")]
     Low,
     /// k_T = 2000/60 N, b_T = 60 /m ("kT2").
+    #[serde(rename = "medium", alias = "Medium")]
     Medium,
     /// k_T = 16 N, b_T = 125 /m ("kT3").
+    #[serde(rename = "high", alias = "High")]
     High,
     /// k_T = 2 N, b_T = 1000 /m: the nearly inextensible tendons of the very-high-stiffness experiment.
+    #[serde(rename = "very-high", alias = "VeryHigh")]
     VeryHigh,
 }
 
@@ -65,13 +74,19 @@ impl TendonPreset {
 }
 
 /// Motor damping presets: 0.5×, 1× and 2× the default 0.00462 N·m·s/rad (SPEC §1.7, §9.19).
+///
+/// Its one spelling is [`MotorDampingPreset::name`] (`Display`, `FromStr`, serde; serde also reads the variant
+/// names that older sweep files hold).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum MotorDampingPreset {
     /// 0.00231 N·m·s/rad (code label "bm1").
+    #[serde(rename = "0.5x", alias = "Half")]
     Half,
     /// 0.00462 N·m·s/rad, the default ("bm2").
+    #[serde(rename = "1x", alias = "Nominal")]
     Nominal,
     /// 0.00924 N·m·s/rad ("bm3").
+    #[serde(rename = "2x", alias = "Double")]
     Double,
 }
 
@@ -104,6 +119,111 @@ impl MotorDampingPreset {
     /// The preset whose [`MotorDampingPreset::name`] is `name`.
     pub fn from_name(name: &str) -> Option<MotorDampingPreset> {
         MotorDampingPreset::ALL.into_iter().find(|p| p.name() == name)
+    }
+}
+
+/// A name that is no preset (from the presets' `FromStr`): what was given and what is accepted.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownPreset {
+    /// The text given.
+    pub given: String,
+    /// What the text should have been, e.g. `low|medium|high|very-high`.
+    pub expected: &'static str,
+}
+
+impl fmt::Display for UnknownPreset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "unknown preset {:?}: use {}", self.given, self.expected)
+    }
+}
+
+impl std::error::Error for UnknownPreset {}
+
+impl fmt::Display for TendonPreset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for TendonPreset {
+    type Err = UnknownPreset;
+
+    fn from_str(text: &str) -> Result<Self, UnknownPreset> {
+        TendonPreset::from_name(text).ok_or_else(|| UnknownPreset {
+            given: text.to_string(),
+            expected: "low|medium|high|very-high",
+        })
+    }
+}
+
+impl fmt::Display for MotorDampingPreset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for MotorDampingPreset {
+    type Err = UnknownPreset;
+
+    fn from_str(text: &str) -> Result<Self, UnknownPreset> {
+        MotorDampingPreset::from_name(text).ok_or_else(|| UnknownPreset {
+            given: text.to_string(),
+            expected: "0.5x|1x|2x",
+        })
+    }
+}
+
+/// A plant made of presets: the paper's plant with one tendon and one motor-damping preset (SPEC §1.7).
+///
+/// Spelled `<tendon>/<damping>` (`low/1x`, `very-high/1x`): the label a weight blob's provenance records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub struct PlantPreset {
+    /// Tendon preset.
+    pub tendon: TendonPreset,
+    /// Motor-damping preset.
+    pub damping: MotorDampingPreset,
+}
+
+impl PlantPreset {
+    /// The paper's default plant, `low/1x`.
+    pub const DEFAULT: PlantPreset = PlantPreset {
+        tendon: TendonPreset::Low,
+        damping: MotorDampingPreset::Nominal,
+    };
+
+    /// The plant's parameters ([`PlantParams::with_presets`]).
+    pub fn params(self) -> PlantParams {
+        PlantParams::with_presets(self.tendon, self.damping)
+    }
+}
+
+impl Default for PlantPreset {
+    fn default() -> Self {
+        PlantPreset::DEFAULT
+    }
+}
+
+impl fmt::Display for PlantPreset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}/{}", self.tendon, self.damping)
+    }
+}
+
+impl FromStr for PlantPreset {
+    type Err = UnknownPreset;
+
+    /// `<tendon>/<damping>`, e.g. `high/0.5x`.
+    fn from_str(text: &str) -> Result<Self, UnknownPreset> {
+        let unknown = || UnknownPreset {
+            given: text.to_string(),
+            expected:
+                "<tendon>/<damping>, e.g. low/1x (tendon low|medium|high|very-high, damping 0.5x|1x|2x)",
+        };
+        let (tendon, damping) = text.split_once('/').ok_or_else(unknown)?;
+        Ok(PlantPreset {
+            tendon: tendon.parse().map_err(|_| unknown())?,
+            damping: damping.parse().map_err(|_| unknown())?,
+        })
     }
 }
 
@@ -252,15 +372,20 @@ impl PlantParams {
             .find(|p| p.damping_nms_per_rad() == self.motor_damping_nms_per_rad)
     }
 
-    /// A short provenance label `"<tendon>/<damping>"`, e.g. `"low/1x"` for the paper's plant or
-    /// `"very-high/1x"`; `"custom"` when any parameter differs from a preset combination.
+    /// The presets this plant is made of, if every parameter matches a preset combination exactly.
+    pub fn preset(&self) -> Option<PlantPreset> {
+        let preset = PlantPreset {
+            tendon: self.tendon_preset()?,
+            damping: self.motor_damping_preset()?,
+        };
+        (*self == preset.params()).then_some(preset)
+    }
+
+    /// A short provenance label: the [`PlantPreset`] (`"low/1x"`, `"very-high/1x"`), or `"custom"` when any
+    /// parameter differs from a preset combination.
     pub fn preset_name(&self) -> String {
-        match (self.tendon_preset(), self.motor_damping_preset()) {
-            (Some(t), Some(d)) if *self == PlantParams::with_presets(t, d) => {
-                format!("{}/{}", t.name(), d.name())
-            }
-            _ => "custom".to_string(),
-        }
+        self.preset()
+            .map_or_else(|| "custom".to_string(), |p| p.to_string())
     }
 
     /// Joint stiffness at zero tendon stretch, 2·r_j²·k_T·b_T (10 N·m/rad for every preset; SPEC §1.3).
