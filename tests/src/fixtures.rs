@@ -9,7 +9,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// The host estimator at the trainer's capacity (the firmware holds up to 32 hidden units, the host 64).
-pub type HostModel = trainer::evaluate::HostModel;
+pub type HostModel = trainer::HostModel;
 
 /// A weight blob and the model it decodes to on the host.
 #[derive(Debug, Clone)]

@@ -216,7 +216,7 @@ fn firmware_mae_matches_the_trainers_f32_evaluation() {
             })
             .collect();
         let firmware =
-            trainer::report::ErrorMetrics::from_rad(window.recording.joint_angle_rad(), &firmware_rad);
+            trainer::metrics::ErrorMetrics::from_rad(window.recording.joint_angle_rad(), &firmware_rad);
         let data = trainer::evaluate::EvalData::from_recording(
             window.movement.name(),
             SensorySet::BioInspired,

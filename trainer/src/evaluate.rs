@@ -3,7 +3,7 @@
 //! Two paths run on the same samples:
 //! - **f32**: `estimator::Network::estimate`, the very code that runs on the MCU, which also flags inputs outside
 //!   the babbled range as extrapolating;
-//! - **f64**: the trainer's [`Mlp::forward`] with the f64 mapminmax of the training data ([`F64Network`]), so the
+//! - **f64**: the trainer's [`Mlp::forward`](crate::network::Mlp::forward) with the f64 mapminmax of the training data ([`F64Network`]), so the
 //!   cost of running in f32 is visible.
 //!
 //! The data come either from a simulator [`Recording`] (the four test movements) or from a CSV read as a
@@ -12,23 +12,12 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use estimator::{EstimateError, Network, SensorySet, Signal, JOINT_ANGLE_COLUMN};
+use estimator::{EstimateError, SensorySet, Signal, JOINT_ANGLE_COLUMN};
 use host_sim::signals::TIME_COLUMN;
 use host_sim::{Recording, SignalTable};
 
-use crate::data::MapMinMax;
-use crate::network::Mlp;
-use crate::report::{ErrorMetrics, MovementReport};
-
-/// Hidden-unit capacity of the host-side estimator storage (the MCU default is 32; the host takes bigger networks
-/// so that sweeps over H are not limited by the firmware's budget).
-pub const HOST_MAX_HIDDEN: usize = 64;
-
-/// The estimator network as the trainer holds it: room for any sensory set and up to [`HOST_MAX_HIDDEN`] units.
-pub type HostNetwork = Network<{ SensorySet::MAX_INPUTS }, HOST_MAX_HIDDEN>;
-
-/// The estimator model (network + set + provenance) at host capacity.
-pub type HostModel = estimator::Model<{ SensorySet::MAX_INPUTS }, HOST_MAX_HIDDEN>;
+use crate::metrics::{ErrorMetrics, MovementReport};
+use crate::model::{F64Network, HostNetwork};
 
 /// The joint-angle bounds π/2 ≤ x1 ≤ 3π/2 (SPEC §1.1); samples outside are not scored (SPEC §9.6).
 pub const JOINT_ANGLE_BOUNDS_RAD: (f64, f64) =
@@ -59,10 +48,19 @@ pub enum EvalError {
         /// The estimator's error.
         source: EstimateError,
     },
-    /// The f64 network does not match the f32 one (input count).
-    Mismatch {
-        /// Explanation.
-        message: String,
+    /// The data give another number of input columns than the model reads.
+    InputCount {
+        /// What was evaluated.
+        what: String,
+        /// Inputs the model reads.
+        model: usize,
+        /// Input columns given.
+        given: usize,
+    },
+    /// The f64 network's dimensions differ from the f32 network's.
+    F64Dimensions {
+        /// What was evaluated.
+        what: String,
     },
 }
 
@@ -79,7 +77,12 @@ impl fmt::Display for EvalError {
             EvalError::Estimate { what, sample, source } => {
                 write!(f, "{what}: the estimator refused sample {sample}: {source}")
             }
-            EvalError::Mismatch { message } => f.write_str(message),
+            EvalError::InputCount { what, model, given } => {
+                write!(f, "{what}: the model reads {model} inputs but {given} were given")
+            }
+            EvalError::F64Dimensions { what } => {
+                write!(f, "{what}: the f64 and f32 networks have different dimensions")
+            }
         }
     }
 }
@@ -153,61 +156,6 @@ impl<'a> EvalData<'a> {
     }
 }
 
-/// The f64 reference network: the trainer's [`Mlp`] (normalised units) with the training data's f64 mapminmax.
-#[derive(Debug, Clone)]
-pub struct F64Network {
-    /// The network in mapminmax units.
-    pub mlp: Mlp,
-    /// One map per input (SPEC §6.3).
-    pub input_maps: Vec<MapMinMax>,
-    /// The target map (rad).
-    pub target_map: MapMinMax,
-}
-
-impl F64Network {
-    /// The f64 estimate (rad) of one sample of physical inputs; `scratch` must have one slot per input.
-    pub fn estimate_rad(&self, physical: &[f64], scratch: &mut [f64]) -> f64 {
-        for ((out, &x), map) in scratch.iter_mut().zip(physical).zip(&self.input_maps) {
-            *out = map.apply(x);
-        }
-        self.target_map.reverse(self.mlp.forward(scratch))
-    }
-
-    /// The f64 network of a decoded f32 model (weights widened to f64): isolates the cost of f32 *arithmetic*,
-    /// the weights being the stored f32 ones. Used when only a blob is at hand (`insideout evaluate`).
-    pub fn from_network(network: &HostNetwork) -> F64Network {
-        let (inputs, hidden) = (network.inputs(), network.hidden());
-        let mut params = Vec::with_capacity(hidden * inputs + 2 * hidden + 1);
-        for j in 0..hidden {
-            let row = network.w1_row(j).expect("row index within the hidden count");
-            params.extend(row.iter().map(|&w| f64::from(w)));
-        }
-        params.extend(network.b1().iter().map(|&b| f64::from(b)));
-        params.extend(network.w2().iter().map(|&w| f64::from(w)));
-        params.push(f64::from(network.b2()));
-        let mlp =
-            Mlp::from_params(inputs, hidden, params).expect("the parameter count follows the dimensions");
-        let input_maps = network
-            .input_min()
-            .iter()
-            .zip(network.input_max())
-            .map(|(&min, &max)| MapMinMax {
-                min: f64::from(min),
-                max: f64::from(max),
-            })
-            .collect();
-        let (t_min, t_max) = network.target_range_rad();
-        F64Network {
-            mlp,
-            input_maps,
-            target_map: MapMinMax {
-                min: f64::from(t_min),
-                max: f64::from(t_max),
-            },
-        }
-    }
-}
-
 /// The per-sample results of one evaluation (after the in-bounds filter), kept for plots.
 #[derive(Debug, Clone)]
 pub struct Evaluation {
@@ -235,21 +183,16 @@ pub fn evaluate(
 ) -> Result<Evaluation, EvalError> {
     let r = network.inputs();
     if data.inputs.len() != r {
-        return Err(EvalError::Mismatch {
-            message: format!(
-                "{}: the model reads {r} inputs but {} were given",
-                data.name,
-                data.inputs.len()
-            ),
+        return Err(EvalError::InputCount {
+            what: data.name.clone(),
+            model: r,
+            given: data.inputs.len(),
         });
     }
     if let Some(f) = f64_network {
         if f.mlp.inputs != r || f.mlp.hidden != network.hidden() {
-            return Err(EvalError::Mismatch {
-                message: format!(
-                    "{}: the f64 and f32 networks have different dimensions",
-                    data.name
-                ),
+            return Err(EvalError::F64Dimensions {
+                what: data.name.clone(),
             });
         }
     }

@@ -5,14 +5,28 @@ use rand_distr::{Distribution, StandardNormal};
 
 use crate::network::Mlp;
 
-/// How the weights of a fresh network are drawn.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How the weights of a fresh network are drawn. `report.json` records the variant name (`Uniform`); the command
+/// line spells it [`Initialisation::name`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
 pub enum Initialisation {
     /// Every weight and bias from U[−1, 1] (MATLAB `rands`; the HEAD code, SPEC §6.6, the default per §9.1).
     #[default]
     Uniform,
     /// Nguyen–Widrow for the tanh layer (MATLAB `initnw`, SPEC §6.6); the linear output layer from U[−1, 1].
     NguyenWidrow,
+}
+
+impl Initialisation {
+    /// Both, the default first.
+    pub const ALL: [Initialisation; 2] = [Initialisation::Uniform, Initialisation::NguyenWidrow];
+
+    /// `uniform` or `nguyen-widrow`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Initialisation::Uniform => "uniform",
+            Initialisation::NguyenWidrow => "nguyen-widrow",
+        }
+    }
 }
 
 /// A draw from U[−1, 1), as MATLAB's `rands` (2·rand − 1).

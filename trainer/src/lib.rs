@@ -1,14 +1,20 @@
-//! Levenberg–Marquardt training and evaluation of the insideOut estimator (SPEC §6).
+//! Levenberg–Marquardt training and evaluation of the insideOut estimator (SPEC §6), as a library.
+//!
+//! From babbling to blob: [`pipeline::babble_for`] (host-sim) → [`data::TrainingData`] (mapminmax, 70/15/15 split)
+//! → [`init`] → [`lm::train`] (on a [`network::Mlp`]) → [`model::F64Network::encode`] (the blob, decoded back as
+//! the MCU's f32 [`model::HostModel`]) → [`evaluate`] on the test movements. [`pipeline::train_model`] runs the
+//! whole chain for one network. Nothing here writes files, parses arguments or draws: that is the `insideout`
+//! command's (`trainer/cli`). See `trainer/README.md`.
 
 pub mod data;
+pub mod evaluate;
 pub mod init;
 pub mod lm;
+pub mod metrics;
+pub mod model;
 pub mod network;
-
-pub mod evaluate;
-pub mod export;
-pub mod output;
 pub mod pipeline;
-pub mod plots;
-pub mod report;
-pub mod sweep;
+pub mod seeds;
+
+pub use model::{F64Network, HostModel, HostNetwork, HOST_MAX_HIDDEN};
+pub use pipeline::{PipelineError, TrainRequest, TrainedModel};

@@ -30,6 +30,9 @@
 use std::fmt;
 use std::time::Instant;
 
+pub use estimator::StopReason;
+use serde::{Deserialize, Serialize};
+
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector};
 use rayon::prelude::*;
 
@@ -45,8 +48,10 @@ const PANEL: usize = 32;
 /// Lower bound of μ in `trainlm` (SPEC §6.8).
 pub const MU_FLOOR: f64 = 1e-20;
 
-/// Which damping update the Levenberg–Marquardt loop uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// Which damping update the Levenberg–Marquardt loop uses. Spelled `trainlm` or `fast` (`Display`, `FromStr`,
+/// serde).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum LmMode {
     /// MATLAB `trainlm` (SPEC §6.7–6.8), for parity with the paper.
     #[default]
@@ -55,12 +60,40 @@ pub enum LmMode {
     Fast,
 }
 
-/// The damping matrix D of the fast mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+impl LmMode {
+    /// Both modes.
+    pub const ALL: [LmMode; 2] = [LmMode::TrainLm, LmMode::Fast];
+
+    /// `trainlm` or `fast`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            LmMode::TrainLm => "trainlm",
+            LmMode::Fast => "fast",
+        }
+    }
+}
+
+impl fmt::Display for LmMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for LmMode {
+    type Err = TrainError;
+
+    fn from_str(text: &str) -> Result<LmMode, TrainError> {
+        LmMode::ALL
+            .into_iter()
+            .find(|m| m.name() == text)
+            .ok_or(TrainError::InvalidConfig("the LM mode is trainlm or fast"))
+    }
+}
+
+/// The damping matrix D of the fast mode (measured against each other in `trainer/README.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum FastDamping {
-    /// D = I (as `trainlm`); the default. On 15 s babbling (bio-inspired set, H = 15, seeds 1–5) it reached
-    /// trainlm's best validation MSE in 1.4–4.7× fewer epochs (mean 1 740 vs 3 704); Marquardt's scaling was
-    /// faster on seed 1 (916 epochs) but stalled into a validation stop at 2e-2° RMSE on seed 2.
+    /// D = I (as `trainlm`); the default.
     #[default]
     Identity,
     /// D = diag(JᵀJ) (Marquardt's scaling; each diagonal entry floored at 1e-12 · its largest entry).
@@ -68,7 +101,7 @@ pub enum FastDamping {
 }
 
 /// How the gradient tested against `min_gradient` is normalised (SPEC §9.17).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub enum GradientNorm {
     /// 2‖Jᵀe‖ / N_train, the per-sample mean as in MATLAB (default, §9.17).
     #[default]
@@ -77,8 +110,9 @@ pub enum GradientNorm {
     Sum,
 }
 
-/// Settings of [`train`]; `Default` is `trainlm` with the paper's settings (SPEC §6.7).
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of [`train`]; `Default` is `trainlm` with the paper's settings (SPEC §6.7). Serialised field by field
+/// into `report.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LmConfig {
     /// Damping update.
     pub mode: LmMode,
@@ -125,48 +159,8 @@ impl Default for LmConfig {
     }
 }
 
-/// Why training stopped.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StopReason {
-    /// The epoch limit was reached.
-    EpochLimit,
-    /// The gradient fell below `min_gradient`.
-    MinGradient,
-    /// μ exceeded `mu_max`.
-    MuMax,
-    /// The validation MSE failed to improve `max_validation_failures` times in a row.
-    ValidationFailures,
-    /// The training MSE reached the goal.
-    Goal,
-}
-
-impl StopReason {
-    /// Stable snake_case name (for report.json).
-    pub fn as_str(&self) -> &'static str {
-        match self {
-            StopReason::EpochLimit => "epoch_limit",
-            StopReason::MinGradient => "min_gradient",
-            StopReason::MuMax => "mu_max",
-            StopReason::ValidationFailures => "validation_failures",
-            StopReason::Goal => "goal",
-        }
-    }
-}
-
-impl fmt::Display for StopReason {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            StopReason::EpochLimit => "epoch limit reached",
-            StopReason::MinGradient => "minimum gradient reached",
-            StopReason::MuMax => "maximum mu reached",
-            StopReason::ValidationFailures => "validation stop",
-            StopReason::Goal => "performance goal met",
-        })
-    }
-}
-
-/// One epoch of the training curve.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// One epoch of the training curve (one row of `training_curve.csv`, in field order).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EpochRecord {
     /// Accepted steps so far (0 = initial weights).
     pub epoch: usize,
@@ -711,7 +705,7 @@ pub fn train(
             break StopReason::MuMax;
         }
         if failures >= config.max_validation_failures {
-            break StopReason::ValidationFailures;
+            break StopReason::ValidationFail;
         }
 
         if config.mode == LmMode::Fast && config.fast_damping == FastDamping::Marquardt {

@@ -290,7 +290,7 @@ fn best_validation_weights_are_returned() {
     };
     let mut seen = Vec::new();
     let outcome = train(&mut net, &data, &config, &mut |r| seen.push(*r)).unwrap();
-    assert_eq!(outcome.stop_reason, StopReason::ValidationFailures);
+    assert_eq!(outcome.stop_reason, StopReason::ValidationFail);
     assert_eq!(
         outcome.epochs,
         outcome.best_epoch + 6,
@@ -471,11 +471,11 @@ fn stop_reasons_have_stable_names() {
         StopReason::EpochLimit,
         StopReason::MinGradient,
         StopReason::MuMax,
-        StopReason::ValidationFailures,
+        StopReason::ValidationFail,
         StopReason::Goal,
     ]
     .iter()
-    .map(|s| s.as_str())
+    .map(|s| s.name())
     .collect();
     assert_eq!(
         names,

@@ -1,27 +1,13 @@
 //! The training pipeline as a library, at reduced size (3 s babbling, 30 epochs): train, encode, decode with the
-//! estimator as firmware would, evaluate f32 and f64 on the test movements, write the outputs.
-
-use std::fs;
+//! estimator as firmware would, evaluate f32 and f64 on the test movements.
 
 use estimator::{Model, SensorySet};
-use host_sim::{Movement, PlantParams};
+use host_sim::{Movement, PlantParams, PlantPreset};
 use trainer::evaluate::{evaluate, EvalData};
-use trainer::lm::LmConfig;
-use trainer::output::is_temporary_file_name;
-use trainer::pipeline::{self, files, JobRequest, TrainRequest};
+use trainer::pipeline::{self, TrainRequest};
 
 fn small_request(seed: u64) -> TrainRequest {
-    TrainRequest {
-        sensory_set: SensorySet::BioInspired,
-        hidden: 6,
-        babbling_seconds: 3.0,
-        seed,
-        lm: LmConfig {
-            epochs: 30,
-            ..LmConfig::default()
-        },
-        ..TrainRequest::default()
-    }
+    TrainRequest::small(seed)
 }
 
 #[test]
@@ -79,7 +65,7 @@ fn evaluation_scores_all_four_movements_in_degrees() {
     let movements = pipeline::simulate_test_movements(&PlantParams::default(), 0).unwrap();
     assert_eq!(movements.len(), 4);
     let scored = pipeline::evaluate_model(&trained.model, Some(&trained.f64_network), &movements).unwrap();
-    let names: Vec<&str> = scored.keys().map(String::as_str).collect();
+    let names: Vec<&str> = scored.iter().map(|(m, _)| m.name()).collect();
     assert_eq!(
         names,
         vec![
@@ -89,8 +75,9 @@ fn evaluation_scores_all_four_movements_in_degrees() {
             "angle_step_stiff_step"
         ]
     );
+    let scored_of = |movement: Movement| &scored.iter().find(|(m, _)| *m == movement).unwrap().1;
     for m in &movements {
-        let e = &scored[m.movement.name()];
+        let e = scored_of(m.movement);
         assert_eq!(
             e.report.samples + e.report.excluded_out_of_bounds - m.excluded_out_of_bounds,
             m.recording.len()
@@ -110,7 +97,8 @@ fn evaluation_scores_all_four_movements_in_degrees() {
         assert!((0.0..=1.0).contains(&e.report.extrapolating_fraction));
     }
     assert_eq!(
-        scored["angle_sin_stiff_sin"].report.samples, 3000,
+        scored_of(Movement::AngleSinStiffSin).report.samples,
+        3000,
         "SPEC §3.5: the last 3 periods"
     );
 
@@ -123,69 +111,9 @@ fn evaluation_scores_all_four_movements_in_degrees() {
     let direct = evaluate(&trained.model.network, None, &data).unwrap();
     assert_eq!(
         direct.report.mae_deg,
-        scored["angle_sin_stiff_sin"].report.mae_deg
+        scored_of(Movement::AngleSinStiffSin).report.mae_deg
     );
     assert!(direct.report.f64.is_none());
-}
-
-#[test]
-fn run_job_writes_outputs_atomically_and_reports_every_parameter() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("nested").join("out");
-    let job = JobRequest {
-        train: small_request(7),
-        movement_seed: 11,
-        out_dir: out.clone(),
-        plots: false,
-    };
-    let mut epochs_seen = 0;
-    let result = pipeline::run_job(&job, &mut |_| epochs_seen += 1).unwrap();
-    assert_eq!(epochs_seen, result.trained.outcome.curve.len());
-    let mut names: Vec<String> = fs::read_dir(&out)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    names.sort();
-    assert_eq!(names, vec![files::MODEL, files::REPORT, files::CURVE_CSV]);
-    assert!(!names.iter().any(|n| is_temporary_file_name(n)));
-    assert_eq!(fs::read(out.join(files::MODEL)).unwrap(), result.trained.blob);
-
-    let report: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join(files::REPORT)).unwrap()).unwrap();
-    assert_eq!(report["seed"], 7);
-    assert_eq!(report["movement_seed"], 11);
-    assert_eq!(report["hidden"], 6);
-    assert_eq!(report["plant_preset"], PlantParams::default().preset_name());
-    assert_eq!(report["lm_config"]["epochs"], 30);
-    assert_eq!(report["lm_config"]["min_gradient"], 1e-7);
-    assert_eq!(report["babbling"]["samples"], 3001);
-    assert_eq!(report["training"]["split"].as_array().unwrap().len(), 3);
-    assert_eq!(report["outputs"]["model"], files::MODEL);
-    assert_eq!(report["movements"].as_object().unwrap().len(), 4);
-}
-
-#[test]
-fn bad_requests_fail_before_any_output() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out");
-    let job = |train: TrainRequest| JobRequest {
-        train,
-        movement_seed: 0,
-        out_dir: out.clone(),
-        plots: false,
-    };
-    let too_big = TrainRequest {
-        hidden: 1000,
-        ..small_request(0)
-    };
-    let err = pipeline::run_job(&job(too_big), &mut |_| {}).unwrap_err();
-    assert!(err.to_string().contains("--hidden"), "{err}");
-    let no_babbling = TrainRequest {
-        babbling_seconds: f64::NAN,
-        ..small_request(0)
-    };
-    assert!(pipeline::run_job(&job(no_babbling), &mut |_| {}).is_err());
-    assert!(!out.exists());
 }
 
 #[test]
@@ -194,10 +122,9 @@ fn plant_preset_labels_round_trip_and_pick_the_movement_settings() {
     for tendon in TendonPreset::ALL {
         for damping in MotorDampingPreset::ALL {
             let plant = PlantParams::with_presets(tendon, damping);
-            assert_eq!(
-                pipeline::plant_from_preset_label(&plant.preset_name()),
-                Some(plant)
-            );
+            let preset: PlantPreset = plant.preset_name().parse().unwrap();
+            assert_eq!(preset.params(), plant);
+            assert_eq!(plant.preset(), Some(preset));
             let config = pipeline::movement_config(Movement::AngleSinStiffSin, &plant, 3);
             assert_eq!(config.plant, plant);
             assert_eq!(config.seed, 3);
@@ -209,6 +136,6 @@ fn plant_preset_labels_round_trip_and_pick_the_movement_settings() {
             assert_eq!(config.stiffness_range_nm_per_rad, expected, "SPEC §3.5, §3.7");
         }
     }
-    assert_eq!(pipeline::plant_from_preset_label("custom"), None);
-    assert_eq!(pipeline::plant_from_preset_label("low/3x"), None);
+    assert!("custom".parse::<PlantPreset>().is_err());
+    assert!("low/3x".parse::<PlantPreset>().is_err());
 }

@@ -7,6 +7,7 @@
 use std::fmt::Write as _;
 
 use serde::Serialize;
+use trainer::HostModel;
 
 /// Version of the JSON export layout (bumped when a key changes meaning).
 pub const EXPORT_FORMAT_VERSION: u32 = 1;
@@ -54,6 +55,44 @@ pub struct ExportedModel {
 }
 
 impl ExportedModel {
+    /// The export of a decoded `model` and the blob `bytes` it came from.
+    pub fn new(bytes: Vec<u8>, model: &HostModel) -> ExportedModel {
+        let net = &model.network;
+        let (t_min, t_max) = net.target_range_rad();
+        let w1 = (0..net.hidden())
+            .filter_map(|j| net.w1_row(j))
+            .flat_map(|row| row.into_iter())
+            .collect();
+        let crc = estimator::inspect(&bytes)
+            .ok()
+            .map(|h| format!("{:08x}", h.crc_stored));
+        ExportedModel {
+            export_format_version: EXPORT_FORMAT_VERSION,
+            sensory_set: model.sensory_set.cli_name().to_string(),
+            sensory_set_code: model.sensory_set.code(),
+            input_columns: model
+                .sensory_set
+                .signals()
+                .iter()
+                .map(|s| s.column_name().to_string())
+                .collect(),
+            inputs: net.inputs(),
+            hidden: net.hidden(),
+            input_min: net.input_min().to_vec(),
+            input_max: net.input_max().to_vec(),
+            target_min_rad: t_min,
+            target_max_rad: t_max,
+            w1,
+            b1: net.b1().to_vec(),
+            w2: net.w2().to_vec(),
+            b2: net.b2(),
+            provenance: serde_json::to_value(&model.provenance).unwrap_or(serde_json::Value::Null),
+            blob_len: bytes.len(),
+            blob: bytes,
+            blob_crc32: crc,
+        }
+    }
+
     /// Pretty JSON, newline-terminated.
     pub fn to_json(&self) -> String {
         let mut s = serde_json::to_string_pretty(self).expect("an export always serialises");

@@ -6,79 +6,11 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
+use estimator::{SensorySet, StopReason};
 use serde::{Deserialize, Serialize};
-
-/// Error metrics of one estimator on one movement, in degrees (SPEC §6.10).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ErrorMetrics {
-    /// Number of scored samples.
-    pub samples: usize,
-    /// Mean absolute error (°).
-    pub mae_deg: f64,
-    /// Root mean squared error (°).
-    pub rmse_deg: f64,
-    /// Largest absolute error (°).
-    pub max_abs_deg: f64,
-}
-
-impl ErrorMetrics {
-    /// The metrics of `estimate_rad` against `truth_rad` (same length; errors e = truth − estimate, SPEC §6.10).
-    /// An empty input gives zero samples and NaN metrics.
-    pub fn from_rad(truth_rad: &[f64], estimate_rad: &[f64]) -> ErrorMetrics {
-        assert_eq!(
-            truth_rad.len(),
-            estimate_rad.len(),
-            "truth and estimate lengths differ"
-        );
-        let n = truth_rad.len();
-        let (mut sum_abs, mut sum_sq, mut max_abs) = (0.0_f64, 0.0_f64, 0.0_f64);
-        for (t, e) in truth_rad.iter().zip(estimate_rad) {
-            let err = t - e;
-            sum_abs += err.abs();
-            sum_sq += err * err;
-            max_abs = max_abs.max(err.abs());
-        }
-        let nf = n as f64;
-        let (mae, rmse, max) = if n == 0 {
-            (f64::NAN, f64::NAN, f64::NAN)
-        } else {
-            (
-                (sum_abs / nf).to_degrees(),
-                (sum_sq / nf).sqrt().to_degrees(),
-                max_abs.to_degrees(),
-            )
-        };
-        ErrorMetrics {
-            samples: n,
-            mae_deg: mae,
-            rmse_deg: rmse,
-            max_abs_deg: max,
-        }
-    }
-}
-
-/// The evaluation of a model on one movement or data file.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MovementReport {
-    /// Scored samples (after the in-bounds filter, SPEC §9.6).
-    pub samples: usize,
-    /// Samples excluded because the joint left [π/2, 3π/2] (SPEC §9.6).
-    pub excluded_out_of_bounds: usize,
-    /// MAE of the f32 estimator (`estimator::Network::estimate`, the MCU code), °.
-    pub mae_deg: f64,
-    /// RMSE of the f32 estimator, °.
-    pub rmse_deg: f64,
-    /// Max |error| of the f32 estimator, °.
-    pub max_abs_deg: f64,
-    /// Fraction of samples the estimator flagged as extrapolating (an input outside the babbled range).
-    pub extrapolating_fraction: f64,
-    /// The same metrics for the f64 network (the trainer's `Mlp` with the same mapminmax), when available.
-    pub f64: Option<ErrorMetrics>,
-    /// `mae_deg` (f32) − `f64.mae_deg`: what running in f32 costs, °.
-    pub f32_minus_f64_mae_deg: Option<f64>,
-    /// Largest |f32 estimate − f64 estimate| over the samples, °.
-    pub max_abs_f32_f64_difference_deg: Option<f64>,
-}
+use trainer::init::Initialisation;
+use trainer::lm::{EpochRecord, LmConfig, LmMode};
+use trainer::metrics::MovementReport;
 
 /// What the LM training did (SPEC §6.7–§6.8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -88,7 +20,7 @@ pub struct TrainingReport {
     /// Epoch of the best validation MSE (whose weights are kept).
     pub best_epoch: usize,
     /// Why training stopped (`epoch_limit`, `min_gradient`, `mu_max`, `validation_failures`, `goal`).
-    pub stop_reason: String,
+    pub stop_reason: StopReason,
     /// Best validation MSE (rad²).
     pub best_val_mse: f64,
     /// Training MSE at the best epoch (rad²).
@@ -121,8 +53,8 @@ pub struct BabblingReport {
 pub struct Report {
     /// `insideout` version that wrote this report.
     pub version: String,
-    /// Sensory set, CLI name (`bio`, `all`, `motor-pos-vel`, `all-motor`).
-    pub sensory_set: String,
+    /// Sensory set (`bio`, `all`, `motor-pos-vel`, `all-motor`).
+    pub sensory_set: SensorySet,
     /// Hidden units H.
     pub hidden: usize,
     /// Babbling duration (s).
@@ -130,15 +62,15 @@ pub struct Report {
     /// The run's seed (babbling, split and initialisation derive from it).
     pub seed: u64,
     /// LM mode: `trainlm` or `fast`.
-    pub mode: String,
+    pub mode: LmMode,
     /// Plant preset label (tendon preset / motor damping).
     pub plant_preset: String,
     /// Seed of the test-movement reference trajectories.
     pub movement_seed: u64,
     /// The LM configuration, every field.
-    pub lm_config: serde_json::Value,
+    pub lm_config: LmConfig,
     /// Weight initialisation (`Uniform` or `NguyenWidrow`, SPEC §9.1).
-    pub initialisation: String,
+    pub initialisation: Initialisation,
     /// Seed of the 70/15/15 split (derived from `seed`).
     pub split_seed: u64,
     /// Seed of the weight initialisation (derived from `seed`).
@@ -164,28 +96,11 @@ impl Report {
     }
 }
 
-/// One row of the training curve.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct CurvePoint {
-    /// Epoch (1-based).
-    pub epoch: usize,
-    /// Training MSE (rad²).
-    pub train_mse_rad2: f64,
-    /// Validation MSE (rad²).
-    pub validation_mse_rad2: f64,
-    /// Babbling test-split MSE (rad²).
-    pub test_mse_rad2: f64,
-    /// LM damping μ after the epoch.
-    pub mu: f64,
-    /// Gradient norm tested against min_grad.
-    pub gradient: f64,
-}
-
 /// Header of the training-curve CSV.
 pub const CURVE_CSV_HEADER: &str = "epoch,train_mse_rad2,validation_mse_rad2,test_mse_rad2,mu,gradient";
 
 /// The training curve as CSV (header [`CURVE_CSV_HEADER`], one row per epoch, f64 in round-trip precision).
-pub fn curve_csv(curve: &[CurvePoint]) -> String {
+pub fn curve_csv(curve: &[EpochRecord]) -> String {
     let mut s = String::with_capacity(64 * (curve.len() + 1));
     s.push_str(CURVE_CSV_HEADER);
     s.push('\n');
@@ -231,27 +146,9 @@ mod tests {
     use super::*;
 
     #[test]
-    fn metrics_are_in_degrees() {
-        let truth = [0.0, 0.0, 0.0, 0.0];
-        let est = [0.01, -0.01, 0.02, 0.0];
-        let m = ErrorMetrics::from_rad(&truth, &est);
-        assert_eq!(m.samples, 4);
-        assert!((m.mae_deg - (0.04_f64 / 4.0).to_degrees()).abs() < 1e-12);
-        assert!((m.rmse_deg - (0.0006_f64 / 4.0).sqrt().to_degrees()).abs() < 1e-12);
-        assert!((m.max_abs_deg - 0.02_f64.to_degrees()).abs() < 1e-12);
-    }
-
-    #[test]
-    fn empty_metrics_have_zero_samples() {
-        let m = ErrorMetrics::from_rad(&[], &[]);
-        assert_eq!(m.samples, 0);
-        assert!(m.mae_deg.is_nan());
-    }
-
-    #[test]
     fn curve_csv_round_trips_values() {
         let curve = [
-            CurvePoint {
+            EpochRecord {
                 epoch: 1,
                 train_mse_rad2: 0.1,
                 validation_mse_rad2: 0.2,
@@ -259,7 +156,7 @@ mod tests {
                 mu: 1e-3,
                 gradient: 1.5e-7,
             },
-            CurvePoint {
+            EpochRecord {
                 epoch: 2,
                 train_mse_rad2: 1.0 / 3.0,
                 validation_mse_rad2: 2e-10,

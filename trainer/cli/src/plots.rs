@@ -16,7 +16,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::output::{commit_temporary, temporary_path_next_to, OutputError};
-use crate::report::CurvePoint;
+use trainer::lm::EpochRecord;
 
 /// A plot could not be drawn or written.
 #[derive(Debug)]
@@ -253,7 +253,7 @@ fn finite_range(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 pub fn plot_training_curve(
     path: &Path,
     title: &str,
-    curve: &[CurvePoint],
+    curve: &[EpochRecord],
     best_epoch: usize,
 ) -> Result<(), PlotError> {
     let positive = |v: f64| v.is_finite() && v > 0.0;
@@ -279,7 +279,7 @@ pub fn plot_training_curve(
         .max()
         .unwrap_or(1)
         .max(first_epoch + 1);
-    let series = |f: fn(&CurvePoint) -> f64| -> Vec<(f64, f64)> {
+    let series = |f: fn(&EpochRecord) -> f64| -> Vec<(f64, f64)> {
         curve
             .iter()
             .filter(|p| positive(f(p)))
@@ -517,8 +517,8 @@ mod tests {
     fn training_curve_writes_a_png_and_nothing_else() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("training_curve.png");
-        let curve: Vec<CurvePoint> = (1..=50)
-            .map(|e| CurvePoint {
+        let curve: Vec<EpochRecord> = (1..=50)
+            .map(|e| EpochRecord {
                 epoch: e,
                 train_mse_rad2: 1.0 / (e * e) as f64,
                 validation_mse_rad2: 1.2 / (e * e) as f64,

@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 
 use estimator::{SensorySet, Signal, JOINT_ANGLE_COLUMN};
 use host_sim::SignalTable;
-use trainer::evaluate::HostModel;
+use trainer::HostModel;
 
 fn insideout(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_insideout"))
@@ -44,6 +44,12 @@ fn assert_failure_mentions(o: &Output, needle: &str) {
     assert_eq!(o.status.code(), Some(1));
     let err = stderr(o);
     assert!(err.contains("insideout: error:"), "{err}");
+    assert!(err.contains(needle), "stderr does not mention {needle:?}:\n{err}");
+}
+
+fn assert_usage_error_mentions(o: &Output, needle: &str) {
+    assert_eq!(o.status.code(), Some(2), "stderr:\n{}", stderr(o));
+    let err = stderr(o);
     assert!(err.contains(needle), "stderr does not mention {needle:?}:\n{err}");
 }
 
@@ -410,6 +416,7 @@ fn invalid_arguments_are_refused_with_advice() {
     assert_failure_mentions(&o, "--hidden");
     let o = insideout(&["train", "--babble-seconds=-1", "--out", out.to_str().unwrap()]);
     assert_failure_mentions(&o, "--babble-seconds");
+    // A value outside a closed set is clap's usage error (exit 2), listing the values it accepts.
     let o = insideout(&[
         "simulate",
         "movement",
@@ -417,11 +424,12 @@ fn invalid_arguments_are_refused_with_advice() {
         "--out",
         dir.path().join("m.csv").to_str().unwrap(),
     ]);
-    assert_failure_mentions(&o, "angle-sin-stiff-sin");
+    assert_usage_error_mentions(&o, "angle-sin-stiff-sin");
     let o = insideout(&["train", "--tendon", "soft", "--out", out.to_str().unwrap()]);
-    assert_failure_mentions(&o, "--tendon low|medium|high|very-high");
-    // clap's own usage errors exit with 2.
+    assert_usage_error_mentions(&o, "[possible values: low, medium, high, very-high]");
     let o = insideout(&["train", "--set", "everything"]);
-    assert_eq!(o.status.code(), Some(2));
+    assert_usage_error_mentions(&o, "[possible values: all, bio, motor-pos-vel, all-motor]");
+    let o = insideout(&["train", "--motor-damping", "3x"]);
+    assert_usage_error_mentions(&o, "[possible values: 0.5x, 1x, 2x]");
     assert!(!out.exists() || names_in(&out).is_empty());
 }

@@ -3,12 +3,12 @@
 use std::path::Path;
 
 use estimator::SensorySet;
-use trainer::sweep::cli::parse_duration;
-use trainer::sweep::plan::find_trial_files;
-use trainer::sweep::report::{write_report, write_run_record, RunRecord};
-use trainer::sweep::run::{collect_trials, run_sweep, SweepRun};
-use trainer::sweep::summary::{summarise, summary_csv};
-use trainer::sweep::{Experiment, Shard, SweepPlan, SweepValue};
+use insideout_cli::sweep::records::find_trial_files;
+use insideout_cli::sweep::report::{write_report, write_run_record, RunRecord};
+use insideout_cli::sweep::run::parse_duration;
+use insideout_cli::sweep::run::{collect_trials, run_sweep, SweepRun};
+use insideout_cli::sweep::summary::{summarise, summary_csv};
+use insideout_cli::sweep::{Experiment, Shard, SweepPlan, SweepValue};
 
 /// Runs an `insideout` command to completion; its output, after asserting that it succeeded.
 fn insideout_ok(command: &mut std::process::Command) -> std::process::Output {
@@ -22,13 +22,12 @@ fn insideout_ok(command: &mut std::process::Command) -> std::process::Output {
 }
 
 fn tiny_plan() -> SweepPlan {
-    SweepPlan {
-        values: vec![SweepValue::BabblingSeconds(3.0), SweepValue::BabblingSeconds(4.0)],
-        trials: 2,
-        epochs: 4,
-        sets: vec![SensorySet::BioInspired, SensorySet::MotorPosVel],
-        ..SweepPlan::published(Experiment::Babbling, 11)
-    }
+    let mut plan = SweepPlan::published(Experiment::Babbling, 11);
+    plan.values = vec![SweepValue::BabblingSeconds(3.0), SweepValue::BabblingSeconds(4.0)];
+    plan.trials = 2;
+    plan.settings.epochs = 4;
+    plan.settings.sets = vec![SensorySet::BioInspired, SensorySet::MotorPosVel];
+    plan
 }
 
 fn run(
@@ -36,7 +35,7 @@ fn run(
     dir: &Path,
     shard: Shard,
     stop_after: Option<usize>,
-) -> trainer::sweep::run::SweepOutcome {
+) -> insideout_cli::sweep::run::SweepOutcome {
     let run = SweepRun {
         plan: plan.clone(),
         out_dir: dir.to_path_buf(),
@@ -76,7 +75,7 @@ fn interrupted_sweep_resumes_without_recomputing_or_losing_trials() {
     );
 
     let mut other = plan.clone();
-    other.epochs = 5;
+    other.settings.epochs = 5;
     let err = run_sweep(
         &SweepRun {
             plan: other,
@@ -170,7 +169,7 @@ fn durations_parse_with_units_and_bad_ones_are_named() {
         assert_eq!(parse_duration(text).unwrap().as_secs(), seconds, "{text}");
     }
     for text in ["", "10", "5x", "m", "0s", "1.5h", "-3m"] {
-        let err = parse_duration(text).unwrap_err();
+        let err = parse_duration(text).unwrap_err().to_string();
         assert!(err.contains(&format!("{text:?}")), "{err}");
     }
 }
@@ -290,7 +289,7 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
         .into_iter()
         .filter(|p| {
             p.file_name()
-                .is_some_and(|n| trainer::output::is_temporary_file_name(&n.to_string_lossy()))
+                .is_some_and(|n| insideout_cli::output::is_temporary_file_name(&n.to_string_lossy()))
         })
         .collect();
     assert!(leftovers.is_empty(), "temporary files left: {leftovers:?}");
@@ -395,7 +394,7 @@ fn run_records(dir: &Path) -> Vec<RunRecord> {
         .map(|e| e.unwrap().path())
         .filter(|p| {
             p.file_name()
-                .is_some_and(|n| !trainer::output::is_temporary_file_name(&n.to_string_lossy()))
+                .is_some_and(|n| !insideout_cli::output::is_temporary_file_name(&n.to_string_lossy()))
         })
         .filter_map(|p| serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok())
         .collect()

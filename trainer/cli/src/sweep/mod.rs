@@ -1,13 +1,19 @@
 //! `insideout sweep` and `insideout report`: the paper's five experiments (SPEC §7), resumable and shardable.
+//!
+//! - [`plan`]: experiments, values, plans, trial seeds, shards; [`error`]: what stops them.
+//! - [`records`]: the per-trial result files; [`run`]: running a plan's trials in parallel.
+//! - [`summary`]: merging trials into mean ± SD rows; [`paper`]: the published values.
+//! - [`report`]: tables, claims, comparison and `docs/results.md`; [`plots`]: the per-experiment plots.
 
-pub mod cli;
+pub mod error;
 pub mod paper;
 pub mod plan;
 pub mod plots;
+pub mod records;
 pub mod report;
 pub mod run;
 pub mod summary;
 
-pub use plan::{
-    movement_seed, trial_seed, Experiment, Shard, SweepError, SweepPlan, SweepValue, Task, TrialResult,
-};
+pub use error::SweepError;
+pub use plan::{movement_seed, trial_seed, Experiment, Shard, SweepPlan, SweepValue, Task};
+pub use records::TrialResult;

@@ -1,7 +1,8 @@
 //! The paper's published values, as read off its figures (SPEC §7.2: approximate, ±10–30 %), for the comparison
 //! tables of `docs/results.md`.
 
-use host_sim::{MotorDampingPreset, TendonPreset};
+use estimator::SensorySet;
+use host_sim::{MotorDampingPreset, Movement, PlantPreset, TendonPreset};
 
 use super::plan::{Experiment, SweepValue};
 
@@ -12,27 +13,27 @@ pub struct PaperValue {
     pub experiment: Experiment,
     /// Parameter value.
     pub value: SweepValue,
-    /// Sensory set (cli name).
-    pub set: &'static str,
-    /// Movement name.
-    pub movement: &'static str,
+    /// Sensory set.
+    pub set: SensorySet,
+    /// Movement.
+    pub movement: Movement,
     /// MAE in degrees.
     pub mae_deg: f64,
 }
 
 /// SPEC §7.2 lists movements in the order SinSin, StepSin, SinStep, StepStep.
-const SPEC_ORDER: [&str; 4] = [
-    "angle_sin_stiff_sin",
-    "angle_step_stiff_sin",
-    "angle_sin_stiff_step",
-    "angle_step_stiff_step",
+const SPEC_ORDER: [Movement; 4] = [
+    Movement::AngleSinStiffSin,
+    Movement::AngleStepStiffSin,
+    Movement::AngleSinStiffStep,
+    Movement::AngleStepStiffStep,
 ];
 
 fn four(
     out: &mut Vec<PaperValue>,
     experiment: Experiment,
     value: SweepValue,
-    set: &'static str,
+    set: SensorySet,
     maes: [f64; 4],
 ) {
     for (movement, mae_deg) in SPEC_ORDER.into_iter().zip(maes) {
@@ -55,14 +56,14 @@ pub fn published_values() -> Vec<PaperValue> {
         &mut v,
         Experiment::Babbling,
         t15,
-        "motor-pos-vel",
+        SensorySet::MotorPosVel,
         [1.01, 0.87, 1.00, 0.89],
     );
     four(
         &mut v,
         Experiment::Babbling,
         t15,
-        "all-motor",
+        SensorySet::AllMotor,
         [0.90, 0.83, 0.93, 0.86],
     );
     // Exp 2, bars at H = 15.
@@ -71,14 +72,14 @@ pub fn published_values() -> Vec<PaperValue> {
         &mut v,
         Experiment::Hidden,
         h15,
-        "motor-pos-vel",
+        SensorySet::MotorPosVel,
         [0.87, 0.81, 0.83, 0.80],
     );
     four(
         &mut v,
         Experiment::Hidden,
         h15,
-        "all-motor",
+        SensorySet::AllMotor,
         [0.86, 0.75, 0.79, 0.76],
     );
     // Exp 3, SinSin / SinStep per frequency.
@@ -90,11 +91,8 @@ pub fn published_values() -> Vec<PaperValue> {
     ];
     for (f, values) in freq {
         let value = SweepValue::FrequencyHz(f);
-        for (k, set) in ["all", "bio", "motor-pos-vel", "all-motor"]
-            .into_iter()
-            .enumerate()
-        {
-            for (j, movement) in ["angle_sin_stiff_sin", "angle_sin_stiff_step"]
+        for (k, set) in SensorySet::ALL.into_iter().enumerate() {
+            for (j, movement) in [Movement::AngleSinStiffSin, Movement::AngleSinStiffStep]
                 .into_iter()
                 .enumerate()
             {
@@ -109,40 +107,37 @@ pub fn published_values() -> Vec<PaperValue> {
         }
     }
     // Exp 4, the two plants SPEC §7.2 gives per movement.
-    let default_plant = SweepValue::Plant {
-        tendon: TendonPreset::Low,
-        damping: MotorDampingPreset::Nominal,
-    };
+    let default_plant = SweepValue::Plant(PlantPreset::DEFAULT);
     four(
         &mut v,
         Experiment::Plant,
         default_plant,
-        "motor-pos-vel",
+        SensorySet::MotorPosVel,
         [1.01, 0.89, 1.00, 0.91],
     );
     four(
         &mut v,
         Experiment::Plant,
         default_plant,
-        "all-motor",
+        SensorySet::AllMotor,
         [0.74, 0.70, 0.71, 0.65],
     );
-    let high = SweepValue::Plant {
+    let high = SweepValue::Plant(PlantPreset {
         tendon: TendonPreset::High,
         damping: MotorDampingPreset::Nominal,
-    };
+    });
     four(
         &mut v,
         Experiment::Plant,
         high,
-        "motor-pos-vel",
+        SensorySet::MotorPosVel,
         [1.16, 0.93, 1.20, 1.02],
     );
     four(
         &mut v,
         Experiment::Plant,
         high,
-        "all-motor",
+        SensorySet::AllMotor,
         [0.85, 0.74, 0.87, 0.79],
     );
     // Exp 5.
@@ -151,28 +146,28 @@ pub fn published_values() -> Vec<PaperValue> {
         &mut v,
         Experiment::HighStiffness,
         vh,
-        "all",
+        SensorySet::AllAvailable,
         [7.2e-3, 8.4e-3, 7.1e-3, 5.8e-3],
     );
     four(
         &mut v,
         Experiment::HighStiffness,
         vh,
-        "bio",
+        SensorySet::BioInspired,
         [5.5e-3, 5.7e-3, 5.2e-3, 4.0e-3],
     );
     four(
         &mut v,
         Experiment::HighStiffness,
         vh,
-        "motor-pos-vel",
+        SensorySet::MotorPosVel,
         [0.083, 0.077, 0.090, 0.073],
     );
     four(
         &mut v,
         Experiment::HighStiffness,
         vh,
-        "all-motor",
+        SensorySet::AllMotor,
         [0.072, 0.074, 0.082, 0.070],
     );
     v
@@ -233,11 +228,11 @@ pub fn published_curve_notes(
 
 /// Mean ± SD of the best-validation epoch per sensory set at 15 s of babbling and 15 hidden units, N = 25
 /// (SPEC §6.9, read off the paper's figure): (set, mean, SD).
-pub const PUBLISHED_BEST_EPOCHS: [(&str, f64, f64); 4] = [
-    ("all", 5250.0, 2550.0),
-    ("bio", 2900.0, 1600.0),
-    ("motor-pos-vel", 650.0, 300.0),
-    ("all-motor", 520.0, 400.0),
+pub const PUBLISHED_BEST_EPOCHS: [(SensorySet, f64, f64); 4] = [
+    (SensorySet::AllAvailable, 5250.0, 2550.0),
+    (SensorySet::BioInspired, 2900.0, 1600.0),
+    (SensorySet::MotorPosVel, 650.0, 300.0),
+    (SensorySet::AllMotor, 520.0, 400.0),
 ];
 
 #[cfg(test)]
@@ -265,8 +260,8 @@ mod tests {
             .iter()
             .find(|v| {
                 v.value == SweepValue::FrequencyHz(4.0)
-                    && v.set == "bio"
-                    && v.movement == "angle_sin_stiff_step"
+                    && v.set == SensorySet::BioInspired
+                    && v.movement == Movement::AngleSinStiffStep
             })
             .unwrap();
         assert_eq!(bio_4hz.mae_deg, 2.6e-2);

@@ -10,12 +10,18 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use estimator::SensorySet;
-use host_sim::{MotorDampingPreset, TendonPreset};
+use host_sim::{MotorDampingPreset, PlantPreset, TendonPreset};
 use serde::{Deserialize, Serialize};
+use trainer::lm::LmMode;
+use trainer::seeds;
 
-/// One of the paper's five experiments (SPEC §7.1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub use super::error::SweepError;
+
+/// One of the paper's five experiments (SPEC §7.1). Spelled [`Experiment::name`] everywhere (command line, files,
+/// serde).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "kebab-case")]
+#[value(rename_all = "kebab-case")]
 pub enum Experiment {
     /// Exp 1: babbling duration T_b ∈ {1, 2.5, 5, 7.5, 10, 15, 20, 25} s, H = 15, N = 25.
     Babbling,
@@ -80,7 +86,7 @@ impl Experiment {
                 let mut values = Vec::with_capacity(9);
                 for tendon in PLANT_SWEEP_TENDONS {
                     for damping in MotorDampingPreset::ALL {
-                        values.push(SweepValue::Plant { tendon, damping });
+                        values.push(SweepValue::Plant(PlantPreset { tendon, damping }));
                     }
                 }
                 values
@@ -121,13 +127,8 @@ pub enum SweepValue {
     Hidden(usize),
     /// Movement frequency in Hz (Exp 3).
     FrequencyHz(f64),
-    /// Plant preset (Exp 4).
-    Plant {
-        /// Tendon preset (Low, Medium or High in the paper's sweep).
-        tendon: TendonPreset,
-        /// Motor-damping preset.
-        damping: MotorDampingPreset,
-    },
+    /// Plant preset (Exp 4: tendon low, medium or high).
+    Plant(PlantPreset),
     /// The very-high-stiffness plant (Exp 5).
     VeryHighStiffness,
 }
@@ -140,7 +141,7 @@ impl SweepValue {
             SweepValue::BabblingSeconds(s) => format!("babble-{s}s"),
             SweepValue::Hidden(h) => format!("hidden-{h}"),
             SweepValue::FrequencyHz(f) => format!("freq-{f}hz"),
-            SweepValue::Plant { tendon, damping } => format!("plant-{}-{}", tendon.name(), damping.name()),
+            SweepValue::Plant(p) => format!("plant-{}-{}", p.tendon, p.damping),
             SweepValue::VeryHighStiffness => "very-high".to_string(),
         }
     }
@@ -151,11 +152,11 @@ impl SweepValue {
             SweepValue::BabblingSeconds(s) => s,
             SweepValue::Hidden(h) => h as f64,
             SweepValue::FrequencyHz(f) => f,
-            SweepValue::Plant { tendon, damping } => {
-                let t = TendonPreset::ALL.iter().position(|&x| x == tendon).unwrap_or(0);
+            SweepValue::Plant(p) => {
+                let t = TendonPreset::ALL.iter().position(|&x| x == p.tendon).unwrap_or(0);
                 let d = MotorDampingPreset::ALL
                     .iter()
-                    .position(|&x| x == damping)
+                    .position(|&x| x == p.damping)
                     .unwrap_or(0);
                 (3 * t + d) as f64
             }
@@ -170,10 +171,51 @@ impl SweepValue {
             (Experiment::Babbling, SweepValue::BabblingSeconds(_))
                 | (Experiment::Hidden, SweepValue::Hidden(_))
                 | (Experiment::Frequency, SweepValue::FrequencyHz(_))
-                | (Experiment::Plant, SweepValue::Plant { .. })
+                | (Experiment::Plant, SweepValue::Plant(_))
                 | (Experiment::HighStiffness, SweepValue::VeryHighStiffness)
         )
     }
+}
+
+/// Parses a comma-separated `--values` list for `experiment`: seconds (`2.5` or `2.5s`), hidden units, Hz (`4` or
+/// `4hz`), or plants as `tendon-damping` or [`PlantPreset`] (`low-1x`, `high/0.5x`, …).
+pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue>, SweepError> {
+    let bad = |item: &str, what: &'static str| SweepError::BadValue {
+        item: item.to_string(),
+        expected: what,
+    };
+    text.split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(|item| match experiment {
+            Experiment::Babbling => item
+                .trim_end_matches('s')
+                .parse()
+                .map(SweepValue::BabblingSeconds)
+                .map_err(|_| bad(item, "a duration in seconds")),
+            Experiment::Hidden => item
+                .parse()
+                .map(SweepValue::Hidden)
+                .map_err(|_| bad(item, "a hidden-unit count")),
+            Experiment::Frequency => item
+                .trim_end_matches("hz")
+                .trim_end_matches("Hz")
+                .parse()
+                .map(SweepValue::FrequencyHz)
+                .map_err(|_| bad(item, "a frequency in Hz")),
+            Experiment::Plant => {
+                let (t, d) = item
+                    .rsplit_once(['-', '/'])
+                    .ok_or_else(|| bad(item, "tendon-damping, e.g. low-1x"))?;
+                let tendon: TendonPreset = t.parse().map_err(|_| bad(t, "low, medium or high"))?;
+                let damping: MotorDampingPreset = d.parse().map_err(|_| bad(d, "0.5x, 1x or 2x"))?;
+                Ok(SweepValue::Plant(PlantPreset { tendon, damping }))
+            }
+            Experiment::HighStiffness => {
+                Err(bad(item, "accepted: the high-stiffness experiment has one value"))
+            }
+        })
+        .collect()
 }
 
 /// Which part of a sweep this process runs: `index` of `count` (1-based, as on the command line `--shard 2/4`).
@@ -216,42 +258,33 @@ impl fmt::Display for Shard {
     }
 }
 
-/// What a sweep runs. Everything that changes a trial's numbers is here and is recorded in every result file.
+/// What a sweep runs: the settings every trial file records, the values and the trials per value.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepPlan {
-    /// The experiment.
-    pub experiment: Experiment,
+    /// Everything that changes a trial's numbers; recorded in every result file.
+    #[serde(flatten)]
+    pub settings: PlanFingerprint,
     /// Parameter values, in order.
     pub values: Vec<SweepValue>,
     /// Trials per value.
     pub trials: usize,
-    /// The experiment seed: trial seeds and the movement realisation derive from it (SPEC §9.4, §9.23).
-    pub seed: u64,
-    /// LM epoch limit (10 000 in the paper, SPEC §6.7).
-    pub epochs: usize,
-    /// LM mode name (`trainlm` or `fast`).
-    pub mode: String,
-    /// Hidden units where the experiment does not vary them (15, SPEC §7.1).
-    pub hidden: usize,
-    /// Babbling seconds where the experiment does not vary them (15, SPEC §7.1).
-    pub babbling_seconds: f64,
-    /// The sensory sets trained in each trial, in order (all four, SPEC §6.1).
-    pub sets: Vec<SensorySet>,
 }
 
 impl SweepPlan {
     /// The published plan of `experiment` with experiment seed `seed`.
     pub fn published(experiment: Experiment, seed: u64) -> SweepPlan {
         SweepPlan {
-            experiment,
+            settings: PlanFingerprint {
+                experiment,
+                seed,
+                epochs: 10_000,
+                mode: LmMode::TrainLm,
+                hidden: 15,
+                babbling_seconds: 15.0,
+                sets: SensorySet::ALL.to_vec(),
+            },
             values: experiment.default_values(),
             trials: experiment.default_trials(),
-            seed,
-            epochs: 10_000,
-            mode: "trainlm".to_string(),
-            hidden: 15,
-            babbling_seconds: 15.0,
-            sets: SensorySet::ALL.to_vec(),
         }
     }
 
@@ -263,18 +296,18 @@ impl SweepPlan {
         if self.values.is_empty() {
             return Err(SweepError::InvalidPlan("the parameter list is empty".into()));
         }
-        if self.sets.is_empty() {
+        if self.settings.sets.is_empty() {
             return Err(SweepError::InvalidPlan("no sensory set to train".into()));
         }
-        if self.epochs == 0 {
+        if self.settings.epochs == 0 {
             return Err(SweepError::InvalidPlan("--epochs must be at least 1".into()));
         }
         for value in &self.values {
-            if !value.belongs_to(self.experiment) {
+            if !value.belongs_to(self.settings.experiment) {
                 return Err(SweepError::InvalidPlan(format!(
                     "value {} does not belong to experiment {}",
                     value.label(),
-                    self.experiment
+                    self.settings.experiment
                 )));
             }
             let ok = match *value {
@@ -303,7 +336,7 @@ impl SweepPlan {
                     value_index,
                     value: *value,
                     trial,
-                    trial_seed: trial_seed(self.seed, self.experiment, value, trial),
+                    trial_seed: trial_seed(self.settings.seed, self.settings.experiment, value, trial),
                 });
             }
         }
@@ -312,35 +345,27 @@ impl SweepPlan {
 
     /// The part of a result file that must agree for a finished trial to be reused.
     pub fn fingerprint(&self) -> PlanFingerprint {
-        PlanFingerprint {
-            experiment: self.experiment,
-            seed: self.seed,
-            epochs: self.epochs,
-            mode: self.mode.clone(),
-            hidden: self.hidden,
-            babbling_seconds: self.babbling_seconds,
-            sets: self.sets.iter().map(|s| s.cli_name().to_string()).collect(),
-        }
+        self.settings.clone()
     }
 }
 
 /// The plan settings recorded in every trial file; a rerun reuses a file only when they match.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PlanFingerprint {
-    /// Experiment.
+    /// The experiment.
     pub experiment: Experiment,
-    /// Experiment seed.
+    /// The experiment seed: trial seeds and the movement realisation derive from it (SPEC §9.4, §9.23).
     pub seed: u64,
-    /// LM epoch limit.
+    /// LM epoch limit (10 000 in the paper, SPEC §6.7).
     pub epochs: usize,
     /// LM mode.
-    pub mode: String,
-    /// Hidden units where not varied.
+    pub mode: LmMode,
+    /// Hidden units where the experiment does not vary them (15, SPEC §7.1).
     pub hidden: usize,
-    /// Babbling seconds where not varied.
+    /// Babbling seconds where the experiment does not vary them (15, SPEC §7.1).
     pub babbling_seconds: f64,
-    /// Trained sets (cli names).
-    pub sets: Vec<String>,
+    /// The sensory sets trained in each trial, in order (all four, SPEC §6.1).
+    pub sets: Vec<SensorySet>,
 }
 
 /// One trial of one parameter value.
@@ -368,14 +393,6 @@ impl Task {
     }
 }
 
-/// SplitMix64's finaliser: a well-mixed, portable 64-bit hash step.
-fn mix64(mut z: u64) -> u64 {
-    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
 /// FNV-1a of a string: the value label enters the seed, so a custom list reproduces the same trials per value.
 fn fnv1a(text: &str) -> u64 {
     text.bytes().fold(0xCBF2_9CE4_8422_2325, |h, b| {
@@ -385,255 +402,15 @@ fn fnv1a(text: &str) -> u64 {
 
 /// The seed of trial `trial` of `value` in `experiment` under experiment seed `seed` (SPEC §9.4).
 pub fn trial_seed(seed: u64, experiment: Experiment, value: &SweepValue, trial: usize) -> u64 {
-    let mut h = mix64(seed);
-    h = mix64(h ^ experiment.code());
-    h = mix64(h ^ fnv1a(&value.label()));
-    mix64(h ^ trial as u64)
+    let mut h = seeds::mix64(seed);
+    h = seeds::mix64(h ^ experiment.code());
+    h = seeds::mix64(h ^ fnv1a(&value.label()));
+    seeds::mix64(h ^ trial as u64)
 }
 
 /// The seed of the movement realisation shared by all trials of an experiment (SPEC §3.1: one realisation).
 pub fn movement_seed(seed: u64, experiment: Experiment) -> u64 {
-    mix64(mix64(seed ^ 0x4D4F_5645) ^ experiment.code())
-}
-
-/// Errors of sweep planning, running and reporting.
-#[derive(Debug)]
-#[non_exhaustive]
-pub enum SweepError {
-    /// `--shard` is not `i/n` with 1 ≤ i ≤ n.
-    BadShard(String),
-    /// The plan is unusable.
-    InvalidPlan(String),
-    /// A result file exists but belongs to another plan.
-    PlanMismatch {
-        /// The file.
-        path: PathBuf,
-        /// What differs.
-        detail: String,
-    },
-    /// A result file could not be read or parsed.
-    BadResultFile {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        detail: String,
-    },
-    /// Reading or writing a file failed.
-    Io {
-        /// The path.
-        path: PathBuf,
-        /// The error.
-        source: std::io::Error,
-    },
-    /// An output file could not be written.
-    Output(crate::output::OutputError),
-    /// A trial failed.
-    Trial {
-        /// The task's value label.
-        value: String,
-        /// The trial number.
-        trial: usize,
-        /// What went wrong.
-        detail: String,
-    },
-    /// An interrupt stopped the sweep after its trials in flight had finished.
-    Interrupted {
-        /// Trials left for a rerun.
-        not_started: usize,
-    },
-}
-
-impl fmt::Display for SweepError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SweepError::BadShard(text) => {
-                write!(
-                    f,
-                    "--shard {text:?} is not of the form i/n with 1 <= i <= n (e.g. --shard 2/4)"
-                )
-            }
-            SweepError::InvalidPlan(why) => write!(f, "invalid sweep: {why}"),
-            SweepError::PlanMismatch { path, detail } => write!(
-                f,
-                "{} holds a trial of a different sweep ({detail}); use another --out directory or remove it",
-                path.display()
-            ),
-            SweepError::BadResultFile { path, detail } => {
-                write!(f, "cannot read trial result {}: {detail}", path.display())
-            }
-            SweepError::Io { path, source } => write!(f, "{}: {source}", path.display()),
-            SweepError::Output(e) => e.fmt(f),
-            SweepError::Trial { value, trial, detail } => {
-                write!(f, "trial {trial} of {value} failed: {detail}")
-            }
-            SweepError::Interrupted { not_started } => write!(
-                f,
-                "interrupted: {not_started} trials not started; rerun the same command to run them"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for SweepError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            SweepError::Io { source, .. } => Some(source),
-            SweepError::Output(e) => Some(e),
-            _ => None,
-        }
-    }
-}
-
-/// Scores of one network on one movement.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MovementScore {
-    /// Movement name (`angle_sin_stiff_sin`, …).
-    pub movement: String,
-    /// Mean absolute error (degrees).
-    pub mae_deg: f64,
-    /// Root-mean-square error (degrees).
-    pub rmse_deg: f64,
-    /// Largest absolute error (degrees).
-    pub max_abs_deg: f64,
-    /// Samples scored.
-    pub samples: usize,
-    /// Fraction of samples flagged extrapolating.
-    pub extrapolating_fraction: f64,
-}
-
-/// Training and scores of one sensory-set network in a trial.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct NetworkResult {
-    /// Sensory set (cli name).
-    pub set: String,
-    /// Hidden units.
-    pub hidden: usize,
-    /// Epochs run.
-    pub epochs: usize,
-    /// Best-validation epoch.
-    pub best_epoch: usize,
-    /// Why training stopped.
-    pub stop_reason: String,
-    /// Best validation MSE (rad²).
-    pub best_val_mse: f64,
-    /// Training wall time (s).
-    pub seconds: f64,
-    /// Scores per movement.
-    pub movements: Vec<MovementScore>,
-}
-
-/// Everything one finished trial produced; one JSON file per trial.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TrialResult {
-    /// The plan settings this trial ran under.
-    pub plan: PlanFingerprint,
-    /// The parameter value.
-    pub value: SweepValue,
-    /// Its label.
-    pub value_label: String,
-    /// Trial number within the value.
-    pub trial: usize,
-    /// The trial's seed.
-    pub trial_seed: u64,
-    /// The seed of the movement realisation.
-    pub movement_seed: u64,
-    /// Babbling retries before an accepted run.
-    pub babbling_retries: u32,
-    /// One entry per trained set.
-    pub networks: Vec<NetworkResult>,
-    /// Wall time of the whole trial (s).
-    pub seconds: f64,
-    /// insideout version that produced it.
-    pub version: String,
-}
-
-/// What to do with one task on a (re)run.
-#[derive(Debug, Clone, PartialEq)]
-pub enum TaskState {
-    /// Its result file exists and matches the plan: skip it.
-    Finished(Box<TrialResult>),
-    /// No result yet: run it.
-    Pending,
-}
-
-/// Reads a trial file.
-pub fn read_trial(path: &Path) -> Result<TrialResult, SweepError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    serde_json::from_str(&text).map_err(|e| SweepError::BadResultFile {
-        path: path.to_path_buf(),
-        detail: e.to_string(),
-    })
-}
-
-/// Whether `task` is already finished in `sweep_dir` under `plan`. A file of another plan is an error, never
-/// silently overwritten.
-pub fn task_state(plan: &SweepPlan, task: &Task, sweep_dir: &Path) -> Result<TaskState, SweepError> {
-    let path = task.result_path(sweep_dir);
-    if !path.exists() {
-        return Ok(TaskState::Pending);
-    }
-    let result = read_trial(&path)?;
-    let fingerprint = plan.fingerprint();
-    if result.plan != fingerprint {
-        return Err(SweepError::PlanMismatch {
-            path,
-            detail: format!("file: {:?}; this run: {:?}", result.plan, fingerprint),
-        });
-    }
-    if result.trial_seed != task.trial_seed || result.value != task.value {
-        return Err(SweepError::PlanMismatch {
-            path,
-            detail: "trial seed or parameter value differ".into(),
-        });
-    }
-    Ok(TaskState::Finished(Box::new(result)))
-}
-
-/// Writes a finished trial atomically to its file.
-pub fn write_trial(result: &TrialResult, task: &Task, sweep_dir: &Path) -> Result<PathBuf, SweepError> {
-    let path = task.result_path(sweep_dir);
-    let json = serde_json::to_vec_pretty(result).map_err(|e| SweepError::BadResultFile {
-        path: path.clone(),
-        detail: e.to_string(),
-    })?;
-    if let Some(dir) = path.parent() {
-        crate::output::prepare_output_dir(dir).map_err(SweepError::Output)?;
-    }
-    crate::output::write_atomic(&path, &json).map_err(SweepError::Output)?;
-    Ok(path)
-}
-
-/// Every trial result file below `dir` (recursively), sorted by path.
-pub fn find_trial_files(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
-    let mut found = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        let entries = std::fs::read_dir(&d).map_err(|source| SweepError::Io {
-            path: d.clone(),
-            source,
-        })?;
-        for entry in entries {
-            let entry = entry.map_err(|source| SweepError::Io {
-                path: d.clone(),
-                source,
-            })?;
-            let path = entry.path();
-            if path.is_dir() {
-                stack.push(path);
-            } else if path.extension().is_some_and(|e| e == "json")
-                && path
-                    .file_name()
-                    .is_some_and(|n| n.to_string_lossy().starts_with("trial-"))
-            {
-                found.push(path);
-            }
-        }
-    }
-    found.sort();
-    Ok(found)
+    seeds::mix64(seeds::mix64(seed ^ 0x4D4F_5645) ^ experiment.code())
 }
 
 #[cfg(test)]
@@ -710,5 +487,40 @@ mod tests {
         plan.values = vec![SweepValue::BabblingSeconds(1.0)];
         plan.trials = 0;
         assert!(plan.validate().unwrap_err().to_string().contains("--trials"));
+    }
+
+    #[test]
+    fn values_parse_per_experiment_and_bad_ones_are_named() {
+        assert_eq!(
+            parse_values(Experiment::Babbling, "1, 2.5s").unwrap(),
+            vec![SweepValue::BabblingSeconds(1.0), SweepValue::BabblingSeconds(2.5)]
+        );
+        assert_eq!(parse_values(Experiment::Hidden, "3,5").unwrap().len(), 2);
+        assert_eq!(
+            parse_values(Experiment::Frequency, "4hz").unwrap(),
+            vec![SweepValue::FrequencyHz(4.0)]
+        );
+        assert_eq!(
+            parse_values(Experiment::Plant, "high-2x").unwrap(),
+            vec![SweepValue::Plant(PlantPreset {
+                tendon: TendonPreset::High,
+                damping: MotorDampingPreset::Double
+            })]
+        );
+        let err = parse_values(Experiment::Plant, "stiff-1x")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("stiff"), "{err}");
+        assert!(parse_values(Experiment::Hidden, "three")
+            .unwrap_err()
+            .to_string()
+            .contains("three"));
+    }
+
+    #[test]
+    fn plant_values_take_either_spelling_and_label_as_before() {
+        let v = parse_values(Experiment::Plant, "very-high-1x, high/0.5x").unwrap();
+        assert_eq!(v[0].label(), "plant-very-high-1x");
+        assert_eq!(v[1].label(), "plant-high-0.5x");
     }
 }

@@ -4,6 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
+use estimator::SensorySet;
+use host_sim::Movement;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
@@ -12,13 +14,13 @@ use super::summary::SummaryRow;
 use crate::output::{commit_temporary, temporary_path_next_to};
 use crate::plots::PlotError;
 
-/// The fixed colour of each sensory set (cli name), the same in every plot.
-pub fn set_colour(set: &str) -> RGBColor {
+/// The fixed colour of each sensory set, the same in every plot.
+pub fn set_colour(set: SensorySet) -> RGBColor {
     match set {
-        "all" => RGBColor(31, 119, 180),
-        "bio" => RGBColor(214, 39, 40),
-        "motor-pos-vel" => RGBColor(44, 160, 44),
-        "all-motor" => RGBColor(148, 103, 189),
+        SensorySet::AllAvailable => RGBColor(31, 119, 180),
+        SensorySet::BioInspired => RGBColor(214, 39, 40),
+        SensorySet::MotorPosVel => RGBColor(44, 160, 44),
+        SensorySet::AllMotor => RGBColor(148, 103, 189),
         _ => RGBColor(90, 90, 90),
     }
 }
@@ -45,14 +47,14 @@ where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
-    let mut movements: Vec<&str> = Vec::new();
-    let mut sets: Vec<&str> = Vec::new();
+    let mut movements: Vec<Movement> = Vec::new();
+    let mut sets: Vec<SensorySet> = Vec::new();
     for r in rows {
-        if !movements.contains(&r.movement.as_str()) {
-            movements.push(&r.movement);
+        if !movements.contains(&r.movement) {
+            movements.push(r.movement);
         }
-        if !sets.contains(&r.set.as_str()) {
-            sets.push(&r.set);
+        if !sets.contains(&r.set) {
+            sets.push(r.set);
         }
     }
     let columns = movements.len().clamp(1, 2);
@@ -81,12 +83,12 @@ where
     let pad = ((x_max - x_min) * 0.05).max(0.5);
     let x_range = (x_min - pad)..(x_max + pad);
 
-    for (panel, movement) in panels.iter().zip(&movements) {
+    for (panel, &movement) in panels.iter().zip(&movements) {
         let mut builder = ChartBuilder::on(panel);
         builder.margin(12);
         if with_text {
             builder
-                .caption(*movement, ("sans-serif", 20))
+                .caption(movement.name(), ("sans-serif", 20))
                 .x_label_area_size(40)
                 .y_label_area_size(70);
         }
@@ -120,11 +122,11 @@ where
                 .y_labels(0)
                 .draw()?;
         }
-        for set in &sets {
+        for &set in &sets {
             let colour = set_colour(set);
             let mut series: Vec<(f64, f64, f64)> = rows
                 .iter()
-                .filter(|r| r.movement == *movement && r.set == *set && positive(r.mae_deg.mean))
+                .filter(|r| r.movement == movement && r.set == set && positive(r.mae_deg.mean))
                 .map(|r| (r.value.axis_value(), r.mae_deg.mean, r.mae_deg.sd))
                 .collect();
             series.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -148,7 +150,7 @@ where
                 colour.stroke_width(2),
             ))?;
             if with_text {
-                line.label(*set)
+                line.label(set.cli_name())
                     .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2)));
             }
         }

@@ -7,16 +7,22 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use host_sim::{BabblingConfig, MotorDampingPreset, Movement, MovementConfig, PlantParams, TendonPreset};
-use rayon::prelude::*;
+use std::fmt;
 
-use super::plan::{
-    movement_seed, task_state, write_trial, Experiment, MovementScore, NetworkResult, Shard, SweepError,
-    SweepPlan, SweepValue, Task, TaskState, TrialResult,
+use estimator::SensorySet;
+use host_sim::{
+    BabblingConfig, MotorDampingPreset, Movement, MovementConfig, PlantParams, SimError, TendonPreset,
 };
-use crate::init::Initialisation;
-use crate::lm::{LmConfig, LmMode};
-use crate::pipeline::{evaluate_model, train_on_recording, TestMovement};
+use rayon::prelude::*;
+use trainer::init::Initialisation;
+use trainer::lm::LmConfig;
+use trainer::pipeline::{evaluate_model, train_on_recording, PipelineError, TestMovement, TrainRequest};
+
+use super::plan::{movement_seed, Experiment, Shard, SweepError, SweepPlan, SweepValue, Task};
+use super::records::{
+    find_trial_files, read_trial, task_state, write_trial, MovementScore, NetworkResult, TaskState,
+    TrialResult,
+};
 
 /// How to run a sweep.
 #[derive(Debug, Clone)]
@@ -87,14 +93,10 @@ pub enum SweepProgress {
 pub fn babbling_config(plan: &SweepPlan, task: &Task) -> BabblingConfig {
     let duration_s = match task.value {
         SweepValue::BabblingSeconds(s) => s,
-        _ => plan.babbling_seconds,
+        _ => plan.settings.babbling_seconds,
     };
     match task.value {
-        SweepValue::Plant { tendon, damping } => BabblingConfig::upsampled(
-            PlantParams::with_presets(tendon, damping),
-            duration_s,
-            task.trial_seed,
-        ),
+        SweepValue::Plant(preset) => BabblingConfig::upsampled(preset.params(), duration_s, task.trial_seed),
         SweepValue::VeryHighStiffness => BabblingConfig::upsampled(
             PlantParams::with_presets(TendonPreset::VeryHigh, MotorDampingPreset::Nominal),
             duration_s,
@@ -125,9 +127,9 @@ pub fn movement_configs(
             .into_iter()
             .map(|m| MovementConfig::frequency_variant(m, f, seed).map_err(err))
             .collect::<Result<_, _>>()?,
-        SweepValue::Plant { tendon, damping } => Movement::ALL
+        SweepValue::Plant(p) => Movement::ALL
             .iter()
-            .map(|&m| MovementConfig::plant_variant(m, tendon, damping, seed))
+            .map(|&m| MovementConfig::plant_variant(m, p.tendon, p.damping, seed))
             .collect(),
         SweepValue::VeryHighStiffness => Movement::ALL
             .iter()
@@ -144,36 +146,54 @@ fn movement_key(value: &SweepValue) -> String {
     }
 }
 
-fn simulate(configs: &[MovementConfig]) -> Result<Vec<TestMovement>, String> {
-    configs
-        .iter()
-        .map(|config| {
-            let run = host_sim::simulate_movement(config).map_err(|e| e.to_string())?;
-            Ok(TestMovement {
-                movement: config.movement,
-                recording: run.recording,
-                excluded_out_of_bounds: run.excluded_out_of_bounds,
-            })
-        })
-        .collect()
+fn simulate(configs: &[MovementConfig]) -> Result<Vec<TestMovement>, SimError> {
+    configs.iter().map(TestMovement::simulate).collect()
 }
 
-fn lm_config(plan: &SweepPlan, jobs: usize) -> Result<LmConfig, SweepError> {
-    let mode = match plan.mode.as_str() {
-        "trainlm" => LmMode::TrainLm,
-        "fast" => LmMode::Fast,
-        other => {
-            return Err(SweepError::InvalidPlan(format!(
-                "unknown --mode {other:?} (trainlm or fast)"
-            )))
-        }
-    };
-    Ok(LmConfig {
-        mode,
-        epochs: plan.epochs,
+fn lm_config(plan: &SweepPlan, jobs: usize) -> LmConfig {
+    LmConfig {
+        mode: plan.settings.mode,
+        epochs: plan.settings.epochs,
         threads: (jobs > 1).then_some(1),
         ..LmConfig::default()
-    })
+    }
+}
+
+/// What stopped one trial.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum TrialError {
+    /// The babbling failed.
+    Babbling(SimError),
+    /// Training or scoring one set's network failed.
+    Network {
+        /// The set.
+        set: SensorySet,
+        /// Why.
+        source: PipelineError,
+    },
+    /// The trial file could not be written.
+    Write(SweepError),
+}
+
+impl fmt::Display for TrialError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            TrialError::Babbling(e) => write!(f, "babbling failed: {e}"),
+            TrialError::Network { set, source } => write!(f, "{set} network: {source}"),
+            TrialError::Write(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for TrialError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            TrialError::Babbling(e) => Some(e),
+            TrialError::Network { source, .. } => Some(source),
+            TrialError::Write(e) => Some(e),
+        }
+    }
 }
 
 /// Runs one trial: babble, train every set of the plan, score each on `movements`.
@@ -182,49 +202,47 @@ pub fn run_trial(
     task: &Task,
     lm: &LmConfig,
     movements: &[TestMovement],
-) -> Result<TrialResult, String> {
+) -> Result<TrialResult, TrialError> {
     let started = Instant::now();
     let babbling_config = babbling_config(plan, task);
-    let babbling = host_sim::babble(&babbling_config).map_err(|e| e.to_string())?;
+    let babbling = host_sim::babble(&babbling_config).map_err(TrialError::Babbling)?;
     let hidden = match task.value {
         SweepValue::Hidden(h) => h,
-        _ => plan.hidden,
+        _ => plan.settings.hidden,
     };
-    let mut networks = Vec::with_capacity(plan.sets.len());
-    for &set in &plan.sets {
-        let trained = train_on_recording(
-            set,
+    let mut networks = Vec::with_capacity(plan.settings.sets.len());
+    for &set in &plan.settings.sets {
+        let request = TrainRequest {
+            sensory_set: set,
             hidden,
-            &babbling.recording,
-            task.trial_seed,
-            babbling_config.duration_s,
-            &babbling_config.plant.preset_name(),
-            lm,
-            Initialisation::Uniform,
-            &mut |_| {},
-        )
-        .map_err(|e| format!("{} network: {e}", set.cli_name()))?;
-        let scores = evaluate_model(&trained.model, None, movements).map_err(|e| e.to_string())?;
+            babbling_seconds: babbling_config.duration_s,
+            seed: task.trial_seed,
+            plant: babbling_config.plant,
+            babbling_sub_steps: babbling_config.sub_steps_per_sample,
+            lm: lm.clone(),
+            initialisation: Initialisation::Uniform,
+        };
+        let network_error = |source| TrialError::Network { set, source };
+        let trained =
+            train_on_recording(&request, &babbling.recording, &mut |_| {}).map_err(network_error)?;
+        let scores = evaluate_model(&trained.model, None, movements).map_err(network_error)?;
         networks.push(NetworkResult {
-            set: set.cli_name().to_string(),
+            set,
             hidden,
             epochs: trained.outcome.epochs,
             best_epoch: trained.outcome.best_epoch,
-            stop_reason: trained.outcome.stop_reason.as_str().to_string(),
+            stop_reason: trained.outcome.stop_reason,
             best_val_mse: trained.outcome.best_validation_mse_rad2,
             seconds: trained.outcome.seconds,
-            movements: movements
+            movements: scores
                 .iter()
-                .filter_map(|m| {
-                    let name = m.movement.name();
-                    scores.get(name).map(|e| MovementScore {
-                        movement: name.to_string(),
-                        mae_deg: e.report.mae_deg,
-                        rmse_deg: e.report.rmse_deg,
-                        max_abs_deg: e.report.max_abs_deg,
-                        samples: e.report.samples,
-                        extrapolating_fraction: e.report.extrapolating_fraction,
-                    })
+                .map(|(movement, e)| MovementScore {
+                    movement: *movement,
+                    mae_deg: e.report.mae_deg,
+                    rmse_deg: e.report.rmse_deg,
+                    max_abs_deg: e.report.max_abs_deg,
+                    samples: e.report.samples,
+                    extrapolating_fraction: e.report.extrapolating_fraction,
                 })
                 .collect(),
         });
@@ -235,7 +253,7 @@ pub fn run_trial(
         value_label: task.value.label(),
         trial: task.trial,
         trial_seed: task.trial_seed,
-        movement_seed: movement_seed(plan.seed, plan.experiment),
+        movement_seed: movement_seed(plan.settings.seed, plan.settings.experiment),
         babbling_retries: babbling.retries,
         networks,
         seconds: started.elapsed().as_secs_f64(),
@@ -255,7 +273,7 @@ pub fn run_sweep(
     let plan = &run.plan;
     plan.validate()?;
     crate::output::prepare_output_dir(&run.out_dir).map_err(SweepError::Output)?;
-    let lm = lm_config(plan, run.jobs)?;
+    let lm = lm_config(plan, run.jobs);
 
     let mine: Vec<Task> = plan
         .tasks()
@@ -283,10 +301,14 @@ pub fn run_sweep(
     for task in &pending {
         let key = movement_key(&task.value);
         if let std::collections::hash_map::Entry::Vacant(slot) = configs.entry(key) {
-            slot.insert(movement_configs(plan.experiment, &task.value, plan.seed)?);
+            slot.insert(movement_configs(
+                plan.settings.experiment,
+                &task.value,
+                plan.settings.seed,
+            )?);
         }
     }
-    let simulated: Vec<(String, Result<Vec<TestMovement>, String>)> = configs
+    let simulated: Vec<(String, Result<Vec<TestMovement>, SimError>)> = configs
         .into_par_iter()
         .map(|(key, c)| {
             let m = simulate(&c);
@@ -295,10 +317,9 @@ pub fn run_sweep(
         .collect();
     let mut movements: HashMap<String, Vec<TestMovement>> = HashMap::new();
     for (key, result) in simulated {
-        let m = result.map_err(|detail| SweepError::Trial {
+        let m = result.map_err(|source| SweepError::Movements {
             value: key.clone(),
-            trial: 0,
-            detail,
+            source,
         })?;
         movements.insert(key, m);
     }
@@ -335,7 +356,7 @@ pub fn run_sweep(
                 };
                 let movements = &movements[&movement_key(&task.value)];
                 let result = run_trial(plan, task, &lm, movements)
-                    .and_then(|trial| write_trial(&trial, task, &run.out_dir).map_err(|e| e.to_string()));
+                    .and_then(|trial| write_trial(&trial, task, &run.out_dir).map_err(TrialError::Write));
                 let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
                 if run.stop_after.is_some_and(|n| done >= n) {
                     stop.store(true, Ordering::SeqCst);
@@ -379,9 +400,38 @@ pub fn run_sweep(
 pub fn collect_trials(dirs: &[&Path]) -> Result<Vec<TrialResult>, SweepError> {
     let mut trials = Vec::new();
     for dir in dirs {
-        for path in super::plan::find_trial_files(dir)? {
-            trials.push(super::plan::read_trial(&path)?);
+        for path in find_trial_files(dir)? {
+            trials.push(read_trial(&path)?);
         }
     }
     Ok(trials)
+}
+
+/// Parses a wall time such as `90m`, `2h30m`, `45s` or `1h` (units h, m, s; whole numbers) for `--time-limit`.
+pub fn parse_duration(text: &str) -> Result<std::time::Duration, SweepError> {
+    let bad = || SweepError::BadDuration(text.to_string());
+    let mut seconds: u64 = 0;
+    let mut number = String::new();
+    for c in text.trim().chars() {
+        if c.is_ascii_digit() {
+            number.push(c);
+            continue;
+        }
+        let unit = match c {
+            'h' => 3600,
+            'm' => 60,
+            's' => 1,
+            _ => return Err(bad()),
+        };
+        let value: u64 = number.parse().map_err(|_| bad())?;
+        seconds = value
+            .checked_mul(unit)
+            .and_then(|v| seconds.checked_add(v))
+            .ok_or_else(bad)?;
+        number.clear();
+    }
+    if !number.is_empty() || seconds == 0 {
+        return Err(bad());
+    }
+    Ok(std::time::Duration::from_secs(seconds))
 }

@@ -4,9 +4,11 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use estimator::SensorySet;
+use host_sim::Movement;
 use serde::Serialize;
 
-use super::plan::{Experiment, SweepValue, TrialResult};
+use super::plan::{Experiment, SweepValue};
+use super::records::TrialResult;
 
 /// Mean and population standard deviation (ddof 0) of a list of values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -47,10 +49,10 @@ pub struct SummaryRow {
     pub value: SweepValue,
     /// Its label.
     pub value_label: String,
-    /// Sensory set (cli name).
-    pub set: String,
-    /// Movement name.
-    pub movement: String,
+    /// Sensory set.
+    pub set: SensorySet,
+    /// Movement.
+    pub movement: Movement,
     /// Trials merged.
     pub trials: usize,
     /// MAE (degrees).
@@ -67,10 +69,10 @@ pub struct SummaryRow {
     pub best_epoch: MeanSd,
 }
 
-fn set_rank(name: &str) -> usize {
+fn set_rank(set: SensorySet) -> usize {
     SensorySet::ALL
         .iter()
-        .position(|s| s.cli_name() == name)
+        .position(|&s| s == set)
         .unwrap_or(usize::MAX)
 }
 
@@ -79,9 +81,11 @@ fn set_rank(name: &str) -> usize {
 /// counted once.
 pub fn summarise(trials: &[TrialResult]) -> Vec<SummaryRow> {
     let mut seen = std::collections::HashSet::new();
-    let mut movement_order: Vec<String> = Vec::new();
-    type Key = (String, String, String);
-    let mut groups: BTreeMap<Key, (Experiment, SweepValue, Vec<[f64; 5]>)> = BTreeMap::new();
+    let mut movement_order: Vec<Movement> = Vec::new();
+    // Keyed by the names, so that rows of equal rank keep the order of their names.
+    type Key = (String, &'static str, &'static str);
+    type Group = (Experiment, SweepValue, SensorySet, Movement, Vec<[f64; 5]>);
+    let mut groups: BTreeMap<Key, Group> = BTreeMap::new();
     for trial in trials {
         if !seen.insert((trial.plan.experiment, trial.value_label.clone(), trial.trial)) {
             continue;
@@ -89,17 +93,25 @@ pub fn summarise(trials: &[TrialResult]) -> Vec<SummaryRow> {
         for network in &trial.networks {
             for score in &network.movements {
                 if !movement_order.contains(&score.movement) {
-                    movement_order.push(score.movement.clone());
+                    movement_order.push(score.movement);
                 }
                 let key = (
                     trial.value_label.clone(),
-                    network.set.clone(),
-                    score.movement.clone(),
+                    network.set.cli_name(),
+                    score.movement.name(),
                 );
                 groups
                     .entry(key)
-                    .or_insert_with(|| (trial.plan.experiment, trial.value, Vec::new()))
-                    .2
+                    .or_insert_with(|| {
+                        (
+                            trial.plan.experiment,
+                            trial.value,
+                            network.set,
+                            score.movement,
+                            Vec::new(),
+                        )
+                    })
+                    .4
                     .push([
                         score.mae_deg,
                         score.rmse_deg,
@@ -112,29 +124,31 @@ pub fn summarise(trials: &[TrialResult]) -> Vec<SummaryRow> {
     }
     let mut rows: Vec<SummaryRow> = groups
         .into_iter()
-        .map(|((value_label, set, movement), (experiment, value, metrics))| {
-            let column = |i: usize| MeanSd::of(&metrics.iter().map(|m| m[i]).collect::<Vec<_>>());
-            SummaryRow {
-                experiment,
-                value,
-                value_label,
-                set,
-                movement,
-                trials: metrics.len(),
-                mae_deg: column(0),
-                mae_median_deg: median(&metrics.iter().map(|m| m[0]).collect::<Vec<_>>()),
-                rmse_deg: column(1),
-                max_abs_deg: column(2),
-                epochs: column(3),
-                best_epoch: column(4),
-            }
-        })
+        .map(
+            |((value_label, _, _), (experiment, value, set, movement, metrics))| {
+                let column = |i: usize| MeanSd::of(&metrics.iter().map(|m| m[i]).collect::<Vec<_>>());
+                SummaryRow {
+                    experiment,
+                    value,
+                    value_label,
+                    set,
+                    movement,
+                    trials: metrics.len(),
+                    mae_deg: column(0),
+                    mae_median_deg: median(&metrics.iter().map(|m| m[0]).collect::<Vec<_>>()),
+                    rmse_deg: column(1),
+                    max_abs_deg: column(2),
+                    epochs: column(3),
+                    best_epoch: column(4),
+                }
+            },
+        )
         .collect();
     rows.sort_by(|a, b| {
         (a.experiment as u8)
             .cmp(&(b.experiment as u8))
             .then(a.value.axis_value().total_cmp(&b.value.axis_value()))
-            .then(set_rank(&a.set).cmp(&set_rank(&b.set)))
+            .then(set_rank(a.set).cmp(&set_rank(b.set)))
             .then(
                 movement_order
                     .iter()
@@ -192,10 +206,10 @@ pub fn summary_markdown(rows: &[SummaryRow]) -> String {
     experiments.dedup();
     for experiment in experiments {
         let rows: Vec<&SummaryRow> = rows.iter().filter(|r| r.experiment == experiment).collect();
-        let mut movements: Vec<&str> = Vec::new();
+        let mut movements: Vec<Movement> = Vec::new();
         for r in &rows {
-            if !movements.contains(&r.movement.as_str()) {
-                movements.push(&r.movement);
+            if !movements.contains(&r.movement) {
+                movements.push(r.movement);
             }
         }
         let _ = writeln!(
@@ -211,9 +225,9 @@ pub fn summary_markdown(rows: &[SummaryRow]) -> String {
             out.push_str("---|");
         }
         out.push('\n');
-        let mut keys: Vec<(String, String)> = Vec::new();
+        let mut keys: Vec<(String, SensorySet)> = Vec::new();
         for r in &rows {
-            let key = (r.value_label.clone(), r.set.clone());
+            let key = (r.value_label.clone(), r.set);
             if !keys.contains(&key) {
                 keys.push(key);
             }
@@ -284,8 +298,10 @@ pub fn trials_csv(trials: &[TrialResult]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::super::plan::{MovementScore, NetworkResult, SweepPlan};
+    use super::super::plan::SweepPlan;
+    use super::super::records::{MovementScore, NetworkResult};
     use super::*;
+    use estimator::StopReason;
 
     #[test]
     fn median_takes_the_middle_or_the_mean_of_the_middle_two() {
@@ -305,15 +321,15 @@ mod tests {
             movement_seed: 0,
             babbling_retries: 0,
             networks: vec![NetworkResult {
-                set: "bio".into(),
+                set: SensorySet::BioInspired,
                 hidden: 15,
                 epochs: 100 + trial,
                 best_epoch: 90,
-                stop_reason: "min_gradient".into(),
+                stop_reason: StopReason::MinGradient,
                 best_val_mse: 1e-9,
                 seconds: 1.0,
                 movements: vec![MovementScore {
-                    movement: "angle_sin_stiff_sin".into(),
+                    movement: Movement::AngleSinStiffSin,
                     mae_deg: mae,
                     rmse_deg: 2.0 * mae,
                     max_abs_deg: 10.0 * mae,

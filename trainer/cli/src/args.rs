@@ -1,0 +1,311 @@
+//! The command line: every subcommand's arguments, parsed by clap in one style. Every closed set (sensory set, LM
+//! mode, initialisation, tendon and motor-damping preset, movement, experiment) is a `ValueEnum` spelled by its
+//! type's own name function, so the command line and the files spell each value the same way.
+
+use std::path::PathBuf;
+use std::sync::LazyLock;
+
+use clap::builder::PossibleValue;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use estimator::SensorySet;
+use host_sim::{MotorDampingPreset, Movement, TendonPreset};
+use insideout_cli::sweep::run::parse_duration;
+use insideout_cli::sweep::{Experiment, Shard};
+use trainer::init::Initialisation;
+use trainer::lm::LmMode;
+
+/// A `ValueEnum` over a closed set of the workspace (the type's `ALL` list), spelled by `$possible`.
+macro_rules! closed_set {
+    ($(#[$doc:meta])* $wrapper:ident($ty:ty), $all:expr, |$v:ident| $possible:expr) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub struct $wrapper(pub $ty);
+
+        impl ValueEnum for $wrapper {
+            fn value_variants<'a>() -> &'a [Self] {
+                static VARIANTS: LazyLock<Vec<$wrapper>> =
+                    LazyLock::new(|| $all.into_iter().map($wrapper).collect());
+                VARIANTS.as_slice()
+            }
+
+            fn to_possible_value(&self) -> Option<PossibleValue> {
+                let $v = self.0;
+                Some($possible)
+            }
+        }
+    };
+}
+
+closed_set!(
+    /// `--set`: the sensory set a network reads.
+    SetArg(SensorySet),
+    SensorySet::ALL,
+    |set| {
+        let value = PossibleValue::new(set.cli_name()).help(set.paper_name());
+        match set {
+            SensorySet::MotorPosVel => value.alias("kinapprox"),
+            SensorySet::AllMotor => value.alias("allmotor"),
+            _ => value,
+        }
+    }
+);
+closed_set!(
+    /// `--mode`: the LM variant.
+    ModeArg(LmMode),
+    LmMode::ALL,
+    |mode| PossibleValue::new(mode.name()).help(match mode {
+        LmMode::TrainLm => "MATLAB trainlm rules (SPEC §6.7–6.8), for parity with the paper",
+        LmMode::Fast => "the faster damping update",
+    })
+);
+closed_set!(
+    /// `--init`: the weight initialisation.
+    InitArg(Initialisation),
+    Initialisation::ALL,
+    |init| PossibleValue::new(init.name()).help(match init {
+        Initialisation::Uniform => "U[−1, 1] for every weight and bias (SPEC §9.1)",
+        Initialisation::NguyenWidrow => "Nguyen–Widrow (SPEC §6.6)",
+    })
+);
+closed_set!(
+    /// `--tendon`: the tendon preset (SPEC §1.7).
+    TendonArg(TendonPreset),
+    TendonPreset::ALL,
+    |tendon| PossibleValue::new(tendon.name())
+);
+closed_set!(
+    /// `--motor-damping`: the motor-damping preset (SPEC §1.7).
+    DampingArg(MotorDampingPreset),
+    MotorDampingPreset::ALL,
+    |damping| PossibleValue::new(damping.name())
+);
+closed_set!(
+    /// A test movement (SPEC §3.5), spelled as on the command line or in files.
+    MovementArg(Movement),
+    Movement::ALL,
+    |movement| PossibleValue::new(movement.cli_name()).alias(movement.name())
+);
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "insideout",
+    version,
+    about = "Estimate a tendon-driven joint's angle without a joint sensor (insideOut, Hagen et al. 2021)",
+    long_about = "Without a subcommand: babble 15 s, train the bio-inspired 15-unit network, evaluate it on the four \
+                  test movements and write out/model.postcard, out/report.json, out/training_curve.csv and PNG plots.",
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// Output directory of the main job.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Seed of the main job (babbling, split and initialisation derive from it).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// No progress bar and no summary table (errors are still printed).
+    #[arg(long, short, global = true)]
+    pub quiet: bool,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Babble, train one network, evaluate it on the four test movements, write the outputs.
+    Train(TrainArgs),
+    /// Evaluate a weight blob on the four test movements or on a CSV with the simulator's column names.
+    Evaluate(EvaluateArgs),
+    /// Print a weight blob's header, provenance, dimensions and CRC status.
+    Inspect {
+        /// The weight blob (e.g. out/model.postcard).
+        file: PathBuf,
+    },
+    /// Export a weight blob as JSON or as a C header.
+    Export(ExportArgs),
+    /// Write simulator data as CSV (one row per 1 ms sample; the columns `evaluate --data` reads).
+    #[command(subcommand)]
+    Simulate(SimulateCommand),
+    /// Run one of the paper's five experiments (resumable; shardable with --shard i/n).
+    Sweep(SweepArgs),
+    /// Merge sweep directories into tables, plots and (optionally) docs/results.md.
+    Report(ReportArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// Sensory set the network reads.
+    #[arg(long, value_enum, default_value = "bio")]
+    pub set: SetArg,
+    /// Hidden units.
+    #[arg(long, default_value_t = 15)]
+    pub hidden: usize,
+    /// Motor babbling duration (s).
+    #[arg(long, visible_alias = "babbling-seconds", default_value_t = 15.0)]
+    pub babble_seconds: f64,
+    /// Seed (babbling, split and initialisation derive from it).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// LM variant.
+    #[arg(long, value_enum, default_value = "trainlm")]
+    pub mode: ModeArg,
+    /// Epoch limit.
+    #[arg(long, default_value_t = 10_000)]
+    pub epochs: usize,
+    /// Weight initialisation.
+    #[arg(long, value_enum, default_value = "uniform")]
+    pub init: InitArg,
+    /// Seed of the test movements' reference trajectories.
+    #[arg(long, default_value_t = 0)]
+    pub movement_seed: u64,
+    /// Tendon preset of the plant (SPEC §1.7; low is the paper's default).
+    #[arg(long, value_enum, default_value = "low")]
+    pub tendon: TendonArg,
+    /// Motor damping preset.
+    #[arg(long, value_enum, default_value = "1x")]
+    pub motor_damping: DampingArg,
+    /// Integration sub-steps per 1 kHz babbling sample: 1, or 50 for the 20 µs babbling of the plant sweeps.
+    #[arg(long, default_value_t = 1)]
+    pub babbling_sub_steps: u32,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Skip the PNG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct EvaluateArgs {
+    /// The weight blob.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// A CSV with the simulator's column names; without it the four built-in test movements are used.
+    #[arg(long)]
+    pub data: Option<PathBuf>,
+    /// Seed of the built-in movements' reference trajectories.
+    #[arg(long, default_value_t = 0)]
+    pub movement_seed: u64,
+    /// Also write the evaluation as JSON to this file.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ExportFormat {
+    /// Every weight, the normalisation and the provenance.
+    Json,
+    /// A C header: `static const float` arrays, `#define`s for the dimensions, the blob as `uint8_t`.
+    CHeader,
+}
+
+#[derive(Args, Debug)]
+pub struct ExportArgs {
+    /// The weight blob.
+    pub file: PathBuf,
+    /// Output format.
+    #[arg(long, value_enum)]
+    pub format: ExportFormat,
+    /// Write to this file instead of standard output.
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// Identifier prefix of the C header.
+    #[arg(long, default_value = "insideout")]
+    pub prefix: String,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum SimulateCommand {
+    /// Motor babbling (SPEC §4), with hard stops.
+    Babble {
+        /// Duration (s).
+        #[arg(long, default_value_t = 15.0)]
+        seconds: f64,
+        /// Seed of the babbling signal.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output CSV.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// One feedback-linearised test movement (SPEC §3.5), its scored window.
+    Movement {
+        /// The movement.
+        #[arg(value_enum)]
+        movement: MovementArg,
+        /// Seed of the reference trajectory.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output CSV.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// `insideout sweep <experiment>`.
+#[derive(Debug, Clone, Args)]
+pub struct SweepArgs {
+    /// The experiment (SPEC §7.1).
+    #[arg(value_enum)]
+    pub experiment: Experiment,
+    /// Trials per parameter value (default: the paper's N: 25, 10, 50, 50, 50).
+    #[arg(long)]
+    pub trials: Option<usize>,
+    /// Parameter values, comma-separated: seconds (babbling), units (hidden), Hz (frequency), or tendon-damping
+    /// plant names such as low-1x,high-0.5x (plant). Default: the paper's list.
+    #[arg(long)]
+    pub values: Option<String>,
+    /// Experiment seed: trial seeds and the movement realisation derive from it.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// LM epoch limit.
+    #[arg(long, default_value_t = 10_000)]
+    pub epochs: usize,
+    /// LM mode.
+    #[arg(long, value_enum, default_value = "trainlm")]
+    pub mode: ModeArg,
+    /// Hidden units where the experiment does not vary them.
+    #[arg(long, default_value_t = 15)]
+    pub hidden: usize,
+    /// Babbling seconds where the experiment does not vary them.
+    #[arg(long, default_value_t = 15.0)]
+    pub babbling_seconds: f64,
+    /// Sensory sets to train, comma-separated.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "all,bio,motor-pos-vel,all-motor"
+    )]
+    pub sets: Vec<SetArg>,
+    /// Run only shard i of n (e.g. 2/4): tasks k with k mod n = i − 1.
+    #[arg(long, default_value = "1/1")]
+    pub shard: Shard,
+    /// Trials run at once (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Output directory (default: out/sweep-<experiment>). Rerunning into it skips the finished trials.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Start no new trial after this much wall time (e.g. 90m, 2h30m, 3600s); the trials in flight finish, the
+    /// run record is written, and rerunning the same command continues. For batch jobs with a time limit.
+    #[arg(long, value_parser = parse_duration)]
+    pub time_limit: Option<std::time::Duration>,
+}
+
+/// `insideout report DIR…`.
+#[derive(Debug, Clone, Args)]
+pub struct ReportArgs {
+    /// Sweep directories (e.g. the shards' --out directories) to merge.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Where the tables and plots go (default: <first DIR>/report).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also write this Markdown file with the tables beside the paper's values (e.g. docs/results.md).
+    #[arg(long)]
+    pub results_md: Option<PathBuf>,
+    /// Markdown to put under the results file's "Where the reproduction differs" (the why, written by a person;
+    /// e.g. docs/results-notes.md).
+    #[arg(long, requires = "results_md")]
+    pub notes: Option<PathBuf>,
+}

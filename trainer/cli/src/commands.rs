@@ -1,0 +1,525 @@
+//! What each subcommand does: the calls into `trainer` and `insideout_cli`, progress display and printed output.
+//! Errors are `anyhow` here, with the context a user needs; the libraries below return typed errors.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use host_sim::{BabblingConfig, MovementConfig, PlantParams, PlantPreset, SignalTable};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use insideout_cli::export::ExportedModel;
+use insideout_cli::job::{check_output_file_dir, JobRequest, JobResult};
+use insideout_cli::job_report::summary_table;
+use insideout_cli::output::write_atomic;
+use insideout_cli::sweep::plan::parse_values;
+use insideout_cli::sweep::report::{write_report, RunRecord, RunRecordFile};
+use insideout_cli::sweep::run::{run_sweep, SweepOutcome, SweepProgress, SweepRun};
+use insideout_cli::sweep::{SweepError, SweepPlan};
+use trainer::evaluate::{evaluate, EvalData};
+use trainer::lm::EpochRecord;
+use trainer::metrics::MovementReport;
+use trainer::{pipeline, F64Network, HostModel};
+
+use crate::args::{EvaluateArgs, ExportArgs, ExportFormat, ReportArgs, SimulateCommand, SweepArgs};
+
+/// Progress reporting: an indicatif bar on a terminal, a line every 500 epochs otherwise, nothing with `--quiet`.
+struct Progress {
+    bar: Option<ProgressBar>,
+    lines: bool,
+}
+
+impl Progress {
+    const LINE_EVERY_EPOCHS: usize = 500;
+
+    fn new(epochs: usize, quiet: bool) -> Progress {
+        if quiet {
+            return Progress {
+                bar: None,
+                lines: false,
+            };
+        }
+        if !std::io::stderr().is_terminal() {
+            return Progress {
+                bar: None,
+                lines: true,
+            };
+        }
+        let bar = ProgressBar::with_draw_target(Some(epochs as u64), ProgressDrawTarget::stderr());
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{spinner} training [{bar:30}] {pos}/{len} epochs {msg} ({elapsed})",
+            )
+            .expect("a valid template")
+            .progress_chars("=> "),
+        );
+        Progress {
+            bar: Some(bar),
+            lines: false,
+        }
+    }
+
+    fn epoch(&self, r: &EpochRecord) {
+        if let Some(bar) = &self.bar {
+            bar.set_position(r.epoch as u64);
+            if r.epoch % 10 == 0 || r.epoch < 10 {
+                bar.set_message(format!(
+                    "MSE {:.3e} val {:.3e} μ {:.1e}",
+                    r.train_mse_rad2, r.validation_mse_rad2, r.mu
+                ));
+            }
+        } else if self.lines && r.epoch > 0 && r.epoch % Self::LINE_EVERY_EPOCHS == 0 {
+            eprintln!(
+                "epoch {:>6}  MSE {:.3e} rad²  validation {:.3e} rad²  μ {:.1e}",
+                r.epoch, r.train_mse_rad2, r.validation_mse_rad2, r.mu
+            );
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(bar) = &self.bar {
+            bar.finish_and_clear();
+        }
+    }
+}
+
+/// Runs the main job with a progress display and prints its summary.
+pub fn run_job(job: &JobRequest, quiet: bool) -> Result<()> {
+    let started = Instant::now();
+    let progress = Progress::new(job.train.lm.epochs, quiet);
+    let result = insideout_cli::job::run_job(job, &mut |r| progress.epoch(r));
+    progress.finish();
+    let JobResult { report, written, .. } =
+        result.with_context(|| format!("the run wrote nothing to {}", job.out_dir.display()))?;
+    if !quiet {
+        let t = &report.training;
+        println!(
+            "{} network, H = {}, {} s babbling, seed {}, {}: {} epochs, best {} ({}), best validation MSE {:.3e} rad², \
+             training {:.1} s",
+            report.sensory_set,
+            report.hidden,
+            report.babbling_seconds,
+            report.seed,
+            report.mode,
+            t.epochs,
+            t.best_epoch,
+            t.stop_reason,
+            t.best_val_mse,
+            t.seconds
+        );
+        print!("{}", summary_table(&report.movements));
+        println!("wrote:");
+        for path in &written {
+            println!("  {}", path.display());
+        }
+        println!("total {:.1} s", started.elapsed().as_secs_f64());
+    }
+    Ok(())
+}
+
+fn read_model(path: &Path) -> Result<(Vec<u8>, HostModel)> {
+    let bytes = std::fs::read(path)
+        .with_context(|| format!("cannot read the weight blob {} (check the path)", path.display()))?;
+    let model: HostModel = estimator::decode(&bytes).map_err(|e| {
+        anyhow::anyhow!(
+            "{} is not a valid insideout weight blob: {e} (re-create it with `insideout train`)",
+            path.display()
+        )
+    })?;
+    Ok((bytes, model))
+}
+
+pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
+    if let Some(json) = &args.json {
+        check_output_file_dir(json)?;
+    }
+    let (_, model) = read_model(&args.model)?;
+    let f64_network = F64Network::from_network(&model.network);
+    let mut results: std::collections::BTreeMap<String, MovementReport> = Default::default();
+    match &args.data {
+        Some(csv) => {
+            let table =
+                SignalTable::read_csv(csv).with_context(|| format!("cannot read {}", csv.display()))?;
+            let data = EvalData::from_table(csv, model.sensory_set, &table)?;
+            let e = evaluate(&model.network, Some(&f64_network), &data)?;
+            if data.joint_angle_rad.is_none() && !quiet {
+                eprintln!(
+                    "note: {} has no `{}` column, so only the extrapolation fraction is known",
+                    csv.display(),
+                    estimator::JOINT_ANGLE_COLUMN
+                );
+            }
+            results.insert(csv.display().to_string(), e.report);
+        }
+        None => {
+            let label = model.provenance.plant_preset.as_str();
+            let plant = match label.parse::<PlantPreset>() {
+                Ok(preset) => preset.params(),
+                Err(_) => {
+                    eprintln!(
+                        "note: the blob's plant preset `{label}` is not a preset; simulating the default plant"
+                    );
+                    PlantParams::default()
+                }
+            };
+            let movements = pipeline::simulate_test_movements(&plant, args.movement_seed)?;
+            for (movement, e) in pipeline::evaluate_model(&model, Some(&f64_network), &movements)? {
+                results.insert(movement.name().to_string(), e.report);
+            }
+        }
+    }
+    if let Some(json) = &args.json {
+        let mut text = serde_json::to_string_pretty(&serde_json::json!({
+            "version": env!("CARGO_PKG_VERSION"),
+            "model": args.model.display().to_string(),
+            "data": args.data.as_ref().map(|p| p.display().to_string()),
+            "movement_seed": args.data.is_none().then_some(args.movement_seed),
+            "sensory_set": model.sensory_set,
+            "f64_note": "f64 = the blob's f32 weights evaluated in f64 arithmetic",
+            "movements": results,
+        }))?;
+        text.push('\n');
+        write_atomic(json, text.as_bytes())?;
+    }
+    if !quiet {
+        println!(
+            "{} ({} network, {} inputs, {} hidden); f64 = the stored weights in f64 arithmetic",
+            args.model.display(),
+            model.sensory_set.cli_name(),
+            model.network.inputs(),
+            model.network.hidden()
+        );
+    }
+    // The table is the command's output: print it even with --quiet.
+    print!("{}", summary_table(&results));
+    Ok(())
+}
+
+pub fn run_inspect(file: &Path) -> Result<()> {
+    let bytes = std::fs::read(file)
+        .with_context(|| format!("cannot read the weight blob {} (check the path)", file.display()))?;
+    let header = estimator::inspect(&bytes)
+        .map_err(|e| anyhow::anyhow!("{} is not a readable insideout weight blob: {e}", file.display()))?;
+    let p = &header.provenance;
+    println!("file:             {}", file.display());
+    println!("format version:   {}", header.format_version);
+    println!(
+        "bytes:            {} (encoded length {})",
+        bytes.len(),
+        header.encoded_len
+    );
+    println!(
+        "CRC-32:           stored {:08x}, computed {:08x}: {}",
+        header.crc_stored,
+        header.crc_computed,
+        if header.crc_ok() { "OK" } else { "MISMATCH" }
+    );
+    println!(
+        "sensory set:      {} ({})",
+        header.sensory_set.cli_name(),
+        header.sensory_set.paper_name()
+    );
+    let columns: Vec<&str> = header
+        .sensory_set
+        .signals()
+        .iter()
+        .map(|s| s.column_name())
+        .collect();
+    println!("inputs:           {} ({})", header.inputs, columns.join(", "));
+    println!("hidden units:     {}", header.hidden);
+    println!("parameters:       {}", header.parameter_count());
+    println!(
+        "target range:     [{}, {}] rad",
+        header.target_min_rad, header.target_max_rad
+    );
+    for (i, (lo, hi)) in header.input_min.iter().zip(&header.input_max).enumerate() {
+        println!(
+            "input range {i:>2}:   [{lo}, {hi}] {}",
+            columns.get(i).copied().unwrap_or("")
+        );
+    }
+    println!("provenance:");
+    println!("  seed:             {}", p.seed);
+    println!("  babbling seconds: {}", p.babbling_seconds);
+    println!("  plant preset:     {}", p.plant_preset.as_str());
+    println!("  training MSE:     {:e} rad²", p.training_mse_rad2);
+    println!("  validation MSE:   {:e} rad²", p.validation_mse_rad2);
+    println!("  test MSE:         {:e} rad²", p.test_mse_rad2);
+    println!("  epochs run:       {} (best {})", p.epochs_run, p.best_epoch);
+    println!("  stop reason:      {:?}", p.stop_reason);
+    println!(
+        "  training mode:    {} (bit 0 fast LM, bit 1 Nguyen–Widrow, bit 2 summed gradient)",
+        p.training_mode
+    );
+    if !header.crc_ok() {
+        bail!(
+            "{}: CRC mismatch, the blob is corrupt; re-export it from the training run",
+            file.display()
+        );
+    }
+    Ok(())
+}
+
+pub fn run_export(args: &ExportArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        check_output_file_dir(out)?;
+    }
+    let (bytes, model) = read_model(&args.file)?;
+    let exported = ExportedModel::new(bytes, &model);
+    let source = args
+        .file
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let text = match args.format {
+        ExportFormat::Json => exported.to_json(),
+        ExportFormat::CHeader => exported.to_c_header(&source, &args.prefix),
+    };
+    match &args.out {
+        Some(out) => write_atomic(out, text.as_bytes())?,
+        None => print!("{text}"),
+    }
+    Ok(())
+}
+
+pub fn run_simulate(cmd: SimulateCommand, quiet: bool) -> Result<()> {
+    let (table, out, what) = match cmd {
+        SimulateCommand::Babble { seconds, seed, out } => {
+            check_output_file_dir(&out)?;
+            let config = BabblingConfig {
+                duration_s: seconds,
+                seed,
+                ..BabblingConfig::default()
+            };
+            let babbling = host_sim::babble(&config).context("babbling failed")?;
+            let what = format!(
+                "{} samples of {seconds} s babbling, seed {seed}, {} retries",
+                babbling.recording.len(),
+                babbling.retries
+            );
+            (babbling.recording.to_table(), out, what)
+        }
+        SimulateCommand::Movement { movement, seed, out } => {
+            let (m, movement) = (movement.0, movement.0.cli_name());
+            check_output_file_dir(&out)?;
+            let run = host_sim::simulate_movement(&MovementConfig::main(m, seed))
+                .with_context(|| format!("simulating {movement} failed"))?;
+            let what = format!(
+                "{} scored samples of {movement}, seed {seed}, {} excluded out of bounds",
+                run.recording.len(),
+                run.excluded_out_of_bounds
+            );
+            (run.recording.to_table(), out, what)
+        }
+    };
+    table
+        .write_csv(&out)
+        .with_context(|| format!("cannot write {}", out.display()))?;
+    if !quiet {
+        println!("wrote {} ({what})", out.display());
+    }
+    Ok(())
+}
+
+/// The plan `insideout sweep` arguments describe.
+pub fn sweep_plan(args: &SweepArgs) -> Result<SweepPlan, SweepError> {
+    let mut plan = SweepPlan::published(args.experiment, args.seed);
+    if let Some(values) = &args.values {
+        plan.values = parse_values(args.experiment, values)?;
+    }
+    if let Some(trials) = args.trials {
+        plan.trials = trials;
+    }
+    plan.settings.epochs = args.epochs;
+    plan.settings.mode = args.mode.0;
+    plan.settings.hidden = args.hidden;
+    plan.settings.babbling_seconds = args.babbling_seconds;
+    plan.settings.sets = args.sets.iter().map(|s| s.0).collect();
+    plan.validate()?;
+    Ok(plan)
+}
+
+/// The sweep's output directory (default `out/sweep-<experiment>`).
+pub fn sweep_out_dir(args: &SweepArgs) -> PathBuf {
+    args.out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(format!("out/sweep-{}", args.experiment)))
+}
+
+/// Makes the first interrupt (Ctrl-C, SIGTERM, SIGHUP) set `cancel`, so no new trial starts and the run record is
+/// written; a second one exits at once (the trials in flight are lost, every finished one is kept).
+fn stop_on_interrupt(cancel: &Arc<AtomicBool>) {
+    let cancel = Arc::clone(cancel);
+    let interrupts = AtomicUsize::new(0);
+    let installed = ctrlc::set_handler(move || {
+        if interrupts.fetch_add(1, Ordering::SeqCst) == 0 {
+            cancel.store(true, Ordering::SeqCst);
+            eprintln!(
+                "\ninterrupted: no new trial starts; the trials in flight finish and are written \
+                 (interrupt again to abandon them)"
+            );
+        } else {
+            eprintln!("\nabandoned the trials in flight; every finished trial is kept");
+            std::process::exit(130);
+        }
+    });
+    if let Err(e) = installed {
+        eprintln!("warning: cannot catch interrupts ({e}); an interrupt loses the trials in flight");
+    }
+}
+
+/// Runs `insideout sweep`; prints progress (unless `quiet`) and a closing line. Failed trials make it an error
+/// after all others have run, and so does an interrupt, after the trials in flight have finished.
+pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
+    let plan = sweep_plan(args)?;
+    let jobs = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1);
+    let run = SweepRun {
+        plan: plan.clone(),
+        out_dir: sweep_out_dir(args),
+        shard: args.shard,
+        jobs,
+        stop_after: None,
+        time_limit: args.time_limit,
+        cancel: Some(Arc::new(AtomicBool::new(false))),
+    };
+    if let Some(cancel) = &run.cancel {
+        stop_on_interrupt(cancel);
+    }
+    // Recorded as `insideout …` whatever the binary's path, so the results file shows a command a user can type.
+    let command = std::iter::once("insideout".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let record_file = RunRecordFile::create(&run.out_dir, args.shard)?;
+    let so_far = Mutex::new(SweepOutcome::default());
+    let warned = AtomicBool::new(false);
+    let record_so_far = |update: &dyn Fn(&mut SweepOutcome)| {
+        let mut outcome = so_far.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        update(&mut outcome);
+        let record = RunRecord {
+            in_progress: true,
+            ..RunRecord::new(command.clone(), &plan, args.shard, jobs, &outcome)
+        };
+        if let Err(e) = record_file.write(&record) {
+            if !warned.swap(true, Ordering::SeqCst) {
+                eprintln!("warning: cannot update the run record: {e}");
+            }
+        }
+    };
+    let bar = if quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(0)
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{prefix} [{bar:30}] {pos}/{len} trials, {elapsed} elapsed, ETA {eta} {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar.set_prefix(format!("sweep {}", plan.settings.experiment));
+    let progress = |event: &SweepProgress| match event {
+        SweepProgress::Start { pending, skipped } => {
+            record_so_far(&|o| o.skipped = *skipped);
+            bar.set_length(*pending as u64);
+            if !quiet {
+                eprintln!(
+                    "sweep {}: shard {}, {pending} trials to run, {skipped} already finished, {jobs} at once",
+                    plan.settings.experiment, args.shard
+                );
+            }
+        }
+        SweepProgress::TrialDone {
+            value,
+            trial,
+            failed,
+            elapsed_s,
+        } => {
+            record_so_far(&|o| {
+                if *failed {
+                    o.failed.push(format!("trial {trial} of {value}"));
+                } else {
+                    o.ran += 1;
+                }
+                o.seconds = *elapsed_s;
+            });
+            bar.inc(1);
+            bar.set_message(format!(
+                "last: {value} #{trial}{}",
+                if *failed { " FAILED" } else { "" }
+            ));
+        }
+    };
+    let outcome = run_sweep(&run, &progress)?;
+    bar.finish_and_clear();
+    record_file.write(&RunRecord::new(command, &plan, args.shard, jobs, &outcome))?;
+    if !quiet {
+        eprintln!(
+            "sweep {}: {} trials run, {} skipped, {} failed in {:.1} s; results in {}",
+            plan.settings.experiment,
+            outcome.ran,
+            outcome.skipped,
+            outcome.failed.len(),
+            outcome.seconds,
+            run.out_dir.join("trials").display()
+        );
+    }
+    if outcome.cancelled {
+        return Err(SweepError::Interrupted {
+            not_started: outcome.not_started,
+        });
+    }
+    if outcome.not_started > 0 && !quiet {
+        eprintln!(
+            "sweep {}: time limit reached; {} trials not started: rerun the same command to run them",
+            plan.settings.experiment, outcome.not_started
+        );
+    }
+    if !outcome.failed.is_empty() {
+        return Err(SweepError::Trial {
+            value: format!("{} trials", outcome.failed.len()),
+            trial: 0,
+            detail: format!(
+                "{}; rerun the same command to retry them",
+                outcome.failed.join("; ")
+            ),
+        });
+    }
+    Ok(())
+}
+
+/// Runs `insideout report`; prints what it wrote (unless `quiet`).
+pub fn report_command(args: &ReportArgs, quiet: bool) -> Result<(), SweepError> {
+    let out = args.out.clone().unwrap_or_else(|| args.dirs[0].join("report"));
+    let dirs: Vec<&std::path::Path> = args.dirs.iter().map(PathBuf::as_path).collect();
+    let notes = match &args.notes {
+        Some(path) => Some(
+            std::fs::read_to_string(path).map_err(|e| SweepError::BadResultFile {
+                path: path.clone(),
+                detail: format!("cannot read the --notes file: {e}"),
+            })?,
+        ),
+        None => None,
+    };
+    let outcome = write_report(&dirs, &out, args.results_md.as_deref(), notes.as_deref())?;
+    if !quiet {
+        println!(
+            "{} trials merged into {} rows",
+            outcome.trials,
+            outcome.rows.len()
+        );
+        for path in &outcome.written {
+            println!("wrote {}", path.display());
+        }
+        for e in &outcome.plot_errors {
+            eprintln!("warning: {e}");
+        }
+    }
+    Ok(())
+}

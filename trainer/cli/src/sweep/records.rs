@@ -1,0 +1,163 @@
+//! The files a sweep leaves: one JSON record per finished trial under `<dir>/trials/<value>/trial-NNNN.json`,
+//! typed (sets, movements, stop reasons and plant presets as the workspace's own types, spelled as in the files).
+
+use std::path::{Path, PathBuf};
+
+use estimator::{SensorySet, StopReason};
+use host_sim::Movement;
+use serde::{Deserialize, Serialize};
+
+use super::error::SweepError;
+use super::plan::{PlanFingerprint, SweepPlan, SweepValue, Task};
+
+/// Scores of one network on one movement.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MovementScore {
+    /// The movement (`angle_sin_stiff_sin`, …).
+    pub movement: Movement,
+    /// Mean absolute error (degrees).
+    pub mae_deg: f64,
+    /// Root-mean-square error (degrees).
+    pub rmse_deg: f64,
+    /// Largest absolute error (degrees).
+    pub max_abs_deg: f64,
+    /// Samples scored.
+    pub samples: usize,
+    /// Fraction of samples flagged extrapolating.
+    pub extrapolating_fraction: f64,
+}
+
+/// Training and scores of one sensory-set network in a trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NetworkResult {
+    /// Sensory set.
+    pub set: SensorySet,
+    /// Hidden units.
+    pub hidden: usize,
+    /// Epochs run.
+    pub epochs: usize,
+    /// Best-validation epoch.
+    pub best_epoch: usize,
+    /// Why training stopped.
+    pub stop_reason: StopReason,
+    /// Best validation MSE (rad²).
+    pub best_val_mse: f64,
+    /// Training wall time (s).
+    pub seconds: f64,
+    /// Scores per movement.
+    pub movements: Vec<MovementScore>,
+}
+
+/// Everything one finished trial produced; one JSON file per trial.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrialResult {
+    /// The plan settings this trial ran under.
+    pub plan: PlanFingerprint,
+    /// The parameter value.
+    pub value: SweepValue,
+    /// Its label.
+    pub value_label: String,
+    /// Trial number within the value.
+    pub trial: usize,
+    /// The trial's seed.
+    pub trial_seed: u64,
+    /// The seed of the movement realisation.
+    pub movement_seed: u64,
+    /// Babbling retries before an accepted run.
+    pub babbling_retries: u32,
+    /// One entry per trained set.
+    pub networks: Vec<NetworkResult>,
+    /// Wall time of the whole trial (s).
+    pub seconds: f64,
+    /// insideout version that produced it.
+    pub version: String,
+}
+
+/// What to do with one task on a (re)run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TaskState {
+    /// Its result file exists and matches the plan: skip it.
+    Finished(Box<TrialResult>),
+    /// No result yet: run it.
+    Pending,
+}
+
+/// Reads a trial file.
+pub fn read_trial(path: &Path) -> Result<TrialResult, SweepError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SweepError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|e| SweepError::BadResultFile {
+        path: path.to_path_buf(),
+        detail: e.to_string(),
+    })
+}
+
+/// Whether `task` is already finished in `sweep_dir` under `plan`. A file of another plan is an error, never
+/// silently overwritten.
+pub fn task_state(plan: &SweepPlan, task: &Task, sweep_dir: &Path) -> Result<TaskState, SweepError> {
+    let path = task.result_path(sweep_dir);
+    if !path.exists() {
+        return Ok(TaskState::Pending);
+    }
+    let result = read_trial(&path)?;
+    let fingerprint = plan.fingerprint();
+    if result.plan != fingerprint {
+        return Err(SweepError::PlanMismatch {
+            path,
+            detail: format!("file: {:?}; this run: {:?}", result.plan, fingerprint),
+        });
+    }
+    if result.trial_seed != task.trial_seed || result.value != task.value {
+        return Err(SweepError::PlanMismatch {
+            path,
+            detail: "trial seed or parameter value differ".into(),
+        });
+    }
+    Ok(TaskState::Finished(Box::new(result)))
+}
+
+/// Writes a finished trial atomically to its file.
+pub fn write_trial(result: &TrialResult, task: &Task, sweep_dir: &Path) -> Result<PathBuf, SweepError> {
+    let path = task.result_path(sweep_dir);
+    let json = serde_json::to_vec_pretty(result).map_err(|e| SweepError::BadResultFile {
+        path: path.clone(),
+        detail: e.to_string(),
+    })?;
+    if let Some(dir) = path.parent() {
+        crate::output::prepare_output_dir(dir).map_err(SweepError::Output)?;
+    }
+    crate::output::write_atomic(&path, &json).map_err(SweepError::Output)?;
+    Ok(path)
+}
+
+/// Every trial result file below `dir` (recursively), sorted by path.
+pub fn find_trial_files(dir: &Path) -> Result<Vec<PathBuf>, SweepError> {
+    let mut found = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let entries = std::fs::read_dir(&d).map_err(|source| SweepError::Io {
+            path: d.clone(),
+            source,
+        })?;
+        for entry in entries {
+            let entry = entry.map_err(|source| SweepError::Io {
+                path: d.clone(),
+                source,
+            })?;
+            let path = entry.path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "json")
+                && path
+                    .file_name()
+                    .is_some_and(|n| n.to_string_lossy().starts_with("trial-"))
+            {
+                found.push(path);
+            }
+        }
+    }
+    found.sort();
+    Ok(found)
+}
