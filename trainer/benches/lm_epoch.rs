@@ -11,34 +11,11 @@
 //! - `validation_test_forward`: the forward pass over validation and test sets.
 //! - `epoch`: one whole epoch with one accepted try, as in `lm::train`.
 
+mod common;
+
+use common::{one_epoch, synthetic, HIDDEN};
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-use trainer::data::TrainingData;
-use trainer::init::{initialise, Initialisation};
 use trainer::lm::Engine;
-use trainer::network::Mlp;
-
-const SAMPLES: usize = 15_001;
-const INPUTS: usize = 6;
-const HIDDEN: usize = 15;
-
-fn synthetic() -> (TrainingData, Mlp) {
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let inputs: Vec<Vec<f64>> = (0..INPUTS)
-        .map(|_| (0..SAMPLES).map(|_| rng.random_range(-1.0..1.0)).collect())
-        .collect();
-    let target: Vec<f64> = (0..SAMPLES)
-        .map(|k| {
-            let x: Vec<f64> = inputs.iter().map(|s| s[k]).collect();
-            1.0 + 0.5 * (x[0] + 0.3 * x[1] * x[2]).sin() + 0.1 * x[3] * x[4] - 0.05 * x[5]
-        })
-        .collect();
-    let data = TrainingData::new(&inputs, &target, 7).expect("synthetic data is valid");
-    let mut net = Mlp::zeros(INPUTS, HIDDEN).expect("sizes");
-    initialise(&mut net, Initialisation::Uniform, &mut rng);
-    (data, net)
-}
 
 fn bench(c: &mut Criterion) {
     let (data, net) = synthetic();
@@ -60,20 +37,7 @@ fn bench(c: &mut Criterion) {
     group.bench_function("validation_test_forward", |b| {
         b.iter(|| engine.validation_test_sse(&params))
     });
-    group.bench_function("epoch", |b| {
-        b.iter(|| {
-            let sse = engine.accumulate(&params);
-            let vt = engine.validation_test_sse(&params);
-            let delta = engine.solve(1e-3, None).expect("positive definite");
-            let trial: Vec<f64> = params
-                .iter()
-                .zip(delta.iter())
-                .map(|(w, d)| w + 1e-9 * d)
-                .collect();
-            let trial_sse = engine.trial_sse(&trial);
-            (sse, vt, trial_sse)
-        })
-    });
+    group.bench_function("epoch", |b| b.iter(|| one_epoch(&mut engine, &params)));
     group.finish();
 }
 

@@ -1,0 +1,48 @@
+//! Times the LM epoch of `benches/lm_epoch.rs` without criterion and prints one machine-readable line, for the
+//! numpy peer benchmark (`benches/peer_numpy.py`) to set beside its own:
+//!
+//! `rust_epoch_ms median=<ms> min=<ms> epochs=<n> threads=<n> train_samples=<n> params=<n>`
+//!
+//! `cargo run --release -p trainer --example lm_epoch_time [-- EPOCHS]` (default 300 after 30 warm-up epochs);
+//! `LM_THREADS=1` runs the engine on one thread.
+
+#[path = "../benches/common/mod.rs"]
+mod common;
+
+use std::time::Instant;
+
+use common::{one_epoch, synthetic, HIDDEN};
+use trainer::lm::Engine;
+
+fn main() {
+    let epochs: usize = std::env::args()
+        .nth(1)
+        .map(|a| a.parse().expect("EPOCHS is a whole number"))
+        .unwrap_or(300);
+    let threads = std::env::var("LM_THREADS").ok().and_then(|v| v.parse().ok());
+    let (data, net) = synthetic();
+    let mut engine = Engine::new(&data, HIDDEN, threads).expect("engine");
+    let params = net.params.clone();
+    engine.trial_sse(&params);
+    engine.accept_trial();
+    for _ in 0..30 {
+        std::hint::black_box(one_epoch(&mut engine, &params));
+    }
+    let mut ms: Vec<f64> = (0..epochs.max(1))
+        .map(|_| {
+            let started = Instant::now();
+            std::hint::black_box(one_epoch(&mut engine, &params));
+            started.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    ms.sort_by(f64::total_cmp);
+    println!(
+        "rust_epoch_ms median={:.4} min={:.4} epochs={} threads={} train_samples={} params={}",
+        ms[ms.len() / 2],
+        ms[0],
+        ms.len(),
+        threads.map_or_else(|| rayon::current_num_threads().to_string(), |t| t.to_string()),
+        engine.train_len(),
+        net.param_count()
+    );
+}
