@@ -14,9 +14,11 @@ done
 rustup component list --installed | grep -q '^clippy' || rustup component add clippy
 rustup component list --installed | grep -q '^rustfmt' || rustup component add rustfmt
 rustup component list --installed | grep -q '^llvm-tools' || rustup component add llvm-tools || true
-# System packages: QEMU for the firmware, and fontconfig (+ a font) for the plots' text (plotters' ttf feature).
+# System packages: QEMU for the firmware, fontconfig (+ a font) for the plots' text (plotters' ttf feature), and
+# the Arm GNU toolchain for the C export's Cortex-M4F build.
 missing=()
 command -v qemu-system-arm >/dev/null 2>&1 || missing+=(qemu-system-arm)
+command -v arm-none-eabi-gcc >/dev/null 2>&1 || missing+=(gcc-arm-none-eabi)
 command -v pkg-config >/dev/null 2>&1 || missing+=(pkg-config)
 { command -v pkg-config >/dev/null 2>&1 && pkg-config --exists fontconfig; } || missing+=(libfontconfig1-dev)
 { command -v fc-list >/dev/null 2>&1 && [ -n "$(fc-list 2>/dev/null | head -1)" ]; } || missing+=(fonts-dejavu-core)
@@ -27,6 +29,7 @@ if [ ${#missing[@]} -gt 0 ]; then
   apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 qemu-system-arm --version | head -1
+arm-none-eabi-gcc --version | head -1
 
 step "cargo fmt --check"
 cargo fmt --all --check
@@ -82,6 +85,32 @@ cargo test --workspace --locked
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
 cargo build -p firmware-example --release --locked --target thumbv7em-none-eabihf --features fast-tanh
 cargo test -p insideout-tests --test hil --locked --features estimator/fast-tanh
+
+step "C export: the generated C99 estimator (host cc) against the Rust fast-tanh estimator, bit for bit"
+cargo test -p insideout-tests --test c_export --locked --features estimator/fast-tanh
+
+step "C export: the golden 6-15-1 network's C estimator for Cortex-M4F (arm-none-eabi-gcc, warnings are errors)"
+c_export_dir="$(mktemp -d)"
+cargo run -q -p insideout --locked -- export estimator/tests/fixtures/golden-v1.blob --format c \
+  --out "$c_export_dir/insideout_estimator.h"
+cat >"$c_export_dir/probe.c" <<'EOF_PROBE'
+#include "insideout_estimator.h"
+int probe_estimate(const float inputs[INSIDEOUT_INPUTS], float *joint_angle_rad, int *extrapolating);
+int probe_estimate(const float inputs[INSIDEOUT_INPUTS], float *joint_angle_rad, int *extrapolating)
+{
+    return insideout_estimate(inputs, joint_angle_rad, extrapolating);
+}
+EOF_PROBE
+arm-none-eabi-gcc -std=c99 -Wall -Wextra -Werror -O2 -mcpu=cortex-m4 -mthumb -mfloat-abi=hard -mfpu=fpv4-sp-d16 \
+  -ffp-contract=off -ffreestanding -c "$c_export_dir/probe.c" -o "$c_export_dir/probe.o"
+# A fused multiply-add (VFMA/VFMS/VFNMA/VFNMS) would change the bits; -ffp-contract=off must leave none.
+if arm-none-eabi-objdump -d "$c_export_dir/probe.o" | grep -E '\bvfn?m[as]'; then
+  echo "fused multiply-add in the C estimator" >&2
+  exit 1
+fi
+echo "C estimator, 6-15-1, Cortex-M4F -O2 (.text: estimate + tanh; .rodata: the weights and scaling):"
+arm-none-eabi-size -A "$c_export_dir/probe.o" | grep -E '^(section|\.text|\.rodata) '
+rm -rf "$c_export_dir"
 
 step "done"
 echo "ci.sh: every check passed"

@@ -190,3 +190,14 @@ pub fn movement_windows(len: usize, seed: u64) -> Vec<MovementWindow> {
         })
         .collect()
 }
+
+/// A portable xorshift32 stream of uniform draws in [0, 1] from `seed` (non-zero), for test inputs.
+pub fn uniform_stream(seed: u32) -> impl FnMut() -> f32 {
+    let mut state = seed;
+    move || {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        state as f32 / u32::MAX as f32
+    }
+}

@@ -131,13 +131,7 @@ fn firmware_matches_the_host_on_saturating_units_and_extrapolating_inputs() {
     let mut qemu = start(Some(&path));
     let net = &blob.model.network;
     let (min, max) = (net.input_min().to_vec(), net.input_max().to_vec());
-    let mut state = 0x2545_f491_u32;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 17;
-        state ^= state << 5;
-        state as f32 / u32::MAX as f32
-    };
+    let mut uniform = fixtures::uniform_stream(0x2545_f491);
     let rows: Vec<Vec<f32>> = (0..400)
         .map(|k| {
             // The first half within the babbled range, the second half up to one range width beyond either end.

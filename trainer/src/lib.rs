@@ -3,7 +3,7 @@
 //! From babbling to blob: [`pipeline::babble_for`] (host-sim) → [`data::TrainingData`] (mapminmax, 70/15/15 split)
 //! → [`init`] → [`lm::train`] (on a [`network::Mlp`]) → [`model::F64Network::encode`] (the blob, decoded back as
 //! the MCU's f32 [`model::HostModel`]) → [`evaluate`] on the test movements. [`pipeline::train_model`] runs the
-//! whole chain for one network. Nothing here writes files, parses arguments or draws: that is the `insideout`
+//! whole chain for one network; [`recorded::LogData`] and [`pipeline::train_on_signals`] train on a recorded log. Nothing here writes files, parses arguments or draws: that is the `insideout`
 //! command's (`trainer/cli`). See `trainer/README.md`.
 
 pub mod data;
@@ -14,6 +14,7 @@ pub mod metrics;
 pub mod model;
 pub mod network;
 pub mod pipeline;
+pub mod recorded;
 pub mod seeds;
 
 pub use model::{F64Network, HostModel, HostNetwork, HOST_MAX_HIDDEN};

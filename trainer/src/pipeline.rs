@@ -250,6 +250,31 @@ pub fn babble_for(request: &TrainRequest) -> Result<Babbling, PipelineError> {
     Ok(host_sim::babble(&babbling_config(request))?)
 }
 
+/// Where a network's training data came from, for its blob's provenance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DataSource {
+    /// Simulated babbling: the provenance records the request's babbling duration and plant preset.
+    Babbling,
+    /// A recorded log: the provenance records the log's duration and, as its label, `log:` and the CRC-32 of the
+    /// file (the plant preset is unknown).
+    Log {
+        /// CRC-32 of the log file's bytes.
+        crc32: u32,
+        /// Time from the log's first to its last row (s).
+        duration_s: f64,
+    },
+}
+
+impl DataSource {
+    /// The provenance label: the plant preset (`low/1x`) for babbling, `log:<crc32 in hex>` for a log.
+    pub fn label(&self, plant: &PlantParams) -> String {
+        match self {
+            DataSource::Babbling => plant.preset_name(),
+            DataSource::Log { crc32, .. } => format!("log:{crc32:08x}"),
+        }
+    }
+}
+
 /// Trains one network for `request.sensory_set` on a babbling `recording` and encodes it. The blob's provenance
 /// records the request's seed, babbling duration and plant preset; the split and initialisation seeds derive from
 /// its seed. The recording need not come from [`babble_for`] (a sweep shares one babbling run among its sets).
@@ -258,15 +283,35 @@ pub fn train_on_recording(
     recording: &Recording,
     on_epoch: &mut dyn FnMut(&EpochRecord),
 ) -> Result<TrainedModel, PipelineError> {
-    request.validate()?;
-    let set = request.sensory_set;
-    let seeds = Seeds::derive(request.seed);
-    let inputs: Vec<Vec<f64>> = set
+    let inputs: Vec<Vec<f64>> = request
+        .sensory_set
         .signals()
         .iter()
         .map(|&s| recording.signal(s).to_vec())
         .collect();
-    let data = TrainingData::new(&inputs, recording.joint_angle_rad(), seeds.split)?;
+    train_on_signals(
+        request,
+        &inputs,
+        recording.joint_angle_rad(),
+        DataSource::Babbling,
+        on_epoch,
+    )
+}
+
+/// Trains one network for `request.sensory_set` on its input columns (`inputs`, in network-input order) and the
+/// joint angle `target_rad`, and encodes it with the provenance of `source`. The request's babbling and plant
+/// settings are used only for a [`DataSource::Babbling`] provenance.
+pub fn train_on_signals(
+    request: &TrainRequest,
+    inputs: &[Vec<f64>],
+    target_rad: &[f64],
+    source: DataSource,
+    on_epoch: &mut dyn FnMut(&EpochRecord),
+) -> Result<TrainedModel, PipelineError> {
+    request.validate()?;
+    let set = request.sensory_set;
+    let seeds = Seeds::derive(request.seed);
+    let data = TrainingData::new(inputs, target_rad, seeds.split)?;
     let mut mlp = Mlp::zeros(set.input_count(), request.hidden)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seeds.initialisation);
     initialise(&mut mlp, request.initialisation, &mut rng);
@@ -281,10 +326,14 @@ pub fn train_on_recording(
         input_maps: data.input_maps().to_vec(),
         target_map: data.target_map(),
     };
+    let seconds = match source {
+        DataSource::Babbling => request.babbling_seconds,
+        DataSource::Log { duration_s, .. } => duration_s,
+    };
     let provenance = Provenance {
         seed: request.seed,
-        babbling_seconds: request.babbling_seconds as f32,
-        plant_preset: Provenance::preset_label(&request.plant.preset_name())?,
+        babbling_seconds: seconds as f32,
+        plant_preset: Provenance::preset_label(&source.label(&request.plant))?,
         training_mse_rad2: outcome.train_mse_rad2_at_best as f32,
         validation_mse_rad2: outcome.best_validation_mse_rad2 as f32,
         test_mse_rad2: outcome.test_mse_rad2_at_best as f32,

@@ -166,6 +166,11 @@ pub struct TrainArgs {
     /// Integration sub-steps per 1 kHz babbling sample: 1, or 50 for the 20 µs babbling of the plant sweeps.
     #[arg(long, default_value_t = 1)]
     pub babbling_sub_steps: u32,
+    /// Train on this recorded log instead of simulated babbling: a CSV with the simulator's column names and
+    /// units (`time_s`, `joint_angle_rad` and the set's inputs; optional `exclude` column, non-zero = leave the
+    /// row out). The babbling and plant options are then unused, and no test movement is simulated.
+    #[arg(long, value_name = "FILE.csv")]
+    pub data: Option<PathBuf>,
     /// Output directory.
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
@@ -196,6 +201,9 @@ pub enum ExportFormat {
     Json,
     /// A C header: `static const float` arrays, `#define`s for the dimensions, the blob as `uint8_t`.
     CHeader,
+    /// A self-contained C99 estimator, header-only (weights, scaling, forward pass with the rational tanh,
+    /// extrapolation flag): the f32 bits of the Rust estimator with `fast-tanh` (build with -ffp-contract=off).
+    C,
 }
 
 #[derive(Args, Debug)]
@@ -208,7 +216,7 @@ pub struct ExportArgs {
     /// Write to this file instead of standard output.
     #[arg(long, short)]
     pub out: Option<PathBuf>,
-    /// Identifier prefix of the C header.
+    /// Identifier prefix of the C header or C estimator.
     #[arg(long, default_value = "insideout")]
     pub prefix: String,
 }

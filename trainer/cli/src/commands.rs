@@ -95,12 +95,18 @@ pub fn run_job(job: &JobRequest, quiet: bool) -> Result<()> {
         result.with_context(|| format!("the run wrote nothing to {}", job.out_dir.display()))?;
     if !quiet {
         let t = &report.training;
+        let data = match &report.training_data {
+            None => format!("{} s babbling", report.babbling_seconds),
+            Some(log) => format!(
+                "log {} ({} of {} rows; {} outside the hard stops, {} flagged)",
+                log.file, log.rows_used, log.rows, log.excluded_out_of_bounds, log.excluded_flagged
+            ),
+        };
         println!(
-            "{} network, H = {}, {} s babbling, seed {}, {}: {} epochs, best {} ({}), best validation MSE {:.3e} rad², \
+            "{} network, H = {}, {data}, seed {}, {}: {} epochs, best {} ({}), best validation MSE {:.3e} rad², \
              training {:.1} s",
             report.sensory_set,
             report.hidden,
-            report.babbling_seconds,
             report.seed,
             report.mode,
             t.epochs,
@@ -109,7 +115,11 @@ pub fn run_job(job: &JobRequest, quiet: bool) -> Result<()> {
             t.best_val_mse,
             t.seconds
         );
-        print!("{}", summary_table(&report.movements));
+        if report.training_data.is_some() {
+            println!("no test movement simulated for a log: score the model with `insideout evaluate --data FILE.csv`");
+        } else {
+            print!("{}", summary_table(&report.movements));
+        }
         println!("wrote:");
         for path in &written {
             println!("  {}", path.display());
@@ -276,6 +286,7 @@ pub fn run_export(args: &ExportArgs) -> Result<()> {
     let text = match args.format {
         ExportFormat::Json => exported.to_json(),
         ExportFormat::CHeader => exported.to_c_header(&source, &args.prefix),
+        ExportFormat::C => exported.to_c_estimator(&source, &args.prefix),
     };
     match &args.out {
         Some(out) => write_atomic(out, text.as_bytes())?,

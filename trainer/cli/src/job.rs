@@ -5,13 +5,15 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use host_sim::Babbling;
+use host_sim::{Babbling, SignalTable, TableError};
 use trainer::evaluate::Evaluation;
 use trainer::lm::EpochRecord;
 use trainer::metrics::MovementReport;
+use trainer::pipeline::DataSource;
 use trainer::pipeline::{self, PipelineError, RequestError, TrainRequest, TrainedModel};
+use trainer::recorded::{LogData, LogError};
 
-use crate::job_report::{curve_csv, BabblingReport, Report, TrainingReport};
+use crate::job_report::{curve_csv, BabblingReport, LogReport, Report, TrainingReport};
 use crate::output::{prepare_output_dir, write_atomic, OutputError};
 use crate::plots::{plot_movement, plot_training_curve, PlotError};
 
@@ -26,6 +28,9 @@ pub struct JobRequest {
     pub out_dir: PathBuf,
     /// Whether to draw the PNG plots.
     pub plots: bool,
+    /// Train on this recorded log (a CSV with the simulator's column names) instead of simulated babbling; the
+    /// test movements are then not simulated (score the model with `insideout evaluate --data`).
+    pub data: Option<PathBuf>,
 }
 
 impl Default for JobRequest {
@@ -35,6 +40,7 @@ impl Default for JobRequest {
             movement_seed: 0,
             out_dir: PathBuf::from("out"),
             plots: true,
+            data: None,
         }
     }
 }
@@ -68,6 +74,17 @@ pub enum JobError {
     Output(OutputError),
     /// A plot could not be drawn.
     Plot(PlotError),
+    /// The log given with `--data` could not be read.
+    ReadLog {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The log given with `--data` is not a readable CSV table.
+    Table(TableError),
+    /// The log cannot be trained on.
+    Log(LogError),
 }
 
 impl fmt::Display for JobError {
@@ -86,6 +103,15 @@ impl fmt::Display for JobError {
             JobError::Pipeline(e) => e.fmt(f),
             JobError::Output(e) => e.fmt(f),
             JobError::Plot(e) => e.fmt(f),
+            JobError::ReadLog { path, source } => {
+                write!(
+                    f,
+                    "cannot read the log {} ({source}; check the --data path)",
+                    path.display()
+                )
+            }
+            JobError::Table(e) => write!(f, "--data: {e}"),
+            JobError::Log(e) => write!(f, "--data: {e}"),
         }
     }
 }
@@ -97,6 +123,9 @@ impl std::error::Error for JobError {
             JobError::Pipeline(e) => Some(e),
             JobError::Output(e) => Some(e),
             JobError::Plot(e) => Some(e),
+            JobError::ReadLog { source, .. } => Some(source),
+            JobError::Table(e) => Some(e),
+            JobError::Log(e) => Some(e),
         }
     }
 }
@@ -139,9 +168,23 @@ pub struct JobResult {
 pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Result<JobResult, JobError> {
     job.train.validate().map_err(JobError::Request)?;
     prepare_output_dir(&job.out_dir)?;
-    let (babbling, trained) = pipeline::train_model(&job.train, on_epoch)?;
-    let movements = pipeline::simulate_test_movements(&job.train.plant, job.movement_seed)?;
-    let evaluations = pipeline::evaluate_model(&trained.model, Some(&trained.f64_network), &movements)?;
+    let (source, trained) = match &job.data {
+        None => {
+            let (babbling, trained) = pipeline::train_model(&job.train, on_epoch)?;
+            (TrainedOn::Babbling(Box::new(babbling)), trained)
+        }
+        Some(path) => {
+            let (log, trained) = train_on_log(job, path, on_epoch)?;
+            (TrainedOn::Log(log), trained)
+        }
+    };
+    let evaluations = match source {
+        TrainedOn::Babbling(_) => {
+            let movements = pipeline::simulate_test_movements(&job.train.plant, job.movement_seed)?;
+            pipeline::evaluate_model(&trained.model, Some(&trained.f64_network), &movements)?
+        }
+        TrainedOn::Log(_) => Vec::new(),
+    };
 
     let dir = &job.out_dir;
     let path = |name: &str| dir.join(name);
@@ -155,9 +198,13 @@ pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Resu
     written.push(path(files::CURVE_CSV));
     if job.plots {
         let t = &job.train;
+        let data_label = match &source {
+            TrainedOn::Babbling(_) => format!("{} s babbling", t.babbling_seconds),
+            TrainedOn::Log(log) => format!("log {}", log.file),
+        };
         let run_label = format!(
-            "{}, H = {}, {} s babbling, seed {}, {}",
-            t.sensory_set, t.hidden, t.babbling_seconds, t.seed, t.lm.mode
+            "{}, H = {}, {data_label}, seed {}, {}",
+            t.sensory_set, t.hidden, t.seed, t.lm.mode
         );
         let title = format!("LM training curve: {run_label}");
         plot_training_curve(
@@ -181,7 +228,7 @@ pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Resu
     written.push(path(files::MODEL));
     outputs.insert("report".to_string(), files::REPORT.to_string());
 
-    let report = build_report(job, &babbling, &trained, &evaluations, outputs);
+    let report = build_report(job, &source, &trained, &evaluations, outputs);
     write_atomic(&path(files::REPORT), report.to_json().as_bytes())?;
     written.push(path(files::REPORT));
     Ok(JobResult {
@@ -191,10 +238,52 @@ pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Resu
     })
 }
 
+/// What a job's network was trained on.
+#[derive(Debug, Clone)]
+pub enum TrainedOn {
+    /// Simulated babbling.
+    Babbling(Box<Babbling>),
+    /// A recorded log.
+    Log(LogReport),
+}
+
+/// Reads, checks and trains on the log at `path` (`insideout train --data`).
+fn train_on_log(
+    job: &JobRequest,
+    path: &Path,
+    on_epoch: &mut dyn FnMut(&EpochRecord),
+) -> Result<(LogReport, TrainedModel), JobError> {
+    let bytes = std::fs::read(path).map_err(|source| JobError::ReadLog {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let crc32 = estimator::crc32(&bytes);
+    drop(bytes);
+    let table = SignalTable::read_csv(path).map_err(JobError::Table)?;
+    let log = LogData::from_table(path, job.train.sensory_set, &table).map_err(JobError::Log)?;
+    let source = DataSource::Log {
+        crc32,
+        duration_s: log.duration_s,
+    };
+    let trained =
+        pipeline::train_on_signals(&job.train, &log.inputs, &log.joint_angle_rad, source, on_epoch)?;
+    let report = LogReport {
+        file: path.display().to_string(),
+        crc32: format!("{crc32:08x}"),
+        rows: log.rows,
+        rows_used: log.joint_angle_rad.len(),
+        excluded_out_of_bounds: log.excluded_out_of_bounds,
+        excluded_flagged: log.excluded_flagged,
+        sample_period_s: log.sample_period_s,
+        duration_s: log.duration_s,
+    };
+    Ok((report, trained))
+}
+
 /// Assembles `report.json` for a job.
 pub fn build_report(
     job: &JobRequest,
-    babbling: &Babbling,
+    source: &TrainedOn,
     trained: &TrainedModel,
     evaluations: &[(host_sim::Movement, Evaluation)],
     outputs: BTreeMap<String, String>,
@@ -209,18 +298,31 @@ pub fn build_report(
         version: env!("CARGO_PKG_VERSION").to_string(),
         sensory_set: t.sensory_set,
         hidden: t.hidden,
-        babbling_seconds: t.babbling_seconds,
+        babbling_seconds: match source {
+            TrainedOn::Babbling(_) => t.babbling_seconds,
+            TrainedOn::Log(log) => log.duration_s,
+        },
         seed: t.seed,
         mode: t.lm.mode,
-        plant_preset: t.plant.preset_name(),
+        plant_preset: match source {
+            TrainedOn::Babbling(_) => t.plant.preset_name(),
+            TrainedOn::Log(log) => format!("log:{}", log.crc32),
+        },
         movement_seed: job.movement_seed,
         lm_config: t.lm.clone(),
-        babbling: BabblingReport {
-            seed: trained.seeds.babbling,
-            seconds: t.babbling_seconds,
-            samples: babbling.recording.len(),
-            retries: babbling.retries,
-            sub_steps_per_sample: t.babbling_sub_steps,
+        babbling: match source {
+            TrainedOn::Babbling(babbling) => Some(BabblingReport {
+                seed: trained.seeds.babbling,
+                seconds: t.babbling_seconds,
+                samples: babbling.recording.len(),
+                retries: babbling.retries,
+                sub_steps_per_sample: t.babbling_sub_steps,
+            }),
+            TrainedOn::Log(_) => None,
+        },
+        training_data: match source {
+            TrainedOn::Babbling(_) => None,
+            TrainedOn::Log(log) => Some(log.clone()),
         },
         training: TrainingReport {
             epochs: o.epochs,

@@ -48,6 +48,27 @@ pub struct BabblingReport {
     pub sub_steps_per_sample: u32,
 }
 
+/// The recorded log a model was trained on (`insideout train --data`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogReport {
+    /// The log file, as given.
+    pub file: String,
+    /// CRC-32 of the file's bytes (hex; the blob's provenance label is `log:` and this).
+    pub crc32: String,
+    /// Data rows in the file.
+    pub rows: usize,
+    /// Rows trained on (after the exclusions).
+    pub rows_used: usize,
+    /// Rows left out because the joint angle lay outside the hard stops.
+    pub excluded_out_of_bounds: usize,
+    /// Rows left out by the user's `exclude` column.
+    pub excluded_flagged: usize,
+    /// Sample period from the time column (s).
+    pub sample_period_s: f64,
+    /// Time from the first to the last row (s).
+    pub duration_s: f64,
+}
+
 /// The whole `report.json` of a training run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
@@ -77,8 +98,12 @@ pub struct Report {
     pub initialisation_seed: u64,
     /// Size of the weight blob (bytes).
     pub blob_bytes: usize,
-    /// The babbling run.
-    pub babbling: BabblingReport,
+    /// The babbling run (absent when trained on a log).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub babbling: Option<BabblingReport>,
+    /// The recorded log (present only when trained on one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training_data: Option<LogReport>,
     /// Training summary.
     pub training: TrainingReport,
     /// Evaluation per movement, keyed by movement name (`angle_sin_stiff_sin`, …).

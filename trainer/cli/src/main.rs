@@ -91,6 +91,7 @@ fn run(cli: Cli) -> Result<()> {
                 movement_seed: args.movement_seed,
                 out_dir: args.out,
                 plots: !args.no_plots,
+                data: args.data,
             };
             commands::run_job(&job, quiet)
         }

@@ -1,0 +1,421 @@
+//! `insideout export --format c`: the generated C99 estimator, compiled by the host's C compiler, against the Rust
+//! estimator built with feature `fast-tanh`, bit for bit: every sample of the four simulated test movements, plus
+//! extrapolating rows, rows at the extrapolation limit, saturating hidden units, overflowing and non-finite inputs.
+//!
+//! Run it with the feature (`./ci.sh` does):
+//!
+//! ```sh
+//! cargo test -p insideout-tests --test c_export --features estimator/fast-tanh
+//! ```
+//!
+//! Without `fast-tanh` the Rust estimator uses libm's tanh, which the C estimator does not reproduce: the test then
+//! prints a note and passes without comparing.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use estimator::{EstimateError, SensorySet};
+use insideout_cli::export::ExportedModel;
+use insideout_tests::fixtures::{self, BlobFixture};
+
+const SEED: u64 = 2021;
+
+/// The flags the generated header documents as keeping the bits, with every warning an error.
+const C_FLAGS: &[&str] = &[
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-Wpedantic",
+    "-Wdouble-promotion",
+    "-Wshadow",
+    "-ffp-contract=off",
+];
+
+/// The C side of the comparison: reads `u32 rows, u32 inputs`, then `rows × inputs` f32 (little-endian, as
+/// written by [`write_rows`]); writes per row `i32 code, u32 angle bits, i32 extrapolating`.
+const DRIVER: &str = r#"#include <stdio.h>
+#include <stdint.h>
+#include <string.h>
+#include PREFIXED_HEADER
+
+int main(int argc, char **argv)
+{
+    FILE *in, *out;
+    uint32_t header[2], row;
+    if (argc != 3) return 2;
+    in = fopen(argv[1], "rb");
+    out = fopen(argv[2], "wb");
+    if (!in || !out) return 3;
+    if (fread(header, sizeof header, 1, in) != 1 || header[1] != PREFIX_INPUTS) return 4;
+    for (row = 0; row < header[0]; row++) {
+        float x[PREFIX_INPUTS];
+        float angle = 0.0f;
+        int extrapolating = -1;
+        int32_t record[3];
+        uint32_t bits;
+        if (fread(x, sizeof x, 1, in) != 1) return 5;
+        record[0] = (int32_t)PREFIX_ESTIMATE(x, &angle, &extrapolating);
+        memcpy(&bits, &angle, sizeof bits);
+        record[1] = (int32_t)bits;
+        record[2] = (int32_t)extrapolating;
+        if (fwrite(record, sizeof record, 1, out) != 1) return 6;
+    }
+    return fclose(out) == 0 ? 0 : 7;
+}
+"#;
+
+/// One C run's answer for one row.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct CResult {
+    code: i32,
+    angle_bits: u32,
+    extrapolating: i32,
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_export");
+    std::fs::create_dir_all(&dir).expect("create the test directory");
+    dir.join(name)
+}
+
+fn c_compiler() -> String {
+    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_string());
+    let ok = Command::new(&cc)
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    assert!(
+        ok,
+        "no C compiler `{cc}` (set CC): the C export cannot be checked"
+    );
+    cc
+}
+
+fn write_rows(path: &Path, inputs: usize, rows: &[Vec<f32>]) {
+    let mut bytes = Vec::with_capacity(8 + rows.len() * inputs * 4);
+    bytes.extend_from_slice(&(rows.len() as u32).to_le_bytes());
+    bytes.extend_from_slice(&(inputs as u32).to_le_bytes());
+    for row in rows {
+        assert_eq!(row.len(), inputs);
+        for v in row {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    std::fs::write(path, bytes).expect("write the input rows");
+}
+
+/// Compiles the driver against `header` with `extra` flags, runs it on `rows` and returns its answers.
+fn run_c(
+    name: &str,
+    header: &Path,
+    prefix: &str,
+    inputs: usize,
+    rows: &[Vec<f32>],
+    extra: &[&str],
+) -> Vec<CResult> {
+    let cc = c_compiler();
+    let driver = tmp(&format!("{name}-driver.c"));
+    std::fs::write(&driver, DRIVER).expect("write the driver");
+    let exe = tmp(&format!("{name}{}", extra.concat()));
+    let upper = prefix.to_ascii_uppercase();
+    let output = Command::new(&cc)
+        .args(C_FLAGS)
+        .args(extra)
+        .arg(format!("-DPREFIXED_HEADER=\"{}\"", header.display()))
+        .arg(format!("-DPREFIX_INPUTS={upper}_INPUTS"))
+        .arg(format!("-DPREFIX_ESTIMATE={prefix}_estimate"))
+        .arg(&driver)
+        .arg("-o")
+        .arg(&exe)
+        .output()
+        .expect("run the C compiler");
+    assert!(
+        output.status.success(),
+        "{cc} {extra:?} failed on {}:\n{}",
+        header.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let (input, answers) = (tmp(&format!("{name}.rows")), tmp(&format!("{name}.out")));
+    write_rows(&input, inputs, rows);
+    let status = Command::new(&exe)
+        .arg(&input)
+        .arg(&answers)
+        .status()
+        .expect("run the C driver");
+    assert!(status.success(), "the C driver failed: {status}");
+    let bytes = std::fs::read(&answers).expect("read the C answers");
+    assert_eq!(bytes.len(), rows.len() * 12, "one answer per row");
+    bytes
+        .chunks_exact(12)
+        .map(|r| {
+            let word = |k: usize| [r[k], r[k + 1], r[k + 2], r[k + 3]];
+            CResult {
+                code: i32::from_le_bytes(word(0)),
+                angle_bits: u32::from_le_bytes(word(4)),
+                extrapolating: i32::from_le_bytes(word(8)),
+            }
+        })
+        .collect()
+}
+
+/// Tallies of one comparison.
+#[derive(Debug, Default)]
+struct Counts {
+    rows: usize,
+    extrapolating: usize,
+    non_finite_input: usize,
+    non_finite_output: usize,
+}
+
+/// Asserts that the C answers are the Rust estimator's, bit for bit, flag for flag, error for error.
+fn assert_same(what: &str, blob: &BlobFixture, rows: &[Vec<f32>], c: &[CResult]) -> Counts {
+    let mut counts = Counts::default();
+    assert_eq!(rows.len(), c.len());
+    for (k, (row, got)) in rows.iter().zip(c).enumerate() {
+        match blob.model.network.estimate(row) {
+            Ok(want) => {
+                assert_eq!(
+                    got.code, 0,
+                    "{what} row {k} {row:?}: C returned {got:?}, Rust {want:?}"
+                );
+                assert_eq!(
+                    got.angle_bits,
+                    want.joint_angle_rad.to_bits(),
+                    "{what} row {k} {row:?}: C {} vs Rust {}",
+                    f32::from_bits(got.angle_bits),
+                    want.joint_angle_rad
+                );
+                assert_eq!(
+                    got.extrapolating,
+                    i32::from(want.extrapolating),
+                    "{what} row {k} {row:?}: extrapolation flag"
+                );
+                counts.extrapolating += usize::from(want.extrapolating);
+            }
+            Err(EstimateError::NonFiniteInput { .. }) => {
+                assert_eq!(got.code, -9, "{what} row {k} {row:?}: C returned {got:?}");
+                counts.non_finite_input += 1;
+            }
+            Err(EstimateError::NonFiniteOutput) => {
+                assert_eq!(got.code, -10, "{what} row {k} {row:?}: C returned {got:?}");
+                counts.non_finite_output += 1;
+            }
+            Err(e) => panic!("{what} row {k}: unexpected Rust error {e}"),
+        }
+        counts.rows += 1;
+    }
+    counts
+}
+
+/// Rows beyond the movements: spread up to 1.5 range widths beyond either end (many extrapolating), at the
+/// extrapolation limit (a few ulps either side), NaN and infinite inputs, and finite inputs so large that the
+/// scaling overflows.
+fn extra_rows(blob: &BlobFixture) -> Vec<Vec<f32>> {
+    let net = &blob.model.network;
+    let (min, max) = (net.input_min().to_vec(), net.input_max().to_vec());
+    let r = min.len();
+    let centre: Vec<f32> = (0..r).map(|i| 0.5 * (min[i] + max[i])).collect();
+    let mut uniform = fixtures::uniform_stream(0x2545_f491);
+    let mut rows = Vec::new();
+    for k in 0..2000 {
+        let spread = [1.0, 2.0, 4.0][k % 3];
+        rows.push(
+            (0..r)
+                .map(|i| centre[i] + (uniform() - 0.5) * spread * (max[i] - min[i]))
+                .collect(),
+        );
+    }
+    // Each input at the flag's edge: (x − min)·gain − 1 = ±(1 + 2·margin), give or take a few ulps.
+    let margin = net.extrapolation_margin();
+    for i in 0..r {
+        let width = max[i] - min[i];
+        for edge in [min[i] - margin * width, max[i] + margin * width] {
+            for ulps in -4_i32..=4 {
+                let mut row = centre.clone();
+                row[i] = f32::from_bits((edge.to_bits() as i32 + ulps) as u32);
+                rows.push(row);
+            }
+        }
+    }
+    // Non-finite inputs, in every position.
+    for i in 0..r {
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let mut row = centre.clone();
+            row[i] = bad;
+            rows.push(row);
+        }
+    }
+    // Absurd but finite inputs: the scaled values overflow to ±infinity, the units then give ±1 or NaN.
+    for pattern in 0..8_u32 {
+        rows.push(
+            (0..r)
+                .map(|i| {
+                    let sign = if (pattern >> (i % 3)) & 1 == 0 { 1.0 } else { -1.0 };
+                    sign * [f32::MAX, 1e30, 3e38][(i + pattern as usize) % 3]
+                })
+                .collect(),
+        );
+    }
+    let mut one_huge = centre.clone();
+    one_huge[0] = f32::MAX;
+    rows.push(one_huge);
+    rows
+}
+
+/// The four simulated test movements' samples in `set`'s input order, as f32.
+fn movement_rows(set: SensorySet) -> Vec<Vec<f32>> {
+    let movements = trainer::pipeline::simulate_test_movements(&host_sim::PlantParams::default(), 0)
+        .expect("the test movements simulate");
+    assert_eq!(movements.len(), 4);
+    let mut rows = Vec::new();
+    for m in &movements {
+        let columns: Vec<&[f64]> = set.signals().iter().map(|&s| m.recording.signal(s)).collect();
+        rows.extend(
+            (0..m.recording.len()).map(|k| columns.iter().map(|c| c[k] as f32).collect::<Vec<f32>>()),
+        );
+    }
+    rows
+}
+
+/// Exports `blob` as a C estimator with `prefix`, compiles it and compares it with Rust on `rows`, at -O2 (the
+/// documented build) and -O0 / -O3. Returns the counts of the -O2 run.
+fn check(name: &str, blob: &BlobFixture, prefix: &str, rows: &[Vec<f32>]) -> Counts {
+    let exported = ExportedModel::new(blob.bytes.clone(), &blob.model);
+    let header = tmp(&format!("{name}.h"));
+    std::fs::write(&header, exported.to_c_estimator(name, prefix)).expect("write the header");
+    let inputs = blob.model.network.inputs();
+    let mut counts = None;
+    for opt in ["-O2", "-O0", "-O3"] {
+        let c = run_c(name, &header, &prefix.to_ascii_lowercase(), inputs, rows, &[opt]);
+        let got = assert_same(&format!("{name} {opt}"), blob, rows, &c);
+        counts.get_or_insert(got);
+    }
+    let counts = counts.expect("one run");
+    println!(
+        "{name}: {} rows compared bit for bit ({} extrapolating, {} non-finite input, {} non-finite output)",
+        counts.rows, counts.extrapolating, counts.non_finite_input, counts.non_finite_output
+    );
+    counts
+}
+
+/// Informational: the same header built with FMA contraction (`-ffp-contract=fast -mfma`, what GCC's GNU modes do
+/// on an FMA target) differs from Rust: the comparison sees the flag that keeps the bits.
+fn fma_sensitivity(blob: &BlobFixture, rows: &[Vec<f32>]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("fma") {
+        let header = tmp("bio-trained.h");
+        let inputs = blob.model.network.inputs();
+        let c = run_c(
+            "fma",
+            &header,
+            "insideout",
+            inputs,
+            rows,
+            &["-O2", "-mfma", "-ffp-contract=fast"],
+        );
+        let differ = rows
+            .iter()
+            .zip(&c)
+            .filter(|(row, got)| {
+                blob.model
+                    .network
+                    .estimate(row)
+                    .is_ok_and(|want| want.joint_angle_rad.to_bits() != got.angle_bits)
+            })
+            .count();
+        println!(
+            "note: built with -ffp-contract=fast -mfma instead, {differ} of {} estimates differ from Rust",
+            rows.len()
+        );
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (blob, rows);
+}
+
+/// Whether this build's estimator uses the rational tanh (feature `fast-tanh`): the C estimator's tanh.
+fn fast_tanh() -> bool {
+    estimator::math::TANH_MAX_ABS_ERROR == estimator::math::TANH_RATIONAL_MAX_ABS_ERROR
+}
+
+#[test]
+fn c_estimator_matches_the_fast_tanh_rust_estimator_bit_for_bit() {
+    if !fast_tanh() {
+        println!(
+            "note: the estimator is built without feature `fast-tanh` (libm tanh), which the C export does not \
+             reproduce; run `cargo test -p insideout-tests --test c_export --features estimator/fast-tanh`"
+        );
+        return;
+    }
+    // A really (if briefly) trained bio-inspired 6-15-1 network, on the four test movements and the extra rows.
+    let (trained, _) =
+        fixtures::trained_blob(SensorySet::BioInspired, 15, 3.0, 100, SEED).expect("the network trains");
+    let mut rows = movement_rows(SensorySet::BioInspired);
+    let movement_samples = rows.len();
+    assert!(movement_samples > 1000, "{movement_samples} movement samples");
+    rows.extend(extra_rows(&trained));
+    let counts = check("bio-trained", &trained, "insideout", &rows);
+    fma_sensitivity(&trained, &rows);
+    assert_eq!(counts.rows, rows.len());
+    assert!(counts.extrapolating > 500, "{counts:?}");
+    assert_eq!(counts.non_finite_input, 18, "{counts:?}");
+    println!("of which {movement_samples} are the samples of the four test movements");
+
+    // Saturating units (weights 20× the usual draw: many |a| > 9, the tanh's ±1 branch) and other input counts
+    // (12, 4: the other sensory sets), with other prefixes.
+    let babbling = fixtures::babbling(3.0, SEED);
+    for (name, set, hidden, scale, prefix) in [
+        ("bio-saturating", SensorySet::BioInspired, 15, 20.0, "sat"),
+        ("all-seeded", SensorySet::AllAvailable, 7, 1.0, "io_all"),
+        ("motor-pos-vel-seeded", SensorySet::MotorPosVel, 3, 3.0, "Kin"),
+    ] {
+        let bytes = fixtures::scaled_seeded_blob(set, hidden, &babbling, SEED + 7, scale);
+        let blob = BlobFixture::from_bytes(bytes).expect("a valid blob");
+        let mut rows = movement_rows(set);
+        rows.extend(extra_rows(&blob));
+        let counts = check(name, &blob, prefix, &rows);
+        assert!(
+            counts.extrapolating > 0 && counts.non_finite_input > 0,
+            "{counts:?}"
+        );
+    }
+}
+
+/// The header alone (nothing called) and a Cortex-M-style use compile without a warning, and the generated
+/// header refuses `-ffast-math`.
+#[test]
+fn c_estimator_header_compiles_cleanly_and_refuses_fast_math() {
+    let babbling = fixtures::babbling(1.0, SEED);
+    let bytes = fixtures::seeded_blob(SensorySet::BioInspired, 15, &babbling, SEED);
+    let blob = BlobFixture::from_bytes(bytes).expect("a valid blob");
+    let header = tmp("plain.h");
+    let text = ExportedModel::new(blob.bytes.clone(), &blob.model).to_c_estimator("plain", "insideout");
+    assert!(text.contains("static inline int insideout_estimate(const float inputs[INSIDEOUT_INPUTS]"));
+    assert!(text.contains("#include <stdint.h>") && !text.contains("<math.h>"));
+    std::fs::write(&header, text).expect("write the header");
+    let cc = c_compiler();
+    let compile = |source: &str, flags: &[&str]| {
+        let file = tmp("plain-use.c");
+        std::fs::write(&file, source).expect("write the source");
+        Command::new(&cc)
+            .args(C_FLAGS)
+            .args(["-O2", "-Wconversion", "-Wmissing-prototypes", "-c", "-o"])
+            .arg(tmp("plain-use.o"))
+            .args(flags)
+            .arg(&file)
+            .output()
+            .expect("run the C compiler")
+    };
+    let include = format!("#include \"{}\"\n", header.display());
+    let used = format!(
+        "{include}int probe(const float x[INSIDEOUT_INPUTS], float *y, int *e);\n\
+         int probe(const float x[INSIDEOUT_INPUTS], float *y, int *e) {{ return insideout_estimate(x, y, e); }}\n"
+    );
+    for source in [include.as_str(), used.as_str()] {
+        let o = compile(source, &[]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let o = compile(&used, &["-ffast-math"]);
+    assert!(!o.status.success(), "-ffast-math is refused");
+    assert!(String::from_utf8_lossy(&o.stderr).contains("-ffast-math changes the results"));
+}

@@ -1,0 +1,291 @@
+//! Training data from a recorded log: a CSV with the simulator's column names and units (`insideout simulate`
+//! writes such files; a robot's logger can too), checked row by row before anything is trained.
+//!
+//! The log needs `time_s`, `joint_angle_rad` (the training target, from a temporary joint sensor or a motion-capture
+//! rig) and every input column of the sensory set. The sample rate comes from the time column, which must rise
+//! uniformly (within [`TIME_TOLERANCE`] of the first step). Rows whose joint angle lies outside the hard stops
+//! [π/2, 3π/2] (SPEC §1.1), and rows with a non-zero [`EXCLUDE_COLUMN`], are left out and counted.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use estimator::{SensorySet, JOINT_ANGLE_COLUMN};
+use host_sim::signals::TIME_COLUMN;
+use host_sim::SignalTable;
+
+use crate::evaluate::JOINT_ANGLE_BOUNDS_RAD;
+
+/// Optional column: a row with a non-zero value is left out of training (the user's own flag).
+pub const EXCLUDE_COLUMN: &str = "exclude";
+
+/// How far one time step may differ from the first, relative to it, before the time column counts as non-uniform.
+pub const TIME_TOLERANCE: f64 = 1e-6;
+
+/// The fewest rows a log must keep to be trained on (the 70/15/15 split needs some of each).
+pub const MIN_ROWS: usize = 20;
+
+/// Why a log cannot be trained on. Every variant names the file; row errors name the 1-based line (data row r is
+/// on line r + 2) and the column.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum LogError {
+    /// A column the set or the training needs is absent.
+    MissingColumn {
+        /// The file.
+        path: PathBuf,
+        /// The absent column.
+        column: String,
+    },
+    /// The time column does not rise at this line.
+    TimeNotIncreasing {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+    },
+    /// The time step at this line differs from the first step (a gap, or jitter beyond [`TIME_TOLERANCE`]).
+    NonUniformTime {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// The step found there (s).
+        step_s: f64,
+        /// The first step of the file (s).
+        expected_step_s: f64,
+    },
+    /// Too few rows are left to train on.
+    TooFewRows {
+        /// The file.
+        path: PathBuf,
+        /// Rows left after the exclusions.
+        rows: usize,
+    },
+}
+
+impl fmt::Display for LogError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LogError::MissingColumn { path, column } => write!(
+                f,
+                "{} has no column `{column}`, which training needs (column names and units as `insideout simulate` \
+                 writes them)",
+                path.display()
+            ),
+            LogError::TimeNotIncreasing { path, line } => write!(
+                f,
+                "{}: line {line}: column `{TIME_COLUMN}` does not increase",
+                path.display()
+            ),
+            LogError::NonUniformTime {
+                path,
+                line,
+                step_s,
+                expected_step_s,
+            } => write!(
+                f,
+                "{}: line {line}: column `{TIME_COLUMN}` steps by {step_s} s where the file's first step is \
+                 {expected_step_s} s (a gap or jitter: the log must be sampled uniformly)",
+                path.display()
+            ),
+            LogError::TooFewRows { path, rows } => write!(
+                f,
+                "{}: {rows} rows left after the exclusions; at least {MIN_ROWS} are needed",
+                path.display()
+            ),
+        }
+    }
+}
+
+impl std::error::Error for LogError {}
+
+/// The training columns of a log, after the exclusions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogData {
+    /// The set's input columns, in network-input order, kept rows only.
+    pub inputs: Vec<Vec<f64>>,
+    /// The joint angle (rad) of the kept rows.
+    pub joint_angle_rad: Vec<f64>,
+    /// Data rows in the file.
+    pub rows: usize,
+    /// Rows left out because the joint angle lay outside the hard stops.
+    pub excluded_out_of_bounds: usize,
+    /// Rows left out by a non-zero [`EXCLUDE_COLUMN`].
+    pub excluded_flagged: usize,
+    /// The sample period from the time column (s).
+    pub sample_period_s: f64,
+    /// Time from the first to the last row (s).
+    pub duration_s: f64,
+}
+
+impl LogData {
+    /// The columns `set` trains on, from a table read from `path` (the path only names the file in errors).
+    pub fn from_table(path: &Path, set: SensorySet, table: &SignalTable) -> Result<LogData, LogError> {
+        let column = |name: &str| {
+            table.column(name).ok_or_else(|| LogError::MissingColumn {
+                path: path.to_path_buf(),
+                column: name.to_string(),
+            })
+        };
+        let time_s = column(TIME_COLUMN)?;
+        let angle = column(JOINT_ANGLE_COLUMN)?;
+        let inputs = set
+            .signals()
+            .iter()
+            .map(|s| column(s.column_name()))
+            .collect::<Result<Vec<_>, _>>()?;
+        let flags = table.column(EXCLUDE_COLUMN);
+        let rows = table.len();
+        if rows < 2 {
+            return Err(LogError::TooFewRows {
+                path: path.to_path_buf(),
+                rows,
+            });
+        }
+        let first_step = time_s[1] - time_s[0];
+        for r in 1..rows {
+            let step = time_s[r] - time_s[r - 1];
+            let line = r + 2;
+            if step <= 0.0 {
+                return Err(LogError::TimeNotIncreasing {
+                    path: path.to_path_buf(),
+                    line,
+                });
+            }
+            if (step - first_step).abs() > TIME_TOLERANCE * first_step {
+                return Err(LogError::NonUniformTime {
+                    path: path.to_path_buf(),
+                    line,
+                    step_s: step,
+                    expected_step_s: first_step,
+                });
+            }
+        }
+        let (lo, hi) = JOINT_ANGLE_BOUNDS_RAD;
+        let (mut excluded_out_of_bounds, mut excluded_flagged) = (0, 0);
+        let keep: Vec<bool> = (0..rows)
+            .map(|r| {
+                if flags.is_some_and(|f| f[r] != 0.0) {
+                    excluded_flagged += 1;
+                    false
+                } else if !(lo..=hi).contains(&angle[r]) {
+                    excluded_out_of_bounds += 1;
+                    false
+                } else {
+                    true
+                }
+            })
+            .collect();
+        let kept = |values: &[f64]| -> Vec<f64> {
+            values
+                .iter()
+                .zip(&keep)
+                .filter_map(|(&v, &k)| k.then_some(v))
+                .collect()
+        };
+        let joint_angle_rad = kept(angle);
+        if joint_angle_rad.len() < MIN_ROWS {
+            return Err(LogError::TooFewRows {
+                path: path.to_path_buf(),
+                rows: joint_angle_rad.len(),
+            });
+        }
+        Ok(LogData {
+            inputs: inputs.iter().map(|c| kept(c)).collect(),
+            joint_angle_rad,
+            rows,
+            excluded_out_of_bounds,
+            excluded_flagged,
+            sample_period_s: first_step,
+            duration_s: time_s[rows - 1] - time_s[0],
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table(time: Vec<f64>, angle: Vec<f64>, exclude: Option<Vec<f64>>) -> SignalTable {
+        let n = time.len();
+        let mut columns = vec![
+            (TIME_COLUMN.to_string(), time),
+            (JOINT_ANGLE_COLUMN.to_string(), angle),
+        ];
+        for s in SensorySet::MotorPosVel.signals() {
+            columns.push((s.column_name().to_string(), (0..n).map(|k| k as f64).collect()));
+        }
+        if let Some(e) = exclude {
+            columns.push((EXCLUDE_COLUMN.to_string(), e));
+        }
+        SignalTable::from_columns(columns).unwrap()
+    }
+
+    fn ms(n: usize) -> Vec<f64> {
+        (0..n).map(|k| k as f64 * 1e-3).collect()
+    }
+
+    #[test]
+    fn rows_outside_the_stops_and_flagged_rows_are_left_out_and_counted() {
+        let mut angle = vec![std::f64::consts::PI; 40];
+        angle[3] = 1.0;
+        angle[7] = 5.0;
+        let mut exclude = vec![0.0; 40];
+        exclude[10] = 1.0;
+        let t = table(ms(40), angle, Some(exclude));
+        let log = LogData::from_table(Path::new("log.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        assert_eq!(
+            (log.rows, log.excluded_out_of_bounds, log.excluded_flagged),
+            (40, 2, 1)
+        );
+        assert_eq!(log.joint_angle_rad.len(), 37);
+        assert_eq!(log.inputs.len(), 4);
+        assert_eq!(log.inputs[0][3], 4.0, "row 3 was dropped");
+        assert!((log.sample_period_s - 1e-3).abs() < 1e-15);
+        assert!((log.duration_s - 0.039).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_time_columns_name_the_line() {
+        let pi = vec![std::f64::consts::PI; 40];
+        let mut time = ms(40);
+        time[5] = time[4];
+        let err = LogData::from_table(
+            Path::new("a.csv"),
+            SensorySet::MotorPosVel,
+            &table(time, pi.clone(), None),
+        )
+        .unwrap_err();
+        assert_eq!(
+            err,
+            LogError::TimeNotIncreasing {
+                path: "a.csv".into(),
+                line: 7
+            }
+        );
+        let mut time = ms(40);
+        for t in &mut time[20..] {
+            *t += 0.01;
+        }
+        let err = LogData::from_table(
+            Path::new("a.csv"),
+            SensorySet::MotorPosVel,
+            &table(time, pi.clone(), None),
+        )
+        .unwrap_err();
+        assert!(matches!(err, LogError::NonUniformTime { line: 22, .. }), "{err}");
+        assert!(err.to_string().contains("a.csv: line 22"), "{err}");
+        let err = LogData::from_table(
+            Path::new("a.csv"),
+            SensorySet::BioInspired,
+            &table(ms(40), pi, None),
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("tendon1_tension_n"), "{err}");
+        let few = table(ms(10), vec![std::f64::consts::PI; 10], None);
+        assert!(matches!(
+            LogData::from_table(Path::new("a.csv"), SensorySet::MotorPosVel, &few),
+            Err(LogError::TooFewRows { rows: 10, .. })
+        ));
+    }
+}
