@@ -235,6 +235,9 @@ pub enum SimulateCommand {
         #[arg(long)]
         out: PathBuf,
     },
+    /// A babbling plan for a real robot: the motor-command schedule of an accepted babbling run (SPEC §4), with
+    /// every parameter in a JSON file beside it.
+    Plan(PlanArgs),
     /// One feedback-linearised test movement (SPEC §3.5), its scored window.
     Movement {
         /// The movement.
@@ -247,6 +250,36 @@ pub enum SimulateCommand {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+/// `insideout simulate plan`.
+#[derive(Args, Debug)]
+pub struct PlanArgs {
+    /// Duration (s).
+    #[arg(long, default_value_t = 15.0)]
+    pub seconds: f64,
+    /// Seed of the babbling signal.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Tendon preset of the simulated plant the acceptance rule runs on.
+    #[arg(long, value_enum, default_value = "low")]
+    pub tendon: TendonArg,
+    /// Motor-damping preset of that plant.
+    #[arg(long, value_enum, default_value = "1x")]
+    pub motor_damping: DampingArg,
+    /// Command = torque (N·m) × scale + offset, in the robot's command units (e.g. 0.25 A per N·m).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    pub scale: f64,
+    /// Offset of the command, in its units.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub offset: f64,
+    /// Name of the command unit, recorded in the JSON file (e.g. `A` or `counts`).
+    #[arg(long, default_value = "N·m")]
+    pub unit: String,
+    /// Output CSV (`time_s, motor1_torque_nm, motor2_torque_nm, motor1_command, motor2_command`); the
+    /// parameters go to the same path with the extension `.json`.
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// `insideout sweep <experiment>`.

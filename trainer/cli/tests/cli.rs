@@ -433,3 +433,76 @@ fn invalid_arguments_are_refused_with_advice() {
     assert_usage_error_mentions(&o, "[possible values: 0.5x, 1x, 2x]");
     assert!(!out.exists() || names_in(&out).is_empty());
 }
+
+#[test]
+fn babbling_plan_is_the_accepted_runs_torques_in_command_units_with_its_parameters() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.csv");
+    assert_success(&insideout(&[
+        "simulate",
+        "plan",
+        "--seconds",
+        "3",
+        "--seed",
+        "2",
+        "--scale",
+        "0.25",
+        "--offset",
+        "-1",
+        "--unit",
+        "A",
+        "--out",
+        plan.to_str().unwrap(),
+        "--quiet",
+    ]));
+    let babble = dir.path().join("babble.csv");
+    assert_success(&insideout(&[
+        "simulate",
+        "babble",
+        "--seconds",
+        "3",
+        "--seed",
+        "2",
+        "--out",
+        babble.to_str().unwrap(),
+        "--quiet",
+    ]));
+    let (p, b) = (
+        SignalTable::read_csv(&plan).unwrap(),
+        SignalTable::read_csv(&babble).unwrap(),
+    );
+    assert_eq!(p.column("time_s"), b.column("time_s"));
+    for motor in ["motor1", "motor2"] {
+        let torque = p.column(&format!("{motor}_torque_nm")).unwrap();
+        assert_eq!(
+            Some(torque),
+            b.column(&format!("{motor}_torque_nm")),
+            "the babbling run's own torques"
+        );
+        assert!(torque.iter().any(|&t| t > 1.0), "{motor} babbles");
+        let command = p.column(&format!("{motor}_command")).unwrap();
+        for (c, t) in command.iter().zip(torque) {
+            assert_eq!(*c, t * 0.25 - 1.0);
+        }
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(dir.path().join("plan.json")).unwrap()).unwrap();
+    assert_eq!(json["babbling"]["seed"], 2);
+    assert_eq!(json["babbling"]["duration_s"], 3.0);
+    assert_eq!(json["accepted_on_simulated_plant"], true);
+    assert_eq!(json["plant_preset"], "low/1x");
+    assert_eq!(json["command"]["unit"], "A");
+    assert_eq!(json["samples"], 3001);
+
+    let refused = dir.path().join("refused.csv");
+    let o = insideout(&[
+        "simulate",
+        "plan",
+        "--scale",
+        "0",
+        "--out",
+        refused.to_str().unwrap(),
+    ]);
+    assert_failure_mentions(&o, "--scale 0");
+    assert!(!refused.exists());
+}
