@@ -150,8 +150,11 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
     let mut results: std::collections::BTreeMap<String, MovementReport> = Default::default();
     match &args.data {
         Some(csv) => {
-            let table =
+            let mut table =
                 SignalTable::read_csv(csv).with_context(|| format!("cannot read {}", csv.display()))?;
+            if let Some(map) = &args.map {
+                table = insideout_cli::job::read_column_map(map)?.apply(map, csv, &table)?;
+            }
             let data = EvalData::from_table(csv, model.sensory_set, &table)?;
             let e = evaluate(&model.network, Some(&f64_network), &data)?;
             if data.joint_angle_rad.is_none() && !quiet {

@@ -11,7 +11,7 @@ use trainer::lm::EpochRecord;
 use trainer::metrics::MovementReport;
 use trainer::pipeline::DataSource;
 use trainer::pipeline::{self, PipelineError, RequestError, TrainRequest, TrainedModel};
-use trainer::recorded::{LogData, LogError};
+use trainer::recorded::{ColumnMap, LogData, LogError, MapError};
 
 use crate::job_report::{curve_csv, BabblingReport, LogReport, Report, TrainingReport};
 use crate::output::{prepare_output_dir, write_atomic, OutputError};
@@ -31,6 +31,9 @@ pub struct JobRequest {
     /// Train on this recorded log (a CSV with the simulator's column names) instead of simulated babbling; the
     /// test movements are then not simulated (score the model with `insideout evaluate --data`).
     pub data: Option<PathBuf>,
+    /// With `data`: a JSON map from the simulator's column names to the log's columns and their unit conversions
+    /// ([`trainer::recorded::ColumnMap`]).
+    pub map: Option<PathBuf>,
 }
 
 impl Default for JobRequest {
@@ -41,6 +44,7 @@ impl Default for JobRequest {
             out_dir: PathBuf::from("out"),
             plots: true,
             data: None,
+            map: None,
         }
     }
 }
@@ -85,6 +89,15 @@ pub enum JobError {
     Table(TableError),
     /// The log cannot be trained on.
     Log(LogError),
+    /// The column map given with `--map` could not be read or parsed.
+    ReadMap {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// The column map does not fit the log.
+    Map(MapError),
 }
 
 impl fmt::Display for JobError {
@@ -112,6 +125,8 @@ impl fmt::Display for JobError {
             }
             JobError::Table(e) => write!(f, "--data: {e}"),
             JobError::Log(e) => write!(f, "--data: {e}"),
+            JobError::ReadMap { path, reason } => write!(f, "--map {}: {reason}", path.display()),
+            JobError::Map(e) => write!(f, "--map: {e}"),
         }
     }
 }
@@ -126,6 +141,8 @@ impl std::error::Error for JobError {
             JobError::ReadLog { source, .. } => Some(source),
             JobError::Table(e) => Some(e),
             JobError::Log(e) => Some(e),
+            JobError::ReadMap { .. } => None,
+            JobError::Map(e) => Some(e),
         }
     }
 }
@@ -259,7 +276,12 @@ fn train_on_log(
     })?;
     let crc32 = estimator::crc32(&bytes);
     drop(bytes);
-    let table = SignalTable::read_csv(path).map_err(JobError::Table)?;
+    let mut table = SignalTable::read_csv(path).map_err(JobError::Table)?;
+    if let Some(map_path) = &job.map {
+        table = read_column_map(map_path)?
+            .apply(map_path, path, &table)
+            .map_err(JobError::Map)?;
+    }
     let log = LogData::from_table(path, job.train.sensory_set, &table).map_err(JobError::Log)?;
     let source = DataSource::Log {
         crc32,
@@ -276,8 +298,21 @@ fn train_on_log(
         excluded_flagged: log.excluded_flagged,
         sample_period_s: log.sample_period_s,
         duration_s: log.duration_s,
+        map: job.map.as_ref().map(|m| m.display().to_string()),
     };
     Ok((report, trained))
+}
+
+/// Reads a `--map` JSON file ([`ColumnMap`]).
+pub fn read_column_map(path: &Path) -> Result<ColumnMap, JobError> {
+    let text = std::fs::read_to_string(path).map_err(|e| JobError::ReadMap {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    serde_json::from_str(&text).map_err(|e| JobError::ReadMap {
+        path: path.to_path_buf(),
+        reason: format!("not a column map ({e}); see `insideout train --help`"),
+    })
 }
 
 /// Assembles `report.json` for a job.

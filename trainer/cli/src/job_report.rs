@@ -67,6 +67,9 @@ pub struct LogReport {
     pub sample_period_s: f64,
     /// Time from the first to the last row (s).
     pub duration_s: f64,
+    /// The column map applied (`--map`), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map: Option<String>,
 }
 
 /// The whole `report.json` of a training run.

@@ -92,6 +92,7 @@ fn run(cli: Cli) -> Result<()> {
                 out_dir: args.out,
                 plots: !args.no_plots,
                 data: args.data,
+                map: args.map,
             };
             commands::run_job(&job, quiet)
         }

@@ -22,6 +22,7 @@ fn run_job_writes_outputs_atomically_and_reports_every_parameter() {
         out_dir: out.clone(),
         plots: false,
         data: None,
+        map: None,
     };
     let mut epochs_seen = 0;
     let result = run_job(&job, &mut |_| epochs_seen += 1).unwrap();
@@ -59,6 +60,7 @@ fn bad_requests_fail_before_any_output() {
         out_dir: out.clone(),
         plots: false,
         data: None,
+        map: None,
     };
     let too_big = TrainRequest {
         hidden: 1000,
@@ -88,6 +90,7 @@ fn training_on_a_logged_babbling_csv_gives_the_weights_of_training_on_the_simula
         out_dir: out.clone(),
         plots: false,
         data: Some(csv.clone()),
+        map: None,
     };
     let result = run_job(&job, &mut |_| {}).unwrap();
     let (a, b) = (&direct.model.network, &result.trained.model.network);
@@ -143,6 +146,7 @@ fn a_bad_log_fails_naming_the_line_and_writes_nothing() {
         out_dir: out.clone(),
         plots: false,
         data: Some(csv),
+        map: None,
     };
     let err = run_job(&job, &mut |_| {}).unwrap_err().to_string();
     assert!(
@@ -152,8 +156,103 @@ fn a_bad_log_fails_naming_the_line_and_writes_nothing() {
     assert_eq!(fs::read_dir(&out).unwrap().count(), 0, "nothing written");
     let missing = JobRequest {
         data: Some(dir.path().join("nope.csv")),
+        map: None,
         ..job
     };
     let err = run_job(&missing, &mut |_| {}).unwrap_err().to_string();
     assert!(err.contains("nope.csv") && err.contains("--data"), "{err}");
+}
+
+#[test]
+fn a_column_map_reads_a_log_with_the_users_names_and_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let request = small_request(6);
+    let (babbling, direct) = trainer::pipeline::train_model(&request, &mut |_| {}).unwrap();
+    let sim = babbling.recording.to_table();
+    // The user's log: every column renamed; the joint angle in degrees from upright (x1 − π).
+    let user_name = |name: &str| format!("user_{name}");
+    let mut columns: Vec<(String, Vec<f64>)> = sim
+        .names()
+        .iter()
+        .filter(|n| *n != "joint_angle_rad")
+        .map(|n| (user_name(n), sim.column(n).unwrap().to_vec()))
+        .collect();
+    let theta_deg: Vec<f64> = sim
+        .column("joint_angle_rad")
+        .unwrap()
+        .iter()
+        .map(|x| (x - std::f64::consts::PI).to_degrees())
+        .collect();
+    columns.push(("theta_deg".to_string(), theta_deg));
+    let log = dir.path().join("robot.csv");
+    host_sim::SignalTable::from_columns(columns)
+        .unwrap()
+        .write_csv(&log)
+        .unwrap();
+    let mut map = serde_json::Map::new();
+    let signals = estimator::Signal::ALL.map(|s| s.column_name());
+    for name in sim
+        .names()
+        .iter()
+        .filter(|n| *n == "time_s" || signals.contains(&n.as_str()))
+    {
+        map.insert(name.clone(), serde_json::json!({ "column": user_name(name) }));
+    }
+    map.insert(
+        "joint_angle_rad".into(),
+        serde_json::json!({"column": "theta_deg", "unit": "deg", "offset": std::f64::consts::PI}),
+    );
+    let map_path = dir.path().join("map.json");
+    fs::write(&map_path, serde_json::Value::Object(map).to_string()).unwrap();
+    let out = dir.path().join("out");
+    let job = JobRequest {
+        train: request,
+        movement_seed: 0,
+        out_dir: out.clone(),
+        plots: false,
+        data: Some(log),
+        map: Some(map_path.clone()),
+    };
+    let result = run_job(&job, &mut |_| {}).unwrap();
+    // The degrees come back to within rounding, so the network is the same but for the last bits.
+    let (a, b) = (&direct.model.network, &result.trained.model.network);
+    for (x, y) in a.w2().iter().zip(b.w2()) {
+        assert!((x - y).abs() <= 1e-4 * x.abs().max(1e-3), "{x} vs {y}");
+    }
+    assert_eq!(direct.outcome.epochs, result.trained.outcome.epochs);
+    let report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join(files::REPORT)).unwrap()).unwrap();
+    assert_eq!(report["training_data"]["map"], map_path.display().to_string());
+
+    // A map naming a column the log lacks is refused, naming both files, and nothing is written.
+    fs::write(&map_path, r#"{"motor1_angle_rad": {"column": "enc9"}}"#).unwrap();
+    let out2 = dir.path().join("out2");
+    let err = run_job(
+        &JobRequest {
+            out_dir: out2.clone(),
+            ..job.clone()
+        },
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("map.json") && err.contains("enc9") && err.contains("robot.csv"),
+        "{err}"
+    );
+    fs::write(&map_path, "{not json").unwrap();
+    let err = run_job(
+        &JobRequest {
+            out_dir: out2.clone(),
+            ..job
+        },
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("map.json") && err.contains("not a column map"),
+        "{err}"
+    );
+    assert_eq!(fs::read_dir(&out2).unwrap().count(), 0);
 }
