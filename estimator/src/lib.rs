@@ -8,6 +8,7 @@ pub mod crc;
 pub mod error;
 #[cfg(feature = "ffi")]
 pub mod ffi;
+pub mod filter;
 mod format;
 // `m4_kernel`: feature `fast-tanh` on bare-metal hard-float Arm (set by `build.rs`).
 #[cfg(m4_kernel)]
@@ -24,6 +25,7 @@ pub use blob::encode;
 pub use blob::{decode, decode_expecting, decode_into, inspect, max_encoded_len, BlobHeader};
 pub use crc::crc32;
 pub use error::{BlobError, EstimateError};
+pub use filter::JointStatePredictor;
 /// The `heapless` crate this one uses (for [`PlantPresetLabel`] and [`BlobHeader`]), so users need not depend on it.
 pub use heapless;
 pub use model::Model;

@@ -20,6 +20,7 @@
 #![deny(unsafe_code)]
 
 pub mod babbling;
+pub mod closed_loop;
 pub mod controller;
 pub mod error;
 pub mod integrate;
@@ -31,6 +32,9 @@ pub mod table;
 pub mod trajectory;
 
 pub use babbling::{babble, Babbling, BabblingConfig};
+pub use closed_loop::{
+    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, EarlyEnd, Feedback, JointAngleEstimator, LoopEnd,
+};
 pub use controller::{FblController, FblGains};
 pub use error::{SimError, TableError};
 pub use estimator::{SensorySet, Signal, JOINT_ANGLE_COLUMN};

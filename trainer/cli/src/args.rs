@@ -125,6 +125,9 @@ pub enum Command {
     /// Write simulator data as CSV (one row per 1 ms sample; the columns `evaluate --data` reads).
     #[command(subcommand)]
     Simulate(SimulateCommand),
+    /// Control a test movement on a network's joint-angle estimate (plant, sensors, the f32 estimator and the
+    /// feedback-linearising controller together), beside the same movement under true-state feedback.
+    ClosedLoop(ClosedLoopArgs),
     /// Run one of the paper's five experiments (resumable; shardable with --shard i/n).
     Sweep(SweepArgs),
     /// Merge sweep directories into tables, plots and (optionally) docs/results.md.
@@ -288,6 +291,32 @@ pub struct PlanArgs {
     /// Output CSV (`time_s, motor1_torque_nm, motor2_torque_nm, motor1_command, motor2_command`); the
     /// parameters go to the same path with the extension `.json`.
     #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// `insideout closed-loop`.
+#[derive(Args, Debug)]
+pub struct ClosedLoopArgs {
+    /// The weight blob.
+    #[arg(long)]
+    pub model: PathBuf,
+    /// The movement.
+    #[arg(long, value_enum)]
+    pub movement: MovementArg,
+    /// Simulate only the first S seconds (default: the whole movement).
+    #[arg(long)]
+    pub seconds: Option<f64>,
+    /// Samples between a sensor sample and the control step that uses its estimate (1 on real hardware).
+    #[arg(long, default_value_t = 1)]
+    pub delay: u16,
+    /// |motor torque| beyond this ends the run (N·m).
+    #[arg(long, default_value_t = host_sim::closed_loop::DEFAULT_TORQUE_LIMIT_NM)]
+    pub torque_limit: f64,
+    /// Seed of the movement's reference trajectory.
+    #[arg(long, default_value_t = 0)]
+    pub movement_seed: u64,
+    /// Output directory (closed_loop_<movement>.csv and .png).
+    #[arg(long, default_value = "out/closed-loop")]
     pub out: PathBuf,
 }
 

@@ -23,7 +23,9 @@ use trainer::lm::EpochRecord;
 use trainer::metrics::MovementReport;
 use trainer::{pipeline, F64Network, HostModel};
 
-use crate::args::{EvaluateArgs, ExportArgs, ExportFormat, PlanArgs, ReportArgs, SimulateCommand, SweepArgs};
+use crate::args::{
+    ClosedLoopArgs, EvaluateArgs, ExportArgs, ExportFormat, PlanArgs, ReportArgs, SimulateCommand, SweepArgs,
+};
 
 /// Progress reporting: an indicatif bar on a terminal, a line every 500 epochs otherwise, nothing with `--quiet`.
 struct Progress {
@@ -167,16 +169,7 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             results.insert(csv.display().to_string(), e.report);
         }
         None => {
-            let label = model.provenance.plant_preset.as_str();
-            let plant = match label.parse::<PlantPreset>() {
-                Ok(preset) => preset.params(),
-                Err(_) => {
-                    eprintln!(
-                        "note: the blob's plant preset `{label}` is not a preset; simulating the default plant"
-                    );
-                    PlantParams::default()
-                }
-            };
+            let plant = blob_plant(&model);
             let movements = pipeline::simulate_test_movements(&plant, args.movement_seed)?;
             for (movement, e) in pipeline::evaluate_model(&model, Some(&f64_network), &movements)? {
                 results.insert(movement.name().to_string(), e.report);
@@ -420,6 +413,81 @@ fn run_plan(args: &PlanArgs, quiet: bool) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// `insideout closed-loop`: the movement on the blob's estimate and on the true state; prints both tracking errors.
+pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
+    if !(args.torque_limit.is_finite() && args.torque_limit > 0.0) {
+        bail!(
+            "--torque-limit {} must be a positive number of N·m",
+            args.torque_limit
+        );
+    }
+    let (_, model) = read_model(&args.model)?;
+    let plant = blob_plant(&model);
+    let outcome = insideout_cli::closed_loop::run_closed_loop(
+        &model,
+        &plant,
+        args.movement.0,
+        args.movement_seed,
+        args.seconds,
+        args.delay,
+        args.torque_limit,
+        &args.out,
+    )?;
+    let movement = args.movement.0.name();
+    let describe = |what: &str, run: &host_sim::ClosedLoopRun| {
+        let tracking = match run.tracking_error_deg() {
+            Some((rms, max)) => format!("tracking RMS {rms:.4}°, max {max:.4}°"),
+            None => "no sample in the scored window".to_string(),
+        };
+        let end = match &run.ended_early {
+            Some(e) => format!("; ENDED at step {} ({:.3} s): {}", e.step, e.time_s, e.reason),
+            None => String::new(),
+        };
+        format!("{what}: {} steps, {tracking}{end}", run.time_s.len())
+    };
+    // The comparison is the command's output: print it even with --quiet.
+    println!(
+        "{movement}, {} network, {} sample delay:",
+        model.sensory_set, args.delay
+    );
+    println!("  {}", describe("estimate feedback  ", &outcome.estimated));
+    println!("  {}", describe("true-state feedback", &outcome.true_state));
+    if let (Some((est, _)), Some((truth, _))) = (
+        outcome.estimated.tracking_error_deg(),
+        outcome.true_state.tracking_error_deg(),
+    ) {
+        println!("  RMS ratio estimate / true state: {:.3}", est / truth);
+    }
+    if !quiet {
+        let (flagged, total) = outcome.extrapolating;
+        println!(
+            "  {flagged} of {total} estimates flagged extrapolating; {:.0} control steps/s",
+            outcome.steps_per_s
+        );
+        for path in &outcome.written {
+            println!("wrote {}", path.display());
+        }
+    }
+    if outcome.estimated.ended_early.is_some() {
+        bail!("the closed loop on the estimate ended early (see above); the outputs hold the samples up to then");
+    }
+    Ok(())
+}
+
+/// The plant a blob was trained on, from its provenance label (the default plant, with a note, if it names none).
+fn blob_plant(model: &HostModel) -> PlantParams {
+    let label = model.provenance.plant_preset.as_str();
+    match label.parse::<PlantPreset>() {
+        Ok(preset) => preset.params(),
+        Err(_) => {
+            eprintln!(
+                "note: the blob's plant preset `{label}` is not a preset; simulating the default plant"
+            );
+            PlantParams::default()
+        }
+    }
 }
 
 /// The plan `insideout sweep` arguments describe.

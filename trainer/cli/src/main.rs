@@ -100,6 +100,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Inspect { file }) => commands::run_inspect(&file),
         Some(Command::Export(args)) => commands::run_export(&args),
         Some(Command::Simulate(cmd)) => commands::run_simulate(cmd, quiet),
+        Some(Command::ClosedLoop(args)) => commands::run_closed_loop(&args, quiet),
         Some(Command::Sweep(args)) => Ok(commands::sweep_command(&args, quiet)?),
         Some(Command::Report(args)) => Ok(commands::report_command(&args, quiet)?),
     }

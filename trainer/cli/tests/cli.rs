@@ -506,3 +506,58 @@ fn babbling_plan_is_the_accepted_runs_torques_in_command_units_with_its_paramete
     assert_failure_mentions(&o, "--scale 0");
     assert!(!refused.exists());
 }
+
+#[test]
+fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples() {
+    let (dir, out) = trained_run();
+    let cl = dir.path().join("closed-loop");
+    let o = insideout(&[
+        "closed-loop",
+        "--model",
+        out.join("model.postcard").to_str().unwrap(),
+        "--movement",
+        "angle-sin-stiff-sin",
+        "--seconds",
+        "1",
+        "--out",
+        cl.to_str().unwrap(),
+    ]);
+    let text = stdout(&o);
+    assert!(
+        text.contains("estimate feedback") && text.contains("true-state feedback"),
+        "{text}"
+    );
+    let csv = cl.join("closed_loop_angle_sin_stiff_sin.csv");
+    let table = SignalTable::read_csv(&csv).unwrap();
+    // A 30-epoch network may lose the movement: then the command fails, says when and why, and keeps the samples.
+    if o.status.success() {
+        assert_eq!(table.len(), 1001, "1 s at 1 kHz");
+        assert!(text.contains("RMS ratio estimate / true state"), "{text}");
+    } else {
+        assert_failure_mentions(&o, "ended early");
+        assert!(text.contains("ENDED at step"), "{text}");
+        assert!(table.len() < 1001);
+    }
+    for column in [
+        "time_s",
+        "desired_joint_angle_rad",
+        "joint_angle_rad",
+        "estimated_joint_angle_rad",
+        "fed_back_joint_angle_rad",
+        "motor1_torque_nm",
+        "tendon2_tension_n",
+    ] {
+        let values = table.column(column).unwrap_or_else(|| panic!("{column}"));
+        assert!(values.iter().all(|v| v.is_finite()), "{column}");
+    }
+    let o = insideout(&[
+        "closed-loop",
+        "--model",
+        out.join("model.postcard").to_str().unwrap(),
+        "--movement",
+        "angle-sin-stiff-sin",
+        "--torque-limit",
+        "0",
+    ]);
+    assert_failure_mentions(&o, "--torque-limit 0");
+}
