@@ -84,7 +84,7 @@ cargo test --workspace --locked
 
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
 cargo build -p firmware-example --release --locked --target thumbv7em-none-eabihf --features fast-tanh
-cargo test -p insideout-tests --test hil --locked --features estimator/fast-tanh
+cargo test -p insideout-tests --test hil --test hil_closed_loop --locked --features estimator/fast-tanh
 
 step "C export: the generated C99 estimator (host cc) against the Rust fast-tanh estimator, bit for bit"
 cargo test -p insideout-tests --test c_export --locked --features estimator/fast-tanh
