@@ -265,8 +265,12 @@ fn extra_rows(blob: &BlobFixture) -> Vec<Vec<f32>> {
 
 /// The four simulated test movements' samples in `set`'s input order, as f32.
 fn movement_rows(set: SensorySet) -> Vec<Vec<f32>> {
-    let movements = trainer::pipeline::simulate_test_movements(&host_sim::PlantParams::default(), 0)
-        .expect("the test movements simulate");
+    let movements = trainer::pipeline::simulate_test_movements(
+        &host_sim::PlantParams::default(),
+        0,
+        host_sim::SensorPreset::Ideal,
+    )
+    .expect("the test movements simulate");
     assert_eq!(movements.len(), 4);
     let mut rows = Vec::new();
     for m in &movements {

@@ -8,7 +8,8 @@ use std::fmt;
 
 use estimator::{BlobError, Provenance, SensorySet};
 use host_sim::{
-    Babbling, BabblingConfig, Movement, MovementConfig, PlantParams, Recording, SimError, TendonPreset,
+    Babbling, BabblingConfig, Movement, MovementConfig, PlantParams, Recording, SensorPreset, SimError,
+    TableError, TendonPreset,
 };
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -74,6 +75,8 @@ pub enum PipelineError {
     Blob(BlobError),
     /// Evaluation failed.
     Eval(EvalError),
+    /// A sensor model could not be applied.
+    Sensors(TableError),
 }
 
 impl fmt::Display for PipelineError {
@@ -86,6 +89,7 @@ impl fmt::Display for PipelineError {
             PipelineError::Train(e) => write!(f, "training failed: {e}"),
             PipelineError::Blob(e) => write!(f, "weight blob: {e}"),
             PipelineError::Eval(e) => write!(f, "evaluation failed: {e}"),
+            PipelineError::Sensors(e) => write!(f, "sensor model: {e}"),
         }
     }
 }
@@ -100,6 +104,7 @@ impl std::error::Error for PipelineError {
             PipelineError::Train(e) => Some(e),
             PipelineError::Blob(e) => Some(e),
             PipelineError::Eval(e) => Some(e),
+            PipelineError::Sensors(e) => Some(e),
         }
     }
 }
@@ -120,7 +125,8 @@ from_error!(
     Network(NetworkError),
     Train(TrainError),
     Blob(BlobError),
-    Eval(EvalError)
+    Eval(EvalError),
+    Sensors(TableError)
 );
 
 /// What to train (defaults: the main job of the issue — bio-inspired, H = 15, 15 s babbling, seed 0, trainlm,
@@ -144,6 +150,8 @@ pub struct TrainRequest {
     pub lm: LmConfig,
     /// Weight initialisation.
     pub initialisation: Initialisation,
+    /// The sensors the babbling is measured with (SensorPreset::Ideal: the paper's exact signals).
+    pub sensors: SensorPreset,
 }
 
 impl Default for TrainRequest {
@@ -157,6 +165,7 @@ impl Default for TrainRequest {
             babbling_sub_steps: 1,
             lm: LmConfig::default(),
             initialisation: Initialisation::Uniform,
+            sensors: SensorPreset::Ideal,
         }
     }
 }
@@ -354,13 +363,22 @@ pub fn train_on_signals(
     })
 }
 
-/// Babbles and trains per `request` ([`babble_for`] then [`train_on_recording`]).
+/// Babbles and trains per `request` ([`babble_for`], the request's sensor model, then [`train_on_recording`]). The
+/// babbling returned is the simulation's, before the sensors.
 pub fn train_model(
     request: &TrainRequest,
     on_epoch: &mut dyn FnMut(&EpochRecord),
 ) -> Result<(Babbling, TrainedModel), PipelineError> {
     let babbling = babble_for(request)?;
-    let trained = train_on_recording(request, &babbling.recording, on_epoch)?;
+    let trained = if request.sensors == SensorPreset::Ideal {
+        train_on_recording(request, &babbling.recording, on_epoch)?
+    } else {
+        let measured = request
+            .sensors
+            .model()
+            .apply(&babbling.recording, Seeds::derive(request.seed).sensors)?;
+        train_on_recording(request, &measured, on_epoch)?
+    };
     Ok((babbling, trained))
 }
 
@@ -401,20 +419,24 @@ pub fn movement_config(movement: Movement, plant: &PlantParams, movement_seed: u
     }
 }
 
-/// Simulates the four test movements (SPEC §3.5; [`movement_config`]) with reference seed `movement_seed`.
+/// Simulates the four test movements (SPEC §3.5; [`movement_config`]) with reference seed `movement_seed`, their
+/// signals measured by `sensors` (noise seeded from `movement_seed` and the movement).
 pub fn simulate_test_movements(
     plant: &PlantParams,
     movement_seed: u64,
+    sensors: SensorPreset,
 ) -> Result<Vec<TestMovement>, PipelineError> {
     // The four movements are independent: simulate them in parallel (rayon keeps `Movement::ALL`'s order).
     Movement::ALL
         .par_iter()
-        .map(|&movement| {
-            Ok(TestMovement::simulate(&movement_config(
-                movement,
-                plant,
-                movement_seed,
-            ))?)
+        .enumerate()
+        .map(|(index, &movement)| {
+            let mut m = TestMovement::simulate(&movement_config(movement, plant, movement_seed))?;
+            if sensors != SensorPreset::Ideal {
+                let seed = crate::seeds::mix64(movement_seed ^ 0x4d4f_5645_5345_4e00 ^ index as u64);
+                m.recording = sensors.model().apply(&m.recording, seed)?;
+            }
+            Ok(m)
         })
         .collect()
 }

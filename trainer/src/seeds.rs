@@ -21,15 +21,19 @@ pub struct Seeds {
     pub split: u64,
     /// Weight initialisation (SPEC §6.6).
     pub initialisation: u64,
+    /// Sensor noise of the babbling, when a sensor model other than ideal is chosen.
+    pub sensors: u64,
 }
 
 impl Seeds {
-    /// The babbling uses `seed` itself; split and initialisation use [`mix64`] of `seed` with stream tags 1 and 2.
+    /// The babbling uses `seed` itself; split, initialisation and sensor noise use [`mix64`] of `seed` with stream
+    /// tags 1, 2 and 3.
     pub const fn derive(seed: u64) -> Seeds {
         Seeds {
             babbling: seed,
             split: mix64(seed ^ 0x5350_4c49_5400_0001),
             initialisation: mix64(seed ^ 0x494e_4954_0000_0002),
+            sensors: mix64(seed ^ 0x5345_4e53_0000_0003),
         }
     }
 }

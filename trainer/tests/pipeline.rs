@@ -62,7 +62,8 @@ fn same_seed_gives_the_same_blob_and_another_seed_does_not() {
 #[test]
 fn evaluation_scores_all_four_movements_in_degrees() {
     let (_, trained) = pipeline::train_model(&small_request(5), &mut |_| {}).unwrap();
-    let movements = pipeline::simulate_test_movements(&PlantParams::default(), 0).unwrap();
+    let movements =
+        pipeline::simulate_test_movements(&PlantParams::default(), 0, host_sim::SensorPreset::Ideal).unwrap();
     assert_eq!(movements.len(), 4);
     let scored = pipeline::evaluate_model(&trained.model, Some(&trained.f64_network), &movements).unwrap();
     let names: Vec<&str> = scored.iter().map(|(m, _)| m.name()).collect();

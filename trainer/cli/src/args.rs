@@ -8,7 +8,7 @@ use std::sync::LazyLock;
 use clap::builder::PossibleValue;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use estimator::SensorySet;
-use host_sim::{MotorDampingPreset, Movement, TendonPreset};
+use host_sim::{MotorDampingPreset, Movement, SensorPreset, TendonPreset};
 use insideout_cli::sweep::run::parse_duration;
 use insideout_cli::sweep::{Experiment, Shard};
 use trainer::init::Initialisation;
@@ -78,6 +78,17 @@ closed_set!(
     DampingArg(MotorDampingPreset),
     MotorDampingPreset::ALL,
     |damping| PossibleValue::new(damping.name())
+);
+closed_set!(
+    /// `--sensors`: the sensor model (host_sim::sensors).
+    SensorArg(SensorPreset),
+    SensorPreset::ALL,
+    |preset| PossibleValue::new(preset.name()).help(match preset {
+        SensorPreset::Ideal => "the paper's exact signals",
+        SensorPreset::Precise => "14-bit encoders, 0.2 N load-cell noise, 16-bit ADC",
+        SensorPreset::Typical => "12-bit encoders, 1 N load-cell noise, 12-bit ADC",
+        SensorPreset::Harsh => "10-bit encoders, 5 N noise, 2 % gain error, 1 ms delay",
+    })
 );
 closed_set!(
     /// A test movement (SPEC §3.5), spelled as on the command line or in files.
@@ -169,6 +180,10 @@ pub struct TrainArgs {
     /// Integration sub-steps per 1 kHz babbling sample: 1, or 50 for the 20 µs babbling of the plant sweeps.
     #[arg(long, default_value_t = 1)]
     pub babbling_sub_steps: u32,
+    /// The sensors that measure the babbling and the test movements (velocities then derived from the quantised
+    /// angles by the estimator's filter).
+    #[arg(long, value_enum, default_value = "ideal", conflicts_with = "data")]
+    pub sensors: SensorArg,
     /// Train on this recorded log instead of simulated babbling: a CSV with the simulator's column names and
     /// units (`time_s`, `joint_angle_rad` and the set's inputs; optional `exclude` column, non-zero = leave the
     /// row out). The babbling and plant options are then unused, and no test movement is simulated.
@@ -202,6 +217,9 @@ pub struct EvaluateArgs {
     /// Seed of the built-in movements' reference trajectories.
     #[arg(long, default_value_t = 0)]
     pub movement_seed: u64,
+    /// The sensors that measure the built-in movements.
+    #[arg(long, value_enum, default_value = "ideal")]
+    pub sensors: SensorArg,
     /// Also write the evaluation as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -240,9 +258,12 @@ pub enum SimulateCommand {
         /// Duration (s).
         #[arg(long, default_value_t = 15.0)]
         seconds: f64,
-        /// Seed of the babbling signal.
+        /// Seed of the babbling signal (and of the sensor noise, as `train --seed` derives it).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// The sensors that measure the babbling.
+        #[arg(long, value_enum, default_value = "ideal")]
+        sensors: SensorArg,
         /// Output CSV.
         #[arg(long)]
         out: PathBuf,

@@ -170,7 +170,7 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
         }
         None => {
             let plant = blob_plant(&model);
-            let movements = pipeline::simulate_test_movements(&plant, args.movement_seed)?;
+            let movements = pipeline::simulate_test_movements(&plant, args.movement_seed, args.sensors.0)?;
             for (movement, e) in pipeline::evaluate_model(&model, Some(&f64_network), &movements)? {
                 results.insert(movement.name().to_string(), e.report);
             }
@@ -294,7 +294,12 @@ pub fn run_export(args: &ExportArgs) -> Result<()> {
 pub fn run_simulate(cmd: SimulateCommand, quiet: bool) -> Result<()> {
     let (table, out, what) = match cmd {
         SimulateCommand::Plan(args) => return run_plan(&args, quiet),
-        SimulateCommand::Babble { seconds, seed, out } => {
+        SimulateCommand::Babble {
+            seconds,
+            seed,
+            sensors,
+            out,
+        } => {
             check_output_file_dir(&out)?;
             let config = BabblingConfig {
                 duration_s: seconds,
@@ -303,11 +308,16 @@ pub fn run_simulate(cmd: SimulateCommand, quiet: bool) -> Result<()> {
             };
             let babbling = host_sim::babble(&config).context("babbling failed")?;
             let what = format!(
-                "{} samples of {seconds} s babbling, seed {seed}, {} retries",
+                "{} samples of {seconds} s babbling, seed {seed}, {} retries, {} sensors",
                 babbling.recording.len(),
-                babbling.retries
+                babbling.retries,
+                sensors.0
             );
-            (babbling.recording.to_table(), out, what)
+            let measured = sensors
+                .0
+                .model()
+                .apply(&babbling.recording, trainer::seeds::Seeds::derive(seed).sensors)?;
+            (measured.to_table(), out, what)
         }
         SimulateCommand::Movement { movement, seed, out } => {
             let (m, movement) = (movement.0, movement.0.cli_name());

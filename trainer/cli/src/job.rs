@@ -197,7 +197,8 @@ pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Resu
     };
     let evaluations = match source {
         TrainedOn::Babbling(_) => {
-            let movements = pipeline::simulate_test_movements(&job.train.plant, job.movement_seed)?;
+            let movements =
+                pipeline::simulate_test_movements(&job.train.plant, job.movement_seed, job.train.sensors)?;
             pipeline::evaluate_model(&trained.model, Some(&trained.f64_network), &movements)?
         }
         TrainedOn::Log(_) => Vec::new(),
@@ -345,6 +346,11 @@ pub fn build_report(
         },
         movement_seed: job.movement_seed,
         lm_config: t.lm.clone(),
+        sensors: (t.sensors != host_sim::SensorPreset::Ideal).then(|| crate::job_report::SensorsReport {
+            preset: t.sensors,
+            model: t.sensors.model(),
+            seed: trained.seeds.sensors,
+        }),
         babbling: match source {
             TrainedOn::Babbling(babbling) => Some(BabblingReport {
                 seed: trained.seeds.babbling,

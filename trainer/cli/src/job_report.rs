@@ -72,6 +72,17 @@ pub struct LogReport {
     pub map: Option<String>,
 }
 
+/// A non-ideal sensor model of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SensorsReport {
+    /// The preset.
+    pub preset: host_sim::SensorPreset,
+    /// Its parameters.
+    pub model: host_sim::SensorModel,
+    /// Seed of the babbling's sensor noise (the test movements' derive from the movement seed).
+    pub seed: u64,
+}
+
 /// The whole `report.json` of a training run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
@@ -101,6 +112,10 @@ pub struct Report {
     pub initialisation_seed: u64,
     /// Size of the weight blob (bytes).
     pub blob_bytes: usize,
+    /// The sensor model of the babbling and the test movements, with its parameters and noise seed (absent for the
+    /// ideal sensors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensors: Option<SensorsReport>,
     /// The babbling run (absent when trained on a log).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub babbling: Option<BabblingReport>,

@@ -87,6 +87,7 @@ fn run(cli: Cli) -> Result<()> {
                         ..LmConfig::default()
                     },
                     initialisation: args.init.0,
+                    sensors: args.sensors.0,
                 },
                 movement_seed: args.movement_seed,
                 out_dir: args.out,

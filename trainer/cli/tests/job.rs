@@ -256,3 +256,52 @@ fn a_column_map_reads_a_log_with_the_users_names_and_units() {
     );
     assert_eq!(fs::read_dir(&out2).unwrap().count(), 0);
 }
+
+#[test]
+fn a_log_measured_by_a_sensor_model_trains_the_network_train_sensors_trains() {
+    let dir = tempfile::tempdir().unwrap();
+    let request = TrainRequest {
+        sensors: host_sim::SensorPreset::Typical,
+        ..small_request(8)
+    };
+    let (babbling, direct) = trainer::pipeline::train_model(&request, &mut |_| {}).unwrap();
+    // What `insideout simulate babble --sensors typical --seed 8` writes: the same noise seed as training derives.
+    let measured = host_sim::SensorPreset::Typical
+        .model()
+        .apply(&babbling.recording, trainer::seeds::Seeds::derive(8).sensors)
+        .unwrap();
+    assert_ne!(measured, babbling.recording);
+    let csv = dir.path().join("typical.csv");
+    measured.write_csv(&csv).unwrap();
+    let out = dir.path().join("out");
+    let job = JobRequest {
+        train: small_request(8),
+        movement_seed: 0,
+        out_dir: out.clone(),
+        plots: false,
+        data: Some(csv),
+        map: None,
+    };
+    let from_log = run_job(&job, &mut |_| {}).unwrap();
+    assert_eq!(direct.outcome.curve, from_log.trained.outcome.curve);
+    assert_eq!(direct.model.network.w2(), from_log.trained.model.network.w2());
+
+    // The main job with sensors records them; with the ideal ones report.json has no such key.
+    let job = JobRequest {
+        train: request,
+        movement_seed: 0,
+        out_dir: dir.path().join("with-sensors"),
+        plots: false,
+        data: None,
+        map: None,
+    };
+    let result = run_job(&job, &mut |_| {}).unwrap();
+    let sensors = result.report.sensors.as_ref().unwrap();
+    assert_eq!(sensors.preset, host_sim::SensorPreset::Typical);
+    assert_eq!(sensors.seed, trainer::seeds::Seeds::derive(8).sensors);
+    let text = fs::read_to_string(dir.path().join("with-sensors").join(files::REPORT)).unwrap();
+    assert!(text.contains("\"typical\""), "{text}");
+    assert!(!fs::read_to_string(out.join(files::REPORT))
+        .unwrap()
+        .contains("\"sensors\""));
+}

@@ -221,6 +221,7 @@ pub fn run_trial(
             babbling_sub_steps: babbling_config.sub_steps_per_sample,
             lm: lm.clone(),
             initialisation: Initialisation::Uniform,
+            sensors: host_sim::SensorPreset::Ideal,
         };
         let network_error = |source| TrialError::Network { set, source };
         let trained =

@@ -1,0 +1,244 @@
+//! Sensor models: what real encoders and load cells make of the paper's ideal signals. Applied to a recording's
+//! signal columns (babbling for training, test movements for scoring); the joint angle, the training target, is left
+//! as it is. Every draw comes from a ChaCha8 stream of the given seed.
+//!
+//! Per motor angle: quantisation to encoder counts. Per tension: gain error, bias, white Gaussian noise,
+//! quantisation to ADC steps over a range, and a delay in samples. Unless the model is [`SensorPreset::Ideal`], the
+//! motor velocities are not taken from the state but computed from the quantised angles, and the accelerations and
+//! tension rates from the velocities and measured tensions, all by [`estimator::JointStatePredictor`] (the causal
+//! f32 filter a firmware runs), so the network reads what an MCU could compute.
+
+use std::fmt;
+use std::str::FromStr;
+
+use estimator::{JointStatePredictor, Signal};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::babbling::standard_normal;
+use crate::error::TableError;
+use crate::signals::Recording;
+
+/// One sensor's imperfections. Applied as: `gain·(x + bias) + noise`, then quantised, then delayed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensorNoise {
+    /// Quantisation step in the signal's unit (0: none).
+    pub step: f64,
+    /// SD of white Gaussian noise, in the signal's unit.
+    pub noise_sd: f64,
+    /// Constant bias, in the signal's unit.
+    pub bias: f64,
+    /// Relative gain error (0.02: reads 2 % high).
+    pub gain_error: f64,
+    /// Samples of delay (the first samples repeat the first reading).
+    pub delay_samples: usize,
+}
+
+impl SensorNoise {
+    /// A perfect sensor.
+    pub const PERFECT: SensorNoise = SensorNoise {
+        step: 0.0,
+        noise_sd: 0.0,
+        bias: 0.0,
+        gain_error: 0.0,
+        delay_samples: 0,
+    };
+
+    fn apply(&self, x: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
+        let measured: Vec<f64> = x
+            .iter()
+            .map(|&v| {
+                let mut m = (1.0 + self.gain_error) * (v + self.bias);
+                if self.noise_sd > 0.0 {
+                    m += self.noise_sd * standard_normal(rng);
+                }
+                if self.step > 0.0 {
+                    m = (m / self.step).round() * self.step;
+                }
+                m
+            })
+            .collect();
+        (0..measured.len())
+            .map(|k| measured[k.saturating_sub(self.delay_samples)])
+            .collect()
+    }
+}
+
+/// The named sensor models (`--sensors`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SensorPreset {
+    /// The paper's exact signals (the default: every result of the reproduction).
+    #[default]
+    Ideal,
+    /// 14-bit magnetic motor encoders (16 384 counts/rev, AS5047-class); load cells with 0.2 N noise SD and a
+    /// 16-bit ADC over 0–1 000 N (HX711-class bridge amplifier).
+    Precise,
+    /// 12-bit encoders (4 096 counts/rev, AS5600-class); load cells with 1 N noise SD and a 12-bit MCU ADC over
+    /// 0–1 000 N.
+    Typical,
+    /// 10-bit encoders (1 024 counts/rev); load cells with 5 N noise SD, 2 % gain error, a 12-bit ADC over
+    /// 0–1 000 N and 1 ms (one sample) of delay.
+    Harsh,
+}
+
+impl SensorPreset {
+    /// All four, most exact first.
+    pub const ALL: [SensorPreset; 4] = [
+        SensorPreset::Ideal,
+        SensorPreset::Precise,
+        SensorPreset::Typical,
+        SensorPreset::Harsh,
+    ];
+
+    /// `ideal`, `precise`, `typical`, `harsh`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            SensorPreset::Ideal => "ideal",
+            SensorPreset::Precise => "precise",
+            SensorPreset::Typical => "typical",
+            SensorPreset::Harsh => "harsh",
+        }
+    }
+
+    /// The preset's model.
+    pub fn model(self) -> SensorModel {
+        let encoder = |counts_per_rev: f64| SensorNoise {
+            step: 2.0 * std::f64::consts::PI / counts_per_rev,
+            ..SensorNoise::PERFECT
+        };
+        let load_cell = |noise_sd: f64, bits: i32, gain_error: f64, delay_samples: usize| SensorNoise {
+            step: 1000.0 / 2f64.powi(bits),
+            noise_sd,
+            bias: 0.0,
+            gain_error,
+            delay_samples,
+        };
+        match self {
+            SensorPreset::Ideal => SensorModel::IDEAL,
+            SensorPreset::Precise => SensorModel {
+                motor_angle: encoder(16_384.0),
+                tension: load_cell(0.2, 16, 0.0, 0),
+                derive_rates: true,
+            },
+            SensorPreset::Typical => SensorModel {
+                motor_angle: encoder(4_096.0),
+                tension: load_cell(1.0, 12, 0.0, 0),
+                derive_rates: true,
+            },
+            SensorPreset::Harsh => SensorModel {
+                motor_angle: encoder(1_024.0),
+                tension: load_cell(5.0, 12, 0.02, 1),
+                derive_rates: true,
+            },
+        }
+    }
+}
+
+impl fmt::Display for SensorPreset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for SensorPreset {
+    type Err = crate::plant::UnknownPreset;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        SensorPreset::ALL
+            .into_iter()
+            .find(|p| p.name() == text)
+            .ok_or_else(|| crate::plant::UnknownPreset {
+                given: text.to_string(),
+                expected: "ideal|precise|typical|harsh",
+            })
+    }
+}
+
+/// What every sensor of the robot does to its signal.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensorModel {
+    /// Both motor encoders.
+    pub motor_angle: SensorNoise,
+    /// Both tendon load cells.
+    pub tension: SensorNoise,
+    /// Whether velocities, accelerations and tension rates are computed from the measured signals (true for every
+    /// preset but ideal) rather than taken from the simulation.
+    pub derive_rates: bool,
+}
+
+impl SensorModel {
+    /// The paper's exact signals.
+    pub const IDEAL: SensorModel = SensorModel {
+        motor_angle: SensorNoise::PERFECT,
+        tension: SensorNoise::PERFECT,
+        derive_rates: false,
+    };
+
+    /// The recording as these sensors would have measured it, with noise drawn from `seed`. The ideal model returns
+    /// the recording unchanged (bit for bit).
+    pub fn apply(&self, recording: &Recording, seed: u64) -> Result<Recording, TableError> {
+        if *self == SensorModel::IDEAL {
+            return Ok(recording.clone());
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let dt = {
+            let t = recording.time_s();
+            if t.len() >= 2 {
+                t[1] - t[0]
+            } else {
+                1e-3
+            }
+        };
+        let mut table = recording.to_table();
+        let mut replace = |signal: Signal, values: Vec<f64>| {
+            let mut columns: Vec<(String, Vec<f64>)> = table
+                .names()
+                .iter()
+                .map(|n| (n.clone(), table.column(n).unwrap_or_default().to_vec()))
+                .collect();
+            if let Some(c) = columns.iter_mut().find(|(n, _)| n == signal.column_name()) {
+                c.1 = values;
+            }
+            table = crate::table::SignalTable::from_columns(columns)?;
+            Ok::<(), TableError>(())
+        };
+        let rate = |x: &[f64]| -> Vec<f64> {
+            let mut p = JointStatePredictor::new(dt as f32)
+                .unwrap_or_else(|| JointStatePredictor::new(1e-3).expect("1 ms is a valid period"));
+            x.iter().map(|&v| f64::from(p.update(v as f32, 0).1)).collect()
+        };
+        for (angle, velocity, acceleration) in [
+            (
+                Signal::Motor1Angle,
+                Signal::Motor1Velocity,
+                Signal::Motor1Acceleration,
+            ),
+            (
+                Signal::Motor2Angle,
+                Signal::Motor2Velocity,
+                Signal::Motor2Acceleration,
+            ),
+        ] {
+            let measured = self.motor_angle.apply(recording.signal(angle), &mut rng);
+            if self.derive_rates {
+                let v = rate(&measured);
+                replace(acceleration, rate(&v))?;
+                replace(velocity, v)?;
+            }
+            replace(angle, measured)?;
+        }
+        for (tension, rate_signal) in [
+            (Signal::Tendon1Tension, Signal::Tendon1TensionRate),
+            (Signal::Tendon2Tension, Signal::Tendon2TensionRate),
+        ] {
+            let measured = self.tension.apply(recording.signal(tension), &mut rng);
+            if self.derive_rates {
+                replace(rate_signal, rate(&measured))?;
+            }
+            replace(tension, measured)?;
+        }
+        Recording::from_table(&table)
+    }
+}

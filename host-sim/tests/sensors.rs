@@ -1,0 +1,91 @@
+//! Sensor models applied to a babbling recording.
+
+use host_sim::{babble, BabblingConfig, SensorModel, SensorPreset, Signal};
+
+fn babbling() -> host_sim::Recording {
+    babble(&BabblingConfig {
+        duration_s: 2.0,
+        seed: 5,
+        ..BabblingConfig::default()
+    })
+    .unwrap()
+    .recording
+}
+
+#[test]
+fn ideal_sensors_change_nothing() {
+    let rec = babbling();
+    assert_eq!(SensorPreset::Ideal.model().apply(&rec, 1).unwrap(), rec);
+}
+
+#[test]
+fn typical_sensors_quantise_add_noise_and_derive_rates_repeatably() {
+    let rec = babbling();
+    let model = SensorPreset::Typical.model();
+    let a = model.apply(&rec, 7).unwrap();
+    assert_eq!(a, model.apply(&rec, 7).unwrap(), "seeded");
+    assert_ne!(a, model.apply(&rec, 8).unwrap());
+    let step = 2.0 * std::f64::consts::PI / 4096.0;
+    for &x in a.signal(Signal::Motor1Angle) {
+        let counts = x / step;
+        assert!(
+            (counts - counts.round()).abs() < 1e-6,
+            "{x} is a whole number of counts"
+        );
+    }
+    assert_eq!(
+        a.joint_angle_rad(),
+        rec.joint_angle_rad(),
+        "the target is untouched"
+    );
+    // Tension noise of 1 N SD plus 12-bit steps of 0.24 N: the error's SD is close to 1 N.
+    let errors: Vec<f64> = a
+        .signal(Signal::Tendon1Tension)
+        .iter()
+        .zip(rec.signal(Signal::Tendon1Tension))
+        .map(|(m, t)| m - t)
+        .collect();
+    let sd = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
+    assert!((0.9..1.1).contains(&sd), "{sd}");
+    // The velocity comes from the quantised angle: close to the state's, not equal.
+    let (v, v_true) = (
+        a.signal(Signal::Motor1Velocity),
+        rec.signal(Signal::Motor1Velocity),
+    );
+    assert_ne!(v, v_true);
+    let mean_abs = |x: &[f64]| x.iter().map(|e| e.abs()).sum::<f64>() / x.len() as f64;
+    let diff: Vec<f64> = v.iter().zip(v_true).map(|(a, b)| a - b).collect();
+    assert!(
+        mean_abs(&diff) < 0.5 * mean_abs(v_true),
+        "{} vs {}",
+        mean_abs(&diff),
+        mean_abs(v_true)
+    );
+}
+
+#[test]
+fn harsh_load_cells_read_late_and_high() {
+    let rec = babbling();
+    let model = SensorModel {
+        tension: host_sim::SensorNoise {
+            noise_sd: 0.0,
+            step: 0.0,
+            ..SensorPreset::Harsh.model().tension
+        },
+        ..SensorPreset::Harsh.model()
+    };
+    let a = model.apply(&rec, 1).unwrap();
+    let (m, t) = (
+        a.signal(Signal::Tendon2Tension),
+        rec.signal(Signal::Tendon2Tension),
+    );
+    for k in 1..m.len() {
+        assert!(
+            (m[k] - 1.02 * t[k - 1]).abs() < 1e-9,
+            "sample {k}: one late, 2 % high"
+        );
+    }
+    assert_eq!(m[0], 1.02 * t[0]);
+    assert_eq!("typical".parse::<SensorPreset>().unwrap(), SensorPreset::Typical);
+    assert!("perfect".parse::<SensorPreset>().is_err());
+}
