@@ -12,6 +12,18 @@ fn small_request(seed: u64) -> TrainRequest {
     TrainRequest::small(seed)
 }
 
+/// A job without plots writing to `out`, trained on the log `data` (or on babbling).
+fn log_job(train: TrainRequest, out: &std::path::Path, data: Option<std::path::PathBuf>) -> JobRequest {
+    JobRequest {
+        train,
+        movement_seed: 0,
+        out_dir: out.to_path_buf(),
+        plots: false,
+        data,
+        map: None,
+    }
+}
+
 #[test]
 fn run_job_writes_outputs_atomically_and_reports_every_parameter() {
     let dir = tempfile::tempdir().unwrap();
@@ -84,14 +96,7 @@ fn training_on_a_logged_babbling_csv_gives_the_weights_of_training_on_the_simula
     let csv = dir.path().join("babble.csv");
     babbling.recording.write_csv(&csv).unwrap();
     let out = dir.path().join("out");
-    let job = JobRequest {
-        train: request,
-        movement_seed: 0,
-        out_dir: out.clone(),
-        plots: false,
-        data: Some(csv.clone()),
-        map: None,
-    };
+    let job = log_job(request, &out, Some(csv.clone()));
     let result = run_job(&job, &mut |_| {}).unwrap();
     let (a, b) = (&direct.model.network, &result.trained.model.network);
     assert_eq!(a.inputs(), b.inputs());
@@ -140,14 +145,7 @@ fn a_bad_log_fails_naming_the_line_and_writes_nothing() {
     let csv = dir.path().join("gap.csv");
     table.write_csv(&csv).unwrap();
     let out = dir.path().join("out");
-    let job = JobRequest {
-        train: small_request(5),
-        movement_seed: 0,
-        out_dir: out.clone(),
-        plots: false,
-        data: Some(csv),
-        map: None,
-    };
+    let job = log_job(small_request(5), &out, Some(csv));
     let err = run_job(&job, &mut |_| {}).unwrap_err().to_string();
     assert!(
         err.contains("gap.csv: line 102") && err.contains("time_s"),
@@ -274,27 +272,13 @@ fn a_log_measured_by_a_sensor_model_trains_the_network_train_sensors_trains() {
     let csv = dir.path().join("typical.csv");
     measured.write_csv(&csv).unwrap();
     let out = dir.path().join("out");
-    let job = JobRequest {
-        train: small_request(8),
-        movement_seed: 0,
-        out_dir: out.clone(),
-        plots: false,
-        data: Some(csv),
-        map: None,
-    };
+    let job = log_job(small_request(8), &out, Some(csv));
     let from_log = run_job(&job, &mut |_| {}).unwrap();
     assert_eq!(direct.outcome.curve, from_log.trained.outcome.curve);
     assert_eq!(direct.model.network.w2(), from_log.trained.model.network.w2());
 
     // The main job with sensors records them; with the ideal ones report.json has no such key.
-    let job = JobRequest {
-        train: request,
-        movement_seed: 0,
-        out_dir: dir.path().join("with-sensors"),
-        plots: false,
-        data: None,
-        map: None,
-    };
+    let job = log_job(request, &dir.path().join("with-sensors"), None);
     let result = run_job(&job, &mut |_| {}).unwrap();
     let sensors = result.report.sensors.as_ref().unwrap();
     assert_eq!(sensors.preset, host_sim::SensorPreset::Typical);
