@@ -42,6 +42,6 @@ pub use estimator::{SensorySet, Signal, JOINT_ANGLE_COLUMN};
 pub use integrate::Integrator;
 pub use movement::{simulate_movement, Movement, MovementConfig, MovementRun, UnknownMovement};
 pub use plant::{MotorDampingPreset, Plant, PlantParams, PlantPreset, State, TendonPreset, UnknownPreset};
-pub use sensors::{SensorModel, SensorNoise, SensorPreset};
+pub use sensors::{derived_from, derived_rate, SensorModel, SensorNoise, SensorPreset};
 pub use signals::{gradient, Recording};
 pub use table::SignalTable;

@@ -20,6 +20,29 @@ use crate::babbling::standard_normal;
 use crate::error::TableError;
 use crate::signals::Recording;
 
+/// The signal a rate signal is the derivative of (motor velocity ← angle, acceleration ← velocity, tension rate ←
+/// tension); `None` for the measured signals.
+pub fn derived_from(signal: Signal) -> Option<Signal> {
+    Some(match signal {
+        Signal::Motor1Velocity => Signal::Motor1Angle,
+        Signal::Motor1Acceleration => Signal::Motor1Velocity,
+        Signal::Motor2Velocity => Signal::Motor2Angle,
+        Signal::Motor2Acceleration => Signal::Motor2Velocity,
+        Signal::Tendon1TensionRate => Signal::Tendon1Tension,
+        Signal::Tendon2TensionRate => Signal::Tendon2Tension,
+        _ => return None,
+    })
+}
+
+/// The rate of change of a column sampled every `dt_s`, by [`JointStatePredictor`] (ahead 0), in f32 as a firmware
+/// computes it: the estimate at each sample uses that sample and the two before.
+pub fn derived_rate(x: &[f64], dt_s: f64) -> Vec<f64> {
+    let Some(mut p) = JointStatePredictor::new(dt_s as f32) else {
+        return vec![0.0; x.len()];
+    };
+    x.iter().map(|&v| f64::from(p.update(v as f32, 0).1)).collect()
+}
+
 /// One sensor's imperfections. Applied as: `gain·(x + bias) + noise`, then quantised, then delayed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SensorNoise {
@@ -204,11 +227,7 @@ impl SensorModel {
             table = crate::table::SignalTable::from_columns(columns)?;
             Ok::<(), TableError>(())
         };
-        let rate = |x: &[f64]| -> Vec<f64> {
-            let mut p = JointStatePredictor::new(dt as f32)
-                .unwrap_or_else(|| JointStatePredictor::new(1e-3).expect("1 ms is a valid period"));
-            x.iter().map(|&v| f64::from(p.update(v as f32, 0).1)).collect()
-        };
+        let rate = |x: &[f64]| derived_rate(x, dt);
         for (angle, velocity, acceleration) in [
             (
                 Signal::Motor1Angle,

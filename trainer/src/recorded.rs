@@ -116,6 +116,33 @@ pub struct LogData {
     pub sample_period_s: f64,
     /// Time from the first to the last row (s).
     pub duration_s: f64,
+    /// The input columns the log lacked and that were derived (column names).
+    pub derived: Vec<String>,
+}
+
+/// The column of `signal`, or, if the log lacks it, its derivation from its source column (recursively: an
+/// acceleration from a derived velocity); the names of derived columns are added to `derived`.
+fn signal_column(
+    path: &Path,
+    table: &SignalTable,
+    signal: Signal,
+    dt_s: f64,
+    derived: &mut Vec<String>,
+) -> Result<Vec<f64>, LogError> {
+    if let Some(c) = table.column(signal.column_name()) {
+        return Ok(c.to_vec());
+    }
+    let Some(source) = host_sim::derived_from(signal) else {
+        return Err(LogError::MissingColumn {
+            path: path.to_path_buf(),
+            column: signal.column_name().to_string(),
+        });
+    };
+    let source_values = signal_column(path, table, source, dt_s, derived)?;
+    if !derived.iter().any(|d| d == signal.column_name()) {
+        derived.push(signal.column_name().to_string());
+    }
+    Ok(host_sim::derived_rate(&source_values, dt_s))
 }
 
 impl LogData {
@@ -129,11 +156,6 @@ impl LogData {
         };
         let time_s = column(TIME_COLUMN)?;
         let angle = column(JOINT_ANGLE_COLUMN)?;
-        let inputs = set
-            .signals()
-            .iter()
-            .map(|s| column(s.column_name()))
-            .collect::<Result<Vec<_>, _>>()?;
         let flags = table.column(EXCLUDE_COLUMN);
         let rows = table.len();
         if rows < 2 {
@@ -160,6 +182,14 @@ impl LogData {
                     expected_step_s: first_step,
                 });
             }
+        }
+        // The set's inputs: the log's columns, or a rate the log lacks derived from its source column (motor
+        // velocity from angle, acceleration from velocity, tension rate from tension) by the estimator's filter, on
+        // the whole uniform column before any row is left out.
+        let mut derived: Vec<String> = Vec::new();
+        let mut inputs: Vec<Vec<f64>> = Vec::with_capacity(set.input_count());
+        for &signal in set.signals() {
+            inputs.push(signal_column(path, table, signal, first_step, &mut derived)?);
         }
         let (lo, hi) = JOINT_ANGLE_BOUNDS_RAD;
         let (mut excluded_out_of_bounds, mut excluded_flagged) = (0, 0);
@@ -192,6 +222,7 @@ impl LogData {
         }
         Ok(LogData {
             inputs: inputs.iter().map(|c| kept(c)).collect(),
+            derived,
             joint_angle_rad,
             rows,
             excluded_out_of_bounds,
@@ -434,6 +465,35 @@ mod tests {
         assert_eq!(log.inputs[0][3], 4.0, "row 3 was dropped");
         assert!((log.sample_period_s - 1e-3).abs() < 1e-15);
         assert!((log.duration_s - 0.039).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rates_the_log_lacks_are_derived_by_the_estimators_filter() {
+        let n = 40;
+        let angle: Vec<f64> = (0..n).map(|k| 0.3 * (k as f64 * 1e-3).powi(2)).collect();
+        let t = SignalTable::from_columns(vec![
+            (TIME_COLUMN.to_string(), ms(n)),
+            (JOINT_ANGLE_COLUMN.to_string(), vec![std::f64::consts::PI; n]),
+            ("motor1_angle_rad".to_string(), angle.clone()),
+            ("motor2_angle_rad".to_string(), angle.clone()),
+            ("motor2_velocity_rad_per_s".to_string(), vec![7.0; n]),
+        ])
+        .unwrap();
+        let log = LogData::from_table(Path::new("log.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        assert_eq!(log.derived, vec!["motor1_velocity_rad_per_s".to_string()]);
+        assert_eq!(log.inputs[1], host_sim::derived_rate(&angle, 1e-3));
+        assert_eq!(
+            log.inputs[3],
+            vec![7.0; n],
+            "a column the log has is used as it is"
+        );
+        let v = log.inputs[1][n - 1];
+        assert!((v - 0.6 * 40e-3).abs() < 1e-3, "d/dt 0.3 t² = 0.6 t: {v}");
+        // An acceleration comes from the derived velocity; a tension cannot be derived.
+        let all_motor = LogData::from_table(Path::new("log.csv"), SensorySet::AllMotor, &t).unwrap();
+        assert_eq!(all_motor.derived.len(), 3, "{:?}", all_motor.derived);
+        let err = LogData::from_table(Path::new("log.csv"), SensorySet::BioInspired, &t).unwrap_err();
+        assert!(err.to_string().contains("tendon1_tension_n"), "{err}");
     }
 
     #[test]

@@ -299,6 +299,7 @@ fn train_on_log(
         excluded_flagged: log.excluded_flagged,
         sample_period_s: log.sample_period_s,
         duration_s: log.duration_s,
+        derived_columns: log.derived.clone(),
         map: job.map.as_ref().map(|m| m.display().to_string()),
     };
     Ok((report, trained))

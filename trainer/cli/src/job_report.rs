@@ -67,6 +67,9 @@ pub struct LogReport {
     pub sample_period_s: f64,
     /// Time from the first to the last row (s).
     pub duration_s: f64,
+    /// Input columns the log lacked, derived by the estimator's filter (`estimator::JointStatePredictor`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub derived_columns: Vec<String>,
     /// The column map applied (`--map`), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub map: Option<String>,

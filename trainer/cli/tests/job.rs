@@ -289,3 +289,28 @@ fn a_log_measured_by_a_sensor_model_trains_the_network_train_sensors_trains() {
         .unwrap()
         .contains("\"sensors\""));
 }
+
+#[test]
+fn a_log_without_motor_velocities_trains_on_derived_ones_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let (babbling, _) = trainer::pipeline::train_model(&small_request(9), &mut |_| {}).unwrap();
+    let table = babbling.recording.to_table();
+    let velocities = ["motor1_velocity_rad_per_s", "motor2_velocity_rad_per_s"];
+    let columns: Vec<(String, Vec<f64>)> = table
+        .names()
+        .iter()
+        .filter(|n| !velocities.contains(&n.as_str()))
+        .map(|n| (n.clone(), table.column(n).unwrap().to_vec()))
+        .collect();
+    let csv = dir.path().join("encoders-only.csv");
+    host_sim::SignalTable::from_columns(columns)
+        .unwrap()
+        .write_csv(&csv)
+        .unwrap();
+    let out = dir.path().join("out");
+    let result = run_job(&log_job(small_request(9), &out, Some(csv)), &mut |_| {}).unwrap();
+    let log = result.report.training_data.unwrap();
+    assert_eq!(log.derived_columns, velocities.map(String::from).to_vec());
+    let report = fs::read_to_string(out.join(files::REPORT)).unwrap();
+    assert!(report.contains("derived_columns"), "{report}");
+}
