@@ -51,11 +51,12 @@ pub fn tanh_libm(x: f32) -> f32 {
     libm::tanhf(x)
 }
 
-/// |x| beyond which [`tanh_rational`] returns ±1 (tanh(9) = 1 − 3.0e-8, within f32 rounding of 1).
-pub(crate) const RATIONAL_CLAMP: f32 = 9.0;
+/// |x| beyond which [`tanh_rational`] returns ±1 (tanh(9) = 1 − 3.0e-8, within f32 rounding of 1). Public so that
+/// code generators (the C export) use these very constants.
+pub const RATIONAL_CLAMP: f32 = 9.0;
 
 /// Numerator coefficients of [`tanh_rational`]: tanh x ≈ x·P(x²)/Q(x²), P(s) = Σ pₖ sᵏ.
-pub(crate) const RATIONAL_P: [f32; 5] = [
+pub const RATIONAL_P: [f32; 5] = [
     0.999_999_9,
     0.133_731_74,
     0.003_486_551_3,
@@ -64,7 +65,7 @@ pub(crate) const RATIONAL_P: [f32; 5] = [
 ];
 
 /// Denominator coefficients of [`tanh_rational`], Q(s) = Σ qₖ sᵏ.
-pub(crate) const RATIONAL_Q: [f32; 5] = [1.0, 0.467_064_7, 0.025_841_868, 3.271_333_4e-4, 7.702_338e-7];
+pub const RATIONAL_Q: [f32; 5] = [1.0, 0.467_064_7, 0.025_841_868, 3.271_333_4e-4, 7.702_338e-7];
 
 /// tanh by a rational approximation x·P(x²)/Q(x²) of degree (9, 8) on |x| ≤ 9, and ±1 beyond.
 ///

@@ -9,6 +9,7 @@
 
 use std::fmt::Write as _;
 
+use estimator::math::{RATIONAL_CLAMP as TANH_CLAMP, RATIONAL_P as TANH_P, RATIONAL_Q as TANH_Q};
 use serde::Serialize;
 use trainer::HostModel;
 
@@ -194,22 +195,6 @@ impl ExportedModel {
         s
     }
 }
-
-/// |x| beyond which the rational tanh returns ±1: `estimator::math::RATIONAL_CLAMP` (crate-private there; the test
-/// `replica_tanh_matches_the_estimator` checks that these copies give `estimator::math::tanh_rational`'s bits).
-const TANH_CLAMP: f32 = 9.0;
-
-/// Numerator coefficients of the rational tanh, x·P(x²)/Q(x²): `estimator::math::RATIONAL_P`.
-const TANH_P: [f32; 5] = [
-    0.999_999_9,
-    0.133_731_74,
-    0.003_486_551_3,
-    2.047_128_1e-5,
-    1.318_339_7e-8,
-];
-
-/// Denominator coefficients of the rational tanh: `estimator::math::RATIONAL_Q`.
-const TANH_Q: [f32; 5] = [1.0, 0.467_064_7, 0.025_841_868, 3.271_333_4e-4, 7.702_338e-7];
 
 /// The error codes of the generated C estimator: the same numbers as the `ffi` surface's `INSIDEOUT_E_*`
 /// (`estimator/include/insideout.h`).
@@ -563,8 +548,7 @@ mod tests {
         assert!(h.trim_end().ends_with("#endif /* INSIDEOUT_MODEL_H */"));
     }
 
-    /// `TANH_P`, `TANH_Q` and `TANH_CLAMP` in the C estimator's operation order give the estimator's rational tanh,
-    /// bit for bit (they copy its crate-private constants).
+    /// The estimator's coefficients in the C estimator's operation order give its rational tanh, bit for bit.
     #[test]
     fn replica_tanh_matches_the_estimator() {
         // The C form of `x.abs() > 9`, which NaN fails (a range's `contains` would not).
