@@ -36,6 +36,11 @@ pub enum Signal {
 }
 
 impl Signal {
+    /// Position of this signal in [`Signal::ALL`].
+    pub const fn index(self) -> usize {
+        self as usize
+    }
+
     /// Every signal, in the order of the All Available Data set.
     pub const ALL: [Signal; 12] = [
         Signal::Motor1Angle,
@@ -252,6 +257,14 @@ impl SensorySet {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn index_is_the_position_in_all() {
+        for (k, signal) in Signal::ALL.into_iter().enumerate() {
+            assert_eq!(signal.index(), k);
+        }
+    }
+
     use super::*;
 
     #[test]

@@ -12,8 +12,8 @@
 //! A slack tendon (at the state the controller sees), a torque beyond the limit, a refused estimate or a non-finite
 //! state ends the run early with the step, time and reason; the samples so far are kept.
 //!
-//! The sensor signals are causal: angles, velocities and tensions from the state, accelerations and tension rates as
-//! backward differences. (The training recordings' derivatives are central differences, so the two sets that read
+//! The sensor signals are causal: angles, velocities and tensions from the state, accelerations, tension rates and
+//! their rates as backward differences. (The training recordings' derivatives are central differences, so the two sets that read
 //! derivatives, `all` and `all-motor`, see slightly different inputs here.)
 
 use std::fmt;
@@ -25,6 +25,7 @@ use crate::error::SimError;
 use crate::integrate::check_finite;
 use crate::movement::MovementConfig;
 use crate::plant::{Plant, State, Tendons};
+use crate::sensors::derived_from;
 
 /// Turns one sample of the twelve sensor signals ([`Signal::ALL`] order) into a joint-angle estimate (rad).
 pub trait JointAngleEstimator {
@@ -163,31 +164,26 @@ impl ClosedLoopRun {
     }
 }
 
-/// The twelve sensor signals at a state, in [`Signal::ALL`] order, the derivatives as backward differences over
-/// `previous` (the last sample's signals; none at the first step, when the derivatives are 0).
+/// The twelve sensor signals at a state, in [`Signal::ALL`] order: angles, velocities and tensions from the state,
+/// every other signal the backward difference of the one it derives from ([`derived_from`]) over `previous` (the
+/// last sample's signals; 0 at the first step).
 fn sensor_sample(x: &State, tendons: &Tendons, previous: Option<&[f64; 12]>, dt: f64) -> [f64; 12] {
     let mut s = [0.0; 12];
-    for (slot, signal) in s.iter_mut().zip(Signal::ALL) {
-        *slot = match signal {
+    for signal in Signal::ALL {
+        let i = signal.index();
+        s[i] = match signal {
             Signal::Motor1Angle => x[2],
             Signal::Motor1Velocity => x[3],
             Signal::Motor2Angle => x[4],
             Signal::Motor2Velocity => x[5],
             Signal::Tendon1Tension => tendons.tension_n[0],
             Signal::Tendon2Tension => tendons.tension_n[1],
-            _ => 0.0,
+            // Sources come first in `Signal::ALL`, so `s[source]` is already this sample's.
+            _ => match (derived_from(signal), previous) {
+                (Some(source), Some(p)) => (s[source.index()] - p[source.index()]) / dt,
+                _ => 0.0,
+            },
         };
-    }
-    let index = |signal: Signal| Signal::ALL.iter().position(|&s| s == signal).unwrap_or(0);
-    if let Some(p) = previous {
-        for (rate, of) in [
-            (Signal::Motor1Acceleration, Signal::Motor1Velocity),
-            (Signal::Motor2Acceleration, Signal::Motor2Velocity),
-            (Signal::Tendon1TensionRate, Signal::Tendon1Tension),
-            (Signal::Tendon2TensionRate, Signal::Tendon2Tension),
-        ] {
-            s[index(rate)] = (s[index(of)] - p[index(of)]) / dt;
-        }
     }
     s
 }

@@ -4,9 +4,10 @@
 //!
 //! Per motor angle: quantisation to encoder counts. Per tension: gain error, bias, white Gaussian noise,
 //! quantisation to ADC steps over a range, and a delay in samples. Unless the model is [`SensorPreset::Ideal`], the
-//! motor velocities are not taken from the state but computed from the quantised angles, and the accelerations and
-//! tension rates from the velocities and measured tensions, all by [`estimator::JointStatePredictor`] (the causal
-//! f32 filter a firmware runs), so the network reads what an MCU could compute.
+//! motor velocities are not taken from the state but computed from the quantised angles, and the accelerations,
+//! tension rates and their rates from the signals they derive from ([`derived_from`]), all by
+//! [`estimator::JointStatePredictor`] (the causal f32 filter a firmware runs), so the network reads what an MCU
+//! could compute.
 
 use std::fmt;
 use std::str::FromStr;
@@ -21,7 +22,8 @@ use crate::error::TableError;
 use crate::signals::Recording;
 
 /// The signal a rate signal is the derivative of (motor velocity ← angle, acceleration ← velocity, tension rate ←
-/// tension); `None` for the measured signals.
+/// tension, its rate ← the tension rate); `None` for the measured signals (angles and tensions). Every source comes
+/// before its rate in [`Signal::ALL`].
 pub fn derived_from(signal: Signal) -> Option<Signal> {
     Some(match signal {
         Signal::Motor1Velocity => Signal::Motor1Angle,
@@ -29,7 +31,9 @@ pub fn derived_from(signal: Signal) -> Option<Signal> {
         Signal::Motor2Velocity => Signal::Motor2Angle,
         Signal::Motor2Acceleration => Signal::Motor2Velocity,
         Signal::Tendon1TensionRate => Signal::Tendon1Tension,
+        Signal::Tendon1TensionAcceleration => Signal::Tendon1TensionRate,
         Signal::Tendon2TensionRate => Signal::Tendon2Tension,
+        Signal::Tendon2TensionAcceleration => Signal::Tendon2TensionRate,
         _ => return None,
     })
 }
@@ -214,50 +218,38 @@ impl SensorModel {
                 1e-3
             }
         };
-        let mut table = recording.to_table();
-        let mut replace = |signal: Signal, values: Vec<f64>| {
-            let mut columns: Vec<(String, Vec<f64>)> = table
-                .names()
-                .iter()
-                .map(|n| (n.clone(), table.column(n).unwrap_or_default().to_vec()))
-                .collect();
-            if let Some(c) = columns.iter_mut().find(|(n, _)| n == signal.column_name()) {
-                c.1 = values;
-            }
-            table = crate::table::SignalTable::from_columns(columns)?;
-            Ok::<(), TableError>(())
-        };
-        let rate = |x: &[f64]| derived_rate(x, dt);
-        for (angle, velocity, acceleration) in [
-            (
-                Signal::Motor1Angle,
-                Signal::Motor1Velocity,
-                Signal::Motor1Acceleration,
-            ),
-            (
-                Signal::Motor2Angle,
-                Signal::Motor2Velocity,
-                Signal::Motor2Acceleration,
-            ),
-        ] {
-            let measured = self.motor_angle.apply(recording.signal(angle), &mut rng);
-            if self.derive_rates {
-                let v = rate(&measured);
-                replace(acceleration, rate(&v))?;
-                replace(velocity, v)?;
-            }
-            replace(angle, measured)?;
+        let mut signals: Vec<Vec<f64>> = Signal::ALL
+            .iter()
+            .map(|&s| recording.signal(s).to_vec())
+            .collect();
+        for signal in Signal::ALL {
+            let sensor = match signal {
+                Signal::Motor1Angle | Signal::Motor2Angle => &self.motor_angle,
+                Signal::Tendon1Tension | Signal::Tendon2Tension => &self.tension,
+                _ => continue,
+            };
+            signals[signal.index()] = sensor.apply(recording.signal(signal), &mut rng);
         }
-        for (tension, rate_signal) in [
-            (Signal::Tendon1Tension, Signal::Tendon1TensionRate),
-            (Signal::Tendon2Tension, Signal::Tendon2TensionRate),
-        ] {
-            let measured = self.tension.apply(recording.signal(tension), &mut rng);
-            if self.derive_rates {
-                replace(rate_signal, rate(&measured))?;
+        if self.derive_rates {
+            // In `Signal::ALL` order, so that an acceleration is derived from the velocity derived just before it.
+            for signal in Signal::ALL {
+                if let Some(source) = derived_from(signal) {
+                    signals[signal.index()] = derived_rate(&signals[source.index()], dt);
+                }
             }
-            replace(tension, measured)?;
         }
-        Recording::from_table(&table)
+        let table = recording.to_table();
+        let columns = table
+            .names()
+            .iter()
+            .map(|name| {
+                let values = match Signal::ALL.iter().find(|s| s.column_name() == name) {
+                    Some(s) => std::mem::take(&mut signals[s.index()]),
+                    None => table.column(name).unwrap_or_default().to_vec(),
+                };
+                (name.clone(), values)
+            })
+            .collect();
+        Recording::from_table(&crate::table::SignalTable::from_columns(columns)?)
     }
 }

@@ -248,7 +248,7 @@ pub struct Recording {
 }
 
 fn signal_index(signal: Signal) -> usize {
-    Signal::ALL.iter().position(|s| *s == signal).unwrap_or(0)
+    signal.index()
 }
 
 impl Recording {

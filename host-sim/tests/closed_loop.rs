@@ -21,7 +21,7 @@ struct StaticInversion {
 
 impl JointAngleEstimator for StaticInversion {
     fn estimate_rad(&mut self, s: &[f64; 12]) -> Option<f64> {
-        let at = |signal: Signal| s[Signal::ALL.iter().position(|&x| x == signal).unwrap()];
+        let at = |signal: Signal| s[signal.index()];
         let p = self.plant.params();
         let (f1, f2) = (at(Signal::Tendon1Tension), at(Signal::Tendon2Tension));
         let x1 = if f1 >= f2 {

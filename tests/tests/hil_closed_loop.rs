@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 
-use estimator::{SensorySet, Signal};
+use estimator::SensorySet;
 use host_sim::{
     simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, Feedback, JointAngleEstimator, Movement,
     MovementConfig,
@@ -19,10 +19,7 @@ const SECONDS: f64 = 2.0;
 
 /// The set's inputs from a sample of the twelve signals, as f32.
 fn inputs(set: SensorySet, signals: &[f64; 12]) -> Vec<f32> {
-    set.signals()
-        .iter()
-        .map(|s| signals[Signal::ALL.iter().position(|a| a == s).unwrap()] as f32)
-        .collect()
+    set.signals().iter().map(|s| signals[s.index()] as f32).collect()
 }
 
 struct HostEstimator<'a>(&'a BlobFixture);

@@ -4,7 +4,6 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use estimator::Signal;
 use host_sim::{
     simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, Feedback, JointAngleEstimator, Movement,
     PlantParams, SignalTable, SimError, TableError,
@@ -33,7 +32,7 @@ impl<'a> ModelEstimator<'a> {
             .sensory_set
             .signals()
             .iter()
-            .map(|s| Signal::ALL.iter().position(|a| a == s).unwrap_or(0))
+            .map(|s| s.index())
             .collect::<Vec<_>>();
         ModelEstimator {
             model,
