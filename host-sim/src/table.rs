@@ -130,6 +130,11 @@ impl SignalTable {
         })?;
         parse_csv(&text, path)
     }
+
+    /// [`SignalTable::read_csv`] of text already read from `path` (which only names the file in errors).
+    pub fn from_csv_text(text: &str, path: impl AsRef<Path>) -> Result<SignalTable, TableError> {
+        parse_csv(text, path.as_ref())
+    }
 }
 
 /// Shortest round-trip text of `v`: plain decimals in [1e-5, 1e16), exponent notation outside (so that tiny

@@ -271,13 +271,16 @@ fn train_on_log(
     path: &Path,
     on_epoch: &mut dyn FnMut(&EpochRecord),
 ) -> Result<(LogReport, TrainedModel), JobError> {
-    let bytes = std::fs::read(path).map_err(|source| JobError::ReadLog {
+    // Read once: the CRC is of exactly the bytes parsed.
+    let read_error = |source| JobError::ReadLog {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let bytes = std::fs::read(path).map_err(read_error)?;
     let crc32 = estimator::crc32(&bytes);
-    drop(bytes);
-    let mut table = SignalTable::read_csv(path).map_err(JobError::Table)?;
+    let text = String::from_utf8(bytes)
+        .map_err(|e| read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))?;
+    let mut table = SignalTable::from_csv_text(&text, path).map_err(JobError::Table)?;
     if let Some(map_path) = &job.map {
         table = read_column_map(map_path)?
             .apply(map_path, path, &table)
