@@ -20,6 +20,8 @@ missing=()
 command -v qemu-system-arm >/dev/null 2>&1 || missing+=(qemu-system-arm)
 command -v arm-none-eabi-gcc >/dev/null 2>&1 || missing+=(gcc-arm-none-eabi)
 command -v pkg-config >/dev/null 2>&1 || missing+=(pkg-config)
+command -v python3 >/dev/null 2>&1 || missing+=(python3)
+python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || missing+=(python3-venv)
 { command -v pkg-config >/dev/null 2>&1 && pkg-config --exists fontconfig; } || missing+=(libfontconfig1-dev)
 { command -v fc-list >/dev/null 2>&1 && [ -n "$(fc-list 2>/dev/null | head -1)" ]; } || missing+=(fonts-dejavu-core)
 if [ ${#missing[@]} -gt 0 ]; then
@@ -111,6 +113,21 @@ fi
 echo "C estimator, 6-15-1, Cortex-M4F -O2 (.text: estimate + tanh; .rodata: the weights and scaling):"
 arm-none-eabi-size -A "$c_export_dir/probe.o" | grep -E '^(section|\.text|\.rodata) '
 rm -rf "$c_export_dir"
+
+step "Python package: fmt and clippy (trainer/python, its own workspace)"
+cargo fmt --check --manifest-path trainer/python/Cargo.toml
+cargo clippy --manifest-path trainer/python/Cargo.toml --all-targets --locked -- -D warnings
+
+step "Python package: the documented install (pip install ./trainer/python) in a fresh venv, then pytest"
+py_venv="$PWD/target/python-ci-venv"
+rm -rf "$py_venv"
+python3 -m venv "$py_venv"
+"$py_venv/bin/python" -m pip install -q --upgrade pip
+"$py_venv/bin/python" -m pip install -q ./trainer/python pytest
+# The suite compares the package with the command line (built by `cargo test --workspace` above).
+(cd /tmp && "$py_venv/bin/python" -c 'import insideout; print("insideout", insideout.__version__, "from", insideout.__file__)')
+INSIDEOUT_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/insideout" \
+  "$py_venv/bin/python" -m pytest -q -p no:cacheprovider trainer/python/tests
 
 step "done"
 echo "ci.sh: every check passed"

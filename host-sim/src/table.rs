@@ -79,15 +79,7 @@ impl SignalTable {
     /// over `path`. Non-finite values are rejected (naming line and column) and nothing is left behind.
     pub fn write_csv(&self, path: impl AsRef<Path>) -> Result<(), TableError> {
         let path = path.as_ref();
-        for (name, values) in self.names.iter().zip(&self.columns) {
-            if let Some(row) = values.iter().position(|v| !v.is_finite()) {
-                return Err(TableError::NonFinite {
-                    path: path.to_path_buf(),
-                    line: row + 2,
-                    column: name.clone(),
-                });
-            }
-        }
+        self.check_finite(path)?;
         let file_name = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -99,23 +91,53 @@ impl SignalTable {
         };
         let result = (|| -> Result<(), std::io::Error> {
             let mut w = BufWriter::with_capacity(1 << 20, fs::File::create(&tmp)?);
-            w.write_all(self.names.join(",").as_bytes())?;
-            w.write_all(b"\n")?;
-            for row in 0..self.len() {
-                for (i, column) in self.columns.iter().enumerate() {
-                    if i > 0 {
-                        w.write_all(b",")?;
-                    }
-                    write_value(&mut w, column[row])?;
-                }
-                w.write_all(b"\n")?;
-            }
+            self.write_rows(&mut w)?;
             w.into_inner().map_err(|e| e.into_error())?.sync_all()?;
             fs::rename(&tmp, path)
         })();
         if let Err(e) = result {
             let _ = fs::remove_file(&tmp);
             return Err(io(e));
+        }
+        Ok(())
+    }
+
+    /// The bytes [`SignalTable::write_csv`] would write (so that a table handed over in memory, as from Python, has
+    /// the same CRC as the file). A non-finite value is [`TableError::NonFinite`] naming `path` (only a name here).
+    pub fn to_csv_bytes(&self, path: impl AsRef<Path>) -> Result<Vec<u8>, TableError> {
+        self.check_finite(path.as_ref())?;
+        let mut bytes = Vec::new();
+        self.write_rows(&mut bytes).map_err(|source| TableError::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        })?;
+        Ok(bytes)
+    }
+
+    fn check_finite(&self, path: &Path) -> Result<(), TableError> {
+        for (name, values) in self.names.iter().zip(&self.columns) {
+            if let Some(row) = values.iter().position(|v| !v.is_finite()) {
+                return Err(TableError::NonFinite {
+                    path: path.to_path_buf(),
+                    line: row + 2,
+                    column: name.clone(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn write_rows(&self, w: &mut impl Write) -> std::io::Result<()> {
+        w.write_all(self.names.join(",").as_bytes())?;
+        w.write_all(b"\n")?;
+        for row in 0..self.len() {
+            for (i, column) in self.columns.iter().enumerate() {
+                if i > 0 {
+                    w.write_all(b",")?;
+                }
+                write_value(w, column[row])?;
+            }
+            w.write_all(b"\n")?;
         }
         Ok(())
     }

@@ -38,6 +38,8 @@ fn babbling_csv_has_a_unit_header_one_row_per_sample_and_reads_back_bit_identica
     }
     assert!(header.contains(&"motor1_torque_nm") && header.contains(&"joint_stiffness_nm_per_rad"));
     assert_eq!(text.lines().count(), 2002);
+    // The in-memory form is the file's bytes (Python hands tables over in memory and CRCs them).
+    assert_eq!(table.to_csv_bytes("in-memory").unwrap(), fs::read(&path).unwrap());
     let back = SignalTable::read_csv(&path).unwrap();
     assert_eq!(back.names(), table.names());
     assert_eq!(back.len(), 2001);
@@ -191,4 +193,18 @@ fn a_recording_reads_back_from_its_csv_and_missing_signals_are_named() {
         other => panic!("expected MissingColumn, got {other:?}"),
     }
     fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn in_memory_csv_refuses_non_finite_values_naming_the_column() {
+    let table = SignalTable::from_columns(vec![
+        ("time_s".to_string(), vec![0.0, 0.001]),
+        ("tendon1_tension_n".to_string(), vec![1.0, f64::NAN]),
+    ])
+    .unwrap();
+    let err = table.to_csv_bytes("<arrays>").unwrap_err().to_string();
+    assert!(
+        err.contains("<arrays>") && err.contains("tendon1_tension_n") && err.contains("line 3"),
+        "{err}"
+    );
 }

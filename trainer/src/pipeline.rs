@@ -419,8 +419,28 @@ pub fn movement_config(movement: Movement, plant: &PlantParams, movement_seed: u
     }
 }
 
-/// Simulates the four test movements (SPEC §3.5; [`movement_config`]) with reference seed `movement_seed`, their
-/// signals measured by `sensors` (noise seeded from `movement_seed` and the movement).
+/// Simulates one test movement ([`movement_config`]) with reference seed `movement_seed`, its signals measured by
+/// `sensors` (noise seeded from `movement_seed` and the movement's place in [`Movement::ALL`]).
+pub fn simulate_test_movement(
+    movement: Movement,
+    plant: &PlantParams,
+    movement_seed: u64,
+    sensors: SensorPreset,
+) -> Result<TestMovement, PipelineError> {
+    let mut m = TestMovement::simulate(&movement_config(movement, plant, movement_seed))?;
+    if sensors != SensorPreset::Ideal {
+        let index = Movement::ALL
+            .iter()
+            .position(|&x| x == movement)
+            .expect("every movement is in Movement::ALL") as u64;
+        let seed = crate::seeds::mix64(movement_seed ^ 0x4d4f_5645_5345_4e00 ^ index);
+        m.recording = sensors.model().apply(&m.recording, seed)?;
+    }
+    Ok(m)
+}
+
+/// Simulates the four test movements ([`simulate_test_movement`]) with reference seed `movement_seed`, their
+/// signals measured by `sensors`.
 pub fn simulate_test_movements(
     plant: &PlantParams,
     movement_seed: u64,
@@ -429,16 +449,20 @@ pub fn simulate_test_movements(
     // The four movements are independent: simulate them in parallel (rayon keeps `Movement::ALL`'s order).
     Movement::ALL
         .par_iter()
-        .enumerate()
-        .map(|(index, &movement)| {
-            let mut m = TestMovement::simulate(&movement_config(movement, plant, movement_seed))?;
-            if sensors != SensorPreset::Ideal {
-                let seed = crate::seeds::mix64(movement_seed ^ 0x4d4f_5645_5345_4e00 ^ index as u64);
-                m.recording = sensors.model().apply(&m.recording, seed)?;
-            }
-            Ok(m)
-        })
+        .map(|&movement| simulate_test_movement(movement, plant, movement_seed, sensors))
         .collect()
+}
+
+/// The plant a blob was trained on, from its provenance's plant preset (`low/1x`), or `None` when the label names
+/// no preset (a log's `log:…`, or a custom plant).
+pub fn blob_plant(model: &HostModel) -> Option<PlantParams> {
+    model
+        .provenance
+        .plant_preset
+        .as_str()
+        .parse::<host_sim::PlantPreset>()
+        .ok()
+        .map(|preset| preset.params())
 }
 
 /// Scores a model (f32 blob model, and the f64 network if given) on each movement, in the order given.

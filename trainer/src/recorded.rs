@@ -279,10 +279,17 @@ pub struct ColumnMap {
     pub columns: std::collections::BTreeMap<String, ColumnSource>,
 }
 
-/// Why a column map cannot be applied. Every variant names the map file.
+/// Why a column map cannot be read or applied. Every variant names the map file.
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum MapError {
+    /// The map file cannot be read or is no column map (JSON, or TOML for a `.toml` file).
+    Unreadable {
+        /// The map file.
+        map: PathBuf,
+        /// What is wrong (the I/O or parse error).
+        reason: String,
+    },
     /// A key is no simulator column.
     UnknownSignal {
         /// The map file.
@@ -315,6 +322,7 @@ pub enum MapError {
 impl fmt::Display for MapError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            MapError::Unreadable { map, reason } => write!(f, "{}: {reason}", map.display()),
             MapError::UnknownSignal { map, key } => write!(
                 f,
                 "{}: `{key}` is no signal; map the simulator's columns: {}, {}, {}, {EXCLUDE_COLUMN}",
@@ -342,6 +350,29 @@ impl fmt::Display for MapError {
 impl std::error::Error for MapError {}
 
 impl ColumnMap {
+    /// Reads a map file: TOML when its name ends in `.toml` (a table per signal: `[motor1_angle_rad]` with
+    /// `column = "enc1"`, `counts_per_rev = 4096`), JSON otherwise (`{"motor1_angle_rad": {"column": "enc1", …}}`).
+    pub fn read(path: &Path) -> Result<ColumnMap, MapError> {
+        let unreadable = |reason: String| MapError::Unreadable {
+            map: path.to_path_buf(),
+            reason,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| unreadable(format!("cannot read it ({e})")))?;
+        let is_toml = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+        let parsed = if is_toml {
+            toml::from_str(&text).map_err(|e| e.to_string())
+        } else {
+            serde_json::from_str(&text).map_err(|e| e.to_string())
+        };
+        parsed.map_err(|e| {
+            unreadable(format!(
+                "not a column map ({}: {}); see `insideout train --help`",
+                if is_toml { "TOML" } else { "JSON" },
+                e.trim_end()
+            ))
+        })
+    }
+
     /// The factor of one entry, checked.
     fn factor(&self, map: &Path, key: &str, source: &ColumnSource) -> Result<f64, MapError> {
         let bad = |reason: String| MapError::BadConversion {
@@ -636,5 +667,45 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("`enc2`") && err.contains("log.csv"), "{err}");
+    }
+
+    #[test]
+    fn a_toml_map_reads_as_the_same_json_map() {
+        let dir = std::env::temp_dir().join(format!("insideout-map-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let json = dir.join("map.json");
+        let toml_path = dir.join("map.toml");
+        std::fs::write(
+            &json,
+            r#"{"time_s": {"column": "t", "unit": "ms"}, "motor1_angle_rad": {"column": "enc1", "counts_per_rev": 4096},
+               "tendon1_tension_n": {"column": "adc1", "gain": 0.25, "offset": -3.5}}"#,
+        )
+        .unwrap();
+        std::fs::write(
+            &toml_path,
+            "[time_s]\ncolumn = \"t\"\nunit = \"ms\"\n\n[motor1_angle_rad]\ncolumn = \"enc1\"\ncounts_per_rev = 4096\n\n\
+             [tendon1_tension_n]\ncolumn = \"adc1\"\ngain = 0.25\noffset = -3.5\n",
+        )
+        .unwrap();
+        let from_json = ColumnMap::read(&json).unwrap();
+        let from_toml = ColumnMap::read(&toml_path).unwrap();
+        assert_eq!(from_json.columns.len(), 3);
+        assert_eq!(from_json, from_toml);
+        // A TOML map given a JSON name is refused as JSON, naming the file.
+        let misnamed = dir.join("toml-in-disguise.json");
+        std::fs::copy(&toml_path, &misnamed).unwrap();
+        let err = ColumnMap::read(&misnamed).unwrap_err().to_string();
+        assert!(
+            err.contains("toml-in-disguise.json") && err.contains("not a column map (JSON"),
+            "{err}"
+        );
+        let err = ColumnMap::read(&dir.join("missing.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("missing.toml") && err.contains("cannot read"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -488,16 +488,13 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
 
 /// The plant a blob was trained on, from its provenance label (the default plant, with a note, if it names none).
 fn blob_plant(model: &HostModel) -> PlantParams {
-    let label = model.provenance.plant_preset.as_str();
-    match label.parse::<PlantPreset>() {
-        Ok(preset) => preset.params(),
-        Err(_) => {
-            eprintln!(
-                "note: the blob's plant preset `{label}` is not a preset; simulating the default plant"
-            );
-            PlantParams::default()
-        }
-    }
+    pipeline::blob_plant(model).unwrap_or_else(|| {
+        eprintln!(
+            "note: the blob's plant preset `{}` is not a preset; simulating the default plant",
+            model.provenance.plant_preset.as_str()
+        );
+        PlantParams::default()
+    })
 }
 
 /// The plan `insideout sweep` arguments describe.

@@ -89,14 +89,7 @@ pub enum JobError {
     Table(TableError),
     /// The log cannot be trained on.
     Log(LogError),
-    /// The column map given with `--map` could not be read or parsed.
-    ReadMap {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        reason: String,
-    },
-    /// The column map does not fit the log.
+    /// The column map given with `--map` could not be read, or does not fit the log.
     Map(MapError),
 }
 
@@ -125,7 +118,6 @@ impl fmt::Display for JobError {
             }
             JobError::Table(e) => write!(f, "--data: {e}"),
             JobError::Log(e) => write!(f, "--data: {e}"),
-            JobError::ReadMap { path, reason } => write!(f, "--map {}: {reason}", path.display()),
             JobError::Map(e) => write!(f, "--map: {e}"),
         }
     }
@@ -141,7 +133,6 @@ impl std::error::Error for JobError {
             JobError::ReadLog { source, .. } => Some(source),
             JobError::Table(e) => Some(e),
             JobError::Log(e) => Some(e),
-            JobError::ReadMap { .. } => None,
             JobError::Map(e) => Some(e),
         }
     }
@@ -308,16 +299,9 @@ fn train_on_log(
     Ok((report, trained))
 }
 
-/// Reads a `--map` JSON file ([`ColumnMap`]).
+/// Reads a `--map` file ([`ColumnMap::read`]: JSON, or TOML for a `.toml` file).
 pub fn read_column_map(path: &Path) -> Result<ColumnMap, JobError> {
-    let text = std::fs::read_to_string(path).map_err(|e| JobError::ReadMap {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
-    serde_json::from_str(&text).map_err(|e| JobError::ReadMap {
-        path: path.to_path_buf(),
-        reason: format!("not a column map ({e}); see `insideout train --help`"),
-    })
+    ColumnMap::read(path).map_err(JobError::Map)
 }
 
 /// Assembles `report.json` for a job.

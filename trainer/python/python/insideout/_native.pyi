@@ -1,0 +1,126 @@
+"""Type stubs of the compiled module ``insideout._native`` (re-exported by ``insideout``)."""
+
+from os import PathLike
+from typing import Any, Callable, Mapping, Optional, Sequence, Tuple, TypedDict, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+TIME_COLUMN: str
+SENSORY_SETS: list[str]
+MOVEMENTS: list[str]
+SENSOR_PRESETS: list[str]
+
+StrPath = Union[str, "PathLike[str]"]
+Columns = dict[str, npt.NDArray[np.float64]]
+ColumnsIn = Mapping[str, npt.ArrayLike]
+
+class Epoch(TypedDict):
+    epoch: int
+    train_mse_rad2: float
+    validation_mse_rad2: float
+    test_mse_rad2: float
+    mu: float
+    gradient: float
+
+class Metrics(TypedDict):
+    samples: int
+    mae_deg: float
+    rmse_deg: float
+    max_abs_deg: float
+
+class MovementMetrics(TypedDict):
+    samples: int
+    excluded_out_of_bounds: int
+    mae_deg: float
+    rmse_deg: float
+    max_abs_deg: float
+    extrapolating_fraction: float
+    f64: Optional[Metrics]
+    f32_minus_f64_mae_deg: Optional[float]
+    max_abs_f32_f64_difference_deg: Optional[float]
+
+class Model:
+    """A weight blob: the f32 network an MCU runs, its sensory set and its provenance."""
+
+    @staticmethod
+    def load(path: StrPath) -> Model:
+        """Reads a weight blob file; raises BlobError if it is not one, OSError if it cannot be read."""
+    @staticmethod
+    def from_bytes(data: bytes) -> Model:
+        """A model from a weight blob's bytes; raises BlobError if they are not one."""
+    def save(self, path: StrPath) -> None:
+        """Writes the blob to ``path`` atomically."""
+    def to_bytes(self) -> bytes:
+        """The blob's bytes, as ``save`` writes them."""
+    @property
+    def sensory_set(self) -> str:
+        """``all``, ``bio``, ``motor-pos-vel`` or ``all-motor``."""
+    @property
+    def inputs(self) -> list[str]:
+        """The input columns, in the order ``estimate`` reads them."""
+    @property
+    def hidden(self) -> int:
+        """Hidden units."""
+    @property
+    def info(self) -> dict[str, Any]:
+        """Header and provenance: seed, babbling_seconds, plant_preset, MSEs, epochs_run, stop_reason, crc32, ..."""
+    def estimate(
+        self, inputs: Union[npt.NDArray[np.float32], npt.NDArray[np.float64], ColumnsIn]
+    ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
+        """(joint_angle_rad, extrapolating) of every row of a (rows, len(inputs)) array or a dict of columns.
+
+        Bit-identical to the firmware's f32 estimate; float64 inputs are rounded to float32 first. A non-finite
+        input raises DataError naming the row; a wrong shape ValueError; a wrong dtype TypeError.
+        """
+
+def simulate_babble(
+    seconds: float = 15.0,
+    seed: int = 0,
+    *,
+    plant: str = "low/1x",
+    sensors: str = "ideal",
+    sub_steps: int = 1,
+) -> Columns:
+    """Motor babbling on the simulated plant (SPEC §4), measured by ``sensors``: a dict of float64 columns."""
+
+def simulate_movement(
+    movement: str,
+    seed: int = 0,
+    *,
+    plant: str = "low/1x",
+    sensors: str = "ideal",
+) -> Columns:
+    """One test movement's scored window (SPEC §3.5), measured as ``evaluate`` measures it."""
+
+def train(
+    *,
+    set: str = "bio",
+    hidden: int = 15,
+    seconds: float = 15.0,
+    seed: int = 0,
+    plant: str = "low/1x",
+    sensors: str = "ideal",
+    mode: str = "trainlm",
+    epochs: int = 10_000,
+    init: str = "uniform",
+    sub_steps: int = 1,
+    data: Optional[ColumnsIn] = None,
+    log: Optional[StrPath] = None,
+    map: Optional[StrPath] = None,
+    threads: Optional[int] = None,
+    progress: Optional[Callable[[Epoch], Any]] = None,
+) -> Model:
+    """Trains one network (simulated babbling, user columns ``data``, or a CSV ``log``); the GIL is released."""
+
+def evaluate(
+    model: Model,
+    *,
+    movement_seed: int = 0,
+    sensors: str = "ideal",
+    data: Optional[ColumnsIn] = None,
+    log: Optional[StrPath] = None,
+    map: Optional[StrPath] = None,
+) -> dict[str, MovementMetrics]:
+    """Scores ``model`` as ``insideout evaluate`` does (the four test movements, or ``data``/``log``)."""

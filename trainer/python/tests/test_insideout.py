@@ -1,0 +1,315 @@
+"""The Python package against the command line, the golden blob, and bad input."""
+
+import json
+import math
+import pickle
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import insideout
+from insideout import BlobError, DataError, InsideoutError, Model
+
+from conftest import GOLDEN_BLOB, read_csv_columns
+
+SMALL = dict(hidden=6, seconds=3.0, epochs=30)
+
+
+@pytest.fixture(scope="module")
+def small_model():
+    return insideout.train(seed=4, **SMALL)
+
+
+# --- blobs -------------------------------------------------------------------------------------------------------
+
+
+def test_the_golden_blob_loads_to_its_documented_provenance_and_round_trips(tmp_path):
+    golden = GOLDEN_BLOB.read_bytes()
+    model = Model.load(GOLDEN_BLOB)
+    assert model.to_bytes() == golden
+    assert model.sensory_set == "bio"
+    assert model.hidden == 15
+    assert model.inputs == [
+        "motor1_angle_rad",
+        "motor1_velocity_rad_per_s",
+        "motor2_angle_rad",
+        "motor2_velocity_rad_per_s",
+        "tendon1_tension_n",
+        "tendon2_tension_n",
+    ]
+    info = model.info
+    assert info["seed"] == 20_210_527
+    assert info["plant_preset"] == "low"
+    assert info["stop_reason"] == "min_gradient"
+    assert (info["epochs_run"], info["best_epoch"]) == (2900, 2894)
+    assert info["parameters"] == 121
+    assert info["bytes"] == len(golden)
+    assert info["crc32"] == golden[-4:][::-1].hex(), "the CRC the blob ends with (little-endian)"
+    assert Model.from_bytes(golden) == model
+    out = tmp_path / "copy.postcard"
+    model.save(out)
+    assert out.read_bytes() == golden
+    assert pickle.loads(pickle.dumps(model)) == model
+    assert not [p for p in tmp_path.iterdir() if p.name != "copy.postcard"], "save left a temporary file"
+
+
+def test_a_corrupt_blob_raises_blob_error_with_the_decoders_message():
+    golden = bytearray(GOLDEN_BLOB.read_bytes())
+    golden[40] ^= 0x01
+    with pytest.raises(BlobError, match="CRC"):
+        Model.from_bytes(bytes(golden))
+    with pytest.raises(BlobError, match="magic"):
+        Model.from_bytes(b"not a blob at all")
+    with pytest.raises(BlobError):
+        Model.from_bytes(GOLDEN_BLOB.read_bytes()[:30])
+    with pytest.raises(BlobError):
+        Model.from_bytes(b"")
+    with pytest.raises(TypeError):
+        Model.from_bytes("IOWB")
+    assert issubclass(BlobError, InsideoutError) and issubclass(BlobError, ValueError)
+
+
+def test_loading_a_missing_file_names_it(tmp_path):
+    with pytest.raises(OSError, match="nope.postcard"):
+        Model.load(tmp_path / "nope.postcard")
+
+
+# --- the command line gives the same numbers ------------------------------------------------------------------------
+
+
+def test_simulate_babble_equals_the_cli_csv_bit_for_bit(cli, tmp_path):
+    for sensors in ("ideal", "typical"):
+        csv = tmp_path / f"babble-{sensors}.csv"
+        cli("simulate", "babble", "--seconds", 2, "--seed", 5, "--sensors", sensors, "--out", csv, "--quiet")
+        expected = read_csv_columns(csv)
+        got = insideout.simulate_babble(2.0, 5, sensors=sensors)
+        assert list(got) == list(expected)
+        for name in expected:
+            assert got[name].dtype == np.float64
+            np.testing.assert_array_equal(got[name], expected[name], err_msg=f"{sensors}: {name}")
+
+
+def test_simulate_movement_equals_the_cli_csv_bit_for_bit(cli, tmp_path):
+    csv = tmp_path / "movement.csv"
+    cli("simulate", "movement", "angle-sin-stiff-step", "--seed", 3, "--out", csv, "--quiet")
+    expected = read_csv_columns(csv)
+    got = insideout.simulate_movement("angle_sin_stiff_step", 3)
+    assert list(got) == list(expected)
+    for name in expected:
+        np.testing.assert_array_equal(got[name], expected[name], err_msg=name)
+
+
+def test_train_gives_the_cli_blob_byte_for_byte(cli, tmp_path):
+    out = tmp_path / "cli"
+    cli("train", "--hidden", 6, "--babble-seconds", 3, "--epochs", 30, "--seed", 7, "--no-plots", "--out", out, "-q")
+    expected = (out / "model.postcard").read_bytes()
+    model = insideout.train(seed=7, **SMALL)
+    assert model.to_bytes() == expected
+    assert model.info["crc32"] != insideout.train(seed=8, **SMALL).info["crc32"]
+    assert Model.load(out / "model.postcard") == model
+
+
+def test_training_on_arrays_and_on_a_log_gives_the_cli_log_blob(cli, tmp_path):
+    csv = tmp_path / "log.csv"
+    cli("simulate", "babble", "--seconds", 3, "--seed", 9, "--out", csv, "--quiet")
+    out = tmp_path / "cli"
+    cli("train", "--data", csv, "--hidden", 6, "--epochs", 20, "--seed", 2, "--no-plots", "--out", out, "-q")
+    expected = (out / "model.postcard").read_bytes()
+    from_log = insideout.train(log=csv, hidden=6, epochs=20, seed=2)
+    assert from_log.to_bytes() == expected
+    assert from_log.info["trained_on_log"]
+    # The arrays' CRC is that of the CSV the simulator writes for them, so the blob (provenance included) is the same.
+    from_arrays = insideout.train(data=insideout.simulate_babble(3.0, 9), hidden=6, epochs=20, seed=2)
+    assert from_arrays.to_bytes() == expected
+
+
+def test_a_log_through_a_toml_column_map_trains_as_the_cli_does(cli, tmp_path):
+    columns = insideout.simulate_babble(3.0, 11)
+    raw = tmp_path / "robot.csv"
+    counts = 4096
+    with open(raw, "w") as f:
+        f.write("t_ms,angle,enc1,enc2,load1,load2\n")
+        for k in range(len(columns["time_s"])):
+            f.write(
+                f"{float(columns['time_s'][k] * 1000)!r},{float(columns['joint_angle_rad'][k])!r},"
+                f"{round(columns['motor1_angle_rad'][k] / (2 * math.pi) * counts)},"
+                f"{round(columns['motor2_angle_rad'][k] / (2 * math.pi) * counts)},"
+                f"{float(columns['tendon1_tension_n'][k])!r},{float(columns['tendon2_tension_n'][k])!r}\n"
+            )
+    mapping = tmp_path / "map.toml"
+    mapping.write_text(
+        '[time_s]\ncolumn = "t_ms"\nunit = "ms"\n'
+        '[joint_angle_rad]\ncolumn = "angle"\n'
+        f'[motor1_angle_rad]\ncolumn = "enc1"\ncounts_per_rev = {counts}\n'
+        f'[motor2_angle_rad]\ncolumn = "enc2"\ncounts_per_rev = {counts}\n'
+        '[tendon1_tension_n]\ncolumn = "load1"\n'
+        '[tendon2_tension_n]\ncolumn = "load2"\n'
+    )
+    out = tmp_path / "cli"
+    cli("train", "--data", raw, "--map", mapping, "--hidden", 6, "--epochs", 10, "--no-plots", "--out", out, "-q")
+    model = insideout.train(log=raw, map=mapping, hidden=6, epochs=10)
+    assert model.to_bytes() == (out / "model.postcard").read_bytes()
+
+
+def test_evaluate_returns_the_cli_json_metrics(cli, tmp_path, small_model):
+    blob = tmp_path / "model.postcard"
+    small_model.save(blob)
+    report = tmp_path / "eval.json"
+    cli("evaluate", "--model", blob, "--movement-seed", 1, "--json", report)
+    expected = json.loads(report.read_text())["movements"]
+    got = insideout.evaluate(small_model, movement_seed=1)
+    assert got == expected
+    assert set(got) == set(insideout.MOVEMENTS)
+
+
+# --- estimate -------------------------------------------------------------------------------------------------------
+
+
+def test_estimate_scores_as_evaluate_and_takes_arrays_or_columns(small_model):
+    movement = insideout.simulate_movement("angle_step_stiff_sin", 0)
+    angles, flags = small_model.estimate(movement)
+    assert angles.dtype == np.float32 and flags.dtype == np.bool_
+    assert angles.shape == flags.shape == movement["time_s"].shape
+    truth = movement["joint_angle_rad"]
+    mae_deg = float(np.mean(np.abs(truth - angles.astype(np.float64)))) * 180 / math.pi
+    scored = insideout.evaluate(small_model)["angle_step_stiff_sin"]
+    assert mae_deg == pytest.approx(scored["mae_deg"], rel=1e-12)
+    assert float(flags.mean()) == scored["extrapolating_fraction"]
+    rows64 = np.column_stack([movement[c] for c in small_model.inputs])
+    rows32 = rows64.astype(np.float32)
+    for rows in (rows64, rows32, np.asfortranarray(rows32)):
+        a, f = small_model.estimate(rows)
+        np.testing.assert_array_equal(a, angles)
+        np.testing.assert_array_equal(f, flags)
+
+
+def test_extrapolation_is_flagged(small_model):
+    movement = insideout.simulate_movement("angle_sin_stiff_sin", 0)
+    rows = np.column_stack([movement[c] for c in small_model.inputs])[:10].copy()
+    rows[3, 4] = 5000.0  # tendon 1 far beyond anything babbled
+    _, flags = small_model.estimate(rows)
+    assert flags[3] and not flags[2]
+
+
+def test_estimate_refuses_bad_shapes_dtypes_and_nan(small_model):
+    good = np.zeros((4, 6), dtype=np.float32)
+    with pytest.raises(ValueError, match=r"shape \(rows, 6\)"):
+        small_model.estimate(np.zeros((4, 5), dtype=np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        small_model.estimate(np.zeros(6, dtype=np.float32))
+    with pytest.raises(TypeError, match="int64"):
+        small_model.estimate(np.zeros((4, 6), dtype=np.int64))
+    with pytest.raises(TypeError, match="numpy array"):
+        small_model.estimate([[0.0] * 6])
+    bad = good.copy()
+    bad[2, 1] = np.nan
+    with pytest.raises(DataError, match="row 2"):
+        small_model.estimate(bad)
+    with pytest.raises(ValueError, match="tendon2_tension_n"):
+        small_model.estimate({c: np.zeros(3) for c in small_model.inputs[:-1]})
+    angles, _ = small_model.estimate(np.zeros((0, 6)))
+    assert angles.shape == (0,)
+
+
+# --- train: settings, progress, GIL, bad input ------------------------------------------------------------------------
+
+
+def test_progress_sees_every_epoch_and_its_exceptions_are_re_raised():
+    seen = []
+    model = insideout.train(seed=1, progress=seen.append, **SMALL)
+    assert [e["epoch"] for e in seen] == list(range(model.info["epochs_run"] + 1))
+    assert all(e["train_mse_rad2"] > 0 for e in seen)
+
+    def fails(_):
+        raise KeyError("stop here")
+
+    with pytest.raises(KeyError, match="stop here"):
+        insideout.train(seed=1, progress=fails, **SMALL)
+    with pytest.raises(TypeError, match="callable"):
+        insideout.train(seed=1, progress=3, **SMALL)
+
+
+def test_training_releases_the_gil():
+    ticks = 0
+    done = threading.Event()
+
+    def work():
+        insideout.train(seed=3, hidden=15, seconds=5.0, epochs=150, threads=1)
+        done.set()
+
+    thread = threading.Thread(target=work)
+    thread.start()
+    started = time.perf_counter()
+    while not done.is_set():
+        ticks += 1
+    thread.join()
+    elapsed = time.perf_counter() - started
+    # With the GIL held for the whole training the loop above could not run while it does.
+    assert elapsed > 0.2, f"training too short to tell ({elapsed:.3f} s)"
+    assert ticks > 10_000, f"the main thread ran {ticks} times in {elapsed:.2f} s"
+
+
+def test_bad_arguments_raise_with_the_choices():
+    with pytest.raises(ValueError, match="motor-pos-vel"):
+        insideout.train(set="spindles")
+    with pytest.raises(ValueError, match="hidden units"):
+        insideout.train(hidden=0)
+    with pytest.raises(ValueError, match="epoch"):
+        insideout.train(epochs=0)
+    with pytest.raises(ValueError, match="typical"):
+        insideout.simulate_babble(1.0, sensors="great")
+    with pytest.raises(ValueError, match="low/1x"):
+        insideout.simulate_babble(1.0, plant="soft")
+    with pytest.raises(ValueError, match="angle_sin_stiff_sin"):
+        insideout.simulate_movement("wave")
+    with pytest.raises(ValueError, match="positive"):
+        insideout.simulate_babble(-1.0)
+    with pytest.raises(ValueError, match="not both"):
+        insideout.train(data={}, log="x.csv")
+    with pytest.raises(ValueError, match="sensors"):
+        insideout.train(data={}, sensors="typical")
+
+
+def test_bad_training_data_raise_data_error_naming_the_column_or_row(tmp_path):
+    columns = insideout.simulate_babble(3.0, 2)
+    with_nan = dict(columns)
+    with_nan["tendon1_tension_n"] = columns["tendon1_tension_n"].copy()
+    with_nan["tendon1_tension_n"][17] = np.nan
+    with pytest.raises(DataError, match=r"tendon1_tension_n.*row 17"):
+        insideout.train(data=with_nan, **SMALL)
+    missing = {k: v for k, v in columns.items() if k != "tendon2_tension_n"}
+    with pytest.raises(DataError, match="tendon2_tension_n"):
+        insideout.train(data=missing, **SMALL)
+    jittered = dict(columns)
+    jittered["time_s"] = columns["time_s"].copy()
+    jittered["time_s"][100] += 0.0004
+    with pytest.raises(DataError, match="time"):
+        insideout.train(data=jittered, **SMALL)
+    short = dict(columns)
+    short["motor1_angle_rad"] = columns["motor1_angle_rad"][:-1]
+    with pytest.raises(DataError, match="motor1_angle_rad"):
+        insideout.train(data=short, **SMALL)
+    with pytest.raises(ValueError, match="one-dimensional"):
+        insideout.train(data={**columns, "motor1_angle_rad": np.zeros((3, 2))}, **SMALL)
+    with pytest.raises(TypeError, match="mapping"):
+        insideout.train(data=[1, 2, 3], **SMALL)
+    with pytest.raises(DataError, match="nope.csv"):
+        insideout.train(log=tmp_path / "nope.csv", **SMALL)
+    with pytest.raises(DataError, match="map.json"):
+        bad_map = tmp_path / "map.json"
+        bad_map.write_text("{not json")
+        csv = tmp_path / "log.csv"
+        csv.write_text("time_s,joint_angle_rad\n0,3\n0.001,3\n")
+        insideout.train(log=csv, map=bad_map, **SMALL)
+
+
+def test_a_model_trained_on_arrays_is_scored_on_arrays_not_on_a_simulated_plant():
+    model = insideout.train(data=insideout.simulate_babble(3.0, 6), hidden=6, epochs=10)
+    with pytest.raises(ValueError, match="data= or log="):
+        insideout.evaluate(model)
+    movement = insideout.simulate_movement("angle_sin_stiff_sin", 0)
+    scored = insideout.evaluate(model, data=movement)
+    assert scored["<arrays>"]["samples"] == len(movement["time_s"])
+    assert scored["<arrays>"]["mae_deg"] < 5.0
