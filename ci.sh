@@ -89,7 +89,7 @@ cargo build -p firmware-example --release --locked --target thumbv7em-none-eabih
 cargo test -p insideout-tests --test hil --test hil_closed_loop --locked --features estimator/fast-tanh
 
 step "C export: the generated C99 estimator (host cc) against the Rust fast-tanh estimator, bit for bit"
-cargo test -p insideout-tests --test c_export --locked --features estimator/fast-tanh
+cargo test -p insideout-tests --test c_export --locked --features estimator/fast-tanh -- --nocapture
 
 step "C export: the golden 6-15-1 network's C estimator for Cortex-M4F (arm-none-eabi-gcc, warnings are errors)"
 c_export_dir="$(mktemp -d)"

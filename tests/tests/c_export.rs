@@ -423,3 +423,341 @@ fn c_estimator_header_compiles_cleanly_and_refuses_fast_math() {
     assert!(!o.status.success(), "-ffast-math is refused");
     assert!(String::from_utf8_lossy(&o.stderr).contains("-ffast-math changes the results"));
 }
+
+/// The bare-metal Cortex-M4F program around the C estimator: a vector table, semihosting output, the estimate of
+/// every row of `probe_rows` (printed as `R code bits extrapolating`, hex), then per timed row `T calibration empty
+/// estimate`: SysTick ticks of 200 000 known instructions, and of `PROBE_REPS` calls through a function pointer to
+/// an empty function and to the estimator (QEMU `-icount`: ticks are proportional to instructions).
+const M4_PROBE: &str = r#"#include <stdint.h>
+#include PROBE_HEADER
+#include PROBE_ROWS
+
+#define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
+#define CPACR (*(volatile uint32_t *)0xE000ED88u)
+
+typedef int (*estimate_fn)(const float *, float *, int *);
+extern uint32_t __stack_top;
+void reset_handler(void);
+void fault_handler(void);
+int main(void);
+
+__attribute__((section(".vectors"), used)) static void (*const vectors[16])(void) = {
+    (void (*)(void))&__stack_top, reset_handler, fault_handler, fault_handler, fault_handler, fault_handler,
+    fault_handler, 0, 0, 0, 0, fault_handler, fault_handler, 0, fault_handler, fault_handler,
+};
+
+static int semihost(int op, const void *arg)
+{
+    register int r0 __asm__("r0") = op;
+    register const void *r1 __asm__("r1") = arg;
+    __asm__ volatile("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
+    return r0;
+}
+
+static void put(const char *s) { (void)semihost(0x04, s); }
+
+static void exit_with(uint32_t code)
+{
+    uint32_t block[2] = {0x20026u, code};
+    (void)semihost(0x20, block);
+    for (;;) {
+    }
+}
+
+void fault_handler(void) { put("FAULT\n"); exit_with(3); }
+
+static void put_hex(uint32_t v)
+{
+    char b[10];
+    int i;
+    for (i = 0; i < 8; i++) {
+        uint32_t d = (v >> (28 - 4 * i)) & 0xFu;
+        b[i] = (char)(d < 10u ? '0' + (int)d : 'a' + (int)d - 10);
+    }
+    b[8] = ' ';
+    b[9] = 0;
+    put(b);
+}
+
+static uint32_t ticks_since(uint32_t start) { return (start - SYST_CVR) & 0xFFFFFFu; }
+
+static void spin(uint32_t n) { __asm__ volatile("1: subs %0, %0, #1\n bne 1b" : "+r"(n) : : "cc"); }
+
+__attribute__((noinline)) static int empty_estimate(const float *x, float *y, int *e)
+{
+    __asm__ volatile("" : : "r"(x), "r"(y), "r"(e) : "memory");
+    return 0;
+}
+
+static int estimate(const float *x, float *y, int *e) { return PROBE_ESTIMATE(x, y, e); }
+
+__attribute__((noinline)) static uint32_t time_calls(estimate_fn volatile *fn, const float *x)
+{
+    float y = 0.0f;
+    int e = 0;
+    uint32_t k, start = SYST_CVR;
+    for (k = 0; k < PROBE_REPS; k++) {
+        (void)(*fn)(x, &y, &e);
+    }
+    return ticks_since(start);
+}
+
+int main(void)
+{
+    static estimate_fn volatile fn;
+    uint32_t row, start, calibration;
+    SYST_RVR = 0xFFFFFFu;
+    SYST_CVR = 0u;
+    SYST_CSR = 5u;
+    for (row = 0; row < PROBE_ROW_COUNT; row++) {
+        float y = 0.0f;
+        int e = -1;
+        int code = PROBE_ESTIMATE(probe_rows[row], &y, &e);
+        uint32_t bits;
+        __builtin_memcpy(&bits, &y, sizeof bits);
+        put("R ");
+        put_hex((uint32_t)code);
+        put_hex(bits);
+        put_hex((uint32_t)e);
+        put("\n");
+    }
+    for (row = 0; row < PROBE_TIMED_ROWS; row++) {
+        start = SYST_CVR;
+        spin(100000u);
+        calibration = ticks_since(start);
+        put("T ");
+        put_hex(calibration);
+        fn = empty_estimate;
+        put_hex(time_calls(&fn, probe_rows[row]));
+        fn = estimate;
+        put_hex(time_calls(&fn, probe_rows[row]));
+        put("\n");
+    }
+    exit_with(0);
+    return 0;
+}
+
+void reset_handler(void)
+{
+    CPACR |= 0xFu << 20;
+    __asm__ volatile("dsb\n isb" : : : "memory");
+    exit_with((uint32_t)main());
+}
+"#;
+
+const M4_LINK: &str = "MEMORY { FLASH (rx) : ORIGIN = 0x00000000, LENGTH = 4M\n RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 64K }\n\
+ENTRY(reset_handler)\n\
+SECTIONS {\n .vectors : { KEEP(*(.vectors)) } > FLASH\n .text : { *(.text*) *(.rodata*) } > FLASH\n\
+ .data : { *(.data*) } > RAM AT > FLASH\n .bss (NOLOAD) : { *(.bss*) *(COMMON) } > RAM\n\
+ __stack_top = ORIGIN(RAM) + LENGTH(RAM);\n}\n";
+
+/// Flags of the Cortex-M4F build (the generated header's documented flags, the FPU, no C library).
+const M4_FLAGS: &[&str] = &[
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-O2",
+    "-mcpu=cortex-m4",
+    "-mthumb",
+    "-mfloat-abi=hard",
+    "-mfpu=fpv4-sp-d16",
+    "-ffp-contract=off",
+    "-ffreestanding",
+    "-nostdlib",
+    "-nostartfiles",
+];
+
+fn tool_runs(tool: &str) -> bool {
+    Command::new(tool)
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// The C estimator compiled by arm-none-eabi-gcc and run on a Cortex-M4 under QEMU (`mps2-an386`, `-icount`):
+/// its estimates are the Rust fast-tanh estimator's bit for bit there too (the M4's single-precision FPU, no FMA),
+/// and it prints the instructions per estimate.
+#[test]
+fn c_estimator_on_a_cortex_m4_under_qemu_matches_rust_and_counts_its_instructions() {
+    if !fast_tanh() {
+        println!("note: built without feature `fast-tanh`; the Cortex-M4 comparison needs it (see the module docs)");
+        return;
+    }
+    for tool in ["arm-none-eabi-gcc", "qemu-system-arm"] {
+        assert!(
+            tool_runs(tool),
+            "`{tool}` is missing: ./ci.sh installs it (Debian: gcc-arm-none-eabi, qemu-system-arm)"
+        );
+    }
+    let (trained, _) =
+        fixtures::trained_blob(SensorySet::BioInspired, 15, 3.0, 100, SEED).expect("the network trains");
+    let inputs = trained.model.network.inputs();
+    let mut rows: Vec<Vec<f32>> = movement_rows(SensorySet::BioInspired)
+        .into_iter()
+        .step_by(400)
+        .collect();
+    rows.extend(extra_rows(&trained).into_iter().step_by(5));
+    let header = tmp("m4.h");
+    std::fs::write(
+        &header,
+        ExportedModel::new(trained.bytes.clone(), &trained.model).to_c_estimator("m4", "insideout"),
+    )
+    .expect("write the header");
+    let mut table = format!(
+        "#define PROBE_ROW_COUNT {}u\nstatic const float probe_rows[{}][{inputs}] = {{\n",
+        rows.len(),
+        rows.len()
+    );
+    for row in &rows {
+        let cells: Vec<String> = row
+            .iter()
+            .map(|v| format!("__builtin_bit_cast_f32(0x{:08x}u)", v.to_bits()))
+            .collect();
+        table.push_str(&format!("    {{{}}},\n", cells.join(", ")));
+    }
+    table.push_str("};\n");
+    // C99 has no bit cast in a constant initialiser: spell each value as a hex float (exact; NaN/inf as macros).
+    let table = table.replace("__builtin_bit_cast_f32", "PROBE_F32");
+    let rows_header = tmp("m4-rows.h");
+    let mut defs = String::from("#define PROBE_F32(bits) PROBE_F32_##bits\n");
+    let literal = |bits: u32| -> String {
+        let v = f32::from_bits(bits);
+        if v.is_nan() {
+            "(__builtin_nanf(\"\"))".to_string()
+        } else if v.is_infinite() {
+            if v > 0.0 {
+                "(__builtin_inff())".to_string()
+            } else {
+                "(-__builtin_inff())".to_string()
+            }
+        } else {
+            format!("{}f", hex_float(v))
+        }
+    };
+    let mut seen = std::collections::BTreeSet::new();
+    for row in &rows {
+        for v in row {
+            if seen.insert(v.to_bits()) {
+                defs.push_str(&format!(
+                    "#define PROBE_F32_0x{:08x}u {}\n",
+                    v.to_bits(),
+                    literal(v.to_bits())
+                ));
+            }
+        }
+    }
+    std::fs::write(&rows_header, format!("{defs}{table}")).expect("write the rows");
+    let (source, link, elf) = (tmp("m4-probe.c"), tmp("m4-probe.ld"), tmp("m4-probe.elf"));
+    std::fs::write(&source, M4_PROBE).expect("write the probe");
+    std::fs::write(&link, M4_LINK).expect("write the linker script");
+    const TIMED_ROWS: usize = 20;
+    const REPS: u32 = 200;
+    let output = Command::new("arm-none-eabi-gcc")
+        .args(M4_FLAGS)
+        .arg(format!("-DPROBE_HEADER=\"{}\"", header.display()))
+        .arg(format!("-DPROBE_ROWS=\"{}\"", rows_header.display()))
+        .arg("-DPROBE_ESTIMATE=insideout_estimate")
+        .arg(format!("-DPROBE_TIMED_ROWS={TIMED_ROWS}u"))
+        .arg(format!("-DPROBE_REPS={REPS}u"))
+        .arg("-T")
+        .arg(&link)
+        .arg(&source)
+        .arg("-o")
+        .arg(&elf)
+        .arg("-lgcc")
+        .output()
+        .expect("run arm-none-eabi-gcc");
+    assert!(
+        output.status.success(),
+        "arm-none-eabi-gcc failed:\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let run = Command::new("timeout")
+        .args([
+            "120",
+            "qemu-system-arm",
+            "-machine",
+            "mps2-an386",
+            "-cpu",
+            "cortex-m4",
+            "-display",
+            "none",
+        ])
+        .args(["-monitor", "none", "-serial", "null", "-icount", "shift=3"])
+        .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
+        .arg(&elf)
+        .output()
+        .expect("run qemu-system-arm");
+    // QEMU writes the semihosting console to stderr (and nothing else here).
+    let stdout = format!(
+        "{}{}",
+        String::from_utf8_lossy(&run.stdout),
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        run.status.success(),
+        "the probe failed under QEMU ({}): {}",
+        run.status,
+        stdout.lines().last().unwrap_or("")
+    );
+    let hex = |w: &str| u32::from_str_radix(w, 16).expect("a hex word");
+    let mut answers = Vec::new();
+    let mut per_estimate = Vec::new();
+    for line in stdout.lines() {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        match words.as_slice() {
+            ["R", code, bits, e] => answers.push(CResult {
+                code: hex(code) as i32,
+                angle_bits: hex(bits),
+                extrapolating: hex(e) as i32,
+            }),
+            ["T", calibration, empty, estimate] => {
+                let instructions_per_tick = 200_000.0 / f64::from(hex(calibration));
+                let ticks = f64::from(hex(estimate)) - f64::from(hex(empty));
+                per_estimate.push(ticks * instructions_per_tick / f64::from(REPS));
+            }
+            _ => panic!("unexpected probe output line {line:?}"),
+        }
+    }
+    assert_eq!(answers.len(), rows.len(), "one answer per row");
+    let counts = assert_same("Cortex-M4 C", &trained, &rows, &answers);
+    assert!(
+        counts.extrapolating > 0 && counts.non_finite_input > 0,
+        "{counts:?}"
+    );
+    assert_eq!(per_estimate.len(), TIMED_ROWS);
+    let (min, max) = per_estimate
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    let mean = per_estimate.iter().sum::<f64>() / per_estimate.len() as f64;
+    assert!(min > 100.0, "a 6-15-1 estimate cannot take {min:.0} instructions");
+    println!(
+        "C estimator on Cortex-M4 (QEMU -icount, arm-none-eabi-gcc -O2): {} rows bit for bit; instructions per \
+         6-15-1 estimate (beyond an empty call) over {TIMED_ROWS} movement rows: {min:.0}–{max:.0}, mean {mean:.0}",
+        counts.rows
+    );
+}
+
+/// `v` as a C99 hexadecimal floating constant (exact).
+fn hex_float(v: f32) -> String {
+    if v == 0.0 {
+        return if v.is_sign_negative() {
+            "-0x0p+0".into()
+        } else {
+            "0x0p+0".into()
+        };
+    }
+    let bits = v.to_bits();
+    let sign = if bits >> 31 == 1 { "-" } else { "" };
+    let exponent = ((bits >> 23) & 0xff) as i32;
+    let mantissa = bits & 0x7f_ffff;
+    if exponent == 0 {
+        // Subnormal: 0x0.mantissa × 2^-126 (23 mantissa bits, shifted to 24 for whole hex digits).
+        format!("{sign}0x0.{:06x}p-126", mantissa << 1)
+    } else {
+        format!("{sign}0x1.{:06x}p{:+}", mantissa << 1, exponent - 127)
+    }
+}
