@@ -189,11 +189,12 @@ pub struct TrainArgs {
     /// row out). The babbling and plant options are then unused, and no test movement is simulated.
     #[arg(long, value_name = "FILE.csv")]
     pub data: Option<PathBuf>,
-    /// With --data: a JSON map from the simulator's column names to the log's own columns and units, e.g.
+    /// With --data: a JSON (or, for a `.toml` file, TOML) map from the simulator's column names to the log's own
+    /// columns and units, e.g.
     /// {"time_s": {"column": "t", "unit": "ms"}, "motor1_angle_rad": {"column": "enc1", "counts_per_rev": 4096},
     /// "tendon1_tension_n": {"column": "adc1", "gain": 0.25, "offset": -3.0}}. Units: rad, deg, rad_per_s,
     /// deg_per_s, rpm, s, ms, N, kN.
-    #[arg(long, value_name = "FILE.json", requires = "data")]
+    #[arg(long, value_name = "FILE.json|FILE.toml", requires = "data")]
     pub map: Option<PathBuf>,
     /// Output directory.
     #[arg(long, default_value = "out")]
@@ -211,8 +212,8 @@ pub struct EvaluateArgs {
     /// A CSV with the simulator's column names; without it the four built-in test movements are used.
     #[arg(long)]
     pub data: Option<PathBuf>,
-    /// With --data: a JSON column map, as for `train --map`.
-    #[arg(long, value_name = "FILE.json", requires = "data")]
+    /// With --data: a JSON or TOML column map, as for `train --map`.
+    #[arg(long, value_name = "FILE.json|FILE.toml", requires = "data")]
     pub map: Option<PathBuf>,
     /// Seed of the built-in movements' reference trajectories.
     #[arg(long, default_value_t = 0)]

@@ -629,16 +629,22 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
                 if *failed { " FAILED" } else { "" }
             ));
         }
+        SweepProgress::TakenElsewhere { value, trial } => {
+            record_so_far(&|o| o.taken_elsewhere += 1);
+            bar.inc(1);
+            bar.set_message(format!("{value} #{trial}: another worker has it"));
+        }
     };
     let outcome = run_sweep(&run, &progress)?;
     bar.finish_and_clear();
     record_file.write(&RunRecord::new(command, &plan, args.shard, jobs, &outcome))?;
     if !quiet {
         eprintln!(
-            "sweep {}: {} trials run, {} skipped, {} failed in {:.1} s; results in {}",
+            "sweep {}: {} trials run, {} skipped, {} taken by another worker, {} failed in {:.1} s; results in {}",
             plan.settings.experiment,
             outcome.ran,
             outcome.skipped,
+            outcome.taken_elsewhere,
             outcome.failed.len(),
             outcome.seconds,
             run.out_dir.join("trials").display()

@@ -412,3 +412,66 @@ fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
     }
     out
 }
+
+/// Three `insideout sweep` processes started together on one directory split its trials through claim files: each
+/// trial is computed once, each process keeps its own run record, and a claim left by a dead worker is taken over.
+#[test]
+fn concurrent_sweep_processes_on_one_directory_split_the_trials() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sweep");
+    let args = [
+        "sweep", "babbling", "--values", "3,4", "--trials", "3", "--epochs", "30", "--sets", "bio", "--jobs",
+        "1", "--seed", "8", "--quiet", "--out",
+    ];
+    // A claim by a worker that died: its trial must still be run.
+    let mut dead = std::process::Command::new("true").spawn().unwrap();
+    let dead_pid = dead.id();
+    dead.wait().unwrap();
+    let first_trial = out
+        .join("trials")
+        .join(SweepValue::BabblingSeconds(3.0).label())
+        .join("trial-0000.json");
+    std::fs::create_dir_all(first_trial.parent().unwrap()).unwrap();
+    let dead_claim = insideout_cli::sweep::claims::ClaimInfo {
+        pid: dead_pid,
+        ..insideout_cli::sweep::claims::ClaimInfo::this_worker()
+    };
+    let claim_file = insideout_cli::sweep::claims::claim_path(&first_trial);
+    std::fs::write(&claim_file, serde_json::to_vec(&dead_claim).unwrap()).unwrap();
+
+    let children: Vec<_> = (0..3)
+        .map(|_| {
+            std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+                .args(args)
+                .arg(&out)
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for child in children {
+        let output = child.wait_with_output().unwrap();
+        assert!(
+            output.status.success(),
+            "{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+    let files = find_trial_files(&out).unwrap();
+    assert_eq!(files.len(), 6, "{files:?}");
+    assert!(first_trial.is_file(), "the dead worker's claimed trial was run");
+    let records = run_records(&out);
+    assert_eq!(records.len(), 3, "one run record per process: {records:?}");
+    let ran: usize = records.iter().map(|r| r.ran).sum();
+    assert_eq!(ran, 6, "every trial computed exactly once: {records:?}");
+    for r in &records {
+        assert_eq!(r.ran + r.skipped + r.taken_elsewhere, 6, "{r:?}");
+        assert_eq!(r.failed, 0, "{r:?}");
+    }
+    let claims_left: Vec<_> = walk(&out)
+        .into_iter()
+        .filter(|p| p.to_string_lossy().contains(".claim"))
+        .collect();
+    assert!(claims_left.is_empty(), "{claims_left:?}");
+}
+

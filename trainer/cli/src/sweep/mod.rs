@@ -1,10 +1,12 @@
 //! `insideout sweep` and `insideout report`: the paper's five experiments (SPEC §7), resumable and shardable.
 //!
 //! - [`plan`]: experiments, values, plans, trial seeds, shards; [`error`]: what stops them.
-//! - [`records`]: the per-trial result files; [`run`]: running a plan's trials in parallel.
+//! - [`records`]: the per-trial result files; [`run`]: running a plan's trials in parallel; [`claims`]: the claim
+//!   files that let several workers share one directory.
 //! - [`summary`]: merging trials into mean ± SD rows; [`paper`]: the published values.
 //! - [`report`]: tables, claims, comparison and `docs/results.md`; [`plots`]: the per-experiment plots.
 
+pub mod claims;
 pub mod error;
 pub mod paper;
 pub mod plan;

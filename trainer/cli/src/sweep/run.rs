@@ -18,6 +18,7 @@ use trainer::init::Initialisation;
 use trainer::lm::LmConfig;
 use trainer::pipeline::{evaluate_model, train_on_recording, PipelineError, TestMovement, TrainRequest};
 
+use super::claims;
 use super::plan::{movement_seed, Experiment, Shard, SweepError, SweepPlan, SweepValue, Task};
 use super::records::{
     find_trial_files, read_trial, task_state, write_trial, MovementScore, NetworkResult, TaskState,
@@ -62,6 +63,8 @@ pub struct SweepOutcome {
     pub not_started: usize,
     /// Whether the cancel flag stopped the run (rather than the time limit or `stop_after`).
     pub cancelled: bool,
+    /// Pending trials that another worker on the same directory claimed or finished first (not run here).
+    pub taken_elsewhere: usize,
     /// Wall time (s).
     pub seconds: f64,
 }
@@ -86,6 +89,13 @@ pub enum SweepProgress {
         failed: bool,
         /// Wall time since the run started (s).
         elapsed_s: f64,
+    },
+    /// Another worker on the same directory holds or finished a trial of this run's list.
+    TakenElsewhere {
+        /// Its value label.
+        value: String,
+        /// Its trial number.
+        trial: usize,
     },
 }
 
@@ -332,6 +342,7 @@ pub fn run_sweep(
     let finished = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
     let cancelled = AtomicBool::new(false);
+    let taken_elsewhere = AtomicUsize::new(0);
     let results: Mutex<Vec<(usize, Result<PathBuf, String>)>> = Mutex::new(Vec::new());
     let workers = run.jobs.max(1).min(pending.len().max(1));
     let pool = rayon::ThreadPoolBuilder::new()
@@ -355,9 +366,34 @@ pub fn run_sweep(
                 let Some(task) = pending.get(position) else {
                     break;
                 };
+                // Another worker (process or host) on the same directory may have finished or claimed it since
+                // the scan above: run it only under this worker's claim.
+                let result_path = task.result_path(&run.out_dir);
+                let claim = match claim_task(&result_path) {
+                    Ok(Some(claim)) => claim,
+                    Ok(None) => {
+                        taken_elsewhere.fetch_add(1, Ordering::SeqCst);
+                        on_progress(&SweepProgress::TakenElsewhere {
+                            value: task.value.label(),
+                            trial: task.trial,
+                        });
+                        continue;
+                    }
+                    Err(e) => {
+                        results
+                            .lock()
+                            .unwrap_or_else(|poisoned| poisoned.into_inner())
+                            .push((
+                                position,
+                                Err(format!("trial {} of {}: {e}", task.trial, task.value.label())),
+                            ));
+                        continue;
+                    }
+                };
                 let movements = &movements[&movement_key(&task.value)];
                 let result = run_trial(plan, task, &lm, movements)
                     .and_then(|trial| write_trial(&trial, task, &run.out_dir).map_err(TrialError::Write));
+                drop(claim);
                 let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
                 if run.stop_after.is_some_and(|n| done >= n) {
                     stop.store(true, Ordering::SeqCst);
@@ -381,7 +417,8 @@ pub fn run_sweep(
         .into_inner()
         .unwrap_or_else(|poisoned| poisoned.into_inner());
     results.sort_by_key(|(position, _)| *position);
-    outcome.not_started = pending.len() - results.len();
+    outcome.taken_elsewhere = taken_elsewhere.into_inner();
+    outcome.not_started = pending.len() - results.len() - outcome.taken_elsewhere;
     outcome.cancelled = outcome.not_started > 0 && cancelled.load(Ordering::SeqCst);
     let results = results.into_iter().map(|(_, result)| result);
     for result in results {
@@ -395,6 +432,19 @@ pub fn run_sweep(
     }
     outcome.seconds = started.elapsed().as_secs_f64();
     Ok(outcome)
+}
+
+/// Claims the task whose result goes to `result_path` ([`claims::try_claim`]); `None` when another worker holds it or
+/// its result file exists (checked again under the claim).
+fn claim_task(result_path: &Path) -> Result<Option<claims::Claim>, SweepError> {
+    if result_path.exists() {
+        return Ok(None);
+    }
+    if let Some(dir) = result_path.parent() {
+        crate::output::prepare_output_dir(dir).map_err(SweepError::Output)?;
+    }
+    let claim = claims::try_claim(result_path)?;
+    Ok(claim.filter(|_| !result_path.exists()))
 }
 
 /// Reads every trial file below each of `dirs`.

@@ -30,6 +30,9 @@ pub struct RunRecord {
     /// Trials left for a rerun because the run stopped early (`--time-limit`); 0 in records from before it.
     #[serde(default)]
     pub not_started: usize,
+    /// Trials another worker on the same directory claimed or finished first; 0 in records from before claims.
+    #[serde(default)]
+    pub taken_elsewhere: usize,
     /// Whether an interrupt (Ctrl-C, SIGTERM) stopped the run early; false in records from before it.
     #[serde(default)]
     pub interrupted: bool,
@@ -53,6 +56,7 @@ impl RunRecord {
             ran: outcome.ran,
             failed: outcome.failed.len(),
             not_started: outcome.not_started,
+            taken_elsewhere: outcome.taken_elsewhere,
             interrupted: outcome.cancelled,
             in_progress: false,
             seconds: outcome.seconds,
@@ -68,7 +72,8 @@ pub struct RunRecordFile {
 }
 
 impl RunRecordFile {
-    /// Creates `dir/runs/` and names this invocation's file after the current time and the shard.
+    /// Creates `dir/runs/` and names this invocation's file after the current time, the host, the process and the
+    /// shard (so that workers started together on one directory keep a record each).
     pub fn create(dir: &Path, shard: Shard) -> Result<Self, SweepError> {
         let runs = dir.join("runs");
         prepare_output_dir(&runs).map_err(SweepError::Output)?;
@@ -78,8 +83,11 @@ impl RunRecordFile {
             .unwrap_or(0);
         Ok(RunRecordFile {
             path: runs.join(format!(
-                "run-{stamp}-shard-{}-of-{}.json",
-                shard.index, shard.count
+                "run-{stamp}-{}-{}-shard-{}-of-{}.json",
+                super::super::claims::host_name().replace(['/', '\\', '.'], "_"),
+                std::process::id(),
+                shard.index,
+                shard.count
             )),
         })
     }
