@@ -110,6 +110,20 @@ pub enum GradientNorm {
     Sum,
 }
 
+/// The numerical engine of [`train`], recorded in every sweep trial file: changed whenever a change to the LM code
+/// can alter a trained weight's bits (summation order, kernels, tanh), so that trials computed by different engines
+/// are told apart in reports. `blocked-jtj-1`: f64 throughout, JᵀJ by blocked accumulation of the Jacobian's rows,
+/// results independent of the thread count, Cholesky solve (nalgebra).
+pub const ENGINE: &str = "blocked-jtj-1";
+
+/// The engine name given to trial files written before they recorded one (the engine then was not recorded; the
+/// LM code may have changed over those trials).
+pub const ENGINE_UNRECORDED: &str = "unrecorded";
+
+/// Engines this build knows: its own and [`ENGINE_UNRECORDED`]. A trial file naming any other was computed by a
+/// newer or a modified build.
+pub const KNOWN_ENGINES: [&str; 2] = [ENGINE, ENGINE_UNRECORDED];
+
 /// Settings of [`train`]; `Default` is `trainlm` with the paper's settings (SPEC §6.7). Serialised field by field
 /// into `report.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -700,6 +700,19 @@ pub fn report_command(args: &ReportArgs, quiet: bool) -> Result<(), SweepError> 
         for e in &outcome.plot_errors {
             eprintln!("warning: {e}");
         }
+        let engines: Vec<String> = outcome
+            .engines
+            .iter()
+            .map(|(engine, n, _)| format!("{engine} ({n})"))
+            .collect();
+        println!("engines: {}", engines.join(", "));
+    }
+    for (engine, n, _) in outcome.engines.iter().filter(|(_, _, known)| !known) {
+        eprintln!(
+            "warning: {n} trials were computed by engine `{engine}`, unknown to this build (which computes `{}`); \
+             they are merged, and the results page says so",
+            trainer::lm::ENGINE
+        );
     }
     Ok(())
 }

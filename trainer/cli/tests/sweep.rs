@@ -474,4 +474,3 @@ fn concurrent_sweep_processes_on_one_directory_split_the_trials() {
         .collect();
     assert!(claims_left.is_empty(), "{claims_left:?}");
 }
-

@@ -71,6 +71,32 @@ pub struct TrialResult {
     pub seconds: f64,
     /// insideout version that produced it.
     pub version: String,
+    /// The numerical engine that trained its networks ([`trainer::lm::ENGINE`]); `unrecorded` in files from before
+    /// the field.
+    #[serde(default = "unrecorded_engine")]
+    pub engine: String,
+}
+
+fn unrecorded_engine() -> String {
+    trainer::lm::ENGINE_UNRECORDED.to_string()
+}
+
+/// Trials per engine, in name order; `known` says whether this build knows the engine ([`trainer::lm::KNOWN_ENGINES`]).
+pub fn engine_counts(trials: &[TrialResult]) -> Vec<(String, usize, bool)> {
+    let mut counts: std::collections::BTreeMap<&str, usize> = Default::default();
+    for t in trials {
+        *counts.entry(t.engine.as_str()).or_default() += 1;
+    }
+    counts
+        .into_iter()
+        .map(|(engine, n)| {
+            (
+                engine.to_string(),
+                n,
+                trainer::lm::KNOWN_ENGINES.contains(&engine),
+            )
+        })
+        .collect()
 }
 
 /// What to do with one task on a (re)run.

@@ -269,6 +269,7 @@ pub fn run_trial(
         networks,
         seconds: started.elapsed().as_secs_f64(),
         version: env!("CARGO_PKG_VERSION").to_string(),
+        engine: trainer::lm::ENGINE.to_string(),
     })
 }
 

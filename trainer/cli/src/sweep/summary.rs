@@ -339,6 +339,7 @@ mod tests {
             }],
             seconds: 1.0,
             version: "test".into(),
+            engine: trainer::lm::ENGINE.to_string(),
         }
     }
 

@@ -127,6 +127,23 @@ pub fn results_markdown(
             r.command, r.shard, r.jobs, r.ran, r.skipped, r.failed, r.seconds
         );
     }
+    let engines = crate::sweep::records::engine_counts(trials);
+    let listed: Vec<String> = engines
+        .iter()
+        .map(|(engine, n, known)| {
+            let note = if *known {
+                ""
+            } else {
+                ", UNKNOWN to the build that wrote this page"
+            };
+            format!("`{engine}` {n}{note}")
+        })
+        .collect();
+    let _ = writeln!(
+        out,
+        "\nTrials by numerical engine (`trainer::lm::ENGINE`; `unrecorded`: files from before trial files named it): {}.",
+        listed.join(", ")
+    );
     let cpu: f64 = trials.iter().map(|t| t.seconds).sum();
     let _ = writeln!(
         out,

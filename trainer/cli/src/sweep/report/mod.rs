@@ -31,6 +31,8 @@ pub struct ReportOutcome {
     pub written: Vec<PathBuf>,
     /// Plots that could not be drawn (with why); the tables are written regardless.
     pub plot_errors: Vec<String>,
+    /// Trials per numerical engine (name, trials, known to this build), in name order.
+    pub engines: Vec<(String, usize, bool)>,
 }
 
 /// Merges the trials below `dirs` and writes `trials.csv`, `summary.csv`, `summary.md` and the plots to `out`;
@@ -86,6 +88,7 @@ pub fn write_report(
     }
     Ok(ReportOutcome {
         trials: trials.len(),
+        engines: crate::sweep::records::engine_counts(&trials),
         rows,
         written,
         plot_errors,
@@ -150,6 +153,7 @@ mod tests {
                 .collect(),
             seconds: 10.0,
             version: "test".into(),
+            engine: trainer::lm::ENGINE.to_string(),
         }
     }
 
@@ -314,5 +318,38 @@ mod tests {
         );
         assert!(!table.contains("| all |"), "{table}");
         assert!(training_statistics(&trials[2..]).contains("no trial of the main configuration"));
+    }
+
+    #[test]
+    fn trials_are_counted_by_engine_and_unknown_engines_are_flagged_on_the_results_page() {
+        let mut trials = vec![
+            trial(
+                SweepValue::BabblingSeconds(15.0),
+                &[("bio", 1000, "min_gradient")],
+            ),
+            trial(
+                SweepValue::BabblingSeconds(15.0),
+                &[("bio", 1000, "min_gradient")],
+            ),
+        ];
+        // A file from before the field reads as `unrecorded`.
+        let mut json = serde_json::to_value(&trials[0]).unwrap();
+        json.as_object_mut().unwrap().remove("engine");
+        let old: TrialResult = serde_json::from_value(json).unwrap();
+        assert_eq!(old.engine, trainer::lm::ENGINE_UNRECORDED);
+        trials.push(old);
+        trials[1].engine = "future-engine-9".into();
+        let counts = crate::sweep::records::engine_counts(&trials);
+        assert_eq!(
+            counts,
+            vec![
+                (trainer::lm::ENGINE.to_string(), 1, true),
+                ("future-engine-9".to_string(), 1, false),
+                (trainer::lm::ENGINE_UNRECORDED.to_string(), 1, true),
+            ]
+        );
+        let page = markdown::results_markdown(&[], &trials, &[], &[], Path::new("."), None);
+        assert!(page.contains("`future-engine-9` 1, UNKNOWN"), "{page}");
+        assert!(page.contains(&format!("`{}` 1", trainer::lm::ENGINE)), "{page}");
     }
 }
