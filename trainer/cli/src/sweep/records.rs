@@ -73,12 +73,17 @@ pub struct TrialResult {
     pub version: String,
     /// The numerical engine that trained its networks ([`trainer::lm::ENGINE`]); `unrecorded` in files from before
     /// the field.
-    #[serde(default = "unrecorded_engine")]
+    #[serde(default = "unrecorded_engine", skip_serializing_if = "is_unrecorded")]
     pub engine: String,
 }
 
 fn unrecorded_engine() -> String {
     trainer::lm::ENGINE_UNRECORDED.to_string()
+}
+
+/// An old file's missing engine is not written back, so that rewriting a record leaves its JSON unchanged.
+fn is_unrecorded(engine: &str) -> bool {
+    engine == trainer::lm::ENGINE_UNRECORDED
 }
 
 /// Trials per engine, in name order; `known` says whether this build knows the engine ([`trainer::lm::KNOWN_ENGINES`]).
