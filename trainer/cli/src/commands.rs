@@ -640,11 +640,14 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
     record_file.write(&RunRecord::new(command, &plan, args.shard, jobs, &outcome))?;
     if !quiet {
         eprintln!(
-            "sweep {}: {} trials run, {} skipped, {} taken by another worker, {} failed in {:.1} s; results in {}",
+            "sweep {}: {} trials run, {} skipped{}, {} failed in {:.1} s; results in {}",
             plan.settings.experiment,
             outcome.ran,
             outcome.skipped,
-            outcome.taken_elsewhere,
+            match outcome.taken_elsewhere {
+                0 => String::new(),
+                n => format!(", {n} taken by another worker"),
+            },
             outcome.failed.len(),
             outcome.seconds,
             run.out_dir.join("trials").display()

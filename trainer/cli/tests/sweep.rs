@@ -474,3 +474,64 @@ fn concurrent_sweep_processes_on_one_directory_split_the_trials() {
         .collect();
     assert!(claims_left.is_empty(), "{claims_left:?}");
 }
+
+/// Exp 3's paired layout (SPEC §9.24): one babbling and one network per set per trial, scored at every frequency.
+/// Both values of a trial carry the same networks (same seed, epochs, validation MSE) and different scores; a
+/// missing value file is recomputed alone and comes back identical; a shard keeps a trial's values together.
+#[test]
+fn frequency_trials_share_their_networks_across_frequencies() {
+    use insideout_cli::sweep::plan::TrialLayout;
+    let mut plan = SweepPlan::published(Experiment::Frequency, 21);
+    assert_eq!(plan.settings.layout, TrialLayout::Paired);
+    plan.values = vec![SweepValue::FrequencyHz(0.5), SweepValue::FrequencyHz(4.0)];
+    plan.trials = 2;
+    plan.settings.epochs = 4;
+    plan.settings.sets = vec![SensorySet::BioInspired, SensorySet::MotorPosVel];
+    let tasks = plan.tasks();
+    assert_eq!(tasks.len(), 4);
+    for t in &tasks {
+        assert_eq!(t.index, t.trial, "a paired trial is sharded as one");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let first_half = run(&plan, dir.path(), "1/2".parse().unwrap(), None);
+    assert_eq!((first_half.ran, first_half.tasks_in_shard), (2, 2));
+    let whole = run(&plan, dir.path(), Shard::WHOLE, None);
+    assert_eq!((whole.skipped, whole.ran), (2, 2));
+    let trials = collect_trials(&[dir.path()]).unwrap();
+    assert_eq!(trials.len(), 4);
+    for trial in 0..2 {
+        let pair: Vec<_> = trials.iter().filter(|t| t.trial == trial).collect();
+        assert_eq!(pair.len(), 2);
+        assert_eq!(pair[0].trial_seed, pair[1].trial_seed);
+        assert_ne!(pair[0].value, pair[1].value);
+        for (a, b) in pair[0].networks.iter().zip(&pair[1].networks) {
+            assert_eq!((a.set, a.epochs, a.best_epoch), (b.set, b.epochs, b.best_epoch));
+            assert_eq!(
+                a.best_val_mse.to_bits(),
+                b.best_val_mse.to_bits(),
+                "the same network"
+            );
+            assert_ne!(
+                a.movements[0].mae_deg, b.movements[0].mae_deg,
+                "scored on other movements"
+            );
+        }
+    }
+    assert_ne!(
+        trials.iter().find(|t| t.trial == 0).unwrap().trial_seed,
+        trials.iter().find(|t| t.trial == 1).unwrap().trial_seed
+    );
+    // A lost value file is recomputed alone, and the same.
+    let lost = tasks[3].result_path(dir.path());
+    let kept = std::fs::read(&lost).unwrap();
+    std::fs::remove_file(&lost).unwrap();
+    let again = run(&plan, dir.path(), Shard::WHOLE, None);
+    assert_eq!((again.skipped, again.ran), (3, 1));
+    let rewritten: insideout_cli::sweep::TrialResult =
+        serde_json::from_slice(&std::fs::read(&lost).unwrap()).unwrap();
+    let before: insideout_cli::sweep::TrialResult = serde_json::from_slice(&kept).unwrap();
+    for (a, b) in rewritten.networks.iter().zip(&before.networks) {
+        assert_eq!(a.movements, b.movements);
+        assert_eq!(a.best_val_mse.to_bits(), b.best_val_mse.to_bits());
+    }
+}

@@ -282,6 +282,7 @@ impl SweepPlan {
                 hidden: 15,
                 babbling_seconds: 15.0,
                 sets: SensorySet::ALL.to_vec(),
+                layout: TrialLayout::published(experiment),
             },
             values: experiment.default_values(),
             trials: experiment.default_trials(),
@@ -329,14 +330,27 @@ impl SweepPlan {
     /// Every task of the sweep in global order: values outer, trials inner.
     pub fn tasks(&self) -> Vec<Task> {
         let mut tasks = Vec::with_capacity(self.values.len() * self.trials);
+        let paired = self.settings.layout == TrialLayout::Paired;
         for (value_index, value) in self.values.iter().enumerate() {
             for trial in 0..self.trials {
+                // Paired: the values of one trial share its seed (one babbling, one network per set) and its shard.
+                let (index, seed) = if paired {
+                    (
+                        trial,
+                        paired_trial_seed(self.settings.seed, self.settings.experiment, trial),
+                    )
+                } else {
+                    (
+                        tasks.len(),
+                        trial_seed(self.settings.seed, self.settings.experiment, value, trial),
+                    )
+                };
                 tasks.push(Task {
-                    index: tasks.len(),
+                    index,
                     value_index,
                     value: *value,
                     trial,
-                    trial_seed: trial_seed(self.settings.seed, self.settings.experiment, value, trial),
+                    trial_seed: seed,
                 });
             }
         }
@@ -366,12 +380,43 @@ pub struct PlanFingerprint {
     pub babbling_seconds: f64,
     /// The sensory sets trained in each trial, in order (all four, SPEC §6.1).
     pub sets: Vec<SensorySet>,
+    /// How trials relate to values: one babbling and one network per set for each value, or one per trial shared
+    /// by every value (Exp 3, SPEC §9.24). Files from before the field were per value.
+    #[serde(default, skip_serializing_if = "TrialLayout::is_per_value")]
+    pub layout: TrialLayout,
+}
+
+/// How a sweep's trials relate to its values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TrialLayout {
+    /// Every (value, trial) babbles and trains its own networks (Exps 1, 2, 4, 5).
+    #[default]
+    PerValue,
+    /// Trial k babbles once and trains one network per set, scored under every value (Exp 3's frequencies,
+    /// SPEC §9.24): the values are compared on the same networks. Still one result file per (value, trial).
+    Paired,
+}
+
+impl TrialLayout {
+    /// The layout `experiment` is published with.
+    pub const fn published(experiment: Experiment) -> TrialLayout {
+        match experiment {
+            Experiment::Frequency => TrialLayout::Paired,
+            _ => TrialLayout::PerValue,
+        }
+    }
+
+    fn is_per_value(&self) -> bool {
+        *self == TrialLayout::PerValue
+    }
 }
 
 /// One trial of one parameter value.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Task {
-    /// Global index in the sweep (what `--shard` divides).
+    /// Global index in the sweep (what `--shard` divides); in a paired plan, the trial number, so that the values of
+    /// one trial stay in one shard.
     pub index: usize,
     /// Index of the value in the plan.
     pub value_index: usize,
@@ -405,6 +450,14 @@ pub fn trial_seed(seed: u64, experiment: Experiment, value: &SweepValue, trial: 
     let mut h = seeds::mix64(seed);
     h = seeds::mix64(h ^ experiment.code());
     h = seeds::mix64(h ^ fnv1a(&value.label()));
+    seeds::mix64(h ^ trial as u64)
+}
+
+/// The seed of trial `trial` of a [`TrialLayout::Paired`] plan, shared by all its values.
+pub fn paired_trial_seed(seed: u64, experiment: Experiment, trial: usize) -> u64 {
+    let mut h = seeds::mix64(seed);
+    h = seeds::mix64(h ^ experiment.code());
+    h = seeds::mix64(h ^ fnv1a("paired"));
     seeds::mix64(h ^ trial as u64)
 }
 

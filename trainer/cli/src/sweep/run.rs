@@ -19,7 +19,7 @@ use trainer::lm::LmConfig;
 use trainer::pipeline::{evaluate_model, train_on_recording, PipelineError, TestMovement, TrainRequest};
 
 use super::claims;
-use super::plan::{movement_seed, Experiment, Shard, SweepError, SweepPlan, SweepValue, Task};
+use super::plan::{movement_seed, Experiment, Shard, SweepError, SweepPlan, SweepValue, Task, TrialLayout};
 use super::records::{
     find_trial_files, read_trial, task_state, write_trial, MovementScore, NetworkResult, TaskState,
     TrialResult,
@@ -213,20 +213,38 @@ pub fn run_trial(
     lm: &LmConfig,
     movements: &[TestMovement],
 ) -> Result<TrialResult, TrialError> {
+    let mut results = run_trial_group(plan, std::slice::from_ref(task), lm, &[movements])?;
+    Ok(results.remove(0))
+}
+
+/// Runs the tasks of one trial together: babble once (from the first task's value and seed), train every set of the
+/// plan once, and score each network on every task's movements (`movements[i]` for `tasks[i]`). One task for a
+/// per-value plan; the pending values of one trial for a paired one (SPEC §9.24). Each result records the group's
+/// wall time shared equally among its tasks.
+pub fn run_trial_group(
+    plan: &SweepPlan,
+    tasks: &[Task],
+    lm: &LmConfig,
+    movements: &[&[TestMovement]],
+) -> Result<Vec<TrialResult>, TrialError> {
     let started = Instant::now();
-    let babbling_config = babbling_config(plan, task);
+    let first = tasks.first().expect("a trial group has a task");
+    debug_assert_eq!(tasks.len(), movements.len());
+    debug_assert!(tasks.iter().all(|t| t.trial_seed == first.trial_seed));
+    let babbling_config = babbling_config(plan, first);
     let babbling = host_sim::babble(&babbling_config).map_err(TrialError::Babbling)?;
-    let hidden = match task.value {
+    let hidden = match first.value {
         SweepValue::Hidden(h) => h,
         _ => plan.settings.hidden,
     };
-    let mut networks = Vec::with_capacity(plan.settings.sets.len());
+    let mut networks: Vec<Vec<NetworkResult>> =
+        vec![Vec::with_capacity(plan.settings.sets.len()); tasks.len()];
     for &set in &plan.settings.sets {
         let request = TrainRequest {
             sensory_set: set,
             hidden,
             babbling_seconds: babbling_config.duration_s,
-            seed: task.trial_seed,
+            seed: first.trial_seed,
             plant: babbling_config.plant,
             babbling_sub_steps: babbling_config.sub_steps_per_sample,
             lm: lm.clone(),
@@ -236,41 +254,48 @@ pub fn run_trial(
         let network_error = |source| TrialError::Network { set, source };
         let trained =
             train_on_recording(&request, &babbling.recording, &mut |_| {}).map_err(network_error)?;
-        let scores = evaluate_model(&trained.model, None, movements).map_err(network_error)?;
-        networks.push(NetworkResult {
-            set,
-            hidden,
-            epochs: trained.outcome.epochs,
-            best_epoch: trained.outcome.best_epoch,
-            stop_reason: trained.outcome.stop_reason,
-            best_val_mse: trained.outcome.best_validation_mse_rad2,
-            seconds: trained.outcome.seconds,
-            movements: scores
-                .iter()
-                .map(|(movement, e)| MovementScore {
-                    movement: *movement,
-                    mae_deg: e.report.mae_deg,
-                    rmse_deg: e.report.rmse_deg,
-                    max_abs_deg: e.report.max_abs_deg,
-                    samples: e.report.samples,
-                    extrapolating_fraction: e.report.extrapolating_fraction,
-                })
-                .collect(),
-        });
+        for (per_task, task_movements) in networks.iter_mut().zip(movements) {
+            let scores = evaluate_model(&trained.model, None, task_movements).map_err(network_error)?;
+            per_task.push(NetworkResult {
+                set,
+                hidden,
+                epochs: trained.outcome.epochs,
+                best_epoch: trained.outcome.best_epoch,
+                stop_reason: trained.outcome.stop_reason,
+                best_val_mse: trained.outcome.best_validation_mse_rad2,
+                seconds: trained.outcome.seconds,
+                movements: scores
+                    .iter()
+                    .map(|(movement, e)| MovementScore {
+                        movement: *movement,
+                        mae_deg: e.report.mae_deg,
+                        rmse_deg: e.report.rmse_deg,
+                        max_abs_deg: e.report.max_abs_deg,
+                        samples: e.report.samples,
+                        extrapolating_fraction: e.report.extrapolating_fraction,
+                    })
+                    .collect(),
+            });
+        }
     }
-    Ok(TrialResult {
-        plan: plan.fingerprint(),
-        value: task.value,
-        value_label: task.value.label(),
-        trial: task.trial,
-        trial_seed: task.trial_seed,
-        movement_seed: movement_seed(plan.settings.seed, plan.settings.experiment),
-        babbling_retries: babbling.retries,
-        networks,
-        seconds: started.elapsed().as_secs_f64(),
-        version: env!("CARGO_PKG_VERSION").to_string(),
-        engine: trainer::lm::ENGINE.to_string(),
-    })
+    let seconds = started.elapsed().as_secs_f64() / tasks.len() as f64;
+    Ok(tasks
+        .iter()
+        .zip(networks)
+        .map(|(task, networks)| TrialResult {
+            plan: plan.fingerprint(),
+            value: task.value,
+            value_label: task.value.label(),
+            trial: task.trial,
+            trial_seed: task.trial_seed,
+            movement_seed: movement_seed(plan.settings.seed, plan.settings.experiment),
+            babbling_retries: babbling.retries,
+            networks,
+            seconds,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            engine: trainer::lm::ENGINE.to_string(),
+        })
+        .collect())
 }
 
 /// Runs the pending trials of `run.shard`, skipping finished ones; each finished trial is written at once.
@@ -336,16 +361,32 @@ pub fn run_sweep(
         movements.insert(key, m);
     }
 
-    // Round by round: trial 0 of every value, then trial 1, …, each worker taking the next task as it frees up.
+    // Jobs: one task each, or, in a paired plan, the pending values of one trial together.
+    let mut jobs: Vec<Vec<Task>> = if plan.settings.layout == TrialLayout::Paired {
+        let mut by_trial: std::collections::BTreeMap<usize, Vec<Task>> = Default::default();
+        for task in &pending {
+            by_trial.entry(task.trial).or_default().push(*task);
+        }
+        by_trial.into_values().collect()
+    } else {
+        pending.iter().map(|t| vec![*t]).collect()
+    };
+    // Round by round: trial 0 of every value, then trial 1, …, each worker taking the next job as it frees up.
     // A stopped sweep then leaves every value with N or N + 1 trials, and no core idles at the end of a round.
-    pending.sort_by_key(|t| (t.trial, t.value_index));
+    jobs.sort_by_key(|job| (job[0].trial, job[0].value_index));
     let next = AtomicUsize::new(0);
     let finished = AtomicUsize::new(0);
     let stop = AtomicBool::new(false);
     let cancelled = AtomicBool::new(false);
     let taken_elsewhere = AtomicUsize::new(0);
-    let results: Mutex<Vec<(usize, Result<PathBuf, String>)>> = Mutex::new(Vec::new());
-    let workers = run.jobs.max(1).min(pending.len().max(1));
+    let results: Mutex<Vec<((usize, usize), Result<PathBuf, String>)>> = Mutex::new(Vec::new());
+    let push_result = |key: (usize, usize), result: Result<PathBuf, String>| {
+        results
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+            .push((key, result));
+    };
+    let workers = run.jobs.max(1).min(jobs.len().max(1));
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(workers)
         .build()
@@ -364,60 +405,79 @@ pub fn run_sweep(
                     break;
                 }
                 let position = next.fetch_add(1, Ordering::SeqCst);
-                let Some(task) = pending.get(position) else {
+                let Some(job) = jobs.get(position) else {
                     break;
                 };
-                // Another worker (process or host) on the same directory may have finished or claimed it since
-                // the scan above: run it only under this worker's claim.
-                let result_path = task.result_path(&run.out_dir);
-                let claim = match claim_task(&result_path) {
-                    Ok(Some(claim)) => claim,
-                    Ok(None) => {
-                        taken_elsewhere.fetch_add(1, Ordering::SeqCst);
-                        on_progress(&SweepProgress::TakenElsewhere {
-                            value: task.value.label(),
-                            trial: task.trial,
-                        });
-                        continue;
-                    }
-                    Err(e) => {
-                        results
-                            .lock()
-                            .unwrap_or_else(|poisoned| poisoned.into_inner())
-                            .push((
-                                position,
-                                Err(format!("trial {} of {}: {e}", task.trial, task.value.label())),
-                            ));
-                        continue;
-                    }
+                // Another worker (process or host) on the same directory may have finished or claimed some of it
+                // since the scan above: run only under this worker's claims.
+                let elsewhere = |task: &Task| {
+                    taken_elsewhere.fetch_add(1, Ordering::SeqCst);
+                    on_progress(&SweepProgress::TakenElsewhere {
+                        value: task.value.label(),
+                        trial: task.trial,
+                    });
                 };
-                let movements = &movements[&movement_key(&task.value)];
-                let result = run_trial(plan, task, &lm, movements)
-                    .and_then(|trial| write_trial(&trial, task, &run.out_dir).map_err(TrialError::Write));
-                drop(claim);
-                let done = finished.fetch_add(1, Ordering::SeqCst) + 1;
+                let mut claimed: Vec<(usize, Task, claims::Claim)> = Vec::with_capacity(job.len());
+                let mut held_elsewhere = false;
+                for (k, task) in job.iter().enumerate() {
+                    match claim_task(&task.result_path(&run.out_dir)) {
+                        Ok(Some(claim)) => claimed.push((k, *task, claim)),
+                        Ok(None) if task.result_path(&run.out_dir).exists() => elsewhere(task),
+                        Ok(None) => {
+                            held_elsewhere = true;
+                            elsewhere(task);
+                        }
+                        Err(e) => push_result(
+                            (position, k),
+                            Err(format!("trial {} of {}: {e}", task.trial, task.value.label())),
+                        ),
+                    }
+                }
+                if held_elsewhere {
+                    // Another worker runs this trial: leave all of it to that worker.
+                    for (_, task, claim) in claimed.drain(..) {
+                        drop(claim);
+                        elsewhere(&task);
+                    }
+                }
+                if claimed.is_empty() {
+                    continue;
+                }
+                let tasks: Vec<Task> = claimed.iter().map(|(_, task, _)| *task).collect();
+                let task_movements: Vec<&[TestMovement]> = tasks
+                    .iter()
+                    .map(|t| movements[&movement_key(&t.value)].as_slice())
+                    .collect();
+                let group = run_trial_group(plan, &tasks, &lm, &task_movements);
+                let done = finished.fetch_add(tasks.len(), Ordering::SeqCst) + tasks.len();
                 if run.stop_after.is_some_and(|n| done >= n) {
                     stop.store(true, Ordering::SeqCst);
                 }
-                on_progress(&SweepProgress::TrialDone {
-                    value: task.value.label(),
-                    trial: task.trial,
-                    failed: result.is_err(),
-                    elapsed_s: started.elapsed().as_secs_f64(),
-                });
-                let result =
-                    result.map_err(|e| format!("trial {} of {}: {e}", task.trial, task.value.label()));
-                results
-                    .lock()
-                    .unwrap_or_else(|poisoned| poisoned.into_inner())
-                    .push((position, result));
+                for (i, (k, task, claim)) in claimed.into_iter().enumerate() {
+                    let result = match &group {
+                        Ok(trials) => write_trial(&trials[i], &task, &run.out_dir)
+                            .map_err(|e| TrialError::Write(e).to_string()),
+                        Err(e) => Err(e.to_string()),
+                    };
+                    drop(claim);
+                    on_progress(&SweepProgress::TrialDone {
+                        value: task.value.label(),
+                        trial: task.trial,
+                        failed: result.is_err(),
+                        elapsed_s: started.elapsed().as_secs_f64(),
+                    });
+                    push_result(
+                        (position, k),
+                        result.map_err(|e| format!("trial {} of {}: {e}", task.trial, task.value.label())),
+                    );
+                }
             });
         }
     });
     let mut results = results
         .into_inner()
         .unwrap_or_else(|poisoned| poisoned.into_inner());
-    results.sort_by_key(|(position, _)| *position);
+    results.sort_by_key(|(key, _)| *key);
     outcome.taken_elsewhere = taken_elsewhere.into_inner();
     outcome.not_started = pending.len() - results.len() - outcome.taken_elsewhere;
     outcome.cancelled = outcome.not_started > 0 && cancelled.load(Ordering::SeqCst);

@@ -131,6 +131,7 @@ mod tests {
                 hidden: 15,
                 babbling_seconds: 15.0,
                 sets: networks.iter().map(|n| n.0.parse().unwrap()).collect(),
+                layout: Default::default(),
             },
             value,
             value_label: String::new(),
