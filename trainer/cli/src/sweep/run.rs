@@ -379,7 +379,9 @@ pub fn run_sweep(
     let stop = AtomicBool::new(false);
     let cancelled = AtomicBool::new(false);
     let taken_elsewhere = AtomicUsize::new(0);
-    let results: Mutex<Vec<((usize, usize), Result<PathBuf, String>)>> = Mutex::new(Vec::new());
+    // Keyed by (job position, task within the job), to list the outcomes in job order.
+    type Outcomes = Vec<((usize, usize), Result<PathBuf, String>)>;
+    let results: Mutex<Outcomes> = Mutex::new(Vec::new());
     let push_result = |key: (usize, usize), result: Result<PathBuf, String>| {
         results
             .lock()
