@@ -535,3 +535,125 @@ fn frequency_trials_share_their_networks_across_frequencies() {
         assert_eq!(a.best_val_mse.to_bits(), b.best_val_mse.to_bits());
     }
 }
+
+/// A small tmpfs mounted for one test (needs root, as in CI); unmounted on drop.
+struct SmallDisk {
+    dir: tempfile::TempDir,
+}
+
+impl SmallDisk {
+    fn mount(size: &str) -> Option<SmallDisk> {
+        let dir = tempfile::tempdir().unwrap();
+        let ok = std::process::Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(dir.path())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then_some(SmallDisk { dir })
+    }
+
+    fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    fn remount(&self, mode: &str) {
+        let status = std::process::Command::new("mount")
+            .args(["-o", &format!("remount,{mode}")])
+            .arg(self.path())
+            .status()
+            .unwrap();
+        assert!(status.success(), "remount {mode}");
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = std::process::Command::new("umount").arg(self.dir.path()).status();
+    }
+}
+
+fn sweep_on(out: &Path, trials: &str) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
+        .args([
+            "sweep", "babbling", "--values", "3", "--trials", trials, "--epochs", "20", "--sets", "bio",
+            "--jobs", "1", "--seed", "12", "--quiet", "--out",
+        ])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+fn leftovers(dir: &Path) -> Vec<std::path::PathBuf> {
+    walk(dir)
+        .into_iter()
+        .filter(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            insideout_cli::output::is_temporary_file_name(&name) || name.ends_with(".claim")
+        })
+        .collect()
+}
+
+/// A full disk and a read-only output directory during a sweep: a clear error naming the path, no partial or
+/// temporary file, and the rerun resumes where it stopped. Needs `mount` (root): elsewhere it says so and passes.
+#[test]
+fn a_full_or_read_only_disk_fails_cleanly_and_the_rerun_resumes() {
+    let Some(disk) = SmallDisk::mount("2m") else {
+        println!("note: cannot mount a tmpfs here (not root?): the full-disk test did not run");
+        return;
+    };
+    let out = disk.path().join("sweep");
+    let first = sweep_on(&out, "1");
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    assert_eq!(find_trial_files(&out).unwrap().len(), 1);
+
+    // Fill the disk, then ask for two more trials.
+    let filler = disk.path().join("filler");
+    {
+        use std::io::Write;
+        let mut f = std::fs::File::create(&filler).unwrap();
+        let block = vec![0_u8; 4096];
+        while f.write_all(&block).is_ok() {}
+        let _ = f.sync_all();
+    }
+    let full = sweep_on(&out, "3");
+    let stderr = String::from_utf8_lossy(&full.stderr);
+    assert!(
+        !full.status.success(),
+        "a sweep that cannot write is no success: {stderr}"
+    );
+    assert!(
+        stderr.contains("No space left on device") && stderr.contains(&out.display().to_string()),
+        "the error names the path and the cause: {stderr}"
+    );
+    assert_eq!(
+        find_trial_files(&out).unwrap().len(),
+        1,
+        "no new (partial) trial file"
+    );
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+
+    // Read-only: refused naming the directory; nothing changes.
+    std::fs::remove_file(&filler).unwrap();
+    disk.remount("ro");
+    let read_only = sweep_on(&out, "3");
+    let stderr = String::from_utf8_lossy(&read_only.stderr);
+    assert!(!read_only.status.success());
+    assert!(
+        stderr.contains("Read-only file system") && stderr.contains(&out.display().to_string()),
+        "{stderr}"
+    );
+    disk.remount("rw");
+    assert_eq!(find_trial_files(&out).unwrap().len(), 1);
+
+    // With room again the same command resumes: the finished trial is kept, the other two are run.
+    let resumed = sweep_on(&out, "3");
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{stderr}");
+    assert_eq!(find_trial_files(&out).unwrap().len(), 3);
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+}
