@@ -19,6 +19,7 @@
 #![deny(missing_docs)]
 
 pub mod fixtures;
+pub mod fuzz_checks;
 
 use std::fmt;
 use std::io::{self, Read, Write};

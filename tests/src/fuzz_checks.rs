@@ -1,0 +1,109 @@
+//! The properties the fuzz targets (`tests/fuzz/`, cargo-fuzz) check on arbitrary input, shared with the stable
+//! corpus replay (`tests/tests/fuzz_replay.rs`, run by `cargo test`). Each function must return normally on every
+//! input: a panic (including a failed assertion) is a finding.
+
+use std::path::Path;
+
+use estimator::SensorySet;
+use firmware_example::protocol::{decode_frame, encode_frame, FrameAccumulator, Pushed, MAX_FRAME_LEN};
+use firmware_example::{Reply, Request};
+use host_sim::SignalTable;
+use trainer::recorded::{ColumnMap, LogData};
+
+/// Blob decoding (`estimator::decode`, `inspect`, the firmware's flash-region scan): never panics; a blob that
+/// decodes re-encodes to one that decodes to the same model, and the model estimates without panicking.
+pub fn blob(data: &[u8]) {
+    let _ = estimator::inspect(data);
+    let _ = firmware_example::flash::decode_region::<{ SensorySet::MAX_INPUTS }, 32>(data);
+    let Ok(model) = estimator::decode::<{ SensorySet::MAX_INPUTS }, 64>(data) else {
+        return;
+    };
+    let (inputs, hidden) = (model.network.inputs(), model.network.hidden());
+    let mut out = vec![0_u8; estimator::max_encoded_len(inputs, hidden)];
+    let len = model
+        .encode(&mut out)
+        .expect("a decoded model re-encodes into max_encoded_len bytes");
+    let again: estimator::Model<{ SensorySet::MAX_INPUTS }, 64> =
+        estimator::decode(&out[..len]).expect("a re-encoded blob decodes");
+    // Compared as bytes (a NaN in the provenance would make the models unequal to themselves).
+    let mut out_again = vec![0_u8; out.len()];
+    let len_again = again.encode(&mut out_again).expect("re-encodes");
+    assert_eq!(
+        &out_again[..len_again],
+        &out[..len],
+        "encode ∘ decode is the identity on encoded blobs"
+    );
+    let (lo, hi) = (
+        model.network.input_min().to_vec(),
+        model.network.input_max().to_vec(),
+    );
+    for t in [0.0_f32, 0.5, 1.0, -3.0, 4.0] {
+        let x: Vec<f32> = lo.iter().zip(&hi).map(|(&a, &b)| a + t * (b - a)).collect();
+        let _ = model.estimate(&x);
+    }
+}
+
+/// The firmware's link decoder: bytes through the frame accumulator, each frame decoded as a `Request` (and, as
+/// the host harness does, as a `Reply`). Never panics; a request or reply that decodes re-encodes and decodes to
+/// itself.
+pub fn frames(data: &[u8]) {
+    let mut accumulator = FrameAccumulator::<MAX_FRAME_LEN>::new();
+    for &byte in data {
+        let Pushed::Frame(frame) = accumulator.push(byte) else {
+            continue;
+        };
+        let mut copy = frame.to_vec();
+        if let Ok(request) = decode_frame::<Request>(frame) {
+            round_trip(&request);
+        }
+        if let Ok(reply) = decode_frame::<Reply>(&mut copy) {
+            round_trip(&reply);
+        }
+    }
+}
+
+/// A decoded message encodes to a frame that decodes to a message with the same encoding (compared as bytes: NaN
+/// sensor values are legal on the wire and unequal to themselves).
+fn round_trip<T: serde::Serialize + serde::de::DeserializeOwned>(message: &T) {
+    let mut out = [0_u8; 4 * MAX_FRAME_LEN];
+    let Ok(first) = encode_frame(message, &mut out) else {
+        return;
+    };
+    let first = first.to_vec();
+    let mut body = first[..first.len() - 1].to_vec();
+    let decoded: T = decode_frame(&mut body).expect("a re-encoded frame decodes");
+    let mut out_again = [0_u8; 4 * MAX_FRAME_LEN];
+    let again = encode_frame(&decoded, &mut out_again).expect("and encodes again");
+    assert_eq!(again, &first[..], "decode ∘ encode keeps the frame");
+}
+
+/// The CSV import of `train --data` / `evaluate --data`: the table parser, the column map (the input's first line,
+/// if it is JSON, is tried as a map) and the log checks for every sensory set. Never panics; a table that parses
+/// writes back to bytes that parse to the same table.
+pub fn csv(data: &[u8]) {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let path = Path::new("fuzz.csv");
+    let (map_line, csv_text) = match text.split_once('\n') {
+        Some((first, rest)) if first.starts_with('{') => (Some(first), rest),
+        _ => (None, text),
+    };
+    let Ok(mut table) = SignalTable::from_csv_text(csv_text, path) else {
+        return;
+    };
+    if let Ok(bytes) = table.to_csv_bytes(path) {
+        let written = String::from_utf8(bytes).expect("the writer writes UTF-8");
+        let again = SignalTable::from_csv_text(&written, path).expect("a written table parses");
+        assert_eq!(again, table, "parse ∘ write is the identity");
+    }
+    if let Some(map) = map_line.and_then(|line| serde_json::from_str::<ColumnMap>(line).ok()) {
+        match map.apply(Path::new("map.json"), path, &table) {
+            Ok(mapped) => table = mapped,
+            Err(_) => return,
+        }
+    }
+    for set in SensorySet::ALL {
+        let _ = LogData::from_table(path, set, &table);
+    }
+}
