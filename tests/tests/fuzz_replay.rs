@@ -109,7 +109,7 @@ fn write_seed_corpus() {
     }
     let reply = Reply::Estimate {
         seq: 7,
-        joint_angle_rad: 3.14,
+        joint_angle_rad: 2.5,
         extrapolating: false,
     };
     let mut out = [0_u8; 4 * MAX_FRAME_LEN];
