@@ -17,7 +17,7 @@ use crate::protocol::BlobFault;
 const CRC32_POLY_REFLECTED: u32 = 0xEDB8_8320;
 
 /// Feeds one byte into a running (not yet inverted) CRC-32 register.
-fn crc32_update(register: u32, byte: u8) -> u32 {
+pub(crate) fn crc32_update(register: u32, byte: u8) -> u32 {
     let mut crc = register ^ u32::from(byte);
     for _ in 0..8 {
         let mask = (crc & 1).wrapping_neg();
@@ -88,7 +88,7 @@ pub fn decode_region<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -110,7 +110,12 @@ mod tests {
         assert_eq!(found.first(), Some(&blob_len));
     }
 
-    fn small_blob() -> std::vec::Vec<u8> {
+    pub(crate) fn small_blob() -> std::vec::Vec<u8> {
+        blob_with_b2(0.05)
+    }
+
+    /// A 4-2-1 motor-pos-vel blob whose output bias is `b2` (different `b2`, different model).
+    pub(crate) fn blob_with_b2(b2: f32) -> std::vec::Vec<u8> {
         let (w1, b1, w2) = (
             [0.5f32, -0.25, 0.125, 1.0, -1.0, 0.75, 0.3, -0.6],
             [0.1f32, -0.2],
@@ -126,7 +131,7 @@ mod tests {
             w1: &w1,
             b1: &b1,
             w2: &w2,
-            b2: 0.05,
+            b2,
         };
         let mut out = std::vec![0u8; estimator::max_encoded_len(4, 2)];
         let n = estimator::encode(

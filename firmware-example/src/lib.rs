@@ -9,15 +9,23 @@
 pub mod cobs;
 pub mod flash;
 pub mod protocol;
+pub mod slots;
+pub mod update;
 
-pub use protocol::{BlobFault, FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request};
+pub use protocol::{
+    BlobFault, FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request, UpdateProgress,
+};
 
 /// Where the weight blob lives in flash (the `BLOB` region of `memory.x`), for the QEMU `-device loader` or a
 /// flasher's `--base-address`.
 pub const WEIGHT_BLOB_ADDRESS: u32 = 0x0000_8000;
 
-/// The size of the weight-blob flash region, in bytes.
+/// The size of one weight-blob slot, in bytes (slot A at [`WEIGHT_BLOB_ADDRESS`], slot B right after it;
+/// [`slots`]).
 pub const WEIGHT_BLOB_REGION_LEN: u32 = 0x1000;
+
+/// Where slot B starts (`BLOB_B` in memory.x).
+pub const WEIGHT_BLOB_B_ADDRESS: u32 = WEIGHT_BLOB_ADDRESS + WEIGHT_BLOB_REGION_LEN;
 
 /// Hidden-unit capacity of the firmware's model storage (the estimator's default; the paper sweeps H up to 19,
 /// SPEC §7.1). The model (2 KiB at 12 inputs) lives in .bss and is decoded into in place.

@@ -53,6 +53,30 @@ pub enum Request {
         /// Which failure.
         kind: FaultKind,
     },
+    /// Start a weight update: erase the inactive slot and expect `length` bytes with CRC-32 `crc32`
+    /// ([`crate::update`]). The current model keeps serving.
+    UpdateBegin {
+        /// Echoed in the reply.
+        seq: u32,
+        /// Bytes of the new blob.
+        length: u32,
+        /// CRC-32 (zlib's) of the new blob's bytes.
+        crc32: u32,
+    },
+    /// The next bytes of the new blob, at `offset` (chunks go in order; the last may be shorter).
+    UpdateChunk {
+        /// Echoed in the reply.
+        seq: u32,
+        /// Offset of `data` in the blob.
+        offset: u32,
+        /// At most [`crate::update::CHUNK_LEN`] bytes.
+        data: Vec<u8, { crate::update::CHUNK_LEN }>,
+    },
+    /// Verify the new blob (length, CRC, a full decode), make its slot the newest and switch to it.
+    UpdateCommit {
+        /// Echoed in the reply.
+        seq: u32,
+    },
 }
 
 /// A failure the host can trigger with [`Request::Fault`].
@@ -92,6 +116,30 @@ pub enum Reply {
     },
     /// The answer to [`Request::Profile`].
     Profile(ProfileReport),
+    /// The answer to an update request.
+    Update {
+        /// The request's sequence number.
+        seq: u32,
+        /// Where the update stands.
+        progress: UpdateProgress,
+    },
+}
+
+/// Where an update stands ([`Reply::Update`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum UpdateProgress {
+    /// Receiving: the next chunk's offset (0 after `UpdateBegin`).
+    Receiving {
+        /// The offset expected next.
+        next_offset: u32,
+    },
+    /// Committed: the firmware now serves the new model, booted from `slot` from now on.
+    Committed {
+        /// The slot written (0 = A, 1 = B).
+        slot: u8,
+        /// Its sequence number.
+        sequence: u32,
+    },
 }
 
 /// Measurements of the estimate path taken by the firmware ([`Request::Profile`]).
@@ -321,6 +369,8 @@ pub enum FrameError {
     BadRepetitions,
     /// The inputs are finite but so far outside the babbled range that the estimate overflowed.
     EstimateOverflow,
+    /// An update step was refused (the current model keeps serving).
+    Update(crate::update::UpdateError),
 }
 
 impl core::fmt::Display for FrameError {
@@ -335,6 +385,7 @@ impl core::fmt::Display for FrameError {
             FrameError::NonFinite { index } => write!(f, "sensor value {index} is not finite"),
             FrameError::NoModel => f.write_str("no valid model in flash; the estimator is off"),
             FrameError::BadRepetitions => f.write_str("a profile needs at least one repetition"),
+            FrameError::Update(e) => write!(f, "update refused: {e}"),
             FrameError::EstimateOverflow => {
                 f.write_str("the estimate overflowed (inputs far outside the babbled range)")
             }

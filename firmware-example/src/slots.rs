@@ -1,0 +1,178 @@
+//! Two weight-blob slots (A at [`crate::WEIGHT_BLOB_ADDRESS`], B right after it), so that a new blob can be written
+//! while the old one keeps serving, and a power cut at any moment leaves a model to boot.
+//!
+//! A slot holds a 16-byte header, then the blob, then erased flash:
+//!
+//! | bytes | field |
+//! |---|---|
+//! | 0..4 | magic `IOSL` |
+//! | 4..8 | sequence number (u32, little-endian): the newest valid slot wins |
+//! | 8..12 | blob length in bytes (u32, little-endian) |
+//! | 12..16 | CRC-32 of bytes 0..12 and the blob (u32, little-endian) |
+//!
+//! An update erases the inactive slot, writes the blob after the header space, verifies it (CRC and a full decode)
+//! and writes the header last: until the header's last word is written the slot is not valid, so a cut before that
+//! boots the old slot, and a cut after it boots the new one. A slot that starts with a bare blob (flashed by
+//! `-device loader` or a probe, as before slots existed) is valid with sequence 0.
+
+use estimator::blob::MAGIC as BLOB_MAGIC;
+use estimator::Model;
+
+use crate::flash::{crc32_update, decode_region_into};
+use crate::protocol::BlobFault;
+
+/// The slot header's magic.
+pub const SLOT_MAGIC: [u8; 4] = *b"IOSL";
+
+/// Bytes of the slot header before the blob.
+pub const SLOT_HEADER_LEN: usize = 16;
+
+/// Bytes of one slot (one erase unit of the QEMU flash model): the header and the largest blob.
+pub const SLOT_LEN: usize = crate::WEIGHT_BLOB_REGION_LEN as usize;
+
+/// Number of slots.
+pub const SLOT_COUNT: usize = 2;
+
+/// The parsed header of a slot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SlotHeader {
+    /// Sequence number: higher is newer.
+    pub sequence: u32,
+    /// Length of the blob after the header.
+    pub blob_len: u32,
+    /// CRC-32 of the header's first 12 bytes and the blob.
+    pub crc32: u32,
+}
+
+impl SlotHeader {
+    /// The header's bytes.
+    pub fn to_bytes(&self) -> [u8; SLOT_HEADER_LEN] {
+        let mut out = [0u8; SLOT_HEADER_LEN];
+        out[..4].copy_from_slice(&SLOT_MAGIC);
+        out[4..8].copy_from_slice(&self.sequence.to_le_bytes());
+        out[8..12].copy_from_slice(&self.blob_len.to_le_bytes());
+        out[12..16].copy_from_slice(&self.crc32.to_le_bytes());
+        out
+    }
+
+    /// The header for `blob` with `sequence`.
+    pub fn for_blob(sequence: u32, blob: &[u8]) -> SlotHeader {
+        let mut header = SlotHeader {
+            sequence,
+            blob_len: blob.len() as u32,
+            crc32: 0,
+        };
+        header.crc32 = slot_crc(&header.to_bytes()[..12], blob);
+        header
+    }
+}
+
+/// CRC-32 of the header's first 12 bytes followed by the blob.
+pub fn slot_crc(header_start: &[u8], blob: &[u8]) -> u32 {
+    let register = header_start
+        .iter()
+        .chain(blob)
+        .fold(0xFFFF_FFFF_u32, |r, &b| crc32_update(r, b));
+    !register
+}
+
+fn le32(bytes: &[u8]) -> u32 {
+    u32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]])
+}
+
+/// What a slot holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SlotContent<'a> {
+    /// A slot header whose CRC matches: the blob and its sequence number.
+    Slotted {
+        /// The header.
+        header: SlotHeader,
+        /// The blob bytes.
+        blob: &'a [u8],
+    },
+    /// A bare blob at the slot's start (no header): sequence 0, found by its own CRC.
+    Bare,
+    /// Neither: erased, half-written or corrupt.
+    Invalid(BlobFault),
+}
+
+/// Reads a slot's bytes (without decoding the blob).
+pub fn read_slot(slot: &[u8]) -> SlotContent<'_> {
+    if slot.len() < SLOT_HEADER_LEN {
+        return SlotContent::Invalid(BlobFault::Truncated);
+    }
+    if slot[..4] == BLOB_MAGIC {
+        return SlotContent::Bare;
+    }
+    if slot[..4] != SLOT_MAGIC {
+        return SlotContent::Invalid(BlobFault::BadMagic);
+    }
+    let header = SlotHeader {
+        sequence: le32(&slot[4..8]),
+        blob_len: le32(&slot[8..12]),
+        crc32: le32(&slot[12..16]),
+    };
+    let end = SLOT_HEADER_LEN.saturating_add(header.blob_len as usize);
+    let Some(blob) = slot.get(SLOT_HEADER_LEN..end) else {
+        return SlotContent::Invalid(BlobFault::Truncated);
+    };
+    let computed = slot_crc(&slot[..12], blob);
+    if computed != header.crc32 {
+        return SlotContent::Invalid(BlobFault::BadCrc {
+            stored: header.crc32,
+            computed,
+        });
+    }
+    SlotContent::Slotted { header, blob }
+}
+
+/// Decodes the model of one slot into `model`; returns its sequence number.
+pub fn decode_slot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+    slot: &[u8],
+    model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
+) -> Result<u32, BlobFault> {
+    match read_slot(slot) {
+        SlotContent::Slotted { header, blob } => {
+            estimator::blob::decode_into(blob, None, model).map_err(BlobFault::from)?;
+            Ok(header.sequence)
+        }
+        SlotContent::Bare => decode_region_into(slot, model).map(|()| 0),
+        SlotContent::Invalid(fault) => Err(fault),
+    }
+}
+
+/// Which slot a boot uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BootChoice {
+    /// The slot (0 = A, 1 = B).
+    pub slot: usize,
+    /// Its sequence number.
+    pub sequence: u32,
+}
+
+/// Boots from the newest slot that decodes: decodes the candidates into `model` (newest first) and returns the
+/// first that decodes. With no valid slot, returns slot A's fault (the error a single-slot firmware reported).
+pub fn boot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
+    slots: [&[u8]; SLOT_COUNT],
+    model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
+) -> Result<BootChoice, BlobFault> {
+    let sequence = |slot: &[u8]| match read_slot(slot) {
+        SlotContent::Slotted { header, .. } => Some(header.sequence),
+        SlotContent::Bare => Some(0),
+        SlotContent::Invalid(_) => None,
+    };
+    let mut order = [0usize, 1];
+    if sequence(slots[1]).unwrap_or(0) > sequence(slots[0]).unwrap_or(0) || sequence(slots[0]).is_none() {
+        order = [1, 0];
+    }
+    let mut slot_a_fault = None;
+    for slot in order {
+        match decode_slot_into(slots[slot], model) {
+            Ok(sequence) => return Ok(BootChoice { slot, sequence }),
+            Err(fault) if slot == 0 => slot_a_fault = Some(fault),
+            Err(_) => {}
+        }
+    }
+    // Every failed decode left `model` empty (it refuses every estimate).
+    Err(slot_a_fault.unwrap_or(BlobFault::BadMagic))
+}
