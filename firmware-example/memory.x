@@ -8,6 +8,8 @@ MEMORY
   /* The weight blob: its own region, written separately from the firmware (QEMU: -device loader; a board:
    * probe-rs download --binary-format bin --base-address 0x8000). Must match WEIGHT_BLOB_ADDRESS in src/lib.rs. */
   BLOB  : ORIGIN = 0x00008000, LENGTH = 4K
+  /* Slot B of the weight updates (src/slots.rs): written by the firmware itself, never by the flasher. */
+  BLOB_B : ORIGIN = 0x00009000, LENGTH = 4K
   /* .data, .bss and the stack (the stack starts at the top and grows down). */
   RAM   : ORIGIN = 0x20000000, LENGTH = 8K
 }
@@ -17,3 +19,5 @@ MEMORY
  * firmware finds the region through these two symbols. */
 __weight_blob_start = ORIGIN(BLOB);
 __weight_blob_end = ORIGIN(BLOB) + LENGTH(BLOB);
+__weight_blob_b_start = ORIGIN(BLOB_B);
+__weight_blob_b_end = ORIGIN(BLOB_B) + LENGTH(BLOB_B);

@@ -79,6 +79,13 @@ pub enum HarnessError {
     },
     /// A message did not fit in a frame.
     Encode(protocol::EncodeError),
+    /// The firmware refused a step of a weight update (the old model keeps serving).
+    UpdateRefused {
+        /// The request refused.
+        request: Box<Request>,
+        /// Why.
+        error: firmware_example::FrameError,
+    },
 }
 
 impl fmt::Display for HarnessError {
@@ -100,6 +107,9 @@ impl fmt::Display for HarnessError {
                 write!(f, "expected {expected}, the firmware sent {got:?}")
             }
             HarnessError::Encode(e) => write!(f, "{e}"),
+            HarnessError::UpdateRefused { request, error } => {
+                write!(f, "the firmware refused the update at {request:?}: {error}")
+            }
         }
     }
 }
@@ -227,6 +237,9 @@ pub struct QemuOptions {
     pub firmware_args: Vec<String>,
     /// Wait for the firmware's boot status report before returning from [`QemuSession::start_with`].
     pub expect_boot_report: bool,
+    /// A QEMU monitor on this Unix socket (`-monitor unix:PATH,server=on,wait=off`) instead of none, to stop the
+    /// machine and save memory from outside ([`QemuMonitor`]).
+    pub monitor: Option<PathBuf>,
 }
 
 impl QemuOptions {
@@ -239,6 +252,7 @@ impl QemuOptions {
             icount_shift: None,
             firmware_args: Vec::new(),
             expect_boot_report: true,
+            monitor: None,
         }
     }
 
@@ -257,12 +271,15 @@ impl QemuOptions {
             "-display",
             "none",
             "-monitor",
-            "none",
-            "-serial",
         ]
         .iter()
         .map(|s| s.to_string())
         .collect();
+        args.push(match &self.monitor {
+            Some(socket) => format!("unix:{},server=on,wait=off", socket.display()),
+            None => "none".to_string(),
+        });
+        args.push("-serial".to_string());
         args.push(format!("tcp:127.0.0.1:{port},nodelay=on"));
         args.extend(["-semihosting-config".to_string(), semihosting]);
         args.extend(["-kernel".to_string(), self.elf.display().to_string()]);
@@ -278,6 +295,85 @@ impl QemuOptions {
             args.push(format!("shift={shift}"));
         }
         args
+    }
+}
+
+/// A finished weight update ([`QemuSession::update`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateReport {
+    /// The slot the firmware wrote.
+    pub slot: u8,
+    /// Its new sequence number.
+    pub sequence: u32,
+    /// Requests sent (begin, chunks, commit).
+    pub requests: usize,
+    /// Wall time of the whole update (s).
+    pub seconds: f64,
+}
+
+/// A QEMU monitor on a Unix socket ([`QemuOptions::monitor`]): stop the machine, save its memory.
+pub struct QemuMonitor {
+    stream: std::os::unix::net::UnixStream,
+}
+
+impl QemuMonitor {
+    /// Connects to the monitor socket (retrying until QEMU has created it, up to `timeout`).
+    pub fn connect(socket: &Path, timeout: Duration) -> Result<QemuMonitor, HarnessError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            match std::os::unix::net::UnixStream::connect(socket) {
+                Ok(stream) => {
+                    stream.set_read_timeout(Some(Duration::from_millis(200)))?;
+                    let mut monitor = QemuMonitor { stream };
+                    monitor.drain();
+                    return Ok(monitor);
+                }
+                Err(_) if Instant::now() < deadline => thread::sleep(Duration::from_millis(5)),
+                Err(e) => return Err(e.into()),
+            }
+        }
+    }
+
+    fn drain(&mut self) -> String {
+        let mut text = Vec::new();
+        let mut buffer = [0u8; 4096];
+        while let Ok(n) = self.stream.read(&mut buffer) {
+            if n == 0 {
+                break;
+            }
+            text.extend_from_slice(&buffer[..n]);
+            if text.ends_with(b"(qemu) ") {
+                break;
+            }
+        }
+        String::from_utf8_lossy(&text).into_owned()
+    }
+
+    /// Runs one monitor command and returns its output.
+    pub fn command(&mut self, command: &str) -> Result<String, HarnessError> {
+        self.stream.write_all(command.as_bytes())?;
+        self.stream.write_all(b"\n")?;
+        Ok(self.drain())
+    }
+
+    /// Stops the machine between two instructions (`stop`).
+    pub fn stop_machine(&mut self) -> Result<(), HarnessError> {
+        self.command("stop").map(|_| ())
+    }
+
+    /// Saves `len` bytes of guest memory from `address` to `file` (`pmemsave`), waiting until the file is whole.
+    pub fn save_memory(&mut self, address: u32, len: u32, file: &Path) -> Result<(), HarnessError> {
+        self.command(&format!("pmemsave {address:#x} {len} \"{}\"", file.display()))?;
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while std::fs::metadata(file).map_or(true, |m| m.len() < u64::from(len)) {
+            if Instant::now() > deadline {
+                return Err(HarnessError::Timeout {
+                    waiting_for: "pmemsave to write the memory image",
+                });
+            }
+            thread::sleep(Duration::from_millis(2));
+        }
+        Ok(())
     }
 }
 
@@ -430,6 +526,55 @@ impl QemuSession {
                 Err(e) => return Err(e.into()),
             }
         }
+    }
+
+    /// Updates the firmware's weights over the link ([`firmware_example::update::requests`]): one request in flight,
+    /// each reply checked; `on_step(done, total)` after each accepted step. Returns the slot and sequence number
+    /// the firmware committed.
+    pub fn update(
+        &mut self,
+        blob: &[u8],
+        first_seq: u32,
+        on_step: &mut dyn FnMut(usize, usize),
+    ) -> Result<UpdateReport, HarnessError> {
+        use firmware_example::update::{check_reply, requests, Step};
+        let started = Instant::now();
+        let total = requests(blob, first_seq).count();
+        for (k, request) in requests(blob, first_seq).enumerate() {
+            self.send(&request)?;
+            loop {
+                let reply = self.receive()?;
+                match check_reply(&request, &reply) {
+                    Step::Accepted => break,
+                    Step::Committed { slot, sequence } => {
+                        on_step(k + 1, total);
+                        return Ok(UpdateReport {
+                            slot,
+                            sequence,
+                            requests: total,
+                            seconds: started.elapsed().as_secs_f64(),
+                        });
+                    }
+                    Step::Refused(error) => {
+                        return Err(HarnessError::UpdateRefused {
+                            request: Box::new(request),
+                            error,
+                        })
+                    }
+                    Step::Other => continue,
+                }
+            }
+            on_step(k + 1, total);
+        }
+        Err(HarnessError::Unexpected {
+            expected: "the commit's reply",
+            got: Box::new(Reply::Status {
+                seq: None,
+                model: ModelStatus::Invalid {
+                    error: firmware_example::BlobFault::Malformed,
+                },
+            }),
+        })
     }
 
     /// Sends `request` and waits for its reply.

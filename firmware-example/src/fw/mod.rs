@@ -3,6 +3,7 @@
 mod blob;
 mod exit;
 mod profile;
+mod storage;
 mod uart;
 
 use core::hint::black_box;
@@ -11,11 +12,11 @@ use cortex_m_rt::entry;
 use firmware_example::protocol::{self, FrameAccumulator, Pushed, MAX_FRAME_LEN};
 use firmware_example::{FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request};
 
-use blob::Model;
+use blob::{Model, Store};
 use uart::Uart;
 
-/// The model, or why there is none: decided once at boot.
-type Loaded = Result<&'static Model, firmware_example::BlobFault>;
+/// The live model, or why there is none.
+type Loaded<'a> = Result<&'a Model, firmware_example::BlobFault>;
 
 #[entry]
 fn main() -> ! {
@@ -28,8 +29,8 @@ fn main() -> ! {
     // SAFETY: UART0 of mps2-an386; this is its only driver.
     let uart = unsafe { Uart::new(uart::UART0_BASE) };
 
-    let loaded: Loaded = blob::load();
-    let status = model_status(&loaded);
+    let mut store = blob::boot();
+    let status = model_status(&store.loaded());
     report_boot(&status);
     send(
         &uart,
@@ -42,7 +43,7 @@ fn main() -> ! {
     let boot_stack_bytes = profile::stack_peak_bytes();
 
     if blob::self_test_requested() {
-        self_test(&loaded, boot_stack_bytes);
+        self_test(&store.loaded(), boot_stack_bytes);
     }
 
     let mut frames = FrameAccumulator::<MAX_FRAME_LEN>::new();
@@ -54,7 +55,7 @@ fn main() -> ! {
                 error: FrameError::TooLong,
             },
             Pushed::Frame(frame) => match protocol::decode_frame::<Request>(frame) {
-                Ok(request) => serve(&request, &loaded, boot_stack_bytes),
+                Ok(request) => serve(&request, &mut store, boot_stack_bytes),
                 Err(error) => Reply::Error { seq: None, error },
             },
         };
@@ -63,7 +64,30 @@ fn main() -> ! {
 }
 
 /// The reply to one decoded request.
-fn serve(request: &Request, loaded: &Loaded, boot_stack_bytes: u32) -> Reply {
+fn serve(request: &Request, store: &mut Store, boot_stack_bytes: u32) -> Reply {
+    let update_reply =
+        |seq: u32,
+         result: Result<firmware_example::UpdateProgress, firmware_example::update::UpdateError>| {
+            match result {
+                Ok(progress) => Reply::Update { seq, progress },
+                Err(e) => Reply::Error {
+                    seq: Some(seq),
+                    error: FrameError::Update(e),
+                },
+            }
+        };
+    match request {
+        Request::UpdateBegin { seq, length, crc32 } => {
+            update_reply(*seq, store.update_begin(*length, *crc32))
+        }
+        Request::UpdateChunk { seq, offset, data } => update_reply(*seq, store.update_chunk(*offset, data)),
+        Request::UpdateCommit { seq } => update_reply(*seq, store.update_commit()),
+        _ => serve_model(request, &store.loaded(), boot_stack_bytes),
+    }
+}
+
+/// The reply to a request about the live model.
+fn serve_model(request: &Request, loaded: &Loaded, boot_stack_bytes: u32) -> Reply {
     match request {
         Request::Estimate { seq, sensors } => match estimate(loaded, sensors) {
             Ok(estimate) => Reply::Estimate {
@@ -97,6 +121,13 @@ fn serve(request: &Request, loaded: &Loaded, boot_stack_bytes: u32) -> Reply {
         Request::Fault { kind, .. } => match kind {
             FaultKind::Panic => panic!("fault injected by the host"),
             FaultKind::HardFault => cortex_m::asm::udf(),
+        },
+        // Served by `serve`; never reached.
+        Request::UpdateBegin { seq, .. }
+        | Request::UpdateChunk { seq, .. }
+        | Request::UpdateCommit { seq } => Reply::Error {
+            seq: Some(*seq),
+            error: FrameError::BadEncoding,
         },
     }
 }

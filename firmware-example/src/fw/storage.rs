@@ -1,0 +1,108 @@
+//! The two weight-blob slots as `embedded-storage` NOR flash. On QEMU's mps2-an386 the "flash" is SSRAM, so this
+//! driver models NOR semantics itself: erase sets a 4 KiB sector to 0xFF, a write can only clear bits and goes in
+//! aligned 4-byte words. A real board replaces this file with its flash controller's driver (page sizes in the
+//! README's porting notes); the update logic (`firmware_example::update`) only sees the traits.
+
+use embedded_storage::nor_flash::{ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash};
+use firmware_example::slots::{SLOT_COUNT, SLOT_LEN};
+
+extern "C" {
+    /// First byte of slot A (memory.x).
+    static __weight_blob_start: u8;
+}
+
+/// Out of range or misaligned.
+#[derive(Debug, Clone, Copy)]
+pub struct FlashError;
+
+impl NorFlashError for FlashError {
+    fn kind(&self) -> NorFlashErrorKind {
+        NorFlashErrorKind::OutOfBounds
+    }
+}
+
+/// Both slots, `SLOT_COUNT * SLOT_LEN` bytes from slot A's start (slot B follows it in memory.x).
+pub struct SlotFlash {
+    base: *mut u8,
+}
+
+impl SlotFlash {
+    /// The flash of the two slots.
+    pub fn new() -> SlotFlash {
+        // Only the address is taken; memory.x places slot B right after slot A.
+        SlotFlash {
+            base: core::ptr::addr_of!(__weight_blob_start) as *mut u8,
+        }
+    }
+
+    /// The bytes of `slot` as the CPU reads them.
+    pub fn slot(&self, slot: usize) -> &'static [u8] {
+        // SAFETY: the slots are reserved for this driver (nothing is linked there); the slice is read while no write
+        // is in progress (the firmware is single-threaded, without interrupts that write).
+        unsafe { core::slice::from_raw_parts(self.base.add(slot * SLOT_LEN), SLOT_LEN) }
+    }
+
+    fn check(&self, offset: u32, len: usize, align: usize) -> Result<usize, FlashError> {
+        let start = offset as usize;
+        let in_range = start
+            .checked_add(len)
+            .is_some_and(|end| end <= SLOT_COUNT * SLOT_LEN);
+        if in_range && start % align == 0 && len % align == 0 {
+            Ok(start)
+        } else {
+            Err(FlashError)
+        }
+    }
+}
+
+impl ErrorType for SlotFlash {
+    type Error = FlashError;
+}
+
+impl ReadNorFlash for SlotFlash {
+    const READ_SIZE: usize = 1;
+
+    fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), FlashError> {
+        let start = self.check(offset, bytes.len(), 1)?;
+        for (k, b) in bytes.iter_mut().enumerate() {
+            // SAFETY: in range (checked above).
+            *b = unsafe { core::ptr::read_volatile(self.base.add(start + k)) };
+        }
+        Ok(())
+    }
+
+    fn capacity(&self) -> usize {
+        SLOT_COUNT * SLOT_LEN
+    }
+}
+
+impl NorFlash for SlotFlash {
+    const WRITE_SIZE: usize = 4;
+    const ERASE_SIZE: usize = SLOT_LEN;
+
+    fn erase(&mut self, from: u32, to: u32) -> Result<(), FlashError> {
+        let start = self.check(from, to.saturating_sub(from) as usize, Self::ERASE_SIZE)?;
+        if to < from {
+            return Err(FlashError);
+        }
+        for k in (start..to as usize).step_by(4) {
+            // SAFETY: in range and word-aligned (checked above).
+            unsafe { core::ptr::write_volatile(self.base.add(k).cast::<u32>(), u32::MAX) };
+        }
+        Ok(())
+    }
+
+    fn write(&mut self, offset: u32, bytes: &[u8]) -> Result<(), FlashError> {
+        let start = self.check(offset, bytes.len(), Self::WRITE_SIZE)?;
+        for (k, word) in bytes.chunks_exact(4).enumerate() {
+            let at = start + 4 * k;
+            let value = u32::from_le_bytes([word[0], word[1], word[2], word[3]]);
+            // SAFETY: in range and word-aligned (checked above). One word per store, as NOR programming goes.
+            unsafe {
+                let p = self.base.add(at).cast::<u32>();
+                core::ptr::write_volatile(p, core::ptr::read_volatile(p) & value);
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,300 @@
+//! Weight updates over the link (A/B slots, `firmware_example::update`) on the firmware under QEMU: an update
+//! switches the model without a reboot and survives one; the old model serves during the transfer; corrupt or
+//! invalid transfers are refused; and a power cut at random points of an update (QEMU stopped between two
+//! instructions through its monitor, the flash saved with `pmemsave` and booted in a fresh QEMU) always boots the
+//! old or the new model, never none and never a mix.
+//!
+//! `INSIDEOUT_POWER_CUTS=N` sets the number of cut points (default 24; the README's figure is from 120).
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use estimator::SensorySet;
+use firmware_example::update::{check_reply, requests, Step, UpdateError};
+use firmware_example::{FrameError, ModelStatus, Reply, Request, WEIGHT_BLOB_ADDRESS};
+use insideout_tests::fixtures;
+use insideout_tests::{Firmware, HarnessError, QemuMonitor, QemuOptions, QemuSession};
+use rand::{Rng, SeedableRng};
+
+const TIMEOUT: Duration = Duration::from_secs(60);
+/// Both slots.
+const FLASH_IMAGE_LEN: u32 = 2 * firmware_example::WEIGHT_BLOB_REGION_LEN;
+
+type Model = estimator::Model<12, 32>;
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("hil_update");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+struct Blobs {
+    firmware: Firmware,
+    old: Vec<u8>,
+    new: Vec<u8>,
+    old_path: PathBuf,
+    row: Vec<f32>,
+}
+
+fn blobs() -> Blobs {
+    assert!(insideout_tests::qemu_available(), "{}", HarnessError::QemuMissing);
+    let firmware = Firmware::locate().unwrap_or_else(|e| panic!("{e}"));
+    let babbling = fixtures::babbling(1.0, 17);
+    let old = fixtures::seeded_blob(SensorySet::BioInspired, 4, &babbling, 1);
+    let new = fixtures::seeded_blob(SensorySet::BioInspired, 15, &babbling, 2);
+    let old_path = tmp("old.blob");
+    std::fs::write(&old_path, &old).unwrap();
+    let row: Vec<f32> = SensorySet::BioInspired
+        .signals()
+        .iter()
+        .map(|&s| babbling.signal(s)[500] as f32)
+        .collect();
+    Blobs {
+        firmware,
+        old,
+        new,
+        old_path,
+        row,
+    }
+}
+
+fn host_estimate(blob: &[u8], row: &[f32]) -> u32 {
+    let model: Model = estimator::decode(blob).unwrap();
+    model.estimate(row).unwrap().joint_angle_rad.to_bits()
+}
+
+fn firmware_estimate(qemu: &mut QemuSession, seq: u32, row: &[f32]) -> u32 {
+    match qemu.estimate(seq, row).unwrap_or_else(|e| panic!("{e}")) {
+        Ok((angle, _)) => angle.to_bits(),
+        Err(e) => panic!("estimate refused: {e:?}"),
+    }
+}
+
+fn hidden_of(status: Option<ModelStatus>) -> Option<u8> {
+    match status {
+        Some(ModelStatus::Ready { hidden, .. }) => Some(hidden),
+        _ => None,
+    }
+}
+
+fn options(elf: &Path, image: &Path, monitor: Option<PathBuf>) -> QemuOptions {
+    let mut o = QemuOptions::new(elf);
+    o.blob = Some(image.to_path_buf());
+    o.timeout = TIMEOUT;
+    o.monitor = monitor;
+    o
+}
+
+/// Stops QEMU through its monitor and saves both slots to `image`.
+fn save_flash(monitor: &mut QemuMonitor, image: &Path) {
+    let _ = std::fs::remove_file(image);
+    monitor.stop_machine().unwrap();
+    monitor
+        .save_memory(WEIGHT_BLOB_ADDRESS, FLASH_IMAGE_LEN, image)
+        .unwrap();
+}
+
+#[test]
+fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot() {
+    let b = blobs();
+    let (old_bits, new_bits) = (host_estimate(&b.old, &b.row), host_estimate(&b.new, &b.row));
+    assert_ne!(old_bits, new_bits);
+    let socket = tmp("monitor-update.sock");
+    let _ = std::fs::remove_file(&socket);
+    let mut qemu =
+        QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, Some(socket.clone()))).unwrap();
+    assert_eq!(hidden_of(qemu.boot_status()), Some(4));
+    // By hand, with an estimate between every step: the old model serves until the commit.
+    let started = Instant::now();
+    let mut seq = 1000;
+    for request in requests(&b.new, 1) {
+        let is_commit = matches!(request, Request::UpdateCommit { .. });
+        qemu.send(&request).unwrap();
+        let step = loop {
+            match check_reply(&request, &qemu.receive().unwrap()) {
+                Step::Other => continue,
+                step => break step,
+            }
+        };
+        if is_commit {
+            assert_eq!(step, Step::Committed { slot: 1, sequence: 1 });
+        } else {
+            assert_eq!(step, Step::Accepted);
+            seq += 1;
+            assert_eq!(
+                firmware_estimate(&mut qemu, seq, &b.row),
+                old_bits,
+                "the old model serves"
+            );
+        }
+    }
+    println!(
+        "update of a {}-byte 6-15-1 blob with an estimate after every step: {:.3} s",
+        b.new.len(),
+        started.elapsed().as_secs_f64()
+    );
+    assert_eq!(
+        firmware_estimate(&mut qemu, 1, &b.row),
+        new_bits,
+        "the new model serves at once"
+    );
+    match qemu.request(&Request::Status { seq: 5 }).unwrap() {
+        Reply::Status { model, .. } => assert_eq!(hidden_of(Some(model)), Some(15)),
+        other => panic!("{other:?}"),
+    }
+    // Timed alone (no estimates in between), back into slot A.
+    let report = qemu.update(&b.old, 2000, &mut |_, _| {}).unwrap();
+    assert_eq!((report.slot, report.sequence), (0, 2));
+    println!(
+        "update of a {}-byte 4-4-1 blob: {} requests in {:.3} s",
+        b.old.len(),
+        report.requests,
+        report.seconds
+    );
+    let report = qemu.update(&b.new, 3000, &mut |_, _| {}).unwrap();
+    assert_eq!((report.slot, report.sequence), (1, 3));
+    println!(
+        "update of a {}-byte 6-15-1 blob: {} requests in {:.3} s",
+        b.new.len(),
+        report.requests,
+        report.seconds
+    );
+    // Reboot from the flash as it is now: the newest slot (the 6-15-1 model) boots.
+    let mut monitor = QemuMonitor::connect(&socket, Duration::from_secs(5)).unwrap();
+    let image = tmp("after-update.img");
+    save_flash(&mut monitor, &image);
+    qemu.stop();
+    let mut rebooted = QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap();
+    assert_eq!(hidden_of(rebooted.boot_status()), Some(15));
+    assert_eq!(firmware_estimate(&mut rebooted, 9, &b.row), new_bits);
+    rebooted.stop();
+}
+
+#[test]
+fn corrupt_and_invalid_transfers_are_refused_and_the_old_model_stays() {
+    let b = blobs();
+    let old_bits = host_estimate(&b.old, &b.row);
+    let mut qemu = QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, None)).unwrap();
+    // A byte flipped in transit: every chunk is accepted, the commit refuses the CRC.
+    let mut corrupt = b.new.clone();
+    corrupt[100] ^= 0x04;
+    let announced_crc = estimator::crc32(&b.new);
+    let mut requests_sent: Vec<Request> = requests(&corrupt, 1).collect();
+    if let Request::UpdateBegin { crc32, .. } = &mut requests_sent[0] {
+        *crc32 = announced_crc;
+    }
+    let mut refused = None;
+    for request in &requests_sent {
+        match check_reply(request, &qemu.request(request).unwrap()) {
+            Step::Accepted => {}
+            Step::Refused(e) => refused = Some(e),
+            other => panic!("{other:?}"),
+        }
+    }
+    assert!(
+        matches!(refused, Some(FrameError::Update(UpdateError::BadCrc { .. }))),
+        "{refused:?}"
+    );
+    assert_eq!(firmware_estimate(&mut qemu, 1, &b.row), old_bits);
+    // Intact bytes that are no blob: refused by the full decode.
+    let garbage = vec![0x5A_u8; 200];
+    match qemu.update(&garbage, 100, &mut |_, _| {}) {
+        Err(HarnessError::UpdateRefused {
+            error: FrameError::Update(UpdateError::Invalid(_)),
+            ..
+        }) => {}
+        other => panic!("{other:?}"),
+    }
+    // Out of order, and a chunk without a begin.
+    let chunk = Request::UpdateChunk {
+        seq: 7,
+        offset: 64,
+        data: heapless::Vec::from_slice(&b.new[64..96]).unwrap(),
+    };
+    match qemu.request(&chunk).unwrap() {
+        Reply::Error {
+            error: FrameError::Update(UpdateError::NotStarted),
+            ..
+        } => {}
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(
+        firmware_estimate(&mut qemu, 2, &b.row),
+        old_bits,
+        "still the old model"
+    );
+    qemu.stop();
+}
+
+/// One power cut: start an update, stop the machine after `requests_before` acknowledged requests plus the next
+/// one sent and `delay` of run time, save the flash, boot it in a fresh QEMU. Returns the hidden count booted and
+/// the estimate's bits.
+fn cut_once(b: &Blobs, requests_before: usize, delay: Duration, index: usize) -> (Option<u8>, Option<u32>) {
+    let socket = tmp(&format!("monitor-cut-{index}.sock"));
+    let _ = std::fs::remove_file(&socket);
+    let mut qemu =
+        QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, Some(socket.clone()))).unwrap();
+    let mut monitor = QemuMonitor::connect(&socket, Duration::from_secs(5)).unwrap();
+    let all: Vec<Request> = requests(&b.new, 1).collect();
+    for request in all.iter().take(requests_before) {
+        loop {
+            qemu.send(request).unwrap();
+            match check_reply(request, &qemu.receive().unwrap()) {
+                Step::Accepted | Step::Committed { .. } => break,
+                Step::Other => continue,
+                Step::Refused(e) => panic!("refused {request:?}: {e}"),
+            }
+        }
+    }
+    if let Some(next) = all.get(requests_before) {
+        qemu.send(next).unwrap();
+    }
+    std::thread::sleep(delay);
+    let image = tmp(&format!("cut-{index}.img"));
+    save_flash(&mut monitor, &image);
+    qemu.stop();
+    let _ = std::fs::remove_file(&socket);
+    let mut booted = QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap();
+    let hidden = hidden_of(booted.boot_status());
+    let bits = hidden.map(|_| firmware_estimate(&mut booted, 1, &b.row));
+    booted.stop();
+    let _ = std::fs::remove_file(&image);
+    (hidden, bits)
+}
+
+#[test]
+fn a_power_cut_anywhere_in_an_update_boots_the_old_or_the_new_model() {
+    let b = blobs();
+    let (old_bits, new_bits) = (host_estimate(&b.old, &b.row), host_estimate(&b.new, &b.row));
+    let cuts: usize = std::env::var("INSIDEOUT_POWER_CUTS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(24);
+    let total = requests(&b.new, 1).count();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x9047);
+    let (mut old, mut new) = (0, 0);
+    for index in 0..cuts {
+        // Spread over the whole update, with extra weight on the commit (the last request), where the slot
+        // becomes valid.
+        let before = if index % 4 == 3 {
+            total - 1
+        } else {
+            rng.random_range(0..=total)
+        };
+        let delay = Duration::from_micros(rng.random_range(0..3000));
+        match cut_once(&b, before, delay, index) {
+            (Some(4), Some(bits)) => {
+                assert_eq!(bits, old_bits, "cut {index}: the old model, whole");
+                old += 1;
+            }
+            (Some(15), Some(bits)) => {
+                assert_eq!(bits, new_bits, "cut {index}: the new model, whole");
+                new += 1;
+            }
+            other => panic!("cut {index} after {before} of {total} requests, {delay:?}: booted {other:?}"),
+        }
+    }
+    println!("power cuts: {cuts} points, {old} booted the old model, {new} the new one, 0 neither, 0 a mix");
+    assert_eq!(old + new, cuts);
+    assert!(old > 0 && new > 0, "both outcomes occur: old {old}, new {new}");
+}
