@@ -36,13 +36,14 @@ struct Blobs {
     row: Vec<f32>,
 }
 
-fn blobs() -> Blobs {
+/// The firmware and two blobs; `tag` names this test's files (the tests run in parallel).
+fn blobs(tag: &str) -> Blobs {
     assert!(insideout_tests::qemu_available(), "{}", HarnessError::QemuMissing);
     let firmware = Firmware::locate().unwrap_or_else(|e| panic!("{e}"));
     let babbling = fixtures::babbling(1.0, 17);
     let old = fixtures::seeded_blob(SensorySet::BioInspired, 4, &babbling, 1);
     let new = fixtures::seeded_blob(SensorySet::BioInspired, 15, &babbling, 2);
-    let old_path = tmp("old.blob");
+    let old_path = tmp(&format!("old-{tag}.blob"));
     std::fs::write(&old_path, &old).unwrap();
     let row: Vec<f32> = SensorySet::BioInspired
         .signals()
@@ -96,7 +97,7 @@ fn save_flash(monitor: &mut QemuMonitor, image: &Path) {
 
 #[test]
 fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot() {
-    let b = blobs();
+    let b = blobs("switch");
     let (old_bits, new_bits) = (host_estimate(&b.old, &b.row), host_estimate(&b.new, &b.row));
     assert_ne!(old_bits, new_bits);
     let socket = tmp("monitor-update.sock");
@@ -172,7 +173,7 @@ fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot()
 
 #[test]
 fn corrupt_and_invalid_transfers_are_refused_and_the_old_model_stays() {
-    let b = blobs();
+    let b = blobs("refusals");
     let old_bits = host_estimate(&b.old, &b.row);
     let mut qemu = QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, None)).unwrap();
     // A byte flipped in transit: every chunk is accepted, the commit refuses the CRC.
@@ -257,14 +258,22 @@ fn cut_once(b: &Blobs, requests_before: usize, delay: Duration, index: usize) ->
     let mut booted = QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap();
     let hidden = hidden_of(booted.boot_status());
     let bits = hidden.map(|_| firmware_estimate(&mut booted, 1, &b.row));
+    if hidden.is_none() {
+        eprintln!(
+            "cut {index}: boot status {:?}; image kept at {}",
+            booted.boot_status(),
+            image.display()
+        );
+    } else {
+        let _ = std::fs::remove_file(&image);
+    }
     booted.stop();
-    let _ = std::fs::remove_file(&image);
     (hidden, bits)
 }
 
 #[test]
 fn a_power_cut_anywhere_in_an_update_boots_the_old_or_the_new_model() {
-    let b = blobs();
+    let b = blobs("cuts");
     let (old_bits, new_bits) = (host_estimate(&b.old, &b.row), host_estimate(&b.new, &b.row));
     let cuts: usize = std::env::var("INSIDEOUT_POWER_CUTS")
         .ok()

@@ -33,8 +33,7 @@ pub struct Store {
 pub fn boot() -> Store {
     // SAFETY: called once, at boot, before anything else refers to MODELS; afterwards only the `Store` holds them.
     let [a, b] = unsafe { &mut *core::ptr::addr_of_mut!(MODELS) };
-    let first = a.write(Model::empty());
-    let second = b.write(Model::empty());
+    let (first, second) = (empty_model(a), empty_model(b));
     let flash = SlotFlash::new();
     let state = slots::boot_into([flash.slot(0), flash.slot(1)], first);
     Store {
@@ -44,6 +43,13 @@ pub fn boot() -> Store {
         flash,
         updater: Updater::new(),
     }
+}
+
+/// Writes an empty model into `slot`, in place (a separate function, so that the empty model is built where it
+/// goes and not as a 2 KiB stack temporary; the `profile` HIL test checks the stack).
+#[inline(never)]
+fn empty_model(slot: &'static mut MaybeUninit<Model>) -> &'static mut Model {
+    slot.write(Model::empty())
 }
 
 impl Store {

@@ -236,10 +236,18 @@ fn send(uart: &Uart, reply: &Reply) {
 fn self_test(loaded: &Loaded, boot_stack_bytes: u32) -> ! {
     // A hand-encoded request (COBS of postcard `Status { seq: 0x1234 }`) decodes; malformed frames are refused.
     let mut status_frame = [0x04, 0x01, 0xB4, 0x24];
-    if protocol::decode_frame::<Request>(&mut status_frame) != Ok(Request::Status { seq: 0x1234 }) {
+    // `matches!` rather than `==`: a derived `PartialEq` for `Result<Request, FrameError>` costs most of a KiB of
+    // flash.
+    if !matches!(
+        protocol::decode_frame::<Request>(&mut status_frame),
+        Ok(Request::Status { seq: 0x1234 })
+    ) {
         fail("frame decode");
     }
-    if protocol::decode_frame::<Request>(&mut [0x07, 0x01]) != Err(FrameError::BadCobs) {
+    if !matches!(
+        protocol::decode_frame::<Request>(&mut [0x07, 0x01]),
+        Err(FrameError::BadCobs)
+    ) {
         fail("bad COBS not detected");
     }
     let mut reply_frame = [0u8; MAX_FRAME_LEN];
