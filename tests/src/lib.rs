@@ -492,6 +492,12 @@ impl QemuSession {
         Ok(())
     }
 
+    /// A second handle on the link (the TCP connection to UART0), for a client of its own, such as
+    /// `insideout_cli::flash_update::update_over`. Replies read through it are not seen by this session.
+    pub fn link(&self) -> Result<TcpStream, HarnessError> {
+        Ok(self.stream.try_clone()?)
+    }
+
     /// Sends raw bytes (for malformed-frame tests).
     pub fn send_raw(&mut self, bytes: &[u8]) -> Result<(), HarnessError> {
         self.stream.write_all(bytes)?;

@@ -307,3 +307,51 @@ fn a_power_cut_anywhere_in_an_update_boots_the_old_or_the_new_model() {
     assert_eq!(old + new, cuts);
     assert!(old > 0 && new > 0, "both outcomes occur: old {old}, new {new}");
 }
+
+/// `insideout flash-update`'s client (`insideout_cli::flash_update`) over the QEMU link: the update goes through,
+/// and a file that is no blob is refused before anything is sent, naming the file.
+#[test]
+fn the_flash_update_command_updates_the_firmware_and_refuses_a_bad_file() {
+    let b = blobs("cli");
+    let new_bits = host_estimate(&b.new, &b.row);
+    let socket = tmp("monitor-cli.sock");
+    let _ = std::fs::remove_file(&socket);
+    let qemu = QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, Some(socket.clone()))).unwrap();
+    let reader = qemu.link().unwrap();
+    let mut writer = qemu.link().unwrap();
+    let mut steps = 0;
+    let outcome = insideout_cli::flash_update::update_over(
+        reader,
+        &mut writer,
+        &b.new,
+        Duration::from_secs(5),
+        &mut |_, _| steps += 1,
+    )
+    .unwrap();
+    assert_eq!((outcome.slot, outcome.sequence, outcome.lost_replies), (1, 1, 0));
+    assert_eq!(steps, requests(&b.new, 0).count());
+    println!(
+        "flash-update client: {} bytes in {} requests, {:.3} s",
+        b.new.len(),
+        outcome.requests_sent,
+        outcome.seconds
+    );
+    // The client's reader thread still holds the link and may take the next reply: check the flash by a reboot.
+    let mut monitor = QemuMonitor::connect(&socket, Duration::from_secs(5)).unwrap();
+    let image = tmp("after-cli.img");
+    save_flash(&mut monitor, &image);
+    qemu.stop();
+    let mut rebooted = QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap();
+    assert_eq!(hidden_of(rebooted.boot_status()), Some(15));
+    assert_eq!(firmware_estimate(&mut rebooted, 9, &b.row), new_bits);
+    rebooted.stop();
+    let not_a_blob = tmp("not-a-blob.postcard");
+    std::fs::write(&not_a_blob, b"hello").unwrap();
+    let err = insideout_cli::flash_update::read_blob(&not_a_blob)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("not-a-blob.postcard") && err.contains("not a weight blob"),
+        "{err}"
+    );
+}

@@ -133,6 +133,9 @@ pub enum Command {
     },
     /// Export a weight blob as JSON or as a C header.
     Export(ExportArgs),
+    /// Send a weight blob to a running firmware over its serial link (A/B slots: the firmware keeps serving its
+    /// old model until the new one is whole and verified, and a power cut never leaves it without one).
+    FlashUpdate(FlashUpdateArgs),
     /// Write simulator data as CSV (one row per 1 ms sample; the columns `evaluate --data` reads).
     #[command(subcommand)]
     Simulate(SimulateCommand),
@@ -224,6 +227,20 @@ pub struct EvaluateArgs {
     /// Also write the evaluation as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// `insideout flash-update`.
+#[derive(Debug, Args)]
+pub struct FlashUpdateArgs {
+    /// The link: `HOST:PORT` over TCP (QEMU: `-serial tcp::PORT,server=on,wait=off`), or a serial device such as
+    /// /dev/ttyACM0 (set it up first: `stty -F /dev/ttyACM0 115200 raw -echo`).
+    #[arg(long)]
+    pub port: String,
+    /// The weight blob (e.g. out/model.postcard).
+    pub file: PathBuf,
+    /// Seconds to wait for each reply before sending the request again (3 retries; the commit is not retried).
+    #[arg(long, default_value_t = 2.0)]
+    pub timeout: f64,
 }
 
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

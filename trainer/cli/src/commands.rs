@@ -203,6 +203,46 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
     Ok(())
 }
 
+/// `insideout flash-update`: the blob to the firmware over its link, with a progress bar.
+pub fn run_flash_update(args: &crate::args::FlashUpdateArgs, quiet: bool) -> Result<()> {
+    if !(args.timeout.is_finite() && args.timeout > 0.0) {
+        bail!("--timeout {} must be a positive number of seconds", args.timeout);
+    }
+    let bar = if quiet || !std::io::stderr().is_terminal() {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(0)
+    };
+    bar.set_style(
+        ProgressStyle::with_template("flash-update [{bar:30}] {pos}/{len} requests {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let outcome = insideout_cli::flash_update::flash_update(
+        &args.port,
+        &args.file,
+        std::time::Duration::from_secs_f64(args.timeout),
+        &mut |done, total| {
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        },
+    )?;
+    bar.finish_and_clear();
+    if !quiet {
+        println!(
+            "{} is the firmware's model now: slot {} (sequence {}), {} requests sent ({} replies lost and resent), \
+             {:.2} s",
+            args.file.display(),
+            ["A", "B"][usize::from(outcome.slot.min(1))],
+            outcome.sequence,
+            outcome.requests_sent,
+            outcome.lost_replies,
+            outcome.seconds
+        );
+    }
+    Ok(())
+}
+
 pub fn run_inspect(file: &Path) -> Result<()> {
     let bytes = std::fs::read(file)
         .with_context(|| format!("cannot read the weight blob {} (check the path)", file.display()))?;

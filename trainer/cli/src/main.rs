@@ -114,6 +114,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Evaluate(args)) => commands::run_evaluate(&args, quiet),
         Some(Command::Inspect { file }) => commands::run_inspect(&file),
         Some(Command::Export(args)) => commands::run_export(&args),
+        Some(Command::FlashUpdate(args)) => commands::run_flash_update(&args, quiet),
         Some(Command::Simulate(cmd)) => commands::run_simulate(cmd, quiet),
         Some(Command::ClosedLoop(args)) => commands::run_closed_loop(&args, quiet),
         Some(Command::Sweep(args)) => Ok(commands::sweep_command(&args, quiet)?),
