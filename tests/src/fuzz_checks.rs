@@ -107,3 +107,115 @@ pub fn csv(data: &[u8]) {
         let _ = LogData::from_table(path, set, &table);
     }
 }
+
+/// The firmware's update state machine (`firmware_example::update`, as `fw/blob.rs` drives it) on a RAM NOR
+/// flash, driven by the input as a sequence of operations (begin, chunk, commit, each with fuzzed fields; chunks
+/// carry either the input's bytes or a real blob's). Never panics; after every operation a boot finds a model, and
+/// it is the original one or one that was committed.
+pub fn update(data: &[u8]) {
+    use firmware_example::slots::{boot_into, SlotHeader, SLOT_COUNT, SLOT_HEADER_LEN, SLOT_LEN};
+    use firmware_example::update::{RamNorFlash, Updater, CHUNK_LEN};
+    type Model = estimator::Model<{ SensorySet::MAX_INPUTS }, 32>;
+    let (old, new) = update_blobs();
+    let mut flash = RamNorFlash::<{ SLOT_COUNT * SLOT_LEN }>::erased();
+    flash.bytes[..old.len()].copy_from_slice(old);
+    let encoded = |m: &Model| {
+        let mut out = vec![0u8; 4096];
+        let n = m.encode(&mut out).expect("a booted model encodes");
+        out.truncate(n);
+        out
+    };
+    let mut model = Model::empty();
+    let mut known: Vec<Vec<u8>> = vec![encoded(
+        &estimator::decode::<{ SensorySet::MAX_INPUTS }, 32>(old).unwrap(),
+    )];
+    let mut live =
+        boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model).expect("boots");
+    let mut updater = Updater::new();
+    let mut bytes = data.iter().copied();
+    let mut next = || bytes.next();
+    while let Some(op) = next() {
+        let word =
+            |a: Option<u8>, b: Option<u8>| u32::from(a.unwrap_or(0)) | (u32::from(b.unwrap_or(0)) << 8);
+        match op % 4 {
+            0 => {
+                // Begin: the real new blob's length and CRC, or fuzzed ones.
+                let fuzzed = op & 0x80 != 0;
+                let (length, crc) = if fuzzed {
+                    (
+                        word(next(), next()),
+                        word(next(), next()) | (word(next(), next()) << 16),
+                    )
+                } else {
+                    (new.len() as u32, estimator::crc32(new))
+                };
+                let _ = updater.begin(&mut flash, 1 - live.slot, length, crc);
+            }
+            1 => {
+                let offset = word(next(), next()) % 1024;
+                let len = usize::from(next().unwrap_or(0)) % (CHUNK_LEN + 1);
+                let chunk: Vec<u8> = if op & 0x80 != 0 {
+                    (0..len).map(|_| next().unwrap_or(0)).collect()
+                } else {
+                    let start = (offset as usize).min(new.len());
+                    new[start..(start + len).min(new.len())].to_vec()
+                };
+                let _ = updater.chunk(&mut flash, offset, &chunk);
+            }
+            2 => {
+                if let Ok(arrived) = updater.finish() {
+                    let start = arrived.slot * SLOT_LEN + SLOT_HEADER_LEN;
+                    let blob = flash.bytes[start..start + arrived.length as usize].to_vec();
+                    let mut spare = Model::empty();
+                    if estimator::blob::decode_into(&blob, None, &mut spare).is_ok() {
+                        let header = SlotHeader::for_blob(live.sequence.wrapping_add(1), &blob);
+                        Updater::write_header(&mut flash, arrived.slot, &header)
+                            .expect("the header is written");
+                        known.push(encoded(&spare));
+                    }
+                }
+            }
+            _ => {}
+        }
+        live = boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model)
+            .expect("after any operation a slot boots");
+        assert!(
+            known.contains(&encoded(&model)),
+            "the booted model was never committed"
+        );
+    }
+}
+
+/// Two small valid blobs (4-2-1 and 4-3-1, motor position and velocity), built once.
+fn update_blobs() -> (&'static [u8], &'static [u8]) {
+    static BLOBS: std::sync::OnceLock<(Vec<u8>, Vec<u8>)> = std::sync::OnceLock::new();
+    let (a, b) = BLOBS.get_or_init(|| {
+        let make = |hidden: usize, scale: f32| {
+            let inputs = 4;
+            let w1: Vec<f32> = (0..inputs * hidden)
+                .map(|k| scale * (k as f32 * 0.37).sin())
+                .collect();
+            let b1: Vec<f32> = (0..hidden).map(|k| 0.1 * k as f32).collect();
+            let w2: Vec<f32> = (0..hidden).map(|k| 0.5 - 0.2 * k as f32).collect();
+            let weights = estimator::NetworkWeights {
+                inputs,
+                hidden,
+                input_min: &[-1.0; 4],
+                input_max: &[1.0; 4],
+                target_min_rad: 1.5,
+                target_max_rad: 4.7,
+                w1: &w1,
+                b1: &b1,
+                w2: &w2,
+                b2: 0.01,
+            };
+            let mut out = vec![0u8; estimator::max_encoded_len(inputs, hidden)];
+            let n =
+                estimator::encode(SensorySet::MotorPosVel, &weights, &Default::default(), &mut out).unwrap();
+            out.truncate(n);
+            out
+        };
+        (make(2, 1.0), make(3, 0.5))
+    });
+    (a, b)
+}

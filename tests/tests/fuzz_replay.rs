@@ -52,6 +52,12 @@ fn csv_inputs_replay() {
     assert!(n >= 5, "only {n} CSV inputs committed");
 }
 
+#[test]
+fn update_inputs_replay() {
+    let n = replay("update", fuzz_checks::update);
+    assert!(n >= 3, "only {n} update inputs committed");
+}
+
 /// Writes the seed inputs (`seed-*` files) of the three corpora: the golden blob and trained blobs of every set,
 /// frames of every request and reply kind, small simulator CSVs. Run by hand when the formats change:
 /// `cargo test -p insideout-tests --test fuzz_replay -- --ignored write_seed_corpus`.
@@ -144,4 +150,14 @@ fn write_seed_corpus() {
         "bad-time",
         b"time_s,joint_angle_rad\n0,3\n0.001,3\n0.0015,3\n",
     );
+    // Update operations: begin, the real blob's chunks in order (32-byte offsets), commit; cut short; commit first.
+    let mut whole = vec![0_u8];
+    for k in 0..8_u16 {
+        let offset = k * 32;
+        whole.extend_from_slice(&[1, offset as u8, (offset >> 8) as u8, 32]);
+    }
+    whole.push(2);
+    write("update", "whole", &whole);
+    write("update", "cut", &whole[..whole.len() / 2]);
+    write("update", "commit-first", &[2, 0, 1, 0, 0, 32, 2]);
 }
