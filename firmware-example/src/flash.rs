@@ -26,6 +26,11 @@ pub(crate) fn crc32_update(register: u32, byte: u8) -> u32 {
     crc
 }
 
+/// CRC-32 (zlib's) of `bytes`, bitwise (no table: flash is scarce).
+pub(crate) fn crc32(bytes: &[u8]) -> u32 {
+    !bytes.iter().fold(0xFFFF_FFFF_u32, |r, &b| crc32_update(r, b))
+}
+
 /// Lengths `n` (shortest first) such that `region[..n]` ends with the CRC-32 of `region[..n - 4]`.
 pub fn crc_candidates(region: &[u8]) -> impl Iterator<Item = usize> + '_ {
     let mut register = 0xFFFF_FFFF_u32;

@@ -371,6 +371,8 @@ pub enum FrameError {
     EstimateOverflow,
     /// An update step was refused (the current model keeps serving).
     Update(crate::update::UpdateError),
+    /// The frame's CRC-32 does not match its payload: it was damaged on the link.
+    BadFrameCrc,
 }
 
 impl core::fmt::Display for FrameError {
@@ -386,6 +388,7 @@ impl core::fmt::Display for FrameError {
             FrameError::NoModel => f.write_str("no valid model in flash; the estimator is off"),
             FrameError::BadRepetitions => f.write_str("a profile needs at least one repetition"),
             FrameError::Update(e) => write!(f, "update refused: {e}"),
+            FrameError::BadFrameCrc => f.write_str("the frame's CRC-32 does not match: damaged on the link"),
             FrameError::EstimateOverflow => {
                 f.write_str("the estimate overflowed (inputs far outside the babbled range)")
             }
@@ -413,22 +416,34 @@ impl core::fmt::Display for EncodeError {
 
 impl core::error::Error for EncodeError {}
 
-/// Encodes `message` as one wire frame (COBS of the postcard bytes, then the delimiter) into `out`; returns the
-/// frame.
+/// Bytes of the CRC-32 that ends every frame's payload.
+pub const FRAME_CRC_LEN: usize = 4;
+
+/// Encodes `message` as one wire frame (COBS of the postcard bytes and their CRC-32, then the delimiter) into
+/// `out`; returns the frame.
 pub fn encode_frame<'a, T: Serialize>(message: &T, out: &'a mut [u8]) -> Result<&'a [u8], EncodeError> {
     let mut payload = [0u8; MAX_PAYLOAD_LEN];
-    let used = postcard::to_slice(message, &mut payload)
+    let used = postcard::to_slice(message, &mut payload[..MAX_PAYLOAD_LEN - FRAME_CRC_LEN])
         .map_err(|_| EncodeError::TooLong)?
         .len();
-    let n = cobs::encode(&payload[..used], out).map_err(|_| EncodeError::TooLong)?;
+    let crc = crate::flash::crc32(&payload[..used]);
+    payload[used..used + FRAME_CRC_LEN].copy_from_slice(&crc.to_le_bytes());
+    let n = cobs::encode(&payload[..used + FRAME_CRC_LEN], out).map_err(|_| EncodeError::TooLong)?;
     *out.get_mut(n).ok_or(EncodeError::TooLong)? = DELIMITER;
     Ok(&out[..=n])
 }
 
-/// Decodes one frame (the bytes between two delimiters, the delimiter excluded) in place.
+/// Decodes one frame (the bytes between two delimiters, the delimiter excluded) in place: COBS, then the CRC-32
+/// of the payload (a frame damaged on the link is [`FrameError::BadFrameCrc`], never a different message), then
+/// postcard.
 pub fn decode_frame<T: serde::de::DeserializeOwned>(frame: &mut [u8]) -> Result<T, FrameError> {
     let len = cobs::decode_in_place(frame).map_err(|_| FrameError::BadCobs)?;
-    let (message, rest) = postcard::take_from_bytes(&frame[..len]).map_err(|_| FrameError::BadEncoding)?;
+    let body_len = len.checked_sub(FRAME_CRC_LEN).ok_or(FrameError::BadFrameCrc)?;
+    let (body, crc) = frame[..len].split_at(body_len);
+    if crate::flash::crc32(body).to_le_bytes() != crc {
+        return Err(FrameError::BadFrameCrc);
+    }
+    let (message, rest) = postcard::take_from_bytes(body).map_err(|_| FrameError::BadEncoding)?;
     if rest.is_empty() {
         Ok(message)
     } else {
@@ -616,29 +631,65 @@ mod tests {
         assert_eq!(bits, expected);
     }
 
+    /// COBS of `payload` followed by its CRC-32: a frame whose payload arrives intact.
+    fn framed(payload: &[u8]) -> std::vec::Vec<u8> {
+        let mut body = payload.to_vec();
+        body.extend_from_slice(&crate::flash::crc32(payload).to_le_bytes());
+        let mut out = [0u8; 128];
+        let n = cobs::encode(&body, &mut out).unwrap();
+        out[..n].to_vec()
+    }
+
     #[test]
-    fn bad_cobs_and_bad_postcard_are_told_apart() {
+    fn bad_cobs_bad_crc_and_bad_postcard_are_told_apart() {
         assert_eq!(
             decode_frame::<Request>(&mut [0x05, 0x01]),
             Err(FrameError::BadCobs)
         );
-        // Valid COBS of the payload [0x09]: no Request variant has index 9.
+        // Valid COBS, but no CRC matches (too short, or damaged).
         assert_eq!(
             decode_frame::<Request>(&mut [0x02, 0x09]),
+            Err(FrameError::BadFrameCrc)
+        );
+        let mut damaged = framed(&[0x01, 0x07]);
+        damaged[2] ^= 0x01;
+        assert_eq!(
+            decode_frame::<Request>(&mut damaged),
+            Err(FrameError::BadFrameCrc)
+        );
+        // An intact payload [0x09]: no Request variant has index 9.
+        assert_eq!(
+            decode_frame::<Request>(&mut framed(&[0x09])),
             Err(FrameError::BadEncoding)
         );
-        // A valid Status request followed by a stray byte.
-        let mut out = [0u8; 8];
-        let n = cobs::encode(&[0x01, 0x07, 0x55], &mut out).unwrap();
+        // A valid Status request followed by a stray byte (inside the CRC).
         assert_eq!(
-            decode_frame::<Request>(&mut out[..n]),
+            decode_frame::<Request>(&mut framed(&[0x01, 0x07, 0x55])),
             Err(FrameError::BadEncoding)
         );
-        let n = cobs::encode(&[0x01, 0x07], &mut out).unwrap();
         assert_eq!(
-            decode_frame::<Request>(&mut out[..n]),
+            decode_frame::<Request>(&mut framed(&[0x01, 0x07])),
             Ok(Request::Status { seq: 7 })
         );
+    }
+
+    #[test]
+    fn every_single_bit_flip_of_a_frame_is_caught() {
+        let request = Request::Estimate {
+            seq: 0x0102_0304,
+            sensors: sensors(&[3.1, 0.5, -2.0, 0.1, 120.0, 95.5]),
+        };
+        let mut out = [0u8; MAX_FRAME_LEN];
+        let frame = encode_frame(&request, &mut out).unwrap().to_vec();
+        let body = &frame[..frame.len() - 1];
+        for bit in 0..body.len() * 8 {
+            let mut copy = body.to_vec();
+            copy[bit / 8] ^= 1 << (bit % 8);
+            assert!(
+                decode_frame::<Request>(&mut copy).is_err(),
+                "bit {bit} slipped through"
+            );
+        }
     }
 
     #[test]
@@ -646,10 +697,8 @@ mod tests {
         // Estimate, seq 1, 13 values: postcard refuses the 13th element of a Vec<f32, 12>.
         let mut payload = std::vec![0x00, 0x01, 13];
         payload.extend(std::iter::repeat_n(0x3F, 13 * 4));
-        let mut out = [0u8; 128];
-        let n = cobs::encode(&payload, &mut out).unwrap();
         assert_eq!(
-            decode_frame::<Request>(&mut out[..n]),
+            decode_frame::<Request>(&mut framed(&payload)),
             Err(FrameError::BadEncoding)
         );
     }

@@ -358,10 +358,25 @@ fn malformed_frames_get_error_replies_and_later_good_frames_are_answered() {
             error: FrameError::BadCobs,
         },
     );
-    // Valid COBS of a payload that is no request (variant 9).
+    // Valid COBS, but no CRC-32 matches: damaged on the link.
     expect_error(
         &mut qemu,
         &[0x02, 0x09, 0x00],
+        Reply::Error {
+            seq: None,
+            error: FrameError::BadFrameCrc,
+        },
+    );
+    // An intact payload (its CRC-32 matches) that is no request (variant 9).
+    let mut payload = vec![0x09_u8];
+    payload.extend_from_slice(&estimator::crc32(&[0x09]).to_le_bytes());
+    let mut no_request = [0u8; 16];
+    let n = firmware_example::cobs::encode(&payload, &mut no_request).unwrap();
+    let mut frame = no_request[..n].to_vec();
+    frame.push(0);
+    expect_error(
+        &mut qemu,
+        &frame,
         Reply::Error {
             seq: None,
             error: FrameError::BadEncoding,

@@ -234,8 +234,9 @@ fn send(uart: &Uart, reply: &Reply) {
 /// The `self-test` boot mode (QEMU smoke run): checks the codec and, with a valid model, one estimate and a
 /// profile, prints the results on the semihosting console and exits 0; any failed check exits 1.
 fn self_test(loaded: &Loaded, boot_stack_bytes: u32) -> ! {
-    // A hand-encoded request (COBS of postcard `Status { seq: 0x1234 }`) decodes; malformed frames are refused.
-    let mut status_frame = [0x04, 0x01, 0xB4, 0x24];
+    // A hand-encoded request (COBS of postcard `Status { seq: 0x1234 }` and its CRC-32) decodes; malformed frames are
+    // refused.
+    let mut status_frame = [0x08, 0x01, 0xB4, 0x24, 0x48, 0x3C, 0x29, 0x42];
     // `matches!` rather than `==`: a derived `PartialEq` for `Result<Request, FrameError>` costs most of a KiB of
     // flash.
     if !matches!(
