@@ -203,6 +203,24 @@ impl SensorModel {
         derive_rates: false,
     };
 
+    /// The model with every imperfection but the delay scaled by `factor` (quantisation steps, noise SDs, biases,
+    /// gain errors; 0 leaves perfect readings whose rates are still derived when the model derives them): the axis
+    /// of `insideout sweep sensors`.
+    pub fn scaled(&self, factor: f64) -> SensorModel {
+        let scale = |n: SensorNoise| SensorNoise {
+            step: n.step * factor,
+            noise_sd: n.noise_sd * factor,
+            bias: n.bias * factor,
+            gain_error: n.gain_error * factor,
+            delay_samples: n.delay_samples,
+        };
+        SensorModel {
+            motor_angle: scale(self.motor_angle),
+            tension: scale(self.tension),
+            derive_rates: self.derive_rates,
+        }
+    }
+
     /// The recording as these sensors would have measured it, with noise drawn from `seed`. The ideal model returns
     /// the recording unchanged (bit for bit).
     pub fn apply(&self, recording: &Recording, seed: u64) -> Result<Recording, TableError> {

@@ -657,3 +657,55 @@ fn a_full_or_read_only_disk_fails_cleanly_and_the_rerun_resumes() {
     assert_eq!(find_trial_files(&out).unwrap().len(), 3);
     assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
 }
+
+/// `sweep sensors` (beyond the paper): each value's sensor model measures both the babbling and the test movements;
+/// the ideal value reproduces an ideal trial; the values parse from their labels.
+#[test]
+fn sensors_sweep_measures_training_and_test_data_through_each_model() {
+    use insideout_cli::sweep::plan::parse_values;
+    let mut plan = SweepPlan::published(Experiment::Sensors, 31);
+    assert_eq!(plan.values.len(), 9);
+    assert_eq!(plan.trials, 10);
+    plan.values = parse_values(Experiment::Sensors, "ideal,typical,typical-x0,harsh-x0.5").unwrap();
+    assert_eq!(
+        plan.values.iter().map(|v| v.label()).collect::<Vec<_>>(),
+        [
+            "sensors-ideal",
+            "sensors-typical",
+            "sensors-typical-x0",
+            "sensors-harsh-x0.5"
+        ]
+    );
+    assert!(parse_values(Experiment::Sensors, "typical-x-1").is_err());
+    assert!(parse_values(Experiment::Sensors, "great").is_err());
+    plan.trials = 1;
+    plan.settings.epochs = 5;
+    plan.settings.sets = vec![SensorySet::BioInspired];
+    let dir = tempfile::tempdir().unwrap();
+    let outcome = run(&plan, dir.path(), Shard::WHOLE, None);
+    assert_eq!(
+        (outcome.ran, outcome.failed.len()),
+        (4, 0),
+        "{:?}",
+        outcome.failed
+    );
+    let trials = collect_trials(&[dir.path()]).unwrap();
+    let by = |label: &str| trials.iter().find(|t| t.value_label == label).unwrap();
+    let mae = |label: &str| by(label).networks[0].movements[0].mae_deg;
+    // Each value trains on its own measured babbling and is scored on its own measured movements.
+    let (ideal, typical, perfect_but_derived) = (
+        mae("sensors-ideal"),
+        mae("sensors-typical"),
+        mae("sensors-typical-x0"),
+    );
+    assert_ne!(ideal, typical);
+    assert_ne!(typical, perfect_but_derived);
+    assert_ne!(
+        ideal, perfect_but_derived,
+        "x0 still derives the rates by the filter"
+    );
+    assert_ne!(
+        by("sensors-ideal").networks[0].best_val_mse,
+        by("sensors-typical").networks[0].best_val_mse
+    );
+}

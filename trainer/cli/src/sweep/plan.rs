@@ -10,7 +10,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use estimator::SensorySet;
-use host_sim::{MotorDampingPreset, PlantPreset, TendonPreset};
+use host_sim::{MotorDampingPreset, PlantPreset, SensorPreset, TendonPreset};
 use serde::{Deserialize, Serialize};
 use trainer::lm::LmMode;
 use trainer::seeds;
@@ -33,6 +33,9 @@ pub enum Experiment {
     Plant,
     /// Exp 5: very-high tendon stiffness (k_T = 2 N, b_T = 1000 /m), stiffness range [150, 650] N·m/rad, N = 50.
     HighStiffness,
+    /// Beyond the paper: the four sets under real sensors (`ideal`, `precise`, `typical`, `harsh`) and along the
+    /// typical noise scaled 0–10×, training and test data through the same sensor model, N = 10.
+    Sensors,
 }
 
 impl Experiment {
@@ -45,9 +48,13 @@ impl Experiment {
         Experiment::HighStiffness,
     ];
 
-    /// The command-line and file name (`babbling`, `hidden`, `frequency`, `plant`, `high-stiffness`).
+    /// The experiments beyond the paper.
+    pub const BEYOND: [Experiment; 1] = [Experiment::Sensors];
+
+    /// The command-line and file name (`babbling`, `hidden`, `frequency`, `plant`, `high-stiffness`, `sensors`).
     pub const fn name(self) -> &'static str {
         match self {
+            Experiment::Sensors => "sensors",
             Experiment::Babbling => "babbling",
             Experiment::Hidden => "hidden",
             Experiment::Frequency => "frequency",
@@ -58,14 +65,17 @@ impl Experiment {
 
     /// The experiment named `name`.
     pub fn from_name(name: &str) -> Option<Experiment> {
-        Experiment::ALL.into_iter().find(|e| e.name() == name)
+        Experiment::ALL
+            .into_iter()
+            .chain(Experiment::BEYOND)
+            .find(|e| e.name() == name)
     }
 
     /// Trials per parameter value (SPEC §9.4).
     pub const fn default_trials(self) -> usize {
         match self {
             Experiment::Babbling => 25,
-            Experiment::Hidden => 10,
+            Experiment::Hidden | Experiment::Sensors => 10,
             Experiment::Frequency | Experiment::Plant | Experiment::HighStiffness => 50,
         }
     }
@@ -92,6 +102,20 @@ impl Experiment {
                 values
             }
             Experiment::HighStiffness => vec![SweepValue::VeryHighStiffness],
+            Experiment::Sensors => {
+                let mut values: Vec<SweepValue> = SensorPreset::ALL
+                    .into_iter()
+                    .map(|preset| SweepValue::Sensors {
+                        preset,
+                        noise_scale: 1.0,
+                    })
+                    .collect();
+                values.extend([0.0, 0.1, 0.3, 3.0, 10.0].map(|noise_scale| SweepValue::Sensors {
+                    preset: SensorPreset::Typical,
+                    noise_scale,
+                }));
+                values
+            }
         }
     }
 
@@ -103,6 +127,7 @@ impl Experiment {
             Experiment::Frequency => 3,
             Experiment::Plant => 4,
             Experiment::HighStiffness => 5,
+            Experiment::Sensors => 6,
         }
     }
 }
@@ -131,6 +156,13 @@ pub enum SweepValue {
     Plant(PlantPreset),
     /// The very-high-stiffness plant (Exp 5).
     VeryHighStiffness,
+    /// A sensor model (beyond the paper): a preset with its imperfections scaled by `noise_scale` (1: as named).
+    Sensors {
+        /// The preset.
+        preset: SensorPreset,
+        /// Factor on its quantisation, noise, bias and gain error ([`host_sim::SensorModel::scaled`]).
+        noise_scale: f64,
+    },
 }
 
 impl SweepValue {
@@ -143,6 +175,16 @@ impl SweepValue {
             SweepValue::FrequencyHz(f) => format!("freq-{f}hz"),
             SweepValue::Plant(p) => format!("plant-{}-{}", p.tendon, p.damping),
             SweepValue::VeryHighStiffness => "very-high".to_string(),
+            SweepValue::Sensors { preset, noise_scale } if *noise_scale == 1.0 => format!("sensors-{preset}"),
+            SweepValue::Sensors { preset, noise_scale } => format!("sensors-{preset}-x{noise_scale}"),
+        }
+    }
+
+    /// The sensor model of a [`SweepValue::Sensors`] value (`None` for the paper's experiments: ideal signals).
+    pub fn sensor_model(&self) -> Option<host_sim::SensorModel> {
+        match *self {
+            SweepValue::Sensors { preset, noise_scale } => Some(preset.model().scaled(noise_scale)),
+            _ => None,
         }
     }
 
@@ -161,6 +203,11 @@ impl SweepValue {
                 (3 * t + d) as f64
             }
             SweepValue::VeryHighStiffness => 0.0,
+            // Presets 0..3 in `SensorPreset::ALL` order; the scaled typical models at 10 + their factor.
+            SweepValue::Sensors { preset, noise_scale } if noise_scale == 1.0 => {
+                SensorPreset::ALL.iter().position(|&p| p == preset).unwrap_or(0) as f64
+            }
+            SweepValue::Sensors { noise_scale, .. } => 10.0 + noise_scale,
         }
     }
 
@@ -173,6 +220,7 @@ impl SweepValue {
                 | (Experiment::Frequency, SweepValue::FrequencyHz(_))
                 | (Experiment::Plant, SweepValue::Plant(_))
                 | (Experiment::HighStiffness, SweepValue::VeryHighStiffness)
+                | (Experiment::Sensors, SweepValue::Sensors { .. })
         )
     }
 }
@@ -213,6 +261,24 @@ pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue
             }
             Experiment::HighStiffness => {
                 Err(bad(item, "accepted: the high-stiffness experiment has one value"))
+            }
+            Experiment::Sensors => {
+                let (name, scale) = match item.split_once("-x") {
+                    Some((name, scale)) => (name, scale),
+                    None => (item, "1"),
+                };
+                let preset: SensorPreset = name.parse().map_err(|_| {
+                    bad(
+                        item,
+                        "a sensor preset (ideal, precise, typical, harsh), optionally -xFACTOR",
+                    )
+                })?;
+                let noise_scale: f64 = scale
+                    .parse()
+                    .ok()
+                    .filter(|f: &f64| f.is_finite() && *f >= 0.0)
+                    .ok_or_else(|| bad(item, "a noise factor ≥ 0 after -x, e.g. typical-x0.3"))?;
+                Ok(SweepValue::Sensors { preset, noise_scale })
             }
         })
         .collect()

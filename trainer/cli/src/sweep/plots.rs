@@ -32,6 +32,9 @@ fn x_label(experiment: Experiment) -> &'static str {
         Experiment::Frequency => "movement frequency (Hz)",
         Experiment::Plant => "plant (tendon / motor damping)",
         Experiment::HighStiffness => "very-high-stiffness plant",
+        Experiment::Sensors => {
+            "sensors: presets 0–3 (ideal, precise, typical, harsh); 10 + typical noise factor"
+        }
     }
 }
 

@@ -129,7 +129,7 @@ pub fn movement_configs(
     let seed = movement_seed(seed, experiment);
     let err = |e: host_sim::SimError| SweepError::InvalidPlan(format!("{}: {e}", value.label()));
     Ok(match *value {
-        SweepValue::BabblingSeconds(_) | SweepValue::Hidden(_) => Movement::ALL
+        SweepValue::BabblingSeconds(_) | SweepValue::Hidden(_) | SweepValue::Sensors { .. } => Movement::ALL
             .iter()
             .map(|&m| MovementConfig::main(m, seed))
             .collect(),
@@ -154,6 +154,28 @@ fn movement_key(value: &SweepValue) -> String {
         SweepValue::BabblingSeconds(_) | SweepValue::Hidden(_) => "main".to_string(),
         other => other.label(),
     }
+}
+
+/// The test movements as the sensors of `value` measure them (unchanged for the paper's experiments); the noise of
+/// movement i is seeded from the experiment's movement seed, the value's label and i.
+fn measure_movements(
+    value: &SweepValue,
+    mut movements: Vec<TestMovement>,
+    movement_seed: u64,
+) -> Result<Vec<TestMovement>, host_sim::TableError> {
+    if let Some(model) = value.sensor_model() {
+        let label = trainer::seeds::mix64(
+            value
+                .label()
+                .bytes()
+                .fold(0, |h, b| h.rotate_left(5) ^ u64::from(b)),
+        );
+        for (i, m) in movements.iter_mut().enumerate() {
+            let seed = trainer::seeds::mix64(movement_seed ^ label ^ i as u64);
+            m.recording = model.apply(&m.recording, seed)?;
+        }
+    }
+    Ok(movements)
 }
 
 fn simulate(configs: &[MovementConfig]) -> Result<Vec<TestMovement>, SimError> {
@@ -184,6 +206,8 @@ pub enum TrialError {
     },
     /// The trial file could not be written.
     Write(SweepError),
+    /// The sensor model could not be applied to the babbling.
+    Sensors(host_sim::TableError),
 }
 
 impl fmt::Display for TrialError {
@@ -192,6 +216,7 @@ impl fmt::Display for TrialError {
             TrialError::Babbling(e) => write!(f, "babbling failed: {e}"),
             TrialError::Network { set, source } => write!(f, "{set} network: {source}"),
             TrialError::Write(e) => e.fmt(f),
+            TrialError::Sensors(e) => write!(f, "sensor model: {e}"),
         }
     }
 }
@@ -202,6 +227,7 @@ impl std::error::Error for TrialError {
             TrialError::Babbling(e) => Some(e),
             TrialError::Network { source, .. } => Some(source),
             TrialError::Write(e) => Some(e),
+            TrialError::Sensors(e) => Some(e),
         }
     }
 }
@@ -233,6 +259,16 @@ pub fn run_trial_group(
     debug_assert!(tasks.iter().all(|t| t.trial_seed == first.trial_seed));
     let babbling_config = babbling_config(plan, first);
     let babbling = host_sim::babble(&babbling_config).map_err(TrialError::Babbling)?;
+    // Beyond the paper: the babbling as the value's sensors measure it (noise seeded from the trial).
+    let recording = match first.value.sensor_model() {
+        Some(model) => model
+            .apply(
+                &babbling.recording,
+                trainer::seeds::Seeds::derive(first.trial_seed).sensors,
+            )
+            .map_err(TrialError::Sensors)?,
+        None => babbling.recording.clone(),
+    };
     let hidden = match first.value {
         SweepValue::Hidden(h) => h,
         _ => plan.settings.hidden,
@@ -252,8 +288,7 @@ pub fn run_trial_group(
             sensors: host_sim::SensorPreset::Ideal,
         };
         let network_error = |source| TrialError::Network { set, source };
-        let trained =
-            train_on_recording(&request, &babbling.recording, &mut |_| {}).map_err(network_error)?;
+        let trained = train_on_recording(&request, &recording, &mut |_| {}).map_err(network_error)?;
         for (per_task, task_movements) in networks.iter_mut().zip(movements) {
             let scores = evaluate_model(&trained.model, None, task_movements).map_err(network_error)?;
             per_task.push(NetworkResult {
@@ -334,30 +369,30 @@ pub fn run_sweep(
     });
 
     // One realisation of the movements per experiment value, simulated once and shared by its trials.
-    let mut configs: HashMap<String, Vec<MovementConfig>> = HashMap::new();
+    let mut configs: HashMap<String, (SweepValue, Vec<MovementConfig>)> = HashMap::new();
     for task in &pending {
         let key = movement_key(&task.value);
         if let std::collections::hash_map::Entry::Vacant(slot) = configs.entry(key) {
-            slot.insert(movement_configs(
-                plan.settings.experiment,
-                &task.value,
-                plan.settings.seed,
-            )?);
+            slot.insert((
+                task.value,
+                movement_configs(plan.settings.experiment, &task.value, plan.settings.seed)?,
+            ));
         }
     }
-    let simulated: Vec<(String, Result<Vec<TestMovement>, SimError>)> = configs
+    let movement_seed = movement_seed(plan.settings.seed, plan.settings.experiment);
+    let simulated: Vec<(String, Result<Vec<TestMovement>, String>)> = configs
         .into_par_iter()
-        .map(|(key, c)| {
-            let m = simulate(&c);
+        .map(|(key, (value, c))| {
+            let m = simulate(&c)
+                .map_err(|e| e.to_string())
+                .and_then(|m| measure_movements(&value, m, movement_seed).map_err(|e| e.to_string()));
             (key, m)
         })
         .collect();
     let mut movements: HashMap<String, Vec<TestMovement>> = HashMap::new();
     for (key, result) in simulated {
-        let m = result.map_err(|source| SweepError::Movements {
-            value: key.clone(),
-            source,
-        })?;
+        let m = result
+            .map_err(|detail| SweepError::InvalidPlan(format!("the test movements of {key}: {detail}")))?;
         movements.insert(key, m);
     }
 

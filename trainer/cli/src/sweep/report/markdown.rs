@@ -48,7 +48,9 @@ fn main_configuration(t: &TrialResult) -> bool {
         SweepValue::BabblingSeconds(s) => (s, t.plan.hidden),
         SweepValue::Hidden(h) => (t.plan.babbling_seconds, h),
         SweepValue::FrequencyHz(_) => (t.plan.babbling_seconds, t.plan.hidden),
-        SweepValue::Plant { .. } | SweepValue::VeryHighStiffness => return false,
+        SweepValue::Plant { .. } | SweepValue::VeryHighStiffness | SweepValue::Sensors { .. } => {
+            return false
+        }
     };
     babbling_s == 15.0 && hidden == 15
 }
