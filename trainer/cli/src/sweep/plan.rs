@@ -204,9 +204,10 @@ impl SweepValue {
             }
             SweepValue::VeryHighStiffness => 0.0,
             // Presets 0..3 in `SensorPreset::ALL` order; the scaled typical models at 10 + their factor.
-            SweepValue::Sensors { preset, noise_scale } if noise_scale == 1.0 => {
-                SensorPreset::ALL.iter().position(|&p| p == preset).unwrap_or(0) as f64
-            }
+            SweepValue::Sensors {
+                preset,
+                noise_scale: 1.0,
+            } => SensorPreset::ALL.iter().position(|&p| p == preset).unwrap_or(0) as f64,
             SweepValue::Sensors { noise_scale, .. } => 10.0 + noise_scale,
         }
     }
