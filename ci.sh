@@ -35,6 +35,9 @@ arm-none-eabi-gcc --version | head -1
 
 step "cargo fmt --check"
 cargo fmt --all --check
+# The fuzz targets are a workspace of their own (built by cargo-fuzz on nightly); their formatting is checked here,
+# their corpora are replayed on stable by `cargo test` (tests/tests/fuzz_replay.rs).
+cargo fmt --check --manifest-path tests/fuzz/Cargo.toml
 
 step "clippy (workspace, host)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
