@@ -44,8 +44,8 @@ pub fn blob(data: &[u8]) {
 }
 
 /// The firmware's link decoder: bytes through the frame accumulator, each frame decoded as a `Request` (and, as
-/// the host harness does, as a `Reply`). Never panics; a request or reply that decodes re-encodes and decodes to
-/// itself.
+/// the host harness does, as a `Reply`), and each zero-free piece of the input decoded as a payload with a valid
+/// CRC-32. Never panics; a request or reply that decodes re-encodes and decodes to itself.
 pub fn frames(data: &[u8]) {
     let mut accumulator = FrameAccumulator::<MAX_FRAME_LEN>::new();
     for &byte in data {
@@ -57,6 +57,23 @@ pub fn frames(data: &[u8]) {
             round_trip(&request);
         }
         if let Ok(reply) = decode_frame::<Reply>(&mut copy) {
+            round_trip(&reply);
+        }
+    }
+    // Random frames almost never carry a matching CRC-32: also decode each piece of the input as a payload with its
+    // CRC appended, so the postcard decoding behind the CRC is fuzzed too.
+    for piece in data.split(|&b| b == 0).filter(|p| !p.is_empty() && p.len() <= 60) {
+        let mut payload = piece.to_vec();
+        payload.extend_from_slice(&estimator::crc32(piece).to_le_bytes());
+        let mut frame = [0_u8; 2 * MAX_FRAME_LEN];
+        let Ok(n) = firmware_example::cobs::encode(&payload, &mut frame) else {
+            continue;
+        };
+        let mut reply_frame = frame[..n].to_vec();
+        if let Ok(request) = decode_frame::<Request>(&mut frame[..n]) {
+            round_trip(&request);
+        }
+        if let Ok(reply) = decode_frame::<Reply>(&mut reply_frame) {
             round_trip(&reply);
         }
     }
