@@ -709,3 +709,50 @@ fn sensors_sweep_measures_training_and_test_data_through_each_model() {
         by("sensors-typical").networks[0].best_val_mse
     );
 }
+
+/// `sweep closed-loop` (beyond the paper): every network of a trial also controls the four movements on its own
+/// estimate, beside true-state feedback, and the report tables the tracking errors.
+#[test]
+fn closed_loop_sweep_scores_tracking_on_the_estimate_and_reports_it() {
+    let mut plan = SweepPlan::published(Experiment::ClosedLoop, 41);
+    assert_eq!(plan.values, vec![SweepValue::ClosedLoop { delay_samples: 1 }]);
+    assert_eq!(plan.trials, 10);
+    plan.trials = 1;
+    plan.settings.epochs = 20;
+    plan.settings.sets = vec![SensorySet::BioInspired, SensorySet::MotorPosVel];
+    let dir = tempfile::tempdir().unwrap();
+    let outcome = run(&plan, dir.path(), Shard::WHOLE, None);
+    assert_eq!(
+        (outcome.ran, outcome.failed.len()),
+        (1, 0),
+        "{:?}",
+        outcome.failed
+    );
+    let trials = collect_trials(&[dir.path()]).unwrap();
+    for network in &trials[0].networks {
+        assert_eq!(network.closed_loop.len(), 4, "four movements");
+        assert_eq!(network.movements.len(), 4, "and the open-loop scores");
+        for c in &network.closed_loop {
+            let truth = c
+                .true_state_rms_deg
+                .expect("true-state feedback tracks every movement");
+            assert!(truth.is_finite() && truth >= 0.0);
+            if c.ended_early.is_none() {
+                assert!(c.rms_deg.is_some_and(|r| r.is_finite()), "{c:?}");
+            }
+        }
+    }
+    // The same true-state runs for both networks.
+    assert_eq!(
+        trials[0].networks[0].closed_loop[0].true_state_rms_deg,
+        trials[0].networks[1].closed_loop[0].true_state_rms_deg
+    );
+    let report = tempfile::tempdir().unwrap();
+    write_report(&[dir.path()], report.path(), None, None).unwrap();
+    let md = std::fs::read_to_string(report.path().join("summary.md")).unwrap();
+    assert!(md.contains("## Closed loop: tracking on the estimate"), "{md}");
+    assert!(
+        md.contains("| closed-loop-delay-1 | bio | angle_sin_stiff_sin | 1 |"),
+        "{md}"
+    );
+}

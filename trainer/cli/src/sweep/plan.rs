@@ -36,6 +36,9 @@ pub enum Experiment {
     /// Beyond the paper: the four sets under real sensors (`ideal`, `precise`, `typical`, `harsh`) and along the
     /// typical noise scaled 0–10×, training and test data through the same sensor model, N = 10.
     Sensors,
+    /// Beyond the paper: each trial's four networks control the four test movements in closed loop on their own
+    /// estimates (one sample of delay), beside true-state feedback; tracking errors, N = 10.
+    ClosedLoop,
 }
 
 impl Experiment {
@@ -49,12 +52,13 @@ impl Experiment {
     ];
 
     /// The experiments beyond the paper.
-    pub const BEYOND: [Experiment; 1] = [Experiment::Sensors];
+    pub const BEYOND: [Experiment; 2] = [Experiment::Sensors, Experiment::ClosedLoop];
 
     /// The command-line and file name (`babbling`, `hidden`, `frequency`, `plant`, `high-stiffness`, `sensors`).
     pub const fn name(self) -> &'static str {
         match self {
             Experiment::Sensors => "sensors",
+            Experiment::ClosedLoop => "closed-loop",
             Experiment::Babbling => "babbling",
             Experiment::Hidden => "hidden",
             Experiment::Frequency => "frequency",
@@ -75,7 +79,7 @@ impl Experiment {
     pub const fn default_trials(self) -> usize {
         match self {
             Experiment::Babbling => 25,
-            Experiment::Hidden | Experiment::Sensors => 10,
+            Experiment::Hidden | Experiment::Sensors | Experiment::ClosedLoop => 10,
             Experiment::Frequency | Experiment::Plant | Experiment::HighStiffness => 50,
         }
     }
@@ -116,6 +120,7 @@ impl Experiment {
                 }));
                 values
             }
+            Experiment::ClosedLoop => vec![SweepValue::ClosedLoop { delay_samples: 1 }],
         }
     }
 
@@ -128,6 +133,7 @@ impl Experiment {
             Experiment::Plant => 4,
             Experiment::HighStiffness => 5,
             Experiment::Sensors => 6,
+            Experiment::ClosedLoop => 7,
         }
     }
 }
@@ -163,6 +169,11 @@ pub enum SweepValue {
         /// Factor on its quantisation, noise, bias and gain error ([`host_sim::SensorModel::scaled`]).
         noise_scale: f64,
     },
+    /// Closed-loop control on the estimate (beyond the paper), with this many samples of measurement delay.
+    ClosedLoop {
+        /// Samples between a measurement and the control step that uses it.
+        delay_samples: u16,
+    },
 }
 
 impl SweepValue {
@@ -177,6 +188,7 @@ impl SweepValue {
             SweepValue::VeryHighStiffness => "very-high".to_string(),
             SweepValue::Sensors { preset, noise_scale } if *noise_scale == 1.0 => format!("sensors-{preset}"),
             SweepValue::Sensors { preset, noise_scale } => format!("sensors-{preset}-x{noise_scale}"),
+            SweepValue::ClosedLoop { delay_samples } => format!("closed-loop-delay-{delay_samples}"),
         }
     }
 
@@ -209,6 +221,7 @@ impl SweepValue {
                 noise_scale: 1.0,
             } => SensorPreset::ALL.iter().position(|&p| p == preset).unwrap_or(0) as f64,
             SweepValue::Sensors { noise_scale, .. } => 10.0 + noise_scale,
+            SweepValue::ClosedLoop { delay_samples } => f64::from(delay_samples),
         }
     }
 
@@ -222,6 +235,7 @@ impl SweepValue {
                 | (Experiment::Plant, SweepValue::Plant(_))
                 | (Experiment::HighStiffness, SweepValue::VeryHighStiffness)
                 | (Experiment::Sensors, SweepValue::Sensors { .. })
+                | (Experiment::ClosedLoop, SweepValue::ClosedLoop { .. })
         )
     }
 }
@@ -281,6 +295,11 @@ pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue
                     .ok_or_else(|| bad(item, "a noise factor ≥ 0 after -x, e.g. typical-x0.3"))?;
                 Ok(SweepValue::Sensors { preset, noise_scale })
             }
+            Experiment::ClosedLoop => item
+                .trim_start_matches("delay-")
+                .parse()
+                .map(|delay_samples| SweepValue::ClosedLoop { delay_samples })
+                .map_err(|_| bad(item, "a measurement delay in samples, e.g. 1")),
         })
         .collect()
 }

@@ -35,6 +35,9 @@ fn x_label(experiment: Experiment) -> &'static str {
         Experiment::Sensors => {
             "sensors: presets 0–3 (ideal, precise, typical, harsh); 10 + typical noise factor"
         }
+        Experiment::ClosedLoop => {
+            "closed loop: measurement delay (samples); open-loop MAE of the same networks"
+        }
     }
 }
 

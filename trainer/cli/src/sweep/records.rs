@@ -46,6 +46,24 @@ pub struct NetworkResult {
     pub seconds: f64,
     /// Scores per movement.
     pub movements: Vec<MovementScore>,
+    /// Closed-loop tracking per movement (`sweep closed-loop` only; absent elsewhere).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub closed_loop: Vec<ClosedLoopScore>,
+}
+
+/// One movement controlled on the network's estimate, beside true-state feedback.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClosedLoopScore {
+    /// The movement.
+    pub movement: Movement,
+    /// RMS of |x1 − x1d| over the scored window under estimate feedback (degrees); `None` if the run ended first.
+    pub rms_deg: Option<f64>,
+    /// Max of |x1 − x1d| there (degrees).
+    pub max_deg: Option<f64>,
+    /// The same RMS under true-state feedback (degrees).
+    pub true_state_rms_deg: Option<f64>,
+    /// Why and when the run under estimate feedback ended early, if it did.
+    pub ended_early: Option<String>,
 }
 
 /// Everything one finished trial produced; one JSON file per trial.

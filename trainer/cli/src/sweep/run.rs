@@ -11,7 +11,8 @@ use std::fmt;
 
 use estimator::SensorySet;
 use host_sim::{
-    BabblingConfig, MotorDampingPreset, Movement, MovementConfig, PlantParams, SimError, TendonPreset,
+    simulate_closed_loop, BabblingConfig, ClosedLoopConfig, ClosedLoopRun, Feedback, MotorDampingPreset,
+    Movement, MovementConfig, PlantParams, SimError, TendonPreset,
 };
 use rayon::prelude::*;
 use trainer::init::Initialisation;
@@ -21,8 +22,8 @@ use trainer::pipeline::{evaluate_model, train_on_recording, PipelineError, TestM
 use super::claims;
 use super::plan::{movement_seed, Experiment, Shard, SweepError, SweepPlan, SweepValue, Task, TrialLayout};
 use super::records::{
-    find_trial_files, read_trial, task_state, write_trial, MovementScore, NetworkResult, TaskState,
-    TrialResult,
+    find_trial_files, read_trial, task_state, write_trial, ClosedLoopScore, MovementScore, NetworkResult,
+    TaskState, TrialResult,
 };
 
 /// How to run a sweep.
@@ -129,7 +130,10 @@ pub fn movement_configs(
     let seed = movement_seed(seed, experiment);
     let err = |e: host_sim::SimError| SweepError::InvalidPlan(format!("{}: {e}", value.label()));
     Ok(match *value {
-        SweepValue::BabblingSeconds(_) | SweepValue::Hidden(_) | SweepValue::Sensors { .. } => Movement::ALL
+        SweepValue::BabblingSeconds(_)
+        | SweepValue::Hidden(_)
+        | SweepValue::Sensors { .. }
+        | SweepValue::ClosedLoop { .. } => Movement::ALL
             .iter()
             .map(|&m| MovementConfig::main(m, seed))
             .collect(),
@@ -208,6 +212,8 @@ pub enum TrialError {
     Write(SweepError),
     /// The sensor model could not be applied to the babbling.
     Sensors(host_sim::TableError),
+    /// The closed-loop movements could not be set up.
+    ClosedLoop(String),
 }
 
 impl fmt::Display for TrialError {
@@ -217,6 +223,7 @@ impl fmt::Display for TrialError {
             TrialError::Network { set, source } => write!(f, "{set} network: {source}"),
             TrialError::Write(e) => e.fmt(f),
             TrialError::Sensors(e) => write!(f, "sensor model: {e}"),
+            TrialError::ClosedLoop(e) => write!(f, "closed loop: {e}"),
         }
     }
 }
@@ -228,6 +235,7 @@ impl std::error::Error for TrialError {
             TrialError::Network { source, .. } => Some(source),
             TrialError::Write(e) => Some(e),
             TrialError::Sensors(e) => Some(e),
+            TrialError::ClosedLoop(_) => None,
         }
     }
 }
@@ -273,6 +281,27 @@ pub fn run_trial_group(
         SweepValue::Hidden(h) => h,
         _ => plan.settings.hidden,
     };
+    // Closed loop (beyond the paper): the movements under true-state feedback, once per task.
+    let closed_loop: Vec<Option<(u16, Vec<ClosedLoopConfig>, Vec<ClosedLoopRun>)>> = tasks
+        .iter()
+        .map(|task| match task.value {
+            SweepValue::ClosedLoop { delay_samples } => {
+                let configs: Vec<ClosedLoopConfig> =
+                    movement_configs(plan.settings.experiment, &task.value, plan.settings.seed)
+                        .map_err(|e| TrialError::ClosedLoop(e.to_string()))?
+                        .into_iter()
+                        .map(ClosedLoopConfig::new)
+                        .collect();
+                let truth = configs
+                    .iter()
+                    .map(|c| simulate_closed_loop(c, Feedback::TrueState))
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(TrialError::Babbling)?;
+                Ok(Some((delay_samples, configs, truth)))
+            }
+            _ => Ok(None),
+        })
+        .collect::<Result<_, TrialError>>()?;
     let mut networks: Vec<Vec<NetworkResult>> =
         vec![Vec::with_capacity(plan.settings.sets.len()); tasks.len()];
     for &set in &plan.settings.sets {
@@ -289,8 +318,32 @@ pub fn run_trial_group(
         };
         let network_error = |source| TrialError::Network { set, source };
         let trained = train_on_recording(&request, &recording, &mut |_| {}).map_err(network_error)?;
-        for (per_task, task_movements) in networks.iter_mut().zip(movements) {
+        for ((per_task, task_movements), loop_setup) in networks.iter_mut().zip(movements).zip(&closed_loop) {
             let scores = evaluate_model(&trained.model, None, task_movements).map_err(network_error)?;
+            let mut loop_scores = Vec::new();
+            if let Some((delay_samples, configs, truth)) = loop_setup {
+                for (config, true_run) in configs.iter().zip(truth) {
+                    let mut estimator = crate::closed_loop::ModelEstimator::new(&trained.model);
+                    let run = simulate_closed_loop(
+                        config,
+                        Feedback::Estimated {
+                            estimator: &mut estimator,
+                            delay_samples: *delay_samples,
+                        },
+                    )
+                    .map_err(TrialError::Babbling)?;
+                    let tracking = run.tracking_error_deg();
+                    loop_scores.push(ClosedLoopScore {
+                        movement: config.movement.movement,
+                        rms_deg: tracking.map(|t| t.0),
+                        max_deg: tracking.map(|t| t.1),
+                        true_state_rms_deg: true_run.tracking_error_deg().map(|t| t.0),
+                        ended_early: run
+                            .ended_early
+                            .map(|e| format!("{} at {:.3} s", e.reason, e.time_s)),
+                    });
+                }
+            }
             per_task.push(NetworkResult {
                 set,
                 hidden,
@@ -310,6 +363,7 @@ pub fn run_trial_group(
                         extrapolating_fraction: e.report.extrapolating_fraction,
                     })
                     .collect(),
+                closed_loop: loop_scores,
             });
         }
     }

@@ -296,6 +296,69 @@ pub fn trials_csv(trials: &[TrialResult]) -> String {
     out
 }
 
+/// The closed-loop table (`sweep closed-loop`): per value, set and movement, the RMS tracking error under estimate
+/// feedback (mean ± population SD over the trials that reached the scored window), under true-state feedback, their
+/// ratio, and how many runs ended early. `None` when no trial has closed-loop scores.
+pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<String> {
+    // Sets and movements in their fixed orders.
+    type Key = (String, usize, usize);
+    let mut groups: std::collections::BTreeMap<Key, (Vec<f64>, Vec<f64>, Vec<f64>, usize, usize)> =
+        Default::default();
+    for t in trials {
+        for n in &t.networks {
+            for c in &n.closed_loop {
+                let set = SensorySet::ALL.iter().position(|&x| x == n.set).unwrap_or(0);
+                let movement = Movement::ALL.iter().position(|&x| x == c.movement).unwrap_or(0);
+                let g = groups.entry((t.value_label.clone(), set, movement)).or_default();
+                g.4 += 1;
+                if let Some(rms) = c.rms_deg {
+                    g.0.push(rms);
+                    if let Some(truth) = c.true_state_rms_deg.filter(|&v| v > 0.0) {
+                        g.1.push(truth);
+                        g.2.push(rms / truth);
+                    }
+                }
+                if c.ended_early.is_some() {
+                    g.3 += 1;
+                }
+            }
+        }
+    }
+    if groups.is_empty() {
+        return None;
+    }
+    let mut out = String::from(
+        "## Closed loop: tracking on the estimate\n\nRMS of |x1 − x1d| over each movement's scored window, degrees, \
+         mean ± population SD over trials; the ratio is estimate feedback / true-state feedback per trial.\n\n\
+         | value | set | movement | runs | RMS, estimate feedback (°) | RMS, true state (°) | ratio | ended early |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    let fmt = |v: &[f64]| {
+        if v.is_empty() {
+            "—".to_string()
+        } else {
+            let m = MeanSd::of(v);
+            format!("{:.3e} ± {:.1e}", m.mean, m.sd)
+        }
+    };
+    for ((label, set, movement), (rms, truth, ratio, early, runs)) in &groups {
+        let (set, movement) = (SensorySet::ALL[*set], Movement::ALL[*movement]);
+        let _ = writeln!(
+            out,
+            "| {label} | {set} | {movement} | {runs} | {} | {} | {} | {early} |",
+            fmt(rms),
+            fmt(truth),
+            if ratio.is_empty() {
+                "—".to_string()
+            } else {
+                let m = MeanSd::of(ratio);
+                format!("{:.2} ± {:.2}", m.mean, m.sd)
+            }
+        );
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::plan::SweepPlan;
@@ -336,6 +399,7 @@ mod tests {
                     samples: 3000,
                     extrapolating_fraction: 0.0,
                 }],
+                closed_loop: Vec::new(),
             }],
             seconds: 1.0,
             version: "test".into(),

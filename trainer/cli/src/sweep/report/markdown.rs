@@ -47,7 +47,9 @@ fn main_configuration(t: &TrialResult) -> bool {
     let (babbling_s, hidden) = match t.value {
         SweepValue::BabblingSeconds(s) => (s, t.plan.hidden),
         SweepValue::Hidden(h) => (t.plan.babbling_seconds, h),
-        SweepValue::FrequencyHz(_) => (t.plan.babbling_seconds, t.plan.hidden),
+        SweepValue::FrequencyHz(_) | SweepValue::ClosedLoop { .. } => {
+            (t.plan.babbling_seconds, t.plan.hidden)
+        }
         SweepValue::Plant { .. } | SweepValue::VeryHighStiffness | SweepValue::Sensors { .. } => {
             return false
         }

@@ -58,7 +58,13 @@ pub fn write_report(
     for (name, text) in [
         ("trials.csv", trials_csv(&trials)),
         ("summary.csv", summary_csv(&rows)),
-        ("summary.md", summary_markdown(&rows)),
+        (
+            "summary.md",
+            match crate::sweep::summary::closed_loop_markdown(&trials) {
+                Some(table) => format!("{}\n{table}", summary_markdown(&rows)),
+                None => summary_markdown(&rows),
+            },
+        ),
     ] {
         let path = out.join(name);
         write_atomic(&path, text.as_bytes()).map_err(SweepError::Output)?;
@@ -150,6 +156,7 @@ mod tests {
                     best_val_mse: 1e-9,
                     seconds: 1.0,
                     movements: Vec::new(),
+                    closed_loop: Vec::new(),
                 })
                 .collect(),
             seconds: 10.0,
