@@ -282,7 +282,8 @@ pub fn run_trial_group(
         _ => plan.settings.hidden,
     };
     // Closed loop (beyond the paper): the movements under true-state feedback, once per task.
-    let closed_loop: Vec<Option<(u16, Vec<ClosedLoopConfig>, Vec<ClosedLoopRun>)>> = tasks
+    type LoopSetup = Option<(u16, Vec<ClosedLoopConfig>, Vec<ClosedLoopRun>)>;
+    let closed_loop: Vec<LoopSetup> = tasks
         .iter()
         .map(|task| match task.value {
             SweepValue::ClosedLoop { delay_samples } => {

@@ -302,8 +302,9 @@ pub fn trials_csv(trials: &[TrialResult]) -> String {
 pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<String> {
     // Sets and movements in their fixed orders.
     type Key = (String, usize, usize);
-    let mut groups: std::collections::BTreeMap<Key, (Vec<f64>, Vec<f64>, Vec<f64>, usize, usize)> =
-        Default::default();
+    // RMS under estimate feedback, under true state, their ratios, early ends, runs.
+    type Group = (Vec<f64>, Vec<f64>, Vec<f64>, usize, usize);
+    let mut groups: std::collections::BTreeMap<Key, Group> = Default::default();
     for t in trials {
         for n in &t.networks {
             for c in &n.closed_loop {
