@@ -86,11 +86,18 @@ fn parse_set(text: &str) -> PyResult<SensorySet> {
 }
 
 fn parse_plant(text: &str) -> PyResult<PlantPreset> {
-    parse_name(
-        "plant",
-        text,
-        "a tendon preset (low, medium, high, very-high) and a motor-damping preset (0.25x, 1x, 4x) as `low/1x`",
-    )
+    text.parse::<PlantPreset>().map_err(|_| {
+        let tendons: Vec<&str> = host_sim::TendonPreset::ALL.iter().map(|t| t.name()).collect();
+        let dampings: Vec<&str> = host_sim::MotorDampingPreset::ALL
+            .iter()
+            .map(|d| d.name())
+            .collect();
+        value_error(format!(
+            "plant={text:?} is not a tendon preset ({}) and a motor-damping preset ({}) as `low/1x`",
+            tendons.join(", "),
+            dampings.join(", ")
+        ))
+    })
 }
 
 fn parse_sensors(text: &str) -> PyResult<SensorPreset> {
@@ -133,23 +140,7 @@ fn recording_to_dict<'py>(py: Python<'py>, recording: &Recording) -> PyResult<Bo
 /// One column of user data as f64: any 1-D array-like numpy can turn into float64 (so integer encoder counts
 /// work), finite throughout.
 fn column_values(py: Python<'_>, name: &str, value: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
-    let numpy = py.import("numpy")?;
-    let kwargs = PyDict::new(py);
-    kwargs.set_item("dtype", "float64")?;
-    let array = numpy
-        .getattr("asarray")?
-        .call((value,), Some(&kwargs))
-        .map_err(|e| type_error(format!("column `{name}` is not numeric: {e}")))?;
-    let array: PyReadonlyArray1<'_, f64> = array.extract().map_err(|_| {
-        let ndim = array
-            .getattr("ndim")
-            .and_then(|n| n.extract::<usize>())
-            .unwrap_or(0);
-        value_error(format!(
-            "column `{name}` must be one-dimensional (one value per sample), not {ndim}-dimensional"
-        ))
-    })?;
-    let values = array.as_array().to_vec();
+    let values = column_values_unchecked(py, name, value)?;
     if let Some(row) = values.iter().position(|v| !v.is_finite()) {
         return Err(error(
             Kind::Data,
@@ -295,7 +286,8 @@ impl Model {
     }
 }
 
-/// A column of estimate inputs as f64 (non-finite values are left to the estimator, which names the row).
+/// A column as f64, non-finite values kept (the estimator names the row of one): any 1-D array-like numpy can turn
+/// into float64.
 fn column_values_unchecked(py: Python<'_>, name: &str, value: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     let numpy = py.import("numpy")?;
     let kwargs = PyDict::new(py);
@@ -304,9 +296,15 @@ fn column_values_unchecked(py: Python<'_>, name: &str, value: &Bound<'_, PyAny>)
         .getattr("asarray")?
         .call((value,), Some(&kwargs))
         .map_err(|e| type_error(format!("column `{name}` is not numeric: {e}")))?;
-    let array: PyReadonlyArray1<'_, f64> = array
-        .extract()
-        .map_err(|_| value_error(format!("column `{name}` must be one-dimensional")))?;
+    let array: PyReadonlyArray1<'_, f64> = array.extract().map_err(|_| {
+        let ndim = array
+            .getattr("ndim")
+            .and_then(|n| n.extract::<usize>())
+            .unwrap_or(0);
+        value_error(format!(
+            "column `{name}` must be one-dimensional (one value per sample), not {ndim}-dimensional"
+        ))
+    })?;
     Ok(array.as_array().to_vec())
 }
 
