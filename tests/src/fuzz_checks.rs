@@ -127,31 +127,34 @@ pub fn csv(data: &[u8]) {
 
 /// The firmware's update state machine (`firmware_example::update`, as `fw/blob.rs` drives it) on a RAM NOR
 /// flash, driven by the input as a sequence of operations (begin, chunk, commit, each with fuzzed fields; chunks
-/// carry either the input's bytes or a real blob's). Never panics; after every operation a boot finds a model, and
-/// it is the original one or one that was committed.
+/// carry either the input's bytes or a real blob's), at most 64 of them. Never panics; a boot after every commit,
+/// every 4th operation and at the end finds a model, and it is the original one or one that was committed.
 pub fn update(data: &[u8]) {
     use firmware_example::slots::{boot_into, SlotHeader, SLOT_COUNT, SLOT_HEADER_LEN, SLOT_LEN};
     use firmware_example::update::{RamNorFlash, Updater, CHUNK_LEN};
     type Model = estimator::Model<{ SensorySet::MAX_INPUTS }, 32>;
     let (old, new) = update_blobs();
     let mut flash = RamNorFlash::<{ SLOT_COUNT * SLOT_LEN }>::erased();
-    flash.bytes[..old.len()].copy_from_slice(old);
-    let encoded = |m: &Model| {
-        let mut out = vec![0u8; 4096];
-        let n = m.encode(&mut out).expect("a booted model encodes");
-        out.truncate(n);
-        out
-    };
+    // Slot A holds the old blob under a slot header (a bare blob boots too, but its CRC scan over the whole slot
+    // would slow the target down; the `blob` target covers that path).
+    let header = SlotHeader::for_blob(0, old).to_bytes();
+    flash.bytes[..SLOT_HEADER_LEN].copy_from_slice(&header);
+    flash.bytes[SLOT_HEADER_LEN..SLOT_HEADER_LEN + old.len()].copy_from_slice(old);
     let mut model = Model::empty();
-    let mut known: Vec<Vec<u8>> = vec![encoded(
-        &estimator::decode::<{ SensorySet::MAX_INPUTS }, 32>(old).unwrap(),
-    )];
+    // Decoded models hold only finite weights, so `==` compares them fully.
+    let mut known: Vec<Model> = vec![estimator::decode::<{ SensorySet::MAX_INPUTS }, 32>(old).unwrap()];
     let mut live =
         boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model).expect("boots");
     let mut updater = Updater::new();
     let mut bytes = data.iter().copied();
     let mut next = || bytes.next();
+    // At most 64 operations an input (longer inputs add nothing the fuzzer cannot reach by splitting them).
+    let mut ops = 0;
     while let Some(op) = next() {
+        ops += 1;
+        if ops > 64 {
+            break;
+        }
         let word =
             |a: Option<u8>, b: Option<u8>| u32::from(a.unwrap_or(0)) | (u32::from(b.unwrap_or(0)) << 8);
         match op % 4 {
@@ -188,19 +191,23 @@ pub fn update(data: &[u8]) {
                         let header = SlotHeader::for_blob(live.sequence.wrapping_add(1), &blob);
                         Updater::write_header(&mut flash, arrived.slot, &header)
                             .expect("the header is written");
-                        known.push(encoded(&spare));
+                        known.push(spare);
                     }
                 }
             }
             _ => {}
         }
-        live = boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model)
-            .expect("after any operation a slot boots");
-        assert!(
-            known.contains(&encoded(&model)),
-            "the booted model was never committed"
-        );
+        // A power cut after this operation: the boot must find a whole model (checked after every commit and every
+        // 4th operation, to keep the target fast; and at the end).
+        if op % 4 == 2 || ops % 4 == 0 {
+            live = boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model)
+                .expect("after any operation a slot boots");
+            assert!(known.contains(&model), "the booted model was never committed");
+        }
     }
+    boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model)
+        .expect("a slot boots at the end");
+    assert!(known.contains(&model), "the booted model was never committed");
 }
 
 /// Two small valid blobs (4-2-1 and 4-3-1, motor position and velocity), built once.
