@@ -750,7 +750,10 @@ fn closed_loop_sweep_scores_tracking_on_the_estimate_and_reports_it() {
     let report = tempfile::tempdir().unwrap();
     write_report(&[dir.path()], report.path(), None, None).unwrap();
     let md = std::fs::read_to_string(report.path().join("summary.md")).unwrap();
-    assert!(md.contains("## Closed loop: tracking on the estimate"), "{md}");
+    assert!(
+        md.contains("## Beyond the paper: closed loop on the estimate"),
+        "{md}"
+    );
     assert!(
         md.contains("| closed-loop-delay-1 | bio | angle_sin_stiff_sin | 1 |"),
         "{md}"

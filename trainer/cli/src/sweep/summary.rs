@@ -329,7 +329,7 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
         return None;
     }
     let mut out = String::from(
-        "## Closed loop: tracking on the estimate\n\nRMS of |x1 − x1d| over each movement's scored window, degrees, \
+        "## Beyond the paper: closed loop on the estimate\n\n`insideout sweep closed-loop` (docs/closed-loop.md). RMS of |x1 − x1d| over each movement's scored window, degrees, \
          mean ± population SD over trials; the ratio is estimate feedback / true-state feedback per trial.\n\n\
          | value | set | movement | runs | RMS, estimate feedback (°) | RMS, true state (°) | ratio | ended early |\n\
          |---|---|---|---|---|---|---|---|\n",

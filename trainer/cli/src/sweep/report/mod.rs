@@ -88,7 +88,11 @@ pub fn write_report(
             .unwrap_or(Path::new("."));
         prepare_output_dir(md_dir).map_err(SweepError::Output)?;
         let runs: Vec<RunRecord> = dirs.iter().flat_map(|d| runs::read_run_records(d)).collect();
-        let text = markdown::results_markdown(&rows, &trials, &runs, &plots, md_dir, notes);
+        let mut text = markdown::results_markdown(&rows, &trials, &runs, &plots, md_dir, notes);
+        if let Some(table) = crate::sweep::summary::closed_loop_markdown(&trials) {
+            text.push('\n');
+            text.push_str(&table);
+        }
         write_atomic(md, text.as_bytes()).map_err(SweepError::Output)?;
         written.push(md.to_path_buf());
     }
