@@ -312,10 +312,12 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
                 let movement = Movement::ALL.iter().position(|&x| x == c.movement).unwrap_or(0);
                 let g = groups.entry((t.value_label.clone(), set, movement)).or_default();
                 g.4 += 1;
+                if let Some(truth) = c.true_state_rms_deg {
+                    g.1.push(truth);
+                }
                 if let Some(rms) = c.rms_deg {
                     g.0.push(rms);
                     if let Some(truth) = c.true_state_rms_deg.filter(|&v| v > 0.0) {
-                        g.1.push(truth);
                         g.2.push(rms / truth);
                     }
                 }
@@ -330,7 +332,7 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
     }
     let mut out = String::from(
         "## Beyond the paper: closed loop on the estimate\n\n`insideout sweep closed-loop` (docs/closed-loop.md). RMS of |x1 − x1d| over each movement's scored window, degrees, \
-         mean ± population SD over trials; the ratio is estimate feedback / true-state feedback per trial.\n\n\
+         mean ± population SD over trials; the ratio is estimate feedback / true-state feedback per trial. A run that ended early (slack tendon, torque limit, divergence) is scored up to its end if it reached the scored window at all, and counted under `ended early`.\n\n\
          | value | set | movement | runs | RMS, estimate feedback (°) | RMS, true state (°) | ratio | ended early |\n\
          |---|---|---|---|---|---|---|---|\n",
     );
