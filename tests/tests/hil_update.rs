@@ -95,6 +95,15 @@ fn save_flash(monitor: &mut QemuMonitor, image: &Path) {
         .unwrap();
 }
 
+/// Stops `qemu` through its monitor at `socket`, saves both slots to the image `name`, and boots a fresh QEMU from it.
+fn reboot_from_flash(b: &Blobs, qemu: QemuSession, socket: &Path, name: &str) -> QemuSession {
+    let mut monitor = QemuMonitor::connect(socket, Duration::from_secs(5)).unwrap();
+    let image = tmp(name);
+    save_flash(&mut monitor, &image);
+    qemu.stop();
+    QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap()
+}
+
 #[test]
 fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot() {
     let b = blobs("switch");
@@ -161,11 +170,7 @@ fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot()
         report.seconds
     );
     // Reboot from the flash as it is now: the newest slot (the 6-15-1 model) boots.
-    let mut monitor = QemuMonitor::connect(&socket, Duration::from_secs(5)).unwrap();
-    let image = tmp("after-update.img");
-    save_flash(&mut monitor, &image);
-    qemu.stop();
-    let mut rebooted = QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap();
+    let mut rebooted = reboot_from_flash(&b, qemu, &socket, "after-update.img");
     assert_eq!(hidden_of(rebooted.boot_status()), Some(15));
     assert_eq!(firmware_estimate(&mut rebooted, 9, &b.row), new_bits);
     rebooted.stop();
@@ -337,11 +342,7 @@ fn the_flash_update_command_updates_the_firmware_and_refuses_a_bad_file() {
         outcome.seconds
     );
     // The client's reader thread still holds the link and may take the next reply: check the flash by a reboot.
-    let mut monitor = QemuMonitor::connect(&socket, Duration::from_secs(5)).unwrap();
-    let image = tmp("after-cli.img");
-    save_flash(&mut monitor, &image);
-    qemu.stop();
-    let mut rebooted = QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap();
+    let mut rebooted = reboot_from_flash(&b, qemu, &socket, "after-cli.img");
     assert_eq!(hidden_of(rebooted.boot_status()), Some(15));
     assert_eq!(firmware_estimate(&mut rebooted, 9, &b.row), new_bits);
     rebooted.stop();

@@ -187,6 +187,30 @@ fn read_log(path: &Path, map: Option<&Path>) -> PyResult<(SignalTable, u32)> {
     Ok((table, crc32))
 }
 
+/// User data given to `train` or `evaluate`: arrays (`data=`) or a CSV log (`log=`, through `map=`), as a table
+/// named by its file (or [`ARRAYS_NAME`]), with the log file's CRC-32. `None` when neither was given.
+fn recorded_table(
+    py: Python<'_>,
+    data: Option<&Bound<'_, PyAny>>,
+    log: Option<&Path>,
+    map: Option<&Path>,
+) -> PyResult<Option<(PathBuf, SignalTable, Option<u32>)>> {
+    if data.is_some() && log.is_some() {
+        return Err(value_error("give data= (arrays) or log= (a CSV file), not both"));
+    }
+    if map.is_some() && log.is_none() {
+        return Err(value_error("map= applies to a log: give log= too"));
+    }
+    Ok(match (data, log) {
+        (Some(d), _) => Some((PathBuf::from(ARRAYS_NAME), dict_to_table(py, d)?, None)),
+        (None, Some(path)) => {
+            let (table, crc32) = read_log(path, map)?;
+            Some((path.to_path_buf(), table, Some(crc32)))
+        }
+        (None, None) => None,
+    })
+}
+
 /// The name user arrays carry in error messages (they have no file).
 const ARRAYS_NAME: &str = "<arrays>";
 
@@ -588,12 +612,6 @@ fn train(
     progress: Option<Py<PyAny>>,
 ) -> PyResult<Model> {
     let sensors = parse_sensors(sensors)?;
-    if data.is_some() && log.is_some() {
-        return Err(value_error("give data= (arrays) or log= (a CSV file), not both"));
-    }
-    if map.is_some() && log.is_none() {
-        return Err(value_error("map= applies to a log: give log= too"));
-    }
     if (data.is_some() || log.is_some()) && sensors != SensorPreset::Ideal {
         return Err(value_error(
             "sensors= models the sensors of simulated babbling; recorded data already went through real ones",
@@ -629,19 +647,16 @@ fn train(
     };
     request.validate().map_err(value_error)?;
     // User data are read (and checked) while the GIL is held; training runs without it.
-    let recorded = match (&data, &log) {
-        (Some(d), _) => {
-            let table = dict_to_table(py, d)?;
+    let recorded = match recorded_table(py, data.as_ref(), log.as_deref(), map.as_deref())? {
+        // Arrays: the CRC of the CSV the simulator would write for them (the same blob as training on that file).
+        Some((path, table, None)) => {
             let bytes = table
                 .to_csv_bytes(ARRAYS_NAME)
                 .map_err(|e| error(Kind::Data, e))?;
-            Some((PathBuf::from(ARRAYS_NAME), table, estimator::crc32(&bytes)))
+            Some((path, table, estimator::crc32(&bytes)))
         }
-        (None, Some(path)) => {
-            let (table, crc32) = read_log(path, map.as_deref())?;
-            Some((path.clone(), table, crc32))
-        }
-        (None, None) => None,
+        Some((path, table, Some(crc32))) => Some((path, table, crc32)),
+        None => None,
     };
     let log_data = match &recorded {
         Some((path, table, crc32)) => {
@@ -722,23 +737,13 @@ fn evaluate<'py>(
     map: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let sensors = parse_sensors(sensors)?;
-    if data.is_some() && log.is_some() {
-        return Err(value_error("give data= (arrays) or log= (a CSV file), not both"));
-    }
-    if map.is_some() && log.is_none() {
-        return Err(value_error("map= applies to a log: give log= too"));
-    }
+    let recorded = recorded_table(py, data.as_ref(), log.as_deref(), map.as_deref())?;
     let host = &model.model;
     let f64_network = F64Network::from_network(&host.network);
     let results = PyDict::new(py);
-    let table = match (&data, &log) {
-        (Some(d), _) => Some((ARRAYS_NAME.to_string(), dict_to_table(py, d)?)),
-        (None, Some(path)) => Some((path.display().to_string(), read_log(path, map.as_deref())?.0)),
-        (None, None) => None,
-    };
-    match table {
-        Some((name, table)) => {
-            let path = PathBuf::from(&name);
+    match recorded {
+        Some((path, table, _)) => {
+            let name = path.display().to_string();
             let e: Evaluation = py
                 .detach(|| {
                     let eval_data = EvalData::from_table(&path, host.sensory_set, &table)?;

@@ -268,14 +268,16 @@ pub fn run_trial_group(
     let babbling_config = babbling_config(plan, first);
     let babbling = host_sim::babble(&babbling_config).map_err(TrialError::Babbling)?;
     // Beyond the paper: the babbling as the value's sensors measure it (noise seeded from the trial).
-    let recording = match first.value.sensor_model() {
-        Some(model) => model
-            .apply(
-                &babbling.recording,
-                trainer::seeds::Seeds::derive(first.trial_seed).sensors,
-            )
-            .map_err(TrialError::Sensors)?,
-        None => babbling.recording.clone(),
+    let recording: std::borrow::Cow<'_, host_sim::Recording> = match first.value.sensor_model() {
+        Some(model) => std::borrow::Cow::Owned(
+            model
+                .apply(
+                    &babbling.recording,
+                    trainer::seeds::Seeds::derive(first.trial_seed).sensors,
+                )
+                .map_err(TrialError::Sensors)?,
+        ),
+        None => std::borrow::Cow::Borrowed(&babbling.recording),
     };
     let hidden = match first.value {
         SweepValue::Hidden(h) => h,
