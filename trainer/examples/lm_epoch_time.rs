@@ -4,7 +4,8 @@
 //! `rust_epoch_ms median=<ms> min=<ms> epochs=<n> threads=<n> train_samples=<n> params=<n>`
 //!
 //! `cargo run --release -p trainer --example lm_epoch_time [-- EPOCHS]` (default 300 after 30 warm-up epochs);
-//! `LM_THREADS=1` runs the engine on one thread.
+//! `LM_THREADS=1` runs the engine on one thread, `LM_ENGINE=blocked-jtj-1` on the previous JᵀJ engine. The line
+//! ends with `engine=<name> kernels=<isa>`.
 
 #[path = "../benches/common/mod.rs"]
 mod common;
@@ -12,7 +13,7 @@ mod common;
 use std::time::Instant;
 
 use common::{one_epoch, synthetic, HIDDEN};
-use trainer::lm::Engine;
+use trainer::lm::{Engine, JtjEngine};
 
 fn main() {
     let epochs: usize = std::env::args()
@@ -21,7 +22,10 @@ fn main() {
         .unwrap_or(300);
     let threads = std::env::var("LM_THREADS").ok().and_then(|v| v.parse().ok());
     let (data, net) = synthetic();
-    let mut engine = Engine::new(&data, HIDDEN, threads).expect("engine");
+    let jtj: JtjEngine = std::env::var("LM_ENGINE")
+        .map(|v| v.parse().expect("LM_ENGINE is blocked-jtj-1 or structured-jtj-2"))
+        .unwrap_or_default();
+    let mut engine = Engine::with_jtj(&data, HIDDEN, threads, jtj).expect("engine");
     let params = net.params.clone();
     engine.trial_sse(&params);
     engine.accept_trial();
@@ -37,12 +41,14 @@ fn main() {
         .collect();
     ms.sort_by(f64::total_cmp);
     println!(
-        "rust_epoch_ms median={:.4} min={:.4} epochs={} threads={} train_samples={} params={}",
+        "rust_epoch_ms median={:.4} min={:.4} epochs={} threads={} train_samples={} params={} engine={} kernels={}",
         ms[ms.len() / 2],
         ms[0],
         ms.len(),
         threads.map_or_else(|| rayon::current_num_threads().to_string(), |t| t.to_string()),
         engine.train_len(),
-        net.param_count()
+        net.param_count(),
+        jtj,
+        engine.isa().name().replace(' ', "-"),
     );
 }

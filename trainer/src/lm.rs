@@ -21,11 +21,14 @@
 //!   success, μ ← μ·ν and ν ← 2ν on failure; the damping matrix is chosen by [`LmConfig::fast_damping`].
 //!
 //! # Performance
-//! The training set is cut into [`CHUNKS`] fixed chunks (so results do not depend on the thread count; across
-//! machines matrixmultiply may choose another SIMD kernel, so the last bits may differ), each
-//! processed by one rayon task: it builds blocks of [`BLOCK_ROWS`] Jacobian rows and adds their upper-triangular
-//! part of JᵀJ with a GEMM (nalgebra → matrixmultiply), panel by panel; the chunks' sums are then added. The hidden
-//! activations of the accepted trial step are cached, so the Jacobian pass of the next epoch evaluates no tanh.
+//! The training set is cut into [`CHUNKS`] fixed chunks (so results do not depend on the thread count), each
+//! processed by one rayon task; the chunks' sums are then added in order. How a chunk sums JᵀJ is the
+//! [`JtjEngine`]: [`JtjEngine::Structured`] (the default) sums only the distinct products the Jacobian's structure
+//! allows, in tiles held in registers (AVX2 + FMA where the CPU has them, chosen at run time; the portable kernel
+//! gives the same bits, see [`kernel`]); [`JtjEngine::Blocked`] builds blocks of [`BLOCK_ROWS`] Jacobian rows and
+//! adds their upper-triangular part of JᵀJ with a GEMM (nalgebra → matrixmultiply, whose SIMD kernel may differ
+//! across machines). The hidden activations of the accepted trial step are cached, so the Jacobian pass of the next
+//! epoch evaluates no tanh; the forward passes run on AVX2 where the CPU has it, with the same bits as without.
 
 use std::fmt;
 use std::time::Instant;
@@ -37,12 +40,17 @@ use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector};
 use rayon::prelude::*;
 
 use crate::data::TrainingData;
-use crate::network::{jacobian_row_from_hidden, Forward, Mlp};
+use crate::network::{jacobian_row_from_hidden, Mlp};
+
+pub mod kernel;
+pub use kernel::Isa;
 
 /// Fixed number of chunks the training set is cut into for parallel accumulation.
 pub const CHUNKS: usize = 4;
-/// Jacobian rows per GEMM block.
+/// Jacobian rows per GEMM block ([`JtjEngine::Blocked`]).
 pub const BLOCK_ROWS: usize = 256;
+/// Samples per block of [`JtjEngine::Structured`].
+pub const STRUCTURED_BLOCK_ROWS: usize = 128;
 /// Width of a row panel of the upper triangle of JᵀJ.
 const PANEL: usize = 32;
 /// Lower bound of μ in `trainlm` (SPEC §6.8).
@@ -110,19 +118,63 @@ pub enum GradientNorm {
     Sum,
 }
 
-/// The numerical engine of [`train`], recorded in every sweep trial file: changed whenever a change to the LM code
-/// can alter a trained weight's bits (summation order, kernels, tanh), so that trials computed by different engines
-/// are told apart in reports. `blocked-jtj-1`: f64 throughout, JᵀJ by blocked accumulation of the Jacobian's rows,
-/// results independent of the thread count, Cholesky solve (nalgebra).
-pub const ENGINE: &str = "blocked-jtj-1";
+/// How the Levenberg–Marquardt engine sums JᵀJ (see the module's Performance notes). Both are f64 with results
+/// independent of the thread count; their last bits differ. Spelled by [`JtjEngine::name`] (serde, `FromStr`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum JtjEngine {
+    /// `blocked-jtj-1`: blocks of Jacobian rows, upper triangle of JᵀJ by GEMM (the engine until session 7).
+    #[serde(rename = "blocked-jtj-1")]
+    Blocked,
+    /// `structured-jtj-2`: the distinct products of the Jacobian's Kronecker structure, register-tiled kernels.
+    #[default]
+    #[serde(rename = "structured-jtj-2")]
+    Structured,
+}
+
+impl JtjEngine {
+    /// Both engines.
+    pub const ALL: [JtjEngine; 2] = [JtjEngine::Blocked, JtjEngine::Structured];
+
+    /// The name recorded in trial files.
+    pub const fn name(self) -> &'static str {
+        match self {
+            JtjEngine::Blocked => "blocked-jtj-1",
+            JtjEngine::Structured => "structured-jtj-2",
+        }
+    }
+}
+
+impl fmt::Display for JtjEngine {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for JtjEngine {
+    type Err = TrainError;
+
+    fn from_str(text: &str) -> Result<JtjEngine, TrainError> {
+        JtjEngine::ALL
+            .into_iter()
+            .find(|e| e.name() == text)
+            .ok_or(TrainError::InvalidConfig(
+                "unknown JᵀJ engine (choose blocked-jtj-1 or structured-jtj-2)",
+            ))
+    }
+}
+
+/// The numerical engine of [`train`] under the default [`LmConfig`], recorded in every sweep trial file: changed
+/// whenever a change to the LM code can alter a trained weight's bits (summation order, kernels, tanh), so that
+/// trials computed by different engines are told apart in reports.
+pub const ENGINE: &str = JtjEngine::Structured.name();
 
 /// The engine name given to trial files written before they recorded one (the engine then was not recorded; the
 /// LM code may have changed over those trials).
 pub const ENGINE_UNRECORDED: &str = "unrecorded";
 
-/// Engines this build knows: its own and [`ENGINE_UNRECORDED`]. A trial file naming any other was computed by a
-/// newer or a modified build.
-pub const KNOWN_ENGINES: [&str; 2] = [ENGINE, ENGINE_UNRECORDED];
+/// Engines this build knows: both [`JtjEngine`]s and [`ENGINE_UNRECORDED`]. A trial file naming any other was
+/// computed by a newer or a modified build.
+pub const KNOWN_ENGINES: [&str; 3] = [ENGINE, JtjEngine::Blocked.name(), ENGINE_UNRECORDED];
 
 /// Settings of [`train`]; `Default` is `trainlm` with the paper's settings (SPEC §6.7). Serialised field by field
 /// into `report.json`.
@@ -152,6 +204,13 @@ pub struct LmConfig {
     pub fast_damping: FastDamping,
     /// Worker threads: `None` uses rayon's global pool, `Some(1)` runs on the calling thread.
     pub threads: Option<usize>,
+    /// How JᵀJ is summed (reports written before this field read as `blocked-jtj-1`).
+    #[serde(default = "engine_of_old_reports")]
+    pub jtj: JtjEngine,
+}
+
+fn engine_of_old_reports() -> JtjEngine {
+    JtjEngine::Blocked
 }
 
 impl Default for LmConfig {
@@ -169,6 +228,7 @@ impl Default for LmConfig {
             gradient_norm: GradientNorm::PerSampleMean,
             fast_damping: FastDamping::Identity,
             threads: None,
+            jtj: JtjEngine::default(),
         }
     }
 }
@@ -335,9 +395,10 @@ impl Damping {
     }
 }
 
-/// A data set gathered contiguously: inputs row-major n × R, normalised targets.
+/// A data set gathered contiguously: inputs row-major n × R and column by column, normalised targets.
 struct Set {
     x: Vec<f64>,
+    columns: Vec<f64>,
     t: Vec<f64>,
 }
 
@@ -350,7 +411,12 @@ impl Set {
             x.extend_from_slice(data.sample(k));
             t.push(data.targets_normalised()[k]);
         }
-        Set { x, t }
+        let n = indices.len();
+        let columns = (0..r)
+            .flat_map(|i| (0..n).map(move |k| (i, k)))
+            .map(|(i, k)| x[k * r + i])
+            .collect();
+        Set { x, columns, t }
     }
 
     fn len(&self) -> usize {
@@ -362,12 +428,23 @@ impl Set {
 struct Chunk {
     start: usize,
     len: usize,
-    jblock: Vec<f64>,
-    jtj: DMatrix<f64>,
-    jte: Vec<f64>,
+    work: ChunkWork,
     sse: f64,
     hidden: Vec<f64>,
     hidden_trial: Vec<f64>,
+}
+
+/// A chunk's JᵀJ buffers, by engine.
+enum ChunkWork {
+    Blocked {
+        jblock: Vec<f64>,
+        jtj: DMatrix<f64>,
+        jte: Vec<f64>,
+    },
+    Structured {
+        block: kernel::Block,
+        sums: kernel::Sums,
+    },
 }
 
 enum Exec {
@@ -418,6 +495,10 @@ pub struct Engine {
     test: Set,
     chunks: Vec<Chunk>,
     exec: Exec,
+    isa: Isa,
+    shape: kernel::Shape,
+    /// The chunks' structured sums, added in chunk order.
+    total: Option<kernel::Sums>,
     /// JᵀJ (upper triangle valid, column-major P × P).
     jtj: DMatrix<f64>,
     /// Jᵀe (P).
@@ -425,10 +506,41 @@ pub struct Engine {
 }
 
 impl Engine {
-    /// Buffers for a network of `hidden` units on `data`, with `threads` as in [`LmConfig::threads`].
+    /// Buffers for a network of `hidden` units on `data`, with `threads` as in [`LmConfig::threads`], summing
+    /// JᵀJ by the default [`JtjEngine`].
     pub fn new(data: &TrainingData, hidden: usize, threads: Option<usize>) -> Result<Engine, TrainError> {
+        Engine::with_jtj(data, hidden, threads, JtjEngine::default())
+    }
+
+    /// As [`new`](Self::new), summing JᵀJ by `jtj`.
+    pub fn with_jtj(
+        data: &TrainingData,
+        hidden: usize,
+        threads: Option<usize>,
+        jtj: JtjEngine,
+    ) -> Result<Engine, TrainError> {
+        Engine::with_isa(data, hidden, threads, jtj, Isa::detect())
+    }
+
+    /// As [`with_jtj`](Self::with_jtj) on the kernels of `isa`, which must run on this CPU (tests and benchmarks
+    /// compare kernels with it).
+    ///
+    /// # Panics
+    /// If this CPU lacks `isa`.
+    pub fn with_isa(
+        data: &TrainingData,
+        hidden: usize,
+        threads: Option<usize>,
+        jtj: JtjEngine,
+        isa: Isa,
+    ) -> Result<Engine, TrainError> {
+        assert!(
+            isa != Isa::Avx2Fma || Isa::detect() == Isa::Avx2Fma,
+            "this CPU lacks AVX2 and FMA"
+        );
         let inputs = data.input_count();
         let params = Mlp::param_count_for(inputs, hidden);
+        let shape = kernel::Shape::new(inputs, hidden);
         let split = data.split();
         let train = Set::gather(data, &split.train);
         let n = train.len();
@@ -436,12 +548,21 @@ impl Engine {
             .map(|c| {
                 let start = n * c / CHUNKS;
                 let len = n * (c + 1) / CHUNKS - start;
+                let work = match jtj {
+                    JtjEngine::Blocked => ChunkWork::Blocked {
+                        jblock: vec![0.0; BLOCK_ROWS * params],
+                        jtj: DMatrix::zeros(params, params),
+                        jte: vec![0.0; params],
+                    },
+                    JtjEngine::Structured => ChunkWork::Structured {
+                        block: kernel::Block::new(&shape, STRUCTURED_BLOCK_ROWS),
+                        sums: kernel::Sums::new(&shape),
+                    },
+                };
                 Chunk {
                     start,
                     len,
-                    jblock: vec![0.0; BLOCK_ROWS * params],
-                    jtj: DMatrix::zeros(params, params),
-                    jte: vec![0.0; params],
+                    work,
                     sse: 0.0,
                     hidden: vec![0.0; len * hidden],
                     hidden_trial: vec![0.0; len * hidden],
@@ -458,9 +579,17 @@ impl Engine {
             test: Set::gather(data, &split.test),
             chunks,
             exec: Exec::new(threads)?,
+            isa,
+            shape,
+            total: (jtj == JtjEngine::Structured).then(|| kernel::Sums::new(&shape)),
             jtj: DMatrix::zeros(params, params),
             jte: vec![0.0; params],
         })
+    }
+
+    /// The instruction set the kernels run on.
+    pub fn isa(&self) -> Isa {
+        self.isa
     }
 
     /// Number of training samples.
@@ -470,19 +599,16 @@ impl Engine {
 
     /// Training SSE (rad²) of `params`; caches the hidden activations as the trial's.
     pub fn trial_sse(&mut self, params: &[f64]) -> f64 {
-        let (r, h, s) = (self.inputs, self.hidden, self.scale_rad);
+        let (sizes, s, isa) = ((self.inputs, self.hidden), self.scale_rad, self.isa);
         let train = &self.train;
-        let net = Forward::new(params, r, h);
         self.exec.for_each(&mut self.chunks, |c| {
-            let mut sse = 0.0;
-            for k in 0..c.len {
-                let n = c.start + k;
-                let hk = &mut c.hidden_trial[k * h..(k + 1) * h];
-                net.hidden(&train.x[n * r..(n + 1) * r], hk);
-                let e = s * (train.t[n] - net.output(hk));
-                sse += e * e;
-            }
-            c.sse = sse;
+            let set = kernel::Columns {
+                columns: &train.columns,
+                stride: train.len(),
+                start: c.start,
+                t: &train.t[c.start..c.start + c.len],
+            };
+            c.sse = kernel::forward_sse(isa, params, sizes, set, s, Some(&mut c.hidden_trial));
         });
         self.chunks.iter().map(|c| c.sse).sum()
     }
@@ -497,48 +623,58 @@ impl Engine {
     /// Sums JᵀJ, Jᵀe and the SSE (rad²) at `params`, which must be the weights of the current hidden cache
     /// (the last accepted trial). Returns the SSE.
     pub fn accumulate(&mut self, params: &[f64]) -> f64 {
-        let (r, h, p, s) = (self.inputs, self.hidden, self.params, self.scale_rad);
+        let (r, h, p, s, isa) = (self.inputs, self.hidden, self.params, self.scale_rad, self.isa);
+        let shape = self.shape;
         let train = &self.train;
         self.exec.for_each(&mut self.chunks, |c| {
-            c.jtj.fill(0.0);
-            c.jte.fill(0.0);
-            let mut sse = 0.0;
-            let mut k0 = 0;
-            while k0 < c.len {
-                let rows = BLOCK_ROWS.min(c.len - k0);
-                for b in 0..rows {
-                    let k = k0 + b;
-                    let n = c.start + k;
-                    let row = &mut c.jblock[b * p..(b + 1) * p];
-                    let y = jacobian_row_from_hidden(
-                        params,
-                        r,
-                        h,
-                        &train.x[n * r..(n + 1) * r],
-                        &c.hidden[k * h..(k + 1) * h],
-                        s,
-                        row,
-                    );
-                    let e = s * (train.t[n] - y);
-                    sse += e * e;
-                    for (g, &j) in c.jte.iter_mut().zip(row.iter()) {
-                        *g += j * e;
-                    }
+            let (a, b) = (c.start, c.start + c.len);
+            match &mut c.work {
+                ChunkWork::Structured { block, sums } => {
+                    let data = kernel::ChunkData {
+                        x: &train.x[a * r..b * r],
+                        t: &train.t[a..b],
+                        hidden: &c.hidden,
+                    };
+                    kernel::accumulate_chunk(isa, &shape, params, s, data, block, sums);
+                    c.sse = sums.sse;
                 }
-                add_upper_jtj(&c.jblock[..rows * p], rows, p, &mut c.jtj);
-                k0 += rows;
+                ChunkWork::Blocked { jblock, jtj, jte } => {
+                    c.sse = accumulate_blocked(
+                        params,
+                        (r, h, p, s),
+                        &train.x[a * r..b * r],
+                        &train.t[a..b],
+                        &c.hidden,
+                        jblock,
+                        jtj,
+                        jte,
+                    );
+                }
             }
-            c.sse = sse;
         });
         self.jtj.fill(0.0);
         self.jte.fill(0.0);
         let mut sse = 0.0;
-        for c in &self.chunks {
-            self.jtj += &c.jtj;
-            for (g, &v) in self.jte.iter_mut().zip(&c.jte) {
-                *g += v;
+        if let Some(total) = &mut self.total {
+            total.reset();
+            for c in &self.chunks {
+                if let ChunkWork::Structured { sums, .. } = &c.work {
+                    total.add(sums);
+                }
             }
-            sse += c.sse;
+            sse = total.sse;
+            let w2 = &params[h * (r + 1)..h * (r + 2)];
+            total.assemble(&shape, w2, s, self.jtj.as_mut_slice(), &mut self.jte);
+        } else {
+            for c in &self.chunks {
+                if let ChunkWork::Blocked { jtj, jte, .. } = &c.work {
+                    self.jtj += jtj;
+                    for (g, &v) in self.jte.iter_mut().zip(jte.iter()) {
+                        *g += v;
+                    }
+                }
+                sse += c.sse;
+            }
         }
         sse
     }
@@ -555,17 +691,15 @@ impl Engine {
 
     /// Validation and test SSE (rad²) of `params`.
     pub fn validation_test_sse(&self, params: &[f64]) -> (f64, f64) {
-        let (r, h, s) = (self.inputs, self.hidden, self.scale_rad);
-        let net = Forward::new(params, r, h);
+        let (sizes, s, isa) = ((self.inputs, self.hidden), self.scale_rad, self.isa);
         let sse = |set: &Set| {
-            let mut hk = vec![0.0; h];
-            let mut sse = 0.0;
-            for n in 0..set.len() {
-                net.hidden(&set.x[n * r..(n + 1) * r], &mut hk);
-                let e = s * (set.t[n] - net.output(&hk));
-                sse += e * e;
-            }
-            sse
+            let columns = kernel::Columns {
+                columns: &set.columns,
+                stride: set.len(),
+                start: 0,
+                t: &set.t,
+            };
+            kernel::forward_sse(isa, params, sizes, columns, s, None)
         };
         self.exec.join(|| sse(&self.validation), || sse(&self.test))
     }
@@ -588,6 +722,47 @@ impl Engine {
         chol.solve_mut(&mut delta);
         delta.iter().all(|v| v.is_finite()).then_some(delta)
     }
+}
+
+/// [`JtjEngine::Blocked`]: sums a chunk's JᵀJ (upper triangle), Jᵀe and SSE; `sizes` = (R, H, P, scale), `hidden`
+/// unit by unit.
+#[allow(clippy::too_many_arguments)]
+fn accumulate_blocked(
+    params: &[f64],
+    sizes: (usize, usize, usize, f64),
+    x: &[f64],
+    t: &[f64],
+    hidden: &[f64],
+    jblock: &mut [f64],
+    jtj: &mut DMatrix<f64>,
+    jte: &mut [f64],
+) -> f64 {
+    let (r, h, p, s) = sizes;
+    let len = t.len();
+    jtj.fill(0.0);
+    jte.fill(0.0);
+    let mut hk = vec![0.0; h];
+    let mut sse = 0.0;
+    let mut k0 = 0;
+    while k0 < len {
+        let rows = BLOCK_ROWS.min(len - k0);
+        for b in 0..rows {
+            let k = k0 + b;
+            for (j, v) in hk.iter_mut().enumerate() {
+                *v = hidden[j * len + k];
+            }
+            let row = &mut jblock[b * p..(b + 1) * p];
+            let y = jacobian_row_from_hidden(params, r, h, &x[k * r..(k + 1) * r], &hk, s, row);
+            let e = s * (t[k] - y);
+            sse += e * e;
+            for (g, &j) in jte.iter_mut().zip(row.iter()) {
+                *g += j * e;
+            }
+        }
+        add_upper_jtj(&jblock[..rows * p], rows, p, jtj);
+        k0 += rows;
+    }
+    sse
 }
 
 /// Adds the upper triangle (by row panels) of JᵀJ of a block of `rows` row-major Jacobian rows to `jtj`.
@@ -658,7 +833,7 @@ pub fn train(
     if !net.params.iter().all(|v| v.is_finite()) {
         return Err(TrainError::NonFiniteWeights);
     }
-    let mut engine = Engine::new(data, net.hidden, config.threads)?;
+    let mut engine = Engine::with_jtj(data, net.hidden, config.threads, config.jtj)?;
     let n_train = engine.train_len();
     let n_val = data.split().validation.len();
     let n_test = data.split().test.len();

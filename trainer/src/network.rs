@@ -237,65 +237,6 @@ pub(crate) fn hidden_layer(params: &[f64], inputs: usize, hidden: usize, x: &[f6
     }
 }
 
-/// The forward pass with W1 transposed (R × H), so that the hidden pre-activations vectorise over the units.
-/// Its operations per unit are those of [`hidden_layer`], so the results are bit-identical.
-pub(crate) struct Forward<'a> {
-    inputs: usize,
-    hidden: usize,
-    params: &'a [f64],
-    w1t: Vec<f64>,
-}
-
-impl<'a> Forward<'a> {
-    pub(crate) fn new(params: &'a [f64], inputs: usize, hidden: usize) -> Self {
-        let mut w1t = vec![0.0; inputs * hidden];
-        for j in 0..hidden {
-            for i in 0..inputs {
-                w1t[i * hidden + j] = params[j * inputs + i];
-            }
-        }
-        Forward {
-            inputs,
-            hidden,
-            params,
-            w1t,
-        }
-    }
-
-    /// h = tanh(W1·x + b1) into `h` (length H).
-    #[inline]
-    pub(crate) fn hidden(&self, x: &[f64], h: &mut [f64]) {
-        let (r, hn) = (self.inputs, self.hidden);
-        let h = &mut h[..hn];
-        h.copy_from_slice(&self.params[hn * r..hn * (r + 1)]);
-        for (i, &xi) in x[..r].iter().enumerate() {
-            for (z, &w) in h.iter_mut().zip(&self.w1t[i * hn..(i + 1) * hn]) {
-                *z += w * xi;
-            }
-        }
-        for v in h.iter_mut() {
-            *v = tanh(*v);
-        }
-    }
-
-    /// ŷ = w2·h + b2.
-    #[inline]
-    pub(crate) fn output(&self, h: &[f64]) -> f64 {
-        output_from_hidden(self.params, self.inputs, self.hidden, h)
-    }
-}
-
-/// The output ŷ = w2·h + b2 from hidden activations `h`.
-#[inline]
-pub(crate) fn output_from_hidden(params: &[f64], inputs: usize, hidden: usize, h: &[f64]) -> f64 {
-    let w2 = &params[hidden * (inputs + 1)..hidden * (inputs + 2)];
-    let mut y = params[hidden * (inputs + 2)];
-    for j in 0..hidden {
-        y += w2[j] * h[j];
-    }
-    y
-}
-
 /// The Jacobian row of one sample times `scale`, from its hidden activations; returns ŷ (unscaled).
 #[inline]
 pub(crate) fn jacobian_row_from_hidden(

@@ -5,8 +5,8 @@ use rand_chacha::ChaCha8Rng;
 use trainer::data::TrainingData;
 use trainer::init::{initialise, Initialisation};
 use trainer::lm::{
-    train, Damping, Engine, EpochRecord, LmConfig, LmMode, StopReason, TrainError, BLOCK_ROWS, CHUNKS,
-    MU_FLOOR,
+    train, Damping, Engine, EpochRecord, Isa, JtjEngine, LmConfig, LmMode, StopReason, TrainError,
+    BLOCK_ROWS, CHUNKS, MU_FLOOR, STRUCTURED_BLOCK_ROWS,
 };
 use trainer::network::Mlp;
 
@@ -321,12 +321,13 @@ fn engine_matching_dense_rows(
     hidden: usize,
     n: usize,
     seed: u64,
+    jtj_engine: JtjEngine,
 ) -> (Engine, TrainingData, Mlp) {
     let (_, x, t) = teacher_data(seed, inputs, hidden.max(2), n, 0.02);
     let data = TrainingData::new(&x, &t, seed + 1).unwrap();
     let net = student(inputs, hidden, seed + 2);
     let p = net.param_count();
-    let mut engine = Engine::new(&data, hidden, Some(2)).unwrap();
+    let mut engine = Engine::with_jtj(&data, hidden, Some(2), jtj_engine).unwrap();
     engine.trial_sse(&net.params);
     engine.accept_trial();
     let sse = engine.accumulate(&net.params);
@@ -346,8 +347,11 @@ fn engine_matching_dense_rows(
             }
         }
     }
-    let shape = format!("R = {inputs}, H = {hidden}, n = {n}");
-    assert!((sse - sse_ref).abs() < 1e-10 * sse_ref, "{shape}: SSE");
+    let shape = format!("{jtj_engine}, R = {inputs}, H = {hidden}, n = {n}");
+    assert!(
+        (sse - sse_ref).abs() < 1e-10 * sse_ref,
+        "{shape}: SSE {sse} vs {sse_ref}"
+    );
     let upper = engine.jtj_upper();
     for a in 0..p {
         let g = engine.jte()[a];
@@ -376,14 +380,66 @@ fn engine_jtj_matches_dense_rows_for_every_shape() {
         (12, 15, 1_600, 13),
         (6, 15, 1_600, 14),
     ] {
-        assert!(n * 7 / 10 / CHUNKS > BLOCK_ROWS || n < 1_000);
-        engine_matching_dense_rows(inputs, hidden, n, seed);
+        assert!(n * 7 / 10 / CHUNKS > BLOCK_ROWS.max(STRUCTURED_BLOCK_ROWS) || n < 1_000);
+        for jtj_engine in JtjEngine::ALL {
+            engine_matching_dense_rows(inputs, hidden, n, seed, jtj_engine);
+        }
+    }
+}
+
+/// The structured engine's sums, as bits, on the kernels of `isa`.
+fn structured_bits(isa: Isa, inputs: usize, hidden: usize, threads: usize) -> (Vec<u64>, Vec<u64>, u64) {
+    let (_, x, t) = teacher_data(21, inputs, hidden, 2_000, 0.02);
+    let data = TrainingData::new(&x, &t, 22).unwrap();
+    let net = student(inputs, hidden, 23);
+    let mut engine = Engine::with_isa(&data, hidden, Some(threads), JtjEngine::Structured, isa).unwrap();
+    engine.trial_sse(&net.params);
+    engine.accept_trial();
+    let sse = engine.accumulate(&net.params);
+    let p = net.param_count();
+    let upper = engine.jtj_upper();
+    let jtj = (0..p)
+        .flat_map(|q| (0..=q).map(move |a| (a, q)))
+        .map(|(a, q)| upper[(a, q)].to_bits())
+        .collect();
+    let jte = engine.jte().iter().map(|v| v.to_bits()).collect();
+    (jtj, jte, sse.to_bits())
+}
+
+#[test]
+fn the_structured_engine_gives_the_same_bits_on_every_kernel_and_thread_count() {
+    for (inputs, hidden) in [(6, 15), (12, 15), (2, 5)] {
+        let portable = structured_bits(Isa::PortableFused, inputs, hidden, 1);
+        assert_eq!(portable, structured_bits(Isa::PortableFused, inputs, hidden, 2));
+        if Isa::detect() == Isa::Avx2Fma {
+            assert_eq!(
+                portable,
+                structured_bits(Isa::Avx2Fma, inputs, hidden, 2),
+                "R = {inputs}, H = {hidden}"
+            );
+        }
     }
 }
 
 #[test]
+fn engine_names_round_trip_and_old_reports_read_as_the_blocked_engine() {
+    for engine in JtjEngine::ALL {
+        assert_eq!(engine.name().parse::<JtjEngine>().unwrap(), engine);
+        let text = serde_json::to_string(&engine).unwrap();
+        assert_eq!(text, format!("\"{}\"", engine.name()));
+    }
+    assert!("structured".parse::<JtjEngine>().is_err());
+    let mut old = serde_json::to_value(LmConfig::default()).unwrap();
+    old.as_object_mut().unwrap().remove("jtj");
+    let read: LmConfig = serde_json::from_value(old).unwrap();
+    assert_eq!(read.jtj, JtjEngine::Blocked);
+    assert_eq!(LmConfig::default().jtj, JtjEngine::Structured);
+    assert_eq!(trainer::lm::ENGINE, JtjEngine::Structured.name());
+}
+
+#[test]
 fn engine_gradient_and_jtj_match_finite_differences_and_dense_rows() {
-    let (mut engine, _data, net) = engine_matching_dense_rows(3, 4, 700, 6);
+    let (mut engine, _data, net) = engine_matching_dense_rows(3, 4, 700, 6, JtjEngine::Structured);
     let p = net.param_count();
     // d(SSE)/dw = −2·Jᵀe, by central differences.
     let step = 1e-6;
@@ -403,30 +459,33 @@ fn engine_gradient_and_jtj_match_finite_differences_and_dense_rows() {
 fn results_do_not_depend_on_thread_count() {
     let (_, x, t) = teacher_data(7, 2, 3, 400, 0.01);
     let data = TrainingData::new(&x, &t, 5).unwrap();
-    let config = LmConfig {
-        epochs: 30,
-        ..LmConfig::default()
-    };
-    let mut a = student(2, 5, 3);
-    let mut b = a.clone();
-    let oa = run(
-        &mut a,
-        &data,
-        &LmConfig {
-            threads: Some(1),
-            ..config.clone()
-        },
-    );
-    let ob = run(
-        &mut b,
-        &data,
-        &LmConfig {
-            threads: Some(2),
-            ..config
-        },
-    );
-    assert_eq!(oa.curve, ob.curve);
-    assert_eq!(a, b);
+    for jtj in JtjEngine::ALL {
+        let config = LmConfig {
+            epochs: 30,
+            jtj,
+            ..LmConfig::default()
+        };
+        let mut a = student(2, 5, 3);
+        let mut b = a.clone();
+        let oa = run(
+            &mut a,
+            &data,
+            &LmConfig {
+                threads: Some(1),
+                ..config.clone()
+            },
+        );
+        let ob = run(
+            &mut b,
+            &data,
+            &LmConfig {
+                threads: Some(2),
+                ..config
+            },
+        );
+        assert_eq!(oa.curve, ob.curve, "{jtj}");
+        assert_eq!(a, b, "{jtj}");
+    }
 }
 
 #[test]

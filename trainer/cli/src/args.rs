@@ -12,7 +12,7 @@ use host_sim::{MotorDampingPreset, Movement, SensorPreset, TendonPreset};
 use insideout_cli::sweep::run::parse_duration;
 use insideout_cli::sweep::{Experiment, Shard};
 use trainer::init::Initialisation;
-use trainer::lm::LmMode;
+use trainer::lm::{JtjEngine, LmMode};
 
 /// A `ValueEnum` over a closed set of the workspace (the type's `ALL` list), spelled by `$possible`.
 macro_rules! closed_set {
@@ -56,6 +56,15 @@ closed_set!(
     |mode| PossibleValue::new(mode.name()).help(match mode {
         LmMode::TrainLm => "MATLAB trainlm rules (SPEC §6.7–6.8), for parity with the paper",
         LmMode::Fast => "the faster damping update",
+    })
+);
+closed_set!(
+    /// `--engine`: how the LM epoch sums JᵀJ.
+    EngineArg(JtjEngine),
+    JtjEngine::ALL,
+    |engine| PossibleValue::new(engine.name()).help(match engine {
+        JtjEngine::Blocked => "blocks of Jacobian rows by GEMM (the engine before structured-jtj-2; reproduces its trial files)",
+        JtjEngine::Structured => "the distinct products of the Jacobian's structure, register-tiled kernels (default)",
     })
 );
 closed_set!(
@@ -168,6 +177,9 @@ pub struct TrainArgs {
     /// Epoch limit.
     #[arg(long, default_value_t = 10_000)]
     pub epochs: usize,
+    /// Numerical engine of the LM epoch (both follow the same trainlm rules; their last bits differ).
+    #[arg(long, value_enum, default_value = "structured-jtj-2")]
+    pub engine: EngineArg,
     /// Weight initialisation.
     #[arg(long, value_enum, default_value = "uniform")]
     pub init: InitArg,

@@ -98,6 +98,7 @@ fn run(cli: Cli) -> Result<()> {
                     lm: LmConfig {
                         mode: args.mode.0,
                         epochs: args.epochs,
+                        jtj: args.engine.0,
                         ..LmConfig::default()
                     },
                     initialisation: args.init.0,

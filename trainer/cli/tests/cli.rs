@@ -561,3 +561,42 @@ fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples(
     ]);
     assert_failure_mentions(&o, "--torque-limit 0");
 }
+
+#[test]
+fn engine_flag_selects_and_records_the_jtj_engine() {
+    let (_, default_out) = trained_run();
+    let default_report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(default_out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(default_report["lm_config"]["jtj"], "structured-jtj-2");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("blocked");
+    let o = insideout(&[
+        "train",
+        "--set",
+        "bio",
+        "--hidden",
+        "5",
+        "--babble-seconds",
+        "3",
+        "--epochs",
+        "30",
+        "--seed",
+        "4",
+        "--engine",
+        "blocked-jtj-1",
+        "--no-plots",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_success(&o);
+    let report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["lm_config"]["jtj"], "blocked-jtj-1");
+    // Same rules, other summation order: the weights differ in their last bits, not in what they learnt.
+    let curve = |report: &serde_json::Value| report["training"]["best_val_mse"].as_f64().unwrap();
+    let (a, b) = (curve(&default_report), curve(&report));
+    assert!((a - b).abs() <= 1e-6 * a.abs(), "best validation MSE {a} vs {b}");
+    let bad = insideout(&["train", "--engine", "gemm", "--out", dir.path().join("x").to_str().unwrap()]);
+    assert_usage_error_mentions(&bad, "structured-jtj-2");
+}

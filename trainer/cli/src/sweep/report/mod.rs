@@ -352,14 +352,17 @@ mod tests {
         trials.push(old);
         trials[1].engine = "future-engine-9".into();
         let counts = crate::sweep::records::engine_counts(&trials);
-        assert_eq!(
-            counts,
-            vec![
-                (trainer::lm::ENGINE.to_string(), 1, true),
-                ("future-engine-9".to_string(), 1, false),
-                (trainer::lm::ENGINE_UNRECORDED.to_string(), 1, true),
-            ]
-        );
+        let mut expected = vec![
+            (trainer::lm::ENGINE.to_string(), 1, true),
+            ("future-engine-9".to_string(), 1, false),
+            (trainer::lm::ENGINE_UNRECORDED.to_string(), 1, true),
+        ];
+        expected.sort();
+        assert_eq!(counts, expected);
+        trials[1].engine = trainer::lm::JtjEngine::Blocked.name().into();
+        let counts = crate::sweep::records::engine_counts(&trials);
+        assert!(counts.iter().all(|(_, _, known)| *known), "{counts:?}");
+        trials[1].engine = "future-engine-9".into();
         let page = markdown::results_markdown(&[], &trials, &[], &[], Path::new("."), None);
         assert!(page.contains("`future-engine-9` 1, UNKNOWN"), "{page}");
         assert!(page.contains(&format!("`{}` 1", trainer::lm::ENGINE)), "{page}");
