@@ -54,6 +54,138 @@ impl JointStatePredictor {
     }
 }
 
+/// The joint's equation of motion, I·ẍ1 = −b·ẋ1 − G·sin x1 + r_j·(f1 − f2) (SPEC §1.4, no contact), in f32 for
+/// [`JointObserver`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointModel {
+    /// I_j, kg·m².
+    pub inertia_kg_m2: f32,
+    /// b_j, N·m·s/rad.
+    pub damping_nms_per_rad: f32,
+    /// G = m_j·g·L_cm, N·m.
+    pub gravity_torque_nm: f32,
+    /// r_j, m.
+    pub moment_arm_m: f32,
+}
+
+impl JointModel {
+    /// ẍ1 (rad/s²) at angle `angle_rad`, velocity `velocity_rad_s` and tendon tensions `tensions_n`.
+    pub fn acceleration(&self, angle_rad: f32, velocity_rad_s: f32, tensions_n: [f32; 2]) -> f32 {
+        (-self.damping_nms_per_rad * velocity_rad_s - self.gravity_torque_nm * libm::sinf(angle_rad)
+            + self.moment_arm_m * (tensions_n[0] - tensions_n[1]))
+            / self.inertia_kg_m2
+    }
+}
+
+/// Joint angle and velocity from the tendon tensions the sensors measure and the network's angle estimates: a
+/// second-order observer on the joint's equation of motion ([`JointModel`]).
+///
+/// Each step the state is corrected by the estimate that has just arrived (of the angle `delay` steps ago, compared
+/// with what the observer believed of that step), then read by the controller, then advanced one explicit Euler step
+/// (the plant's own integrator at 1 kHz) with the tensions measured at this step. The correction gains are those of a
+/// critically damped second-order loop of natural frequency ω = 2π·`bandwidth_hz`: L1 = 2ω·dt on the angle,
+/// L2 = ω²·dt on the velocity. Below the bandwidth the state follows the estimates; above it, it follows the
+/// tensions through the model. The estimate's error, a smooth function of the state, then reaches the velocity only
+/// below the bandwidth, where the predictor ([`JointStatePredictor`]) passes its derivative at every frequency.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointObserver {
+    model: JointModel,
+    dt_s: f32,
+    gain_angle: f32,
+    gain_velocity: f32,
+    angle_rad: f32,
+    velocity_rad_s: f32,
+    /// The observer's angle of the last `delay + 1` steps, the current one at `head`.
+    history: [f32; JointObserver::MAX_DELAY_SAMPLES as usize + 1],
+    head: usize,
+    delay: u16,
+    started: bool,
+}
+
+impl JointObserver {
+    /// The largest delay the history holds.
+    pub const MAX_DELAY_SAMPLES: u16 = 15;
+
+    /// An observer of `model` at sample period `dt_s`, correction bandwidth `bandwidth_hz`, for estimates arriving
+    /// `delay_samples` late; `None` unless dt and the bandwidth are positive and finite, 2ω·dt < 1 (the loop is
+    /// stable at dt), the model's inertia is positive and the delay at most [`Self::MAX_DELAY_SAMPLES`].
+    pub fn new(model: JointModel, dt_s: f32, bandwidth_hz: f32, delay_samples: u16) -> Option<JointObserver> {
+        let omega = 2.0 * core::f32::consts::PI * bandwidth_hz;
+        let ok = dt_s.is_finite()
+            && dt_s > 0.0
+            && bandwidth_hz.is_finite()
+            && bandwidth_hz > 0.0
+            && 2.0 * omega * dt_s < 1.0
+            && model.inertia_kg_m2.is_finite()
+            && model.inertia_kg_m2 > 0.0
+            && delay_samples <= Self::MAX_DELAY_SAMPLES;
+        ok.then_some(JointObserver {
+            model,
+            dt_s,
+            gain_angle: 2.0 * omega * dt_s,
+            gain_velocity: omega * omega * dt_s,
+            angle_rad: 0.0,
+            velocity_rad_s: 0.0,
+            history: [0.0; Self::MAX_DELAY_SAMPLES as usize + 1],
+            head: 0,
+            delay: delay_samples,
+            started: false,
+        })
+    }
+
+    /// Whether [`start`](Self::start) has been called since the observer was made or reset.
+    pub fn started(&self) -> bool {
+        self.started
+    }
+
+    /// Starts from a known state (the joint at rest at the first estimate, say); the history reads as that angle.
+    pub fn start(&mut self, angle_rad: f32, velocity_rad_s: f32) {
+        self.angle_rad = angle_rad;
+        self.velocity_rad_s = velocity_rad_s;
+        self.history = [angle_rad; Self::MAX_DELAY_SAMPLES as usize + 1];
+        self.started = true;
+    }
+
+    /// Corrects the current state with `estimate_rad`, the network's angle of the step `delay` steps ago.
+    pub fn correct(&mut self, estimate_rad: f32) {
+        let len = self.history.len();
+        let then = self.history[(self.head + len - usize::from(self.delay)) % len];
+        let innovation = estimate_rad - then;
+        let (d_angle, d_velocity) = (self.gain_angle * innovation, self.gain_velocity * innovation);
+        self.angle_rad += d_angle;
+        self.velocity_rad_s += d_velocity;
+        // What the observer believes of the past steps moves with it.
+        for past in self.history.iter_mut() {
+            *past += d_angle;
+        }
+    }
+
+    /// The current (angle rad, velocity rad/s).
+    pub fn state(&self) -> (f32, f32) {
+        (self.angle_rad, self.velocity_rad_s)
+    }
+
+    /// Advances one step with the tendon tensions `tensions_n` measured at this step.
+    pub fn advance(&mut self, tensions_n: [f32; 2]) {
+        let acceleration = self
+            .model
+            .acceleration(self.angle_rad, self.velocity_rad_s, tensions_n);
+        self.angle_rad += self.dt_s * self.velocity_rad_s;
+        self.velocity_rad_s += self.dt_s * acceleration;
+        self.head = (self.head + 1) % self.history.len();
+        self.history[self.head] = self.angle_rad;
+    }
+
+    /// Forgets the state (call [`start`](Self::start) again).
+    pub fn reset(&mut self) {
+        self.started = false;
+        self.angle_rad = 0.0;
+        self.velocity_rad_s = 0.0;
+        self.history = [0.0; Self::MAX_DELAY_SAMPLES as usize + 1];
+        self.head = 0;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -90,5 +222,98 @@ mod tests {
     fn bad_periods_are_refused() {
         assert!(JointStatePredictor::new(0.0).is_none());
         assert!(JointStatePredictor::new(f32::INFINITY).is_none());
+    }
+
+    const MODEL: JointModel = JointModel {
+        inertia_kg_m2: 1.15e-2,
+        damping_nms_per_rad: 1.0e-4,
+        gravity_torque_nm: 0.45,
+        moment_arm_m: 0.05,
+    };
+
+    /// The model's own Euler trajectory under tensions that swing the joint, (angle, velocity, tensions) per step.
+    fn swing(steps: usize) -> impl Iterator<Item = (f32, f32, [f32; 2])> {
+        let (mut angle, mut velocity) = (3.0f32, 0.0f32);
+        (0..steps).map(move |k| {
+            let t = k as f32 * 1e-3;
+            let tensions = [20.0 + 9.0 * libm::sinf(6.0 * t), 20.0 - 4.0 * libm::cosf(3.0 * t)];
+            let now = (angle, velocity, tensions);
+            let a = MODEL.acceleration(angle, velocity, tensions);
+            angle += 1e-3 * velocity;
+            velocity += 1e-3 * a;
+            now
+        })
+    }
+
+    #[test]
+    fn with_exact_estimates_the_observer_follows_the_model_exactly() {
+        let mut o = JointObserver::new(MODEL, 1e-3, 2.0, 0).unwrap();
+        o.start(3.0, 0.0);
+        for (angle, velocity, tensions) in swing(3000) {
+            o.correct(angle);
+            let (a, v) = o.state();
+            assert!(
+                (a - angle).abs() < 1e-4 && (v - velocity).abs() < 1e-3,
+                "{a} {v} vs {angle} {velocity}"
+            );
+            o.advance(tensions);
+        }
+    }
+
+    #[test]
+    fn a_wrong_start_and_late_estimates_are_corrected_and_a_smooth_estimate_error_barely_reaches_the_velocity(
+    ) {
+        for delay in [0u16, 1, 3] {
+            let mut o = JointObserver::new(MODEL, 1e-3, 2.0, delay).unwrap();
+            let mut p = JointStatePredictor::new(1e-3).unwrap();
+            o.start(2.9, 0.5);
+            let truth: heapless::Vec<(f32, f32, [f32; 2]), 4000> = swing(4000).collect();
+            let (mut worst_observer, mut worst_predictor) = (0.0f32, 0.0f32);
+            for (k, &(angle, velocity, tensions)) in truth.iter().enumerate() {
+                if k >= usize::from(delay) {
+                    // The estimate of the step `delay` ago, off by a smooth function of the state (1e-3 rad).
+                    let (then, _, _) = truth[k - usize::from(delay)];
+                    let estimate = then + 1e-3 * libm::sinf(4.0 * then);
+                    o.correct(estimate);
+                    let (_, v_predicted) = p.update(estimate, delay);
+                    if k > 3000 {
+                        worst_predictor = worst_predictor.max((v_predicted - velocity).abs());
+                    }
+                }
+                let (a, v) = o.state();
+                if k > 3000 {
+                    assert!(
+                        (a - angle).abs() < 3e-3,
+                        "delay {delay}, step {k}: angle {a} vs {angle}"
+                    );
+                    worst_observer = worst_observer.max((v - velocity).abs());
+                }
+                o.advance(tensions);
+            }
+            assert!(
+                worst_observer < 0.2 * worst_predictor,
+                "delay {delay}: velocity error {worst_observer} (observer) vs {worst_predictor} (predictor)"
+            );
+        }
+    }
+
+    #[test]
+    fn unstable_or_bad_settings_are_refused() {
+        assert!(JointObserver::new(MODEL, 1e-3, 0.0, 0).is_none());
+        assert!(JointObserver::new(MODEL, 1e-3, f32::NAN, 0).is_none());
+        assert!(JointObserver::new(MODEL, 1e-3, 100.0, 0).is_none(), "2ω·dt ≥ 1");
+        assert!(JointObserver::new(MODEL, 0.0, 1.0, 0).is_none());
+        assert!(JointObserver::new(MODEL, 1e-3, 1.0, JointObserver::MAX_DELAY_SAMPLES + 1).is_none());
+        let no_inertia = JointModel {
+            inertia_kg_m2: 0.0,
+            ..MODEL
+        };
+        assert!(JointObserver::new(no_inertia, 1e-3, 1.0, 0).is_none());
+        let mut o = JointObserver::new(MODEL, 1e-3, 1.0, JointObserver::MAX_DELAY_SAMPLES).unwrap();
+        assert!(!o.started());
+        o.start(1.0, 0.0);
+        assert!(o.started());
+        o.reset();
+        assert!(!o.started());
     }
 }

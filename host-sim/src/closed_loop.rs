@@ -18,7 +18,7 @@
 
 use std::fmt;
 
-use estimator::{JointStatePredictor, Signal};
+use estimator::{JointModel, JointObserver, JointStatePredictor, Signal};
 
 use crate::controller::FblController;
 use crate::error::SimError;
@@ -37,14 +37,62 @@ pub trait JointAngleEstimator {
 pub enum Feedback<'a> {
     /// The true state, as in the paper's test movements.
     TrueState,
-    /// An estimator's angles, `delay_samples` late, with angle and velocity predicted to the control step by a
-    /// [`JointStatePredictor`].
+    /// An estimator's angles, `delay_samples` late, turned into the angle and velocity at the control step by
+    /// `filter`.
     Estimated {
         /// The estimator.
         estimator: &'a mut dyn JointAngleEstimator,
         /// Samples between a measurement and the control step that uses it (1 on real hardware).
         delay_samples: u16,
+        /// How the angle and velocity at the control step are made from the estimates that have arrived.
+        filter: JointStateFilter,
     },
+}
+
+/// How a controller fed estimated angles gets its joint angle and velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum JointStateFilter {
+    /// [`JointStatePredictor`]: the parabola through the last three estimates, carried to the control step.
+    #[default]
+    Predictor,
+    /// [`JointObserver`]: the joint's equation of motion driven by the measured tensions, corrected by the estimates
+    /// at `bandwidth_hz`.
+    Observer {
+        /// Correction bandwidth, Hz.
+        bandwidth_hz: f64,
+    },
+}
+
+impl JointStateFilter {
+    /// The observer's default correction bandwidth, Hz: the lowest at which exact estimates track like the true
+    /// state (docs/closed-loop.md: below it the joint, an inverted pendulum near x1 = π, is left to dead reckoning
+    /// on the measured tensions, whose least error grows e-fold every 0.2 s).
+    pub const DEFAULT_OBSERVER_BANDWIDTH_HZ: f64 = 10.0;
+
+    /// `predictor`, or `observer-<bandwidth>hz`.
+    pub fn label(self) -> String {
+        match self {
+            JointStateFilter::Predictor => "predictor".to_string(),
+            JointStateFilter::Observer { bandwidth_hz } => format!("observer-{bandwidth_hz}hz"),
+        }
+    }
+
+    /// The f32 joint model of `plant` the observer runs on.
+    pub fn joint_model(plant: &Plant) -> JointModel {
+        let p = plant.params();
+        JointModel {
+            inertia_kg_m2: p.joint_inertia_kg_m2 as f32,
+            damping_nms_per_rad: p.joint_damping_nms_per_rad as f32,
+            gravity_torque_nm: plant.gravity_torque_nm() as f32,
+            moment_arm_m: p.joint_moment_arm_m as f32,
+        }
+    }
+}
+
+/// The filter's state during a run.
+enum FilterState {
+    Predictor(JointStatePredictor),
+    Observer(JointObserver),
 }
 
 /// Settings of a closed-loop run besides the movement.
@@ -228,11 +276,31 @@ pub fn simulate_closed_loop(
     let mut previous: Option<[f64; 12]> = None;
     // The estimates on their way to the controller, oldest first, and the predictor they go into on arrival.
     let mut in_flight: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
-    let mut predictor = JointStatePredictor::new(dt as f32).ok_or(SimError::InvalidParameter {
+    let bad_dt = SimError::InvalidParameter {
         name: "dt_s",
         value: dt,
         reason: "must be positive and finite",
-    })?;
+    };
+    let mut filter = match &feedback {
+        Feedback::Estimated {
+            filter: JointStateFilter::Observer { bandwidth_hz },
+            delay_samples,
+            ..
+        } => FilterState::Observer(
+            JointObserver::new(
+                JointStateFilter::joint_model(&plant),
+                dt as f32,
+                *bandwidth_hz as f32,
+                *delay_samples,
+            )
+            .ok_or(SimError::InvalidParameter {
+                name: "observer bandwidth_hz",
+                value: *bandwidth_hz,
+                reason: "must be positive, below 1/(4π·dt), with a delay of at most 15 samples",
+            })?,
+        ),
+        _ => FilterState::Predictor(JointStatePredictor::new(dt as f32).ok_or(bad_dt)?),
+    };
     let (mut fed_angle, mut fed_velocity) = (x[0], x[1]);
     for k in 0..steps {
         let end = |reason| EarlyEnd {
@@ -250,6 +318,7 @@ pub fn simulate_closed_loop(
             Feedback::Estimated {
                 estimator,
                 delay_samples,
+                ..
             } => {
                 let Some(estimate) = estimator.estimate_rad(&signals) else {
                     run.ended_early = Some(end(LoopEnd::EstimatorRefused));
@@ -260,7 +329,18 @@ pub fn simulate_closed_loop(
                 // Until the first estimate arrives, the controller holds the start state.
                 if in_flight.len() > usize::from(*delay_samples) {
                     let arrived = in_flight.pop_front().unwrap_or(estimate);
-                    let (angle, velocity) = predictor.update(arrived as f32, *delay_samples);
+                    let (angle, velocity) = match &mut filter {
+                        FilterState::Predictor(predictor) => predictor.update(arrived as f32, *delay_samples),
+                        FilterState::Observer(observer) => {
+                            if observer.started() {
+                                observer.correct(arrived as f32);
+                            } else {
+                                // The movement starts at rest: the observer starts at the first estimate.
+                                observer.start(arrived as f32, 0.0);
+                            }
+                            observer.state()
+                        }
+                    };
                     (fed_angle, fed_velocity) = (f64::from(angle), f64::from(velocity));
                 }
                 [fed_angle, fed_velocity, x[2], x[3], x[4], x[5]]
@@ -291,6 +371,14 @@ pub fn simulate_closed_loop(
         for (m, &torque) in u.iter().enumerate() {
             run.torque_nm[m].push(torque);
             run.tension_n[m].push(tendons.tension_n[m]);
+        }
+        if let FilterState::Observer(observer) = &mut filter {
+            if observer.started() {
+                observer.advance([
+                    signals[Signal::Tendon1Tension.index()] as f32,
+                    signals[Signal::Tendon2Tension.index()] as f32,
+                ]);
+            }
         }
         if k + 1 < steps {
             let derivative = plant.derivative_with(&x, &tendons, u);

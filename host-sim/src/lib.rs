@@ -34,7 +34,8 @@ pub mod trajectory;
 
 pub use babbling::{babble, Babbling, BabblingConfig};
 pub use closed_loop::{
-    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, EarlyEnd, Feedback, JointAngleEstimator, LoopEnd,
+    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, EarlyEnd, Feedback, JointAngleEstimator,
+    JointStateFilter, LoopEnd,
 };
 pub use controller::{FblController, FblGains};
 pub use error::{SimError, TableError};

@@ -1,8 +1,8 @@
 //! The closed loop with the controller fed the joint angle from a source other than the true state.
 
 use host_sim::{
-    simulate_closed_loop, simulate_movement, ClosedLoopConfig, Feedback, JointAngleEstimator, LoopEnd,
-    Movement, MovementConfig, Plant, PlantParams, Signal,
+    simulate_closed_loop, simulate_movement, ClosedLoopConfig, Feedback, JointAngleEstimator,
+    JointStateFilter, LoopEnd, Movement, MovementConfig, Plant, PlantParams, Signal,
 };
 
 fn config(seconds: f64) -> ClosedLoopConfig {
@@ -85,6 +85,7 @@ fn an_exact_estimator_tracks_like_the_true_state_and_a_biased_one_does_not() {
         Feedback::Estimated {
             estimator: &mut exact,
             delay_samples: 1,
+            filter: JointStateFilter::Predictor,
         },
     )
     .unwrap();
@@ -104,6 +105,7 @@ fn an_exact_estimator_tracks_like_the_true_state_and_a_biased_one_does_not() {
         Feedback::Estimated {
             estimator: &mut biased,
             delay_samples: 1,
+            filter: JointStateFilter::Predictor,
         },
     )
     .unwrap();
@@ -123,6 +125,7 @@ fn early_ends_say_when_and_why_and_keep_no_nan() {
         Feedback::Estimated {
             estimator: &mut refusing,
             delay_samples: 1,
+            filter: JointStateFilter::Predictor,
         },
     )
     .unwrap();
@@ -146,4 +149,53 @@ fn early_ends_say_when_and_why_and_keep_no_nan() {
         ..config(1.0)
     };
     assert!(simulate_closed_loop(&zero_limit, Feedback::TrueState).is_err());
+}
+
+#[test]
+fn the_observer_fed_exact_estimates_tracks_like_the_true_state() {
+    let seconds = 6.0;
+    let (true_rms, _) = simulate_closed_loop(&config(seconds), Feedback::TrueState)
+        .unwrap()
+        .tracking_error_deg()
+        .unwrap();
+    let mut exact = inversion(0.0);
+    let run = simulate_closed_loop(
+        &config(seconds),
+        Feedback::Estimated {
+            estimator: &mut exact,
+            delay_samples: 1,
+            filter: JointStateFilter::Observer {
+                bandwidth_hz: JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+            },
+        },
+    )
+    .unwrap();
+    assert!(run.ended_early.is_none(), "{:?}", run.ended_early);
+    let (rms, _) = run.tracking_error_deg().unwrap();
+    assert!(rms <= 1.1 * true_rms, "observer {rms}° vs true state {true_rms}°");
+    // The observer's angle stays within a few µrad of the joint's.
+    let worst = run
+        .fed_back_angle_rad
+        .iter()
+        .zip(&run.joint_angle_rad)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-5, "{worst} rad");
+    // Too low a bandwidth leaves the joint to dead reckoning on the measured tensions, which an inverted
+    // pendulum does not survive: the run is lost.
+    let mut exact = inversion(0.0);
+    let slow = simulate_closed_loop(
+        &config(seconds),
+        Feedback::Estimated {
+            estimator: &mut exact,
+            delay_samples: 1,
+            filter: JointStateFilter::Observer { bandwidth_hz: 0.05 },
+        },
+    )
+    .unwrap();
+    let slow_rms = slow.tracking_error_deg().map_or(f64::INFINITY, |(rms, _)| rms);
+    assert!(
+        slow.ended_early.is_some() || slow_rms > 10.0 * true_rms,
+        "{slow_rms}°"
+    );
 }

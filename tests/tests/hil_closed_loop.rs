@@ -117,6 +117,9 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
             Feedback::Estimated {
                 estimator: &mut host_estimator,
                 delay_samples: 1,
+                filter: host_sim::JointStateFilter::Observer {
+                    bandwidth_hz: host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+                },
             },
         )
         .unwrap();
@@ -132,6 +135,9 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
             Feedback::Estimated {
                 estimator: &mut fw,
                 delay_samples: 1,
+                filter: host_sim::JointStateFilter::Observer {
+                    bandwidth_hz: host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+                },
             },
         )
         .unwrap();

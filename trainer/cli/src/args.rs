@@ -360,6 +360,14 @@ pub struct ClosedLoopArgs {
     /// Samples between a sensor sample and the control step that uses its estimate (1 on real hardware).
     #[arg(long, default_value_t = 1)]
     pub delay: u16,
+    /// How the controller's angle and velocity are made from the estimates: `predictor` (a parabola through the
+    /// last three estimates) or `observer` (the joint's equation of motion driven by the measured tensions,
+    /// corrected by the estimates).
+    #[arg(long, value_enum, default_value = "predictor")]
+    pub filter: FilterArg,
+    /// The observer's correction bandwidth, Hz.
+    #[arg(long, default_value_t = host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ)]
+    pub observer_bandwidth: f64,
     /// |motor torque| beyond this ends the run (N·m).
     #[arg(long, default_value_t = host_sim::closed_loop::DEFAULT_TORQUE_LIMIT_NM)]
     pub torque_limit: f64,
@@ -369,6 +377,27 @@ pub struct ClosedLoopArgs {
     /// Output directory (closed_loop_<movement>.csv and .png).
     #[arg(long, default_value = "out/closed-loop")]
     pub out: PathBuf,
+}
+
+/// `--filter` of `closed-loop`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum FilterArg {
+    /// The joint observer (estimator::JointObserver).
+    Observer,
+    /// The quadratic predictor (estimator::JointStatePredictor).
+    Predictor,
+}
+
+impl ClosedLoopArgs {
+    /// The filter the flags choose.
+    pub fn filter(&self) -> host_sim::JointStateFilter {
+        match self.filter {
+            FilterArg::Observer => host_sim::JointStateFilter::Observer {
+                bandwidth_hz: self.observer_bandwidth,
+            },
+            FilterArg::Predictor => host_sim::JointStateFilter::Predictor,
+        }
+    }
 }
 
 /// `insideout sweep <experiment>`.

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use host_sim::{
-    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, Feedback, JointAngleEstimator, Movement,
-    PlantParams, SignalTable, SimError, TableError,
+    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, Feedback, JointAngleEstimator, JointStateFilter,
+    Movement, PlantParams, SignalTable, SimError, TableError,
 };
 use trainer::HostModel;
 
@@ -99,7 +99,7 @@ impl std::fmt::Display for ClosedLoopError {
 impl std::error::Error for ClosedLoopError {}
 
 /// Runs `movement` (reference seed `movement_seed`) on the blob's plant under the model's feedback with
-/// `delay_samples` of measurement delay, and under true-state feedback; writes `closed_loop_<movement>.csv` and
+/// `delay_samples` of measurement delay through `filter`, and under true-state feedback; writes `closed_loop_<movement>.csv` and
 /// `.png` to `out_dir`.
 #[allow(clippy::too_many_arguments)]
 pub fn run_closed_loop(
@@ -109,6 +109,7 @@ pub fn run_closed_loop(
     movement_seed: u64,
     seconds: Option<f64>,
     delay_samples: u16,
+    filter: JointStateFilter,
     torque_limit_nm: f64,
     out_dir: &Path,
 ) -> Result<ClosedLoopOutcome, ClosedLoopError> {
@@ -126,6 +127,7 @@ pub fn run_closed_loop(
         Feedback::Estimated {
             estimator: &mut estimator,
             delay_samples,
+            filter,
         },
     )
     .map_err(ClosedLoopError::Sim)?;
@@ -158,8 +160,9 @@ pub fn run_closed_loop(
     if !r.time_s.is_empty() {
         let png = out_dir.join(format!("closed_loop_{name}.png"));
         let title = format!(
-            "{name} in closed loop on the {} network's estimate ({delay_samples} sample delay): reference vs joint angle",
-            model.sensory_set
+            "{name} in closed loop on the {} network's estimate ({delay_samples} sample delay, {}): reference vs joint angle",
+            model.sensory_set,
+            filter.label()
         );
         plot_movement(&png, &title, &r.time_s, &r.reference_rad, &r.joint_angle_rad)
             .map_err(ClosedLoopError::Plot)?;

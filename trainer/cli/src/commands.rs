@@ -482,6 +482,7 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         args.movement_seed,
         args.seconds,
         args.delay,
+        args.filter(),
         args.torque_limit,
         &args.out,
     )?;
@@ -499,8 +500,10 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
     };
     // The comparison is the command's output: print it even with --quiet.
     println!(
-        "{movement}, {} network, {} sample delay:",
-        model.sensory_set, args.delay
+        "{movement}, {} network, {} sample delay, {}:",
+        model.sensory_set,
+        args.delay,
+        args.filter().label()
     );
     println!("  {}", describe("estimate feedback  ", &outcome.estimated));
     println!("  {}", describe("true-state feedback", &outcome.true_state));

@@ -560,6 +560,35 @@ fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples(
         "0",
     ]);
     assert_failure_mentions(&o, "--torque-limit 0");
+    let observer = dir.path().join("observer");
+    let o = insideout(&[
+        "closed-loop",
+        "--model",
+        out.join("model.postcard").to_str().unwrap(),
+        "--movement",
+        "angle-sin-stiff-sin",
+        "--seconds",
+        "0.5",
+        "--filter",
+        "observer",
+        "--out",
+        observer.to_str().unwrap(),
+    ]);
+    assert!(stdout(&o).contains("observer-10hz"), "{}", stdout(&o));
+    let o = insideout(&[
+        "closed-loop",
+        "--model",
+        out.join("model.postcard").to_str().unwrap(),
+        "--movement",
+        "angle-sin-stiff-sin",
+        "--filter",
+        "observer",
+        "--observer-bandwidth",
+        "500",
+        "--out",
+        observer.to_str().unwrap(),
+    ]);
+    assert_failure_mentions(&o, "observer bandwidth_hz = 500");
 }
 
 #[test]
@@ -597,6 +626,12 @@ fn engine_flag_selects_and_records_the_jtj_engine() {
     let curve = |report: &serde_json::Value| report["training"]["best_val_mse"].as_f64().unwrap();
     let (a, b) = (curve(&default_report), curve(&report));
     assert!((a - b).abs() <= 1e-6 * a.abs(), "best validation MSE {a} vs {b}");
-    let bad = insideout(&["train", "--engine", "gemm", "--out", dir.path().join("x").to_str().unwrap()]);
+    let bad = insideout(&[
+        "train",
+        "--engine",
+        "gemm",
+        "--out",
+        dir.path().join("x").to_str().unwrap(),
+    ]);
     assert_usage_error_mentions(&bad, "structured-jtj-2");
 }

@@ -332,6 +332,7 @@ pub fn run_trial_group(
                         Feedback::Estimated {
                             estimator: &mut estimator,
                             delay_samples: *delay_samples,
+                            filter: host_sim::JointStateFilter::Predictor,
                         },
                     )
                     .map_err(TrialError::Babbling)?;
