@@ -356,28 +356,26 @@ fn accumulate_chunk_body(
             left[tail_start..tail_start + h].copy_from_slice(hn);
             left[tail_start + h] = 1.0;
         }
-        tiles(
-            isa,
-            &block.unit_pairs,
-            upp,
-            &block.input_pairs,
-            ipp,
-            rows,
-            upp / TILE_ROWS,
-            ipp / TILE_COLS,
-            &mut sums.g1,
-        );
-        tiles(
-            isa,
-            &block.left[tail_start..],
-            row_len,
-            &block.left,
-            row_len,
-            rows,
-            shape.tail / TILE_ROWS,
-            row_len / TILE_COLS,
-            &mut sums.g2,
-        );
+        let g1 = TileProduct {
+            a: &block.unit_pairs,
+            a_stride: upp,
+            b: &block.input_pairs,
+            b_stride: ipp,
+            k_len: rows,
+            row_tiles: upp / TILE_ROWS,
+            col_tiles: ipp / TILE_COLS,
+        };
+        tiles(isa, g1, &mut sums.g1);
+        let g2 = TileProduct {
+            a: &block.left[tail_start..],
+            a_stride: row_len,
+            b: &block.left,
+            b_stride: row_len,
+            k_len: rows,
+            row_tiles: shape.tail / TILE_ROWS,
+            col_tiles: row_len / TILE_COLS,
+        };
+        tiles(isa, g2, &mut sums.g2);
         for b in 0..rows {
             let e = block.errors[b];
             for (s, &l) in sums
@@ -393,20 +391,30 @@ fn accumulate_chunk_body(
     sums.sse = sse;
 }
 
-/// Adds Σ_k A[k, tile rows]ᵀ·B[k, tile cols] over `k_len` rows into every tile of `out`: A is read with row
-/// stride `a_stride`, B with `b_stride`, and out holds `row_tiles × col_tiles` tiles.
-#[allow(clippy::too_many_arguments)]
-fn tiles(
-    isa: Isa,
-    a: &[f64],
+/// One tiled product: Σ_k A[k, tile rows]ᵀ·B[k, tile cols] over `k_len` rows, A read with row stride `a_stride`,
+/// B with `b_stride`, into `row_tiles × col_tiles` tiles.
+#[derive(Clone, Copy)]
+struct TileProduct<'a> {
+    a: &'a [f64],
     a_stride: usize,
-    b: &[f64],
+    b: &'a [f64],
     b_stride: usize,
     k_len: usize,
     row_tiles: usize,
     col_tiles: usize,
-    out: &mut [f64],
-) {
+}
+
+/// Adds the product into every tile of `out`.
+fn tiles(isa: Isa, product: TileProduct<'_>, out: &mut [f64]) {
+    let TileProduct {
+        a,
+        a_stride,
+        b,
+        b_stride,
+        k_len,
+        row_tiles,
+        col_tiles,
+    } = product;
     if k_len == 0 {
         return;
     }
@@ -416,40 +424,24 @@ fn tiles(
     match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the asserts keep every read and write in bounds; `Avx2Fma` is only detected on CPUs with both.
-        Isa::Avx2Fma => unsafe {
-            tiles_avx2(
-                a.as_ptr(),
-                a_stride,
-                b.as_ptr(),
-                b_stride,
-                k_len,
-                row_tiles,
-                col_tiles,
-                out.as_mut_ptr(),
-            )
-        },
+        Isa::Avx2Fma => unsafe { tiles_avx2(product, out.as_mut_ptr()) },
         #[cfg(not(target_arch = "x86_64"))]
-        Isa::Avx2Fma => tiles_portable::<true>(a, a_stride, b, b_stride, k_len, row_tiles, col_tiles, out),
-        Isa::PortableFused => {
-            tiles_portable::<true>(a, a_stride, b, b_stride, k_len, row_tiles, col_tiles, out)
-        }
-        Isa::PortableUnfused => {
-            tiles_portable::<false>(a, a_stride, b, b_stride, k_len, row_tiles, col_tiles, out)
-        }
+        Isa::Avx2Fma => tiles_portable::<true>(product, out),
+        Isa::PortableFused => tiles_portable::<true>(product, out),
+        Isa::PortableUnfused => tiles_portable::<false>(product, out),
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn tiles_portable<const FUSED: bool>(
-    a: &[f64],
-    a_stride: usize,
-    b: &[f64],
-    b_stride: usize,
-    k_len: usize,
-    row_tiles: usize,
-    col_tiles: usize,
-    out: &mut [f64],
-) {
+fn tiles_portable<const FUSED: bool>(product: TileProduct<'_>, out: &mut [f64]) {
+    let TileProduct {
+        a,
+        a_stride,
+        b,
+        b_stride,
+        k_len,
+        row_tiles,
+        col_tiles,
+    } = product;
     for rt in 0..row_tiles {
         for ct in 0..col_tiles {
             let mut acc = [0.0f64; TILE];
@@ -472,20 +464,20 @@ fn tiles_portable<const FUSED: bool>(
 }
 
 /// # Safety
-/// The CPU has AVX2 and FMA; `a`, `b` and `out` hold what [`tiles`] asserts.
+/// The CPU has AVX2 and FMA; `product` and `out` hold what [`tiles`] asserts.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn tiles_avx2(
-    a: *const f64,
-    a_stride: usize,
-    b: *const f64,
-    b_stride: usize,
-    k_len: usize,
-    row_tiles: usize,
-    col_tiles: usize,
-    out: *mut f64,
-) {
+unsafe fn tiles_avx2(product: TileProduct<'_>, out: *mut f64) {
+    let TileProduct {
+        a,
+        a_stride,
+        b,
+        b_stride,
+        k_len,
+        row_tiles,
+        col_tiles,
+    } = product;
+    let (a, b) = (a.as_ptr(), b.as_ptr());
     use core::arch::x86_64::*;
     for rt in 0..row_tiles {
         for ct in 0..col_tiles {
@@ -644,17 +636,16 @@ mod tests {
         let a = pseudo(k_len * a_stride, 1);
         let b = pseudo(k_len * b_stride, 2);
         let mut out = vec![0.5; 2 * 2 * TILE];
-        tiles(
-            Isa::PortableUnfused,
-            &a,
+        let product = TileProduct {
+            a: &a,
             a_stride,
-            &b,
+            b: &b,
             b_stride,
             k_len,
-            2,
-            2,
-            &mut out,
-        );
+            row_tiles: 2,
+            col_tiles: 2,
+        };
+        tiles(Isa::PortableUnfused, product, &mut out);
         for row in 0..2 * TILE_ROWS {
             for col in 0..2 * TILE_COLS {
                 let direct: f64 = (0..k_len)
@@ -673,22 +664,21 @@ mod tests {
         let b = pseudo(k_len * b_stride, 4);
         let mut fused = vec![0.25; 3 * 4 * TILE];
         let mut detected = fused.clone();
-        tiles(
-            Isa::PortableFused,
-            &a,
+        let product = TileProduct {
+            a: &a,
             a_stride,
-            &b,
+            b: &b,
             b_stride,
             k_len,
-            3,
-            4,
-            &mut fused,
-        );
+            row_tiles: 3,
+            col_tiles: 4,
+        };
+        tiles(Isa::PortableFused, product, &mut fused);
         let isa = match Isa::detect() {
             Isa::PortableUnfused => Isa::PortableFused,
             other => other,
         };
-        tiles(isa, &a, a_stride, &b, b_stride, k_len, 3, 4, &mut detected);
+        tiles(isa, product, &mut detected);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&fused), bits(&detected), "{}", isa.name());
     }
