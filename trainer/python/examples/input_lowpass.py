@@ -2,6 +2,7 @@
 """What a causal low-pass on the network's inputs buys the bio-inspired set under real sensors.
 
     python3 trainer/python/examples/input_lowpass.py [--sensors typical] [--seeds 0,1,2] [--taus-ms 0,1,2,5,10,20]
+        [--filter all|tensions|motors]
 
 For each time constant tau it measures 15 s of babbling with the sensor preset, filters every input column with the
 same causal first-order low-pass (y[n] = y[n-1] + a*(x[n] - y[n-1]), a = 1 - exp(-dt/tau); tau = 0 leaves the
@@ -42,11 +43,13 @@ def main():
     parser.add_argument("--sensors", default="typical")
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--taus-ms", default="0,1,2,5,10,20")
+    parser.add_argument("--filter", choices=["all", "tensions", "motors"], default="all",
+                        help="which inputs the low-pass filters (the others stay as measured)")
     args = parser.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     taus = [float(t) for t in args.taus_ms.split(",")]
     movements = insideout.MOVEMENTS
-    print(f"sensors {args.sensors}, seeds {seeds}; MAE in degrees, mean over seeds")
+    print(f"sensors {args.sensors}, seeds {seeds}, low-pass on {args.filter}; MAE in degrees, mean over seeds")
     print("tau_ms  " + "  ".join(m for m in movements) + "  mean")
     for tau in taus:
         per_movement = {m: [] for m in movements}
@@ -54,11 +57,12 @@ def main():
             babble = insideout.simulate_babble(15.0, seed, sensors=args.sensors)
             probe = insideout.train(seconds=1.0, seed=seed, epochs=1)
             names = probe.inputs
-            data = lowpass(babble, names, tau)
+            filtered_names = [n for n in names if args.filter == "all" or (args.filter == "tensions") == ("tension" in n)]
+            data = lowpass(babble, filtered_names, tau)
             model = insideout.train(set="bio", seed=seed, data={k: data[k] for k in ["time_s", "joint_angle_rad", *names]})
             for m in movements:
                 test = insideout.simulate_movement(m, 0, sensors=args.sensors)
-                filtered = lowpass(test, names, tau)
+                filtered = lowpass(test, filtered_names, tau)
                 estimate, _ = model.estimate({k: filtered[k] for k in names})
                 truth = np.asarray(test["joint_angle_rad"])
                 per_movement[m].append(float(np.mean(np.abs(estimate.astype(np.float64) - truth))) * 180.0 / math.pi)
