@@ -221,6 +221,50 @@ impl SensorModel {
         }
     }
 
+    /// The floor these sensors set for any *static* map from one sample's signals to the joint angle, rad: the
+    /// median over `recording`'s samples of the MAE σ·√(2/π), where σ² combines by inverse variance the two
+    /// tendons' inversions x1 = (r_m·x3 − s1(fT1))/r_j and x1 = (s2(fT2) − r_m·x5)/r_j (SPEC §1.3), each with
+    /// variance (r_m²·σ²_encoder + (ds/df)²·σ²_tension)/r_j², ds/df = 1/(b_T·(f + k_T)), and a sensor's variance its
+    /// noise SD² plus step²/12 of quantisation. Gain errors and biases, which a map can learn, and delays are left
+    /// out. 0 for the ideal model; `NaN` for an empty recording.
+    pub fn static_floor_mae_rad(&self, recording: &Recording, plant: &crate::plant::PlantParams) -> f64 {
+        let variance = |n: &SensorNoise| n.noise_sd * n.noise_sd + n.step * n.step / 12.0;
+        let (encoder, tension) = (variance(&self.motor_angle), variance(&self.tension));
+        let (r_m, r_j) = (plant.motor_moment_arm_m, plant.joint_moment_arm_m);
+        let (k_t, b_t) = (plant.tendon_stiffness_coeff_n, plant.tendon_shape_coeff_per_m);
+        let through = |f: f64| {
+            let ds_df = 1.0 / (b_t * (f.max(0.0) + k_t));
+            (r_m * r_m * encoder + ds_df * ds_df * tension) / (r_j * r_j)
+        };
+        let (f1, f2) = (
+            recording.signal(Signal::Tendon1Tension),
+            recording.signal(Signal::Tendon2Tension),
+        );
+        let mut mae: Vec<f64> = f1
+            .iter()
+            .zip(f2)
+            .map(|(&a, &b)| {
+                let (v1, v2) = (through(a), through(b));
+                let combined = if v1 == 0.0 || v2 == 0.0 {
+                    0.0
+                } else {
+                    1.0 / (1.0 / v1 + 1.0 / v2)
+                };
+                combined.sqrt() * (2.0 / std::f64::consts::PI).sqrt()
+            })
+            .collect();
+        if mae.is_empty() {
+            return f64::NAN;
+        }
+        mae.sort_by(f64::total_cmp);
+        let mid = mae.len() / 2;
+        if mae.len() % 2 == 1 {
+            mae[mid]
+        } else {
+            0.5 * (mae[mid - 1] + mae[mid])
+        }
+    }
+
     /// The recording as these sensors would have measured it, with noise drawn from `seed`. The ideal model returns
     /// the recording unchanged (bit for bit).
     pub fn apply(&self, recording: &Recording, seed: u64) -> Result<Recording, TableError> {

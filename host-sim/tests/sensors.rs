@@ -1,6 +1,6 @@
 //! Sensor models applied to a babbling recording.
 
-use host_sim::{babble, BabblingConfig, SensorModel, SensorPreset, Signal};
+use host_sim::{babble, BabblingConfig, PlantParams, SensorModel, SensorPreset, Signal};
 
 fn babbling() -> host_sim::Recording {
     babble(&BabblingConfig {
@@ -88,4 +88,41 @@ fn harsh_load_cells_read_late_and_high() {
     assert_eq!(m[0], 1.02 * t[0]);
     assert_eq!("typical".parse::<SensorPreset>().unwrap(), SensorPreset::Typical);
     assert!("perfect".parse::<SensorPreset>().is_err());
+}
+
+#[test]
+fn the_static_floor_grows_with_the_noise_and_vanishes_for_ideal_sensors() {
+    let recording = babbling();
+    let plant = PlantParams::default();
+    let floor = |model: SensorModel| model.static_floor_mae_rad(&recording, &plant);
+    assert_eq!(floor(SensorModel::IDEAL), 0.0);
+    let (precise, typical, harsh) = (
+        floor(SensorPreset::Precise.model()),
+        floor(SensorPreset::Typical.model()),
+        floor(SensorPreset::Harsh.model()),
+    );
+    assert!(
+        0.0 < precise && precise < typical && typical < harsh,
+        "{precise} {typical} {harsh}"
+    );
+    // Every variance scales with the square of the factor, so the floor with it.
+    let tripled = floor(SensorPreset::Typical.model().scaled(3.0));
+    assert!((tripled / typical - 3.0).abs() < 1e-9, "{tripled} vs {typical}");
+    // The typical load cell's 1 N dominates: with perfect encoders the floor barely moves, with a perfect load cell
+    // it falls by far.
+    let mut encoders_perfect = SensorPreset::Typical.model();
+    encoders_perfect.motor_angle = host_sim::SensorNoise::PERFECT;
+    let mut cells_perfect = SensorPreset::Typical.model();
+    cells_perfect.tension = host_sim::SensorNoise::PERFECT;
+    assert!(floor(encoders_perfect) > 0.9 * typical);
+    assert!(floor(cells_perfect) < 0.5 * typical);
+    let empty = {
+        let mut r = recording.clone();
+        r.retain(&vec![false; r.len()]);
+        r
+    };
+    assert!(SensorPreset::Typical
+        .model()
+        .static_floor_mae_rad(&empty, &plant)
+        .is_nan());
 }

@@ -362,6 +362,120 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
     Some(out)
 }
 
+/// The static floor (SPEC-derived, [`host_sim::SensorModel::static_floor_mae_rad`]) of each sensor model, degrees,
+/// over 15 s of babbling of the paper's plant (seed 0), as docs/sensors.md derives it.
+fn static_floor_deg(preset: host_sim::SensorPreset, noise_scale: f64) -> Option<f64> {
+    let plant = host_sim::PlantParams::default();
+    let babbling = host_sim::babble(&host_sim::BabblingConfig {
+        duration_s: 15.0,
+        seed: 0,
+        ..host_sim::BabblingConfig::default()
+    })
+    .ok()?;
+    let floor = preset
+        .model()
+        .scaled(noise_scale)
+        .static_floor_mae_rad(&babbling.recording, &plant);
+    floor.is_finite().then(|| floor.to_degrees())
+}
+
+/// The real-sensors table (`sweep sensors`): per sensor model, the four sets' MAE (mean over movements and trials,
+/// ± the population SD of the per-trial means), the static floor, bio ÷ floor and how far the tension sets lead the
+/// motor-only ones. `None` when no trial is a sensors trial.
+pub fn sensors_markdown(trials: &[TrialResult]) -> Option<String> {
+    // (value order, label, preset, scale) → per set, per trial: the mean MAE over movements.
+    type Key = (u8, usize, u64, String);
+    let mut groups: BTreeMap<Key, (host_sim::SensorPreset, f64, [Vec<f64>; 4])> = BTreeMap::new();
+    for t in trials {
+        let SweepValue::Sensors { preset, noise_scale } = t.value else {
+            continue;
+        };
+        let preset_index = host_sim::SensorPreset::ALL
+            .iter()
+            .position(|&p| p == preset)
+            .unwrap_or(0);
+        let key = (
+            u8::from(noise_scale != 1.0),
+            preset_index,
+            noise_scale.to_bits(),
+            t.value_label.clone(),
+        );
+        let entry = groups
+            .entry(key)
+            .or_insert_with(|| (preset, noise_scale, Default::default()));
+        for n in &t.networks {
+            let Some(set) = SensorySet::ALL.iter().position(|&x| x == n.set) else {
+                continue;
+            };
+            if n.movements.is_empty() {
+                continue;
+            }
+            let mean = n.movements.iter().map(|m| m.mae_deg).sum::<f64>() / n.movements.len() as f64;
+            entry.2[set].push(mean);
+        }
+    }
+    if groups.is_empty() {
+        return None;
+    }
+    let mut out = String::from(
+        "## Beyond the paper: real sensors\n\n`insideout sweep sensors` (docs/sensors.md): training and test data measured by the same \
+         sensor model. MAE in degrees, mean over the four test movements and the trials ± the population SD of the per-trial means. \
+         The static floor is what any map from one sample's signals to the angle must leave (15 s of babbling, seed 0; \
+         `SensorModel::static_floor_mae_rad`); `motor-only ÷ tension` is the smaller motor-only mean over the larger tension-set mean.\n\n",
+    );
+    let _ = write!(out, "| sensors | N | static floor |");
+    for set in SensorySet::ALL {
+        let _ = write!(out, " {set} |");
+    }
+    out.push_str(" bio ÷ floor | motor-only ÷ tension |\n|---|---|---|---|---|---|---|---|---|\n");
+    for ((_, _, _, label), (preset, scale, sets)) in &groups {
+        let n = sets.iter().map(Vec::len).max().unwrap_or(0);
+        let floor = static_floor_deg(*preset, *scale);
+        let means: Vec<Option<f64>> = sets
+            .iter()
+            .map(|v| (!v.is_empty()).then(|| MeanSd::of(v).mean))
+            .collect();
+        let _ = write!(
+            out,
+            "| {label} | {n} | {} |",
+            floor.map_or("—".to_string(), |f| format!("{f:.3}°"))
+        );
+        for v in sets {
+            if v.is_empty() {
+                out.push_str(" — |");
+            } else {
+                let m = MeanSd::of(v);
+                let _ = write!(out, " {:.3e} ± {:.1e} |", m.mean, m.sd);
+            }
+        }
+        let bio = SensorySet::ALL
+            .iter()
+            .position(|&s| s == SensorySet::BioInspired)
+            .and_then(|i| means[i]);
+        let ratio = match (bio, floor) {
+            (Some(b), Some(f)) if f > 0.0 => format!("{:.2}", b / f),
+            _ => "—".to_string(),
+        };
+        let pick = |set: SensorySet| {
+            SensorySet::ALL
+                .iter()
+                .position(|&s| s == set)
+                .and_then(|i| means[i])
+        };
+        let tension = [pick(SensorySet::AllAvailable), pick(SensorySet::BioInspired)];
+        let motor = [pick(SensorySet::MotorPosVel), pick(SensorySet::AllMotor)];
+        let lead = if tension.iter().chain(&motor).all(Option::is_some) {
+            let worst_tension = tension.iter().flatten().fold(0.0f64, |a, &b| a.max(b));
+            let best_motor = motor.iter().flatten().fold(f64::INFINITY, |a, &b| a.min(b));
+            format!("{:.1}×", best_motor / worst_tension)
+        } else {
+            "—".to_string()
+        };
+        let _ = writeln!(out, " {ratio} | {lead} |");
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::plan::SweepPlan;
@@ -439,5 +553,32 @@ mod tests {
         let csv = summary_csv(&rows);
         assert_eq!(csv.lines().count(), 3);
         assert_eq!(trials_csv(&trials).lines().count(), 5);
+    }
+
+    #[test]
+    fn the_sensors_table_sets_each_model_beside_its_static_floor() {
+        let typical = SweepValue::Sensors {
+            preset: host_sim::SensorPreset::Typical,
+            noise_scale: 1.0,
+        };
+        let scaled = SweepValue::Sensors {
+            preset: host_sim::SensorPreset::Typical,
+            noise_scale: 3.0,
+        };
+        assert!(sensors_markdown(&[trial(SweepValue::BabblingSeconds(5.0), 0, 1.0)]).is_none());
+        let trials = vec![trial(scaled, 0, 0.5), trial(typical, 0, 0.1), trial(typical, 1, 0.3)];
+        let table = sensors_markdown(&trials).unwrap();
+        let floor = static_floor_deg(host_sim::SensorPreset::Typical, 1.0).unwrap();
+        assert!(floor > 0.0);
+        let row = table.lines().find(|l| l.starts_with("| sensors-typical |")).unwrap();
+        assert!(row.contains(&format!("| {floor:.3}° |")), "{row}");
+        assert!(row.contains(&format!("| {:.2} |", 0.2 / floor)), "bio ÷ floor: {row}");
+        assert!(row.contains("| 2 |"), "N: {row}");
+        // The presets come before the noise-scale axis, and the floor scales with the noise.
+        let scaled_row = table.lines().position(|l| l.starts_with("| sensors-typical-x3 |")).unwrap();
+        let typical_row = table.lines().position(|l| l.starts_with("| sensors-typical |")).unwrap();
+        assert!(typical_row < scaled_row);
+        let tripled = static_floor_deg(host_sim::SensorPreset::Typical, 3.0).unwrap();
+        assert!((tripled / floor - 3.0).abs() < 1e-9);
     }
 }

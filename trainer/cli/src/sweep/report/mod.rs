@@ -60,10 +60,13 @@ pub fn write_report(
         ("summary.csv", summary_csv(&rows)),
         (
             "summary.md",
-            match crate::sweep::summary::closed_loop_markdown(&trials) {
-                Some(table) => format!("{}\n{table}", summary_markdown(&rows)),
-                None => summary_markdown(&rows),
-            },
+            [
+                crate::sweep::summary::sensors_markdown(&trials),
+                crate::sweep::summary::closed_loop_markdown(&trials),
+            ]
+            .into_iter()
+            .flatten()
+            .fold(summary_markdown(&rows), |text, table| format!("{text}\n{table}")),
         ),
     ] {
         let path = out.join(name);
@@ -89,7 +92,13 @@ pub fn write_report(
         prepare_output_dir(md_dir).map_err(SweepError::Output)?;
         let runs: Vec<RunRecord> = dirs.iter().flat_map(|d| runs::read_run_records(d)).collect();
         let mut text = markdown::results_markdown(&rows, &trials, &runs, &plots, md_dir, notes);
-        if let Some(table) = crate::sweep::summary::closed_loop_markdown(&trials) {
+        for table in [
+            crate::sweep::summary::sensors_markdown(&trials),
+            crate::sweep::summary::closed_loop_markdown(&trials),
+        ]
+        .into_iter()
+        .flatten()
+        {
             text.push('\n');
             text.push_str(&table);
         }
