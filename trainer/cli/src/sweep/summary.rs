@@ -566,17 +566,33 @@ mod tests {
             noise_scale: 3.0,
         };
         assert!(sensors_markdown(&[trial(SweepValue::BabblingSeconds(5.0), 0, 1.0)]).is_none());
-        let trials = vec![trial(scaled, 0, 0.5), trial(typical, 0, 0.1), trial(typical, 1, 0.3)];
+        let trials = vec![
+            trial(scaled, 0, 0.5),
+            trial(typical, 0, 0.1),
+            trial(typical, 1, 0.3),
+        ];
         let table = sensors_markdown(&trials).unwrap();
         let floor = static_floor_deg(host_sim::SensorPreset::Typical, 1.0).unwrap();
         assert!(floor > 0.0);
-        let row = table.lines().find(|l| l.starts_with("| sensors-typical |")).unwrap();
+        let row = table
+            .lines()
+            .find(|l| l.starts_with("| sensors-typical |"))
+            .unwrap();
         assert!(row.contains(&format!("| {floor:.3}° |")), "{row}");
-        assert!(row.contains(&format!("| {:.2} |", 0.2 / floor)), "bio ÷ floor: {row}");
+        assert!(
+            row.contains(&format!("| {:.2} |", 0.2 / floor)),
+            "bio ÷ floor: {row}"
+        );
         assert!(row.contains("| 2 |"), "N: {row}");
         // The presets come before the noise-scale axis, and the floor scales with the noise.
-        let scaled_row = table.lines().position(|l| l.starts_with("| sensors-typical-x3 |")).unwrap();
-        let typical_row = table.lines().position(|l| l.starts_with("| sensors-typical |")).unwrap();
+        let scaled_row = table
+            .lines()
+            .position(|l| l.starts_with("| sensors-typical-x3 |"))
+            .unwrap();
+        let typical_row = table
+            .lines()
+            .position(|l| l.starts_with("| sensors-typical |"))
+            .unwrap();
         assert!(typical_row < scaled_row);
         let tripled = static_floor_deg(host_sim::SensorPreset::Typical, 3.0).unwrap();
         assert!((tripled / floor - 3.0).abs() < 1e-9);
