@@ -656,7 +656,7 @@ impl Engine {
         self.jte.fill(0.0);
         let mut sse = 0.0;
         if let Some(total) = &mut self.total {
-            total.reset();
+            total.clear();
             for c in &self.chunks {
                 if let ChunkWork::Structured { sums, .. } = &c.work {
                     total.add(sums);

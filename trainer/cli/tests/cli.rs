@@ -59,25 +59,32 @@ fn trained_run() -> &'static (tempfile::TempDir, PathBuf) {
     RUN.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("out");
-        let o = insideout(&[
-            "train",
-            "--set",
-            "bio",
-            "--hidden",
-            "5",
-            "--babble-seconds",
-            "3",
-            "--epochs",
-            "30",
-            "--seed",
-            "4",
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ]);
-        assert_success(&o);
+        assert_success(&insideout(&small_train(&out, &[])));
         (dir, out)
     })
+}
+
+/// `insideout train` of the shared small run (bio, 5 units, 3 s of babbling, 30 epochs, seed 4) into `out`, with
+/// `extra` flags.
+fn small_train<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![
+        "train",
+        "--set",
+        "bio",
+        "--hidden",
+        "5",
+        "--babble-seconds",
+        "3",
+        "--epochs",
+        "30",
+        "--seed",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    args
 }
 
 fn names_in(dir: &Path) -> Vec<String> {
@@ -599,26 +606,10 @@ fn engine_flag_selects_and_records_the_jtj_engine() {
     assert_eq!(default_report["lm_config"]["jtj"], "structured-jtj-2");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("blocked");
-    let o = insideout(&[
-        "train",
-        "--set",
-        "bio",
-        "--hidden",
-        "5",
-        "--babble-seconds",
-        "3",
-        "--epochs",
-        "30",
-        "--seed",
-        "4",
-        "--engine",
-        "blocked-jtj-1",
-        "--no-plots",
-        "--out",
-        out.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert_success(&o);
+    assert_success(&insideout(&small_train(
+        &out,
+        &["--engine", "blocked-jtj-1", "--no-plots"],
+    )));
     let report: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["lm_config"]["jtj"], "blocked-jtj-1");

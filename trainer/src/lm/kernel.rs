@@ -153,7 +153,8 @@ impl Sums {
         }
     }
 
-    fn clear(&mut self) {
+    /// Zeroes the sums.
+    pub(crate) fn clear(&mut self) {
         self.g1.fill(0.0);
         self.g2.fill(0.0);
         self.le.fill(0.0);
@@ -172,11 +173,6 @@ impl Sums {
             *a += b;
         }
         self.sse += other.sse;
-    }
-
-    /// Zeroes the sums.
-    pub(crate) fn reset(&mut self) {
-        self.clear();
     }
 
     /// Writes the upper triangle of JᵀJ (column-major P × P, `jtj[q·P + p]` for p ≤ q) and Jᵀe from the sums, for
@@ -406,21 +402,16 @@ struct TileProduct<'a> {
 
 /// Adds the product into every tile of `out`.
 fn tiles(isa: Isa, product: TileProduct<'_>, out: &mut [f64]) {
-    let TileProduct {
-        a,
-        a_stride,
-        b,
-        b_stride,
-        k_len,
-        row_tiles,
-        col_tiles,
-    } = product;
-    if k_len == 0 {
+    let p = &product;
+    if p.k_len == 0 {
         return;
     }
-    assert!(row_tiles * TILE_ROWS <= a_stride && a.len() >= (k_len - 1) * a_stride + row_tiles * TILE_ROWS);
-    assert!(b.len() >= (k_len - 1) * b_stride + col_tiles * TILE_COLS);
-    assert!(out.len() >= row_tiles * col_tiles * TILE);
+    assert!(
+        p.row_tiles * TILE_ROWS <= p.a_stride
+            && p.a.len() >= (p.k_len - 1) * p.a_stride + p.row_tiles * TILE_ROWS
+    );
+    assert!(p.b.len() >= (p.k_len - 1) * p.b_stride + p.col_tiles * TILE_COLS);
+    assert!(out.len() >= p.row_tiles * p.col_tiles * TILE);
     match isa {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: the asserts keep every read and write in bounds; `Avx2Fma` is only detected on CPUs with both.

@@ -362,20 +362,26 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
     Some(out)
 }
 
-/// The static floor (SPEC-derived, [`host_sim::SensorModel::static_floor_mae_rad`]) of each sensor model, degrees,
-/// over 15 s of babbling of the paper's plant (seed 0), as docs/sensors.md derives it.
-fn static_floor_deg(preset: host_sim::SensorPreset, noise_scale: f64) -> Option<f64> {
-    let plant = host_sim::PlantParams::default();
-    let babbling = host_sim::babble(&host_sim::BabblingConfig {
+/// 15 s of babbling of the paper's plant (seed 0), the samples docs/sensors.md derives the static floors over.
+fn floor_babbling() -> Option<host_sim::Recording> {
+    let config = host_sim::BabblingConfig {
         duration_s: 15.0,
         seed: 0,
         ..host_sim::BabblingConfig::default()
-    })
-    .ok()?;
+    };
+    host_sim::babble(&config).ok().map(|b| b.recording)
+}
+
+/// The static floor ([`host_sim::SensorModel::static_floor_mae_rad`]) of a sensor model over `babbling`, degrees.
+fn static_floor_deg(
+    babbling: &host_sim::Recording,
+    preset: host_sim::SensorPreset,
+    noise_scale: f64,
+) -> Option<f64> {
     let floor = preset
         .model()
         .scaled(noise_scale)
-        .static_floor_mae_rad(&babbling.recording, &plant);
+        .static_floor_mae_rad(babbling, &host_sim::PlantParams::default());
     floor.is_finite().then(|| floor.to_degrees())
 }
 
@@ -428,9 +434,12 @@ pub fn sensors_markdown(trials: &[TrialResult]) -> Option<String> {
         let _ = write!(out, " {set} |");
     }
     out.push_str(" bio ÷ floor | motor-only ÷ tension |\n|---|---|---|---|---|---|---|---|---|\n");
+    let babbling = floor_babbling();
     for ((_, _, _, label), (preset, scale, sets)) in &groups {
         let n = sets.iter().map(Vec::len).max().unwrap_or(0);
-        let floor = static_floor_deg(*preset, *scale);
+        let floor = babbling
+            .as_ref()
+            .and_then(|b| static_floor_deg(b, *preset, *scale));
         let means: Vec<Option<f64>> = sets
             .iter()
             .map(|v| (!v.is_empty()).then(|| MeanSd::of(v).mean))
@@ -448,19 +457,15 @@ pub fn sensors_markdown(trials: &[TrialResult]) -> Option<String> {
                 let _ = write!(out, " {:.3e} ± {:.1e} |", m.mean, m.sd);
             }
         }
-        let bio = SensorySet::ALL
-            .iter()
-            .position(|&s| s == SensorySet::BioInspired)
-            .and_then(|i| means[i]);
-        let ratio = match (bio, floor) {
-            (Some(b), Some(f)) if f > 0.0 => format!("{:.2}", b / f),
-            _ => "—".to_string(),
-        };
         let pick = |set: SensorySet| {
             SensorySet::ALL
                 .iter()
                 .position(|&s| s == set)
                 .and_then(|i| means[i])
+        };
+        let ratio = match (pick(SensorySet::BioInspired), floor) {
+            (Some(b), Some(f)) if f > 0.0 => format!("{:.2}", b / f),
+            _ => "—".to_string(),
         };
         let tension = [pick(SensorySet::AllAvailable), pick(SensorySet::BioInspired)];
         let motor = [pick(SensorySet::MotorPosVel), pick(SensorySet::AllMotor)];
@@ -572,7 +577,8 @@ mod tests {
             trial(typical, 1, 0.3),
         ];
         let table = sensors_markdown(&trials).unwrap();
-        let floor = static_floor_deg(host_sim::SensorPreset::Typical, 1.0).unwrap();
+        let babbling = floor_babbling().unwrap();
+        let floor = static_floor_deg(&babbling, host_sim::SensorPreset::Typical, 1.0).unwrap();
         assert!(floor > 0.0);
         let row = table
             .lines()
@@ -594,7 +600,7 @@ mod tests {
             .position(|l| l.starts_with("| sensors-typical |"))
             .unwrap();
         assert!(typical_row < scaled_row);
-        let tripled = static_floor_deg(host_sim::SensorPreset::Typical, 3.0).unwrap();
+        let tripled = static_floor_deg(&babbling, host_sim::SensorPreset::Typical, 3.0).unwrap();
         assert!((tripled / floor - 3.0).abs() < 1e-9);
     }
 }
