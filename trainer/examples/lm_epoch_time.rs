@@ -4,7 +4,8 @@
 //! `rust_epoch_ms median=<ms> min=<ms> epochs=<n> threads=<n> train_samples=<n> params=<n>`
 //!
 //! `cargo run --release -p trainer --example lm_epoch_time [-- EPOCHS]` (default 300 after 30 warm-up epochs);
-//! `LM_THREADS=1` runs the engine on one thread, `LM_ENGINE=blocked-jtj-1` on the previous JᵀJ engine. The line
+//! `LM_THREADS=1` runs the engine on one thread, `LM_ENGINE=blocked-jtj-1` on the previous JᵀJ engine,
+//! `LM_ISA=avx2+fma` (or `avx512`, `portable-fused`, …) on other kernels than the best this CPU runs. The line
 //! ends with `engine=<name> kernels=<isa>`.
 
 #[path = "../benches/common/mod.rs"]
@@ -13,7 +14,7 @@ mod common;
 use std::time::Instant;
 
 use common::{one_epoch, synthetic, HIDDEN};
-use trainer::lm::{Engine, JtjEngine};
+use trainer::lm::{Engine, Isa, JtjEngine};
 
 fn main() {
     let epochs: usize = std::env::args()
@@ -25,7 +26,11 @@ fn main() {
     let jtj: JtjEngine = std::env::var("LM_ENGINE")
         .map(|v| v.parse().expect("LM_ENGINE is blocked-jtj-1 or structured-jtj-2"))
         .unwrap_or_default();
-    let mut engine = Engine::with_jtj(&data, HIDDEN, threads, jtj).expect("engine");
+    let isa = std::env::var("LM_ISA").map_or_else(
+        |_| Isa::detect(),
+        |v| Isa::from_name(&v).expect("LM_ISA is avx512, avx2+fma, portable-fused or portable-unfused"),
+    );
+    let mut engine = Engine::with_isa(&data, HIDDEN, threads, jtj, isa).expect("engine");
     let params = net.params.clone();
     engine.trial_sse(&params);
     engine.accept_trial();

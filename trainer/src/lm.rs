@@ -535,8 +535,9 @@ impl Engine {
         isa: Isa,
     ) -> Result<Engine, TrainError> {
         assert!(
-            isa != Isa::Avx2Fma || Isa::detect() == Isa::Avx2Fma,
-            "this CPU lacks AVX2 and FMA"
+            isa.runs_here(),
+            "this CPU lacks the instructions of {}",
+            isa.name()
         );
         let inputs = data.input_count();
         let params = Mlp::param_count_for(inputs, hidden);
@@ -632,6 +633,8 @@ impl Engine {
                 ChunkWork::Structured { block, sums } => {
                     let data = kernel::ChunkData {
                         x: &train.x[a * r..b * r],
+                        columns: &train.columns[a..],
+                        column_stride: train.len(),
                         t: &train.t[a..b],
                         hidden: &c.hidden,
                     };

@@ -411,11 +411,15 @@ fn the_structured_engine_gives_the_same_bits_on_every_kernel_and_thread_count() 
     for (inputs, hidden) in [(6, 15), (12, 15), (2, 5)] {
         let portable = structured_bits(Isa::PortableFused, inputs, hidden, 1);
         assert_eq!(portable, structured_bits(Isa::PortableFused, inputs, hidden, 2));
-        if Isa::detect() == Isa::Avx2Fma {
+        for isa in [Isa::Avx512, Isa::Avx2Fma]
+            .into_iter()
+            .filter(|isa| isa.runs_here())
+        {
             assert_eq!(
                 portable,
-                structured_bits(Isa::Avx2Fma, inputs, hidden, 2),
-                "R = {inputs}, H = {hidden}"
+                structured_bits(isa, inputs, hidden, 2),
+                "{}: R = {inputs}, H = {hidden}",
+                isa.name()
             );
         }
     }

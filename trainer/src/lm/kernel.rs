@@ -4,17 +4,19 @@
 //! d_nj = 1 − h_nj², x̃_n = [x_n, 1] and h̃_n = [h_n, 1]. So every entry of JᵀJ is s²·(w2 factors)·a sum that does
 //! not depend on w2:
 //!
-//! - input-layer × input-layer: G1[(j,k),(a,b)] = Σ_n d_nj·d_nk·x̃_na·x̃_nb, for unit pairs j ≤ k and input pairs
-//!   a ≤ b (both symmetric): 120 × 28 sums for H = 15, R = 6, where the upper triangle of that block holds 5 565;
+//! - input-layer × input-layer: G1[(a,b),(j,k)] = Σ_n x̃_na·x̃_nb·d_nj·d_nk, for input pairs a ≤ b and unit pairs
+//!   j ≤ k (both symmetric): 28 × 120 sums for R = 6, H = 15, where the upper triangle of that block holds 5 565;
 //! - output-layer row × any column: G2[m, p] = Σ_n h̃_nm·L_np, with L_n = [d_nj·x̃_na …, h̃_n] the Jacobian row with
 //!   s and w2 taken out.
 //!
-//! That is 120 × 30 + 16 × 126 = 5 616 multiply-adds a sample (padding included) instead of the 7 381 of the upper
-//! triangle. Both are products of a "left" and a "right" matrix over the samples of a block, computed in tiles of
-//! 8 × 6 sums held in registers, each a fused multiply-add chain over the block's samples in order; the tile is then added to the
-//! chunk's sum. The AVX2 + FMA kernel (chosen at run time) and the portable one compute the same chains, so their
-//! bits agree (the portable kernel fuses with `f64::mul_add` wherever the target has FMA; on an x86-64 CPU without
-//! FMA it multiplies and adds, and the last bits may differ).
+//! That is 32 × 120 + 16 × 126 = 5 856 multiply-adds a sample (padding included) instead of the 7 381 of the upper
+//! triangle. Both are products of a "left" matrix (stored sample by sample) and a "right" one (stored column by
+//! column, as the samples of a block give it without transposing) over the samples of a block, computed in tiles
+//! of 8 × 6 sums held in registers, each a fused multiply-add chain over the block's samples in order; the tile is
+//! then added to the chunk's sum. The AVX-512 and AVX2 + FMA kernels (chosen at run time) and the portable one
+//! compute the same chains, so their bits agree (the portable kernel fuses with `f64::mul_add` wherever the target
+//! has FMA; on an x86-64 CPU without FMA it multiplies and adds, and the last bits may differ). Every other product
+//! and sum is computed as [`Mlp::forward`](crate::network::Mlp::forward) and the dense Jacobian would, unfused.
 
 /// Rows of a tile (two 4-lane vectors).
 pub(crate) const TILE_ROWS: usize = 8;
@@ -27,6 +29,8 @@ use crate::network::tanh;
 /// The instruction set the kernels run on, detected once per engine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
+    /// x86-64 with AVX-512F (and AVX2, FMA): the tiles in 512-bit registers, several tiles at once.
+    Avx512,
     /// x86-64 with AVX2 and FMA.
     Avx2Fma,
     /// Plain Rust, fused multiply-adds by `f64::mul_add`.
@@ -36,29 +40,59 @@ pub enum Isa {
 }
 
 impl Isa {
+    /// Every instruction set, best first.
+    pub const ALL: [Isa; 4] = [
+        Isa::Avx512,
+        Isa::Avx2Fma,
+        Isa::PortableFused,
+        Isa::PortableUnfused,
+    ];
+
     /// The best instruction set of this CPU.
     pub fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                Isa::Avx2Fma
-            } else {
-                Isa::PortableUnfused
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
+        if Isa::Avx512.runs_here() {
+            Isa::Avx512
+        } else if Isa::Avx2Fma.runs_here() {
+            Isa::Avx2Fma
+        } else if cfg!(target_arch = "x86_64") {
+            // `f64::mul_add` without FMA is a slow library call.
+            Isa::PortableUnfused
+        } else {
             Isa::PortableFused
         }
     }
 
-    /// Name, as printed by benchmarks.
+    /// Whether this CPU runs the kernels of `self`. The portable kernels run everywhere.
+    pub fn runs_here(self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2_fma = std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma");
+            match self {
+                Isa::Avx512 => avx2_fma && std::is_x86_feature_detected!("avx512f"),
+                Isa::Avx2Fma => avx2_fma,
+                Isa::PortableFused | Isa::PortableUnfused => true,
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            matches!(self, Isa::PortableFused | Isa::PortableUnfused)
+        }
+    }
+
+    /// Name, as printed by benchmarks (and read by [`Isa::from_name`]).
     pub fn name(self) -> &'static str {
         match self {
+            Isa::Avx512 => "avx512",
             Isa::Avx2Fma => "avx2+fma",
             Isa::PortableFused => "portable (fused)",
             Isa::PortableUnfused => "portable (unfused)",
         }
+    }
+
+    /// The instruction set of a [`name`](Isa::name), spaces or hyphens alike.
+    pub fn from_name(name: &str) -> Option<Isa> {
+        let wanted = name.replace('-', " ");
+        Isa::ALL.into_iter().find(|isa| isa.name() == wanted)
     }
 }
 
@@ -78,10 +112,10 @@ pub(crate) struct Shape {
     inputs: usize,
     hidden: usize,
     params: usize,
-    /// Rows of G1: unit pairs j ≤ k, padded to whole tiles.
-    unit_pairs_padded: usize,
-    /// Columns of G1: pairs a ≤ b of x̃ (R + 1 entries), padded to whole tiles.
+    /// Rows of G1: pairs a ≤ b of x̃ (R + 1 entries), padded to whole tiles.
     input_pairs_padded: usize,
+    /// Columns of G1: unit pairs j ≤ k, padded to whole tiles.
+    unit_pairs_padded: usize,
     /// Length of a row L_n: the P parameters in their order, padded to whole tiles and to hold `tail` entries
     /// from `tail_start`.
     row_len: usize,
@@ -100,8 +134,8 @@ impl Shape {
             inputs,
             hidden,
             params,
-            unit_pairs_padded: round_up(hidden * (hidden + 1) / 2, TILE_ROWS),
-            input_pairs_padded: round_up((inputs + 1) * (inputs + 2) / 2, TILE_COLS),
+            input_pairs_padded: round_up((inputs + 1) * (inputs + 2) / 2, TILE_ROWS),
+            unit_pairs_padded: round_up(hidden * (hidden + 1) / 2, TILE_COLS),
             row_len: round_up(params.max(tail_start + tail), TILE_COLS),
             tail_start,
             tail,
@@ -186,7 +220,7 @@ impl Sums {
                 scale
             }
         };
-        let g1_cols = shape.input_pairs_padded / TILE_COLS;
+        let g1_cols = shape.unit_pairs_padded / TILE_COLS;
         let g2_cols = shape.row_len / TILE_COLS;
         for q in 0..p_len {
             let fq = factor(q);
@@ -196,7 +230,7 @@ impl Sums {
                     let (jq, aq) = shape.unit_and_input(q);
                     let units = pair(jp.min(jq), jp.max(jq), h);
                     let inputs = pair(ap.min(aq), ap.max(aq), r + 1);
-                    self.g1[tiled(units, inputs, g1_cols)]
+                    self.g1[tiled(inputs, units, g1_cols)]
                 } else {
                     self.g2[tiled(q - shape.tail_start, p, g2_cols)]
                 };
@@ -207,42 +241,50 @@ impl Sums {
     }
 }
 
-/// A chunk's block buffers (rows × width, row-major), allocated once per training.
+/// A chunk's block buffers, allocated once per training. The left factor of each product is stored sample by
+/// sample (`rows × width`), the right one column by column (`width × rows`, what the samples give across a block
+/// without transposing).
 #[derive(Debug, Clone)]
 pub(crate) struct Block {
     rows: usize,
-    /// d_j·d_k for unit pairs j ≤ k.
-    unit_pairs: Vec<f64>,
-    /// x̃_a·x̃_b for pairs a ≤ b.
+    /// x̃_a·x̃_b for pairs a ≤ b, sample by sample.
     input_pairs: Vec<f64>,
-    /// L_n.
+    /// d_j·d_k for unit pairs j ≤ k, column by column.
+    unit_pairs: Vec<f64>,
+    /// h̃_n, sample by sample.
+    tail: Vec<f64>,
+    /// L_n, column by column.
     left: Vec<f64>,
     /// e_n (rad).
     errors: Vec<f64>,
-    /// d_n.
+    /// The network's outputs (normalised).
+    outputs: Vec<f64>,
+    /// d_nj, unit by unit.
     slopes: Vec<f64>,
-    /// h_n.
-    hidden_row: Vec<f64>,
 }
 
 impl Block {
     pub(crate) fn new(shape: &Shape, rows: usize) -> Block {
         Block {
             rows,
-            unit_pairs: vec![0.0; rows * shape.unit_pairs_padded],
             input_pairs: vec![0.0; rows * shape.input_pairs_padded],
-            left: vec![0.0; rows * shape.row_len],
+            unit_pairs: vec![0.0; shape.unit_pairs_padded * rows],
+            tail: vec![0.0; rows * shape.tail],
+            left: vec![0.0; shape.row_len * rows],
             errors: vec![0.0; rows],
-            slopes: vec![0.0; shape.hidden],
-            hidden_row: vec![0.0; shape.hidden],
+            outputs: vec![0.0; rows],
+            slopes: vec![0.0; shape.hidden * rows],
         }
     }
 }
 
-/// One chunk's training samples: inputs (len × R), normalised targets, cached hidden activations (unit by unit,
+/// One chunk's training samples: inputs (len × R, sample by sample, and column by column: input i of sample n at
+/// `columns[i·column_stride + n]`), normalised targets, cached hidden activations (unit by unit,
 /// `hidden[j·len + n]`).
 pub(crate) struct ChunkData<'a> {
     pub(crate) x: &'a [f64],
+    pub(crate) columns: &'a [f64],
+    pub(crate) column_stride: usize,
     pub(crate) t: &'a [f64],
     pub(crate) hidden: &'a [f64],
 }
@@ -259,10 +301,26 @@ pub(crate) fn accumulate_chunk(
 ) {
     match isa {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx2Fma` is only detected on CPUs with AVX2 and FMA.
+        // SAFETY: `Isa::Avx512` is only chosen on CPUs with AVX-512F, AVX2 and FMA (`Engine::with_isa` asserts it).
+        Isa::Avx512 => unsafe { accumulate_chunk_avx512(shape, params, scale, data, block, sums) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Isa::Avx2Fma` is only chosen on CPUs with AVX2 and FMA.
         Isa::Avx2Fma => unsafe { accumulate_chunk_avx2(shape, params, scale, data, block, sums) },
         _ => accumulate_chunk_body(isa, shape, params, scale, data, block, sums),
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn accumulate_chunk_avx512(
+    shape: &Shape,
+    params: &[f64],
+    scale: f64,
+    data: ChunkData<'_>,
+    block: &mut Block,
+    sums: &mut Sums,
+) {
+    accumulate_chunk_body(Isa::Avx512, shape, params, scale, data, block, sums)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -289,48 +347,52 @@ fn accumulate_chunk_body(
     sums: &mut Sums,
 ) {
     let (r, h) = (shape.inputs, shape.hidden);
-    let (upp, ipp, row_len, tail_start) = (
-        shape.unit_pairs_padded,
+    let (ipp, row_len, tail_start, tail) = (
         shape.input_pairs_padded,
         shape.row_len,
         shape.tail_start,
+        shape.tail,
     );
     let w2 = &params[tail_start..tail_start + h];
     let b2 = params[tail_start + h];
     let len = data.t.len();
+    let cap = block.rows;
     sums.clear();
     let mut sse = 0.0;
     let mut k0 = 0;
     while k0 < len {
-        let rows = block.rows.min(len - k0);
+        let rows = cap.min(len - k0);
+        let hidden = |j: usize| &data.hidden[j * len + k0..j * len + k0 + rows];
+        let y = &mut block.outputs[..rows];
+        y.fill(b2);
+        for (j, &w) in w2.iter().enumerate() {
+            for (yn, &hn) in y.iter_mut().zip(hidden(j)) {
+                *yn += w * hn;
+            }
+        }
+        for ((e, &yn), &tn) in block.errors.iter_mut().zip(y.iter()).zip(&data.t[k0..k0 + rows]) {
+            *e = scale * (tn - yn);
+            sse += *e * *e;
+        }
+        for j in 0..h {
+            for (d, &hn) in block.slopes[j * cap..j * cap + rows].iter_mut().zip(hidden(j)) {
+                *d = 1.0 - hn * hn;
+            }
+        }
+        let slopes = |j: usize| &block.slopes[j * cap..j * cap + rows];
+        let mut idx = 0;
+        for j in 0..h {
+            for k in j..h {
+                let column = &mut block.unit_pairs[idx * cap..idx * cap + rows];
+                for ((slot, &dj), &dk) in column.iter_mut().zip(slopes(j)).zip(slopes(k)) {
+                    *slot = dj * dk;
+                }
+                idx += 1;
+            }
+        }
         for b in 0..rows {
             let n = k0 + b;
             let x = &data.x[n * r..(n + 1) * r];
-            let hn = &mut block.hidden_row;
-            for (j, v) in hn.iter_mut().enumerate() {
-                *v = data.hidden[j * len + n];
-            }
-            let hn = &block.hidden_row;
-            let mut y = b2;
-            for j in 0..h {
-                y += w2[j] * hn[j];
-            }
-            let e = scale * (data.t[n] - y);
-            sse += e * e;
-            block.errors[b] = e;
-            let d = &mut block.slopes;
-            for j in 0..h {
-                d[j] = 1.0 - hn[j] * hn[j];
-            }
-            let up = &mut block.unit_pairs[b * upp..(b + 1) * upp];
-            let mut idx = 0;
-            for j in 0..h {
-                let dj = d[j];
-                for (slot, &dk) in up[idx..idx + h - j].iter_mut().zip(&d[j..]) {
-                    *slot = dj * dk;
-                }
-                idx += h - j;
-            }
             let ip = &mut block.input_pairs[b * ipp..(b + 1) * ipp];
             let augmented = |a: usize| if a < r { x[a] } else { 1.0 };
             let mut idx = 0;
@@ -341,60 +403,103 @@ fn accumulate_chunk_body(
                     idx += 1;
                 }
             }
-            let left = &mut block.left[b * row_len..(b + 1) * row_len];
-            for j in 0..h {
-                let dj = d[j];
-                for (slot, &xi) in left[j * r..(j + 1) * r].iter_mut().zip(x) {
+        }
+        for j in 0..h {
+            for i in 0..r {
+                let from = i * data.column_stride + k0;
+                let p = j * r + i;
+                let column = &mut block.left[p * cap..p * cap + rows];
+                for ((slot, &dj), &xi) in column
+                    .iter_mut()
+                    .zip(slopes(j))
+                    .zip(&data.columns[from..from + rows])
+                {
                     *slot = dj * xi;
                 }
-                left[h * r + j] = dj;
             }
-            left[tail_start..tail_start + h].copy_from_slice(hn);
-            left[tail_start + h] = 1.0;
+            block.left[(h * r + j) * cap..(h * r + j) * cap + rows].copy_from_slice(slopes(j));
+            block.left[(tail_start + j) * cap..(tail_start + j) * cap + rows].copy_from_slice(hidden(j));
+        }
+        block.left[(tail_start + h) * cap..(tail_start + h) * cap + rows].fill(1.0);
+        for b in 0..rows {
+            let row = &mut block.tail[b * tail..(b + 1) * tail];
+            for (j, slot) in row[..h].iter_mut().enumerate() {
+                *slot = data.hidden[j * len + k0 + b];
+            }
+            row[h] = 1.0;
         }
         let g1 = TileProduct {
-            a: &block.unit_pairs,
-            a_stride: upp,
-            b: &block.input_pairs,
-            b_stride: ipp,
+            a: &block.input_pairs,
+            a_stride: ipp,
+            b: &block.unit_pairs,
+            b_k_stride: 1,
+            b_col_stride: cap,
             k_len: rows,
-            row_tiles: upp / TILE_ROWS,
-            col_tiles: ipp / TILE_COLS,
+            row_tiles: ipp / TILE_ROWS,
+            col_tiles: shape.unit_pairs_padded / TILE_COLS,
         };
         tiles(isa, g1, &mut sums.g1);
         let g2 = TileProduct {
-            a: &block.left[tail_start..],
-            a_stride: row_len,
+            a: &block.tail,
+            a_stride: tail,
             b: &block.left,
-            b_stride: row_len,
+            b_k_stride: 1,
+            b_col_stride: cap,
             k_len: rows,
-            row_tiles: shape.tail / TILE_ROWS,
+            row_tiles: tail / TILE_ROWS,
             col_tiles: row_len / TILE_COLS,
         };
         tiles(isa, g2, &mut sums.g2);
-        for b in 0..rows {
-            let e = block.errors[b];
-            for (s, &l) in sums
-                .le
-                .iter_mut()
-                .zip(&block.left[b * row_len..(b + 1) * row_len])
-            {
-                *s += l * e;
-            }
-        }
+        errors_times_left(
+            &mut sums.le[..shape.params],
+            &block.left,
+            cap,
+            &block.errors[..rows],
+        );
         k0 += rows;
     }
     sums.sse = sse;
 }
 
-/// One tiled product: Σ_k A[k, tile rows]ᵀ·B[k, tile cols] over `k_len` rows, A read with row stride `a_stride`,
-/// B with `b_stride`, into `row_tiles × col_tiles` tiles.
+/// `le[p] += left[p·cap + b]·e[b]` for every b in order (each sum its own chain, eight at a time).
+#[inline(always)]
+fn errors_times_left(le: &mut [f64], left: &[f64], cap: usize, errors: &[f64]) {
+    const LANES: usize = 8;
+    let mut p0 = 0;
+    while p0 < le.len() {
+        let lanes = LANES.min(le.len() - p0);
+        let mut acc = [0.0f64; LANES];
+        acc[..lanes].copy_from_slice(&le[p0..p0 + lanes]);
+        if lanes == LANES {
+            let columns: [&[f64]; LANES] =
+                core::array::from_fn(|l| &left[(p0 + l) * cap..(p0 + l) * cap + errors.len()]);
+            for (b, &e) in errors.iter().enumerate() {
+                for l in 0..LANES {
+                    acc[l] += columns[l][b] * e;
+                }
+            }
+        } else {
+            for (l, a) in acc[..lanes].iter_mut().enumerate() {
+                let column = &left[(p0 + l) * cap..(p0 + l) * cap + errors.len()];
+                for (&v, &e) in column.iter().zip(errors) {
+                    *a += v * e;
+                }
+            }
+        }
+        le[p0..p0 + lanes].copy_from_slice(&acc[..lanes]);
+        p0 += lanes;
+    }
+}
+
+/// One tiled product: Σ_k A[k, tile rows]ᵀ·B[k, tile cols] over `k_len` rows, A[k, m] at `a[k·a_stride + m]`,
+/// B[k, c] at `b[k·b_k_stride + c·b_col_stride]`, into `row_tiles × col_tiles` tiles.
 #[derive(Clone, Copy)]
 struct TileProduct<'a> {
     a: &'a [f64],
     a_stride: usize,
     b: &'a [f64],
-    b_stride: usize,
+    b_k_stride: usize,
+    b_col_stride: usize,
     k_len: usize,
     row_tiles: usize,
     col_tiles: usize,
@@ -410,14 +515,20 @@ fn tiles(isa: Isa, product: TileProduct<'_>, out: &mut [f64]) {
         p.row_tiles * TILE_ROWS <= p.a_stride
             && p.a.len() >= (p.k_len - 1) * p.a_stride + p.row_tiles * TILE_ROWS
     );
-    assert!(p.b.len() >= (p.k_len - 1) * p.b_stride + p.col_tiles * TILE_COLS);
+    assert!(
+        p.col_tiles > 0
+            && p.b.len() > (p.k_len - 1) * p.b_k_stride + (p.col_tiles * TILE_COLS - 1) * p.b_col_stride
+    );
     assert!(out.len() >= p.row_tiles * p.col_tiles * TILE);
     match isa {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: the asserts keep every read and write in bounds; `Avx2Fma` is only detected on CPUs with both.
+        // SAFETY: the asserts keep every read and write in bounds; `Avx512` is only chosen on CPUs with it.
+        Isa::Avx512 => unsafe { tiles_avx512(product, out.as_mut_ptr()) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: the asserts keep every read and write in bounds; `Avx2Fma` is only chosen on CPUs with both.
         Isa::Avx2Fma => unsafe { tiles_avx2(product, out.as_mut_ptr()) },
         #[cfg(not(target_arch = "x86_64"))]
-        Isa::Avx2Fma => tiles_portable::<true>(product, out),
+        Isa::Avx512 | Isa::Avx2Fma => tiles_portable::<true>(product, out),
         Isa::PortableFused => tiles_portable::<true>(product, out),
         Isa::PortableUnfused => tiles_portable::<false>(product, out),
     }
@@ -428,7 +539,8 @@ fn tiles_portable<const FUSED: bool>(product: TileProduct<'_>, out: &mut [f64]) 
         a,
         a_stride,
         b,
-        b_stride,
+        b_k_stride,
+        b_col_stride,
         k_len,
         row_tiles,
         col_tiles,
@@ -438,8 +550,8 @@ fn tiles_portable<const FUSED: bool>(product: TileProduct<'_>, out: &mut [f64]) 
             let mut acc = [0.0f64; TILE];
             for k in 0..k_len {
                 let ar = &a[k * a_stride + rt * TILE_ROWS..][..TILE_ROWS];
-                let br = &b[k * b_stride + ct * TILE_COLS..][..TILE_COLS];
-                for (q, &bq) in br.iter().enumerate() {
+                for q in 0..TILE_COLS {
+                    let bq = b[k * b_k_stride + (ct * TILE_COLS + q) * b_col_stride];
                     for (m, &am) in ar.iter().enumerate() {
                         let s = &mut acc[q * TILE_ROWS + m];
                         *s = if FUSED { am.mul_add(bq, *s) } else { am * bq + *s };
@@ -463,7 +575,8 @@ unsafe fn tiles_avx2(product: TileProduct<'_>, out: *mut f64) {
         a,
         a_stride,
         b,
-        b_stride,
+        b_k_stride,
+        b_col_stride,
         k_len,
         row_tiles,
         col_tiles,
@@ -474,17 +587,17 @@ unsafe fn tiles_avx2(product: TileProduct<'_>, out: *mut f64) {
         for ct in 0..col_tiles {
             let mut acc = [_mm256_setzero_pd(); 2 * TILE_COLS];
             let mut ap = a.add(rt * TILE_ROWS);
-            let mut bp = b.add(ct * TILE_COLS);
+            let mut bp = b.add(ct * TILE_COLS * b_col_stride);
             for _ in 0..k_len {
                 let a0 = _mm256_loadu_pd(ap);
                 let a1 = _mm256_loadu_pd(ap.add(4));
                 for q in 0..TILE_COLS {
-                    let bq = _mm256_broadcast_sd(&*bp.add(q));
+                    let bq = _mm256_broadcast_sd(&*bp.add(q * b_col_stride));
                     acc[2 * q] = _mm256_fmadd_pd(a0, bq, acc[2 * q]);
                     acc[2 * q + 1] = _mm256_fmadd_pd(a1, bq, acc[2 * q + 1]);
                 }
                 ap = ap.add(a_stride);
-                bp = bp.add(b_stride);
+                bp = bp.add(b_k_stride);
             }
             let o = out.add((rt * col_tiles + ct) * TILE);
             for q in 0..TILE_COLS {
@@ -493,6 +606,91 @@ unsafe fn tiles_avx2(product: TileProduct<'_>, out: *mut f64) {
                     _mm256_storeu_pd(p, _mm256_add_pd(_mm256_loadu_pd(p), acc[2 * q + m]));
                 }
             }
+        }
+    }
+}
+
+/// # Safety
+/// The CPU has AVX-512F, AVX2 and FMA; `product` and `out` hold what [`tiles`] asserts.
+///
+/// A tile's rows are one 512-bit register; a register block takes several row tiles and several columns at once
+/// (24 accumulators), which the tile layout allows since every sum is its own chain: the bits are those of
+/// [`tiles_avx2`] and of the portable fused kernel.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn tiles_avx512(product: TileProduct<'_>, out: *mut f64) {
+    let mut rt = 0;
+    while rt < product.row_tiles {
+        match product.row_tiles - rt {
+            1 => strip_avx512::<1, 24>(&product, out, rt),
+            2 => strip_avx512::<2, 12>(&product, out, rt),
+            3 => strip_avx512::<3, 8>(&product, out, rt),
+            _ => strip_avx512::<4, 6>(&product, out, rt),
+        }
+        rt += (product.row_tiles - rt).min(4);
+    }
+}
+
+/// Row tiles `rt..rt + RB`, all columns: blocks of `NC` columns, then of one tile's, then of 4 and 2 (the column
+/// count is a multiple of 6 and `NC` is even).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn strip_avx512<const RB: usize, const NC: usize>(
+    product: &TileProduct<'_>,
+    out: *mut f64,
+    rt: usize,
+) {
+    let cols = product.col_tiles * TILE_COLS;
+    let mut c0 = 0;
+    while c0 + NC <= cols {
+        block_avx512::<RB, NC>(product, out, rt, c0);
+        c0 += NC;
+    }
+    while c0 + TILE_COLS <= cols {
+        block_avx512::<RB, TILE_COLS>(product, out, rt, c0);
+        c0 += TILE_COLS;
+    }
+    match cols - c0 {
+        0 => {}
+        4 => block_avx512::<RB, 4>(product, out, rt, c0),
+        _ => block_avx512::<RB, 2>(product, out, rt, c0),
+    }
+}
+
+/// The sums of rows `8·rt..8·(rt + RB)` and columns `c0..c0 + NC`, added to their places in `out`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[inline]
+unsafe fn block_avx512<const RB: usize, const NC: usize>(
+    product: &TileProduct<'_>,
+    out: *mut f64,
+    rt: usize,
+    c0: usize,
+) {
+    use core::arch::x86_64::*;
+    let mut acc = [[_mm512_setzero_pd(); RB]; NC];
+    let mut ap = product.a.as_ptr().add(rt * TILE_ROWS);
+    let mut bp = product.b.as_ptr().add(c0 * product.b_col_stride);
+    for _ in 0..product.k_len {
+        let mut rows = [_mm512_setzero_pd(); RB];
+        for (i, r) in rows.iter_mut().enumerate() {
+            *r = _mm512_loadu_pd(ap.add(i * TILE_ROWS));
+        }
+        for (q, acc_q) in acc.iter_mut().enumerate() {
+            let bq = _mm512_set1_pd(*bp.add(q * product.b_col_stride));
+            for (s, &r) in acc_q.iter_mut().zip(&rows) {
+                *s = _mm512_fmadd_pd(r, bq, *s);
+            }
+        }
+        ap = ap.add(product.a_stride);
+        bp = bp.add(product.b_k_stride);
+    }
+    for (q, acc_q) in acc.iter().enumerate() {
+        let c = c0 + q;
+        for (i, &s) in acc_q.iter().enumerate() {
+            let o =
+                out.add(((rt + i) * product.col_tiles + c / TILE_COLS) * TILE + (c % TILE_COLS) * TILE_ROWS);
+            _mm512_storeu_pd(o, _mm512_add_pd(_mm512_loadu_pd(o), s));
         }
     }
 }
@@ -525,10 +723,25 @@ pub(crate) fn forward_sse(
 ) -> f64 {
     match isa {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx2Fma` is only detected on CPUs with AVX2 and FMA.
+        // SAFETY: `Isa::Avx512` is only chosen on CPUs with AVX-512F, AVX2 and FMA.
+        Isa::Avx512 => unsafe { forward_sse_avx512(params, (inputs, hidden), set, scale, hidden_out) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Isa::Avx2Fma` is only chosen on CPUs with AVX2 and FMA.
         Isa::Avx2Fma => unsafe { forward_sse_avx2(params, (inputs, hidden), set, scale, hidden_out) },
         _ => forward_sse_body(params, (inputs, hidden), set, scale, hidden_out),
     }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn forward_sse_avx512(
+    params: &[f64],
+    sizes: (usize, usize),
+    set: Columns<'_>,
+    scale: f64,
+    hidden_out: Option<&mut [f64]>,
+) -> f64 {
+    forward_sse_body(params, sizes, set, scale, hidden_out)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -631,7 +844,8 @@ mod tests {
             a: &a,
             a_stride,
             b: &b,
-            b_stride,
+            b_k_stride: b_stride,
+            b_col_stride: 1,
             k_len,
             row_tiles: 2,
             col_tiles: 2,
@@ -649,28 +863,64 @@ mod tests {
     }
 
     #[test]
-    fn the_detected_kernel_gives_the_portable_fused_bits() {
-        let (k_len, a_stride, b_stride) = (200, 3 * TILE_ROWS + 5, 4 * TILE_COLS);
-        let a = pseudo(k_len * a_stride, 3);
-        let b = pseudo(k_len * b_stride, 4);
-        let mut fused = vec![0.25; 3 * 4 * TILE];
-        let mut detected = fused.clone();
-        let product = TileProduct {
-            a: &a,
-            a_stride,
-            b: &b,
-            b_stride,
-            k_len,
-            row_tiles: 3,
-            col_tiles: 4,
-        };
-        tiles(Isa::PortableFused, product, &mut fused);
-        let isa = match Isa::detect() {
-            Isa::PortableUnfused => Isa::PortableFused,
-            other => other,
-        };
-        tiles(isa, product, &mut detected);
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&fused), bits(&detected), "{}", isa.name());
+    fn every_vector_kernel_gives_the_portable_fused_bits() {
+        // Row tiles 1..=9 and column tiles 1..=5 reach every register block of the AVX-512 kernel and its
+        // remainders.
+        let vector_isas: Vec<Isa> = [Isa::Avx512, Isa::Avx2Fma]
+            .into_iter()
+            .filter(|isa| isa.runs_here())
+            .collect();
+        for row_tiles in 1..=9 {
+            for col_tiles in 1..=5 {
+                let k_len = 37 + row_tiles * col_tiles;
+                let a_stride = row_tiles * TILE_ROWS + 5;
+                let a = pseudo(k_len * a_stride, 3 + row_tiles as u64);
+                let cols = col_tiles * TILE_COLS;
+                let b = pseudo(k_len * (cols + 1), 4 + col_tiles as u64);
+                // B sample by sample when there are few row tiles, column by column (as the engine stores it)
+                // otherwise.
+                let (b_k_stride, b_col_stride) = if row_tiles < 3 {
+                    (cols + 1, 1)
+                } else {
+                    (1, k_len + 1)
+                };
+                let product = TileProduct {
+                    a: &a,
+                    a_stride,
+                    b: &b,
+                    b_k_stride,
+                    b_col_stride,
+                    k_len,
+                    row_tiles,
+                    col_tiles,
+                };
+                let start = pseudo(row_tiles * col_tiles * TILE, 5);
+                let mut fused = start.clone();
+                tiles(Isa::PortableFused, product, &mut fused);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_ne!(bits(&fused), bits(&start));
+                for &isa in &vector_isas {
+                    let mut vector = start.clone();
+                    tiles(isa, product, &mut vector);
+                    assert_eq!(
+                        bits(&fused),
+                        bits(&vector),
+                        "{}: {row_tiles} × {col_tiles} tiles",
+                        isa.name()
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn isa_names_round_trip_and_the_detected_one_runs_here() {
+        for isa in Isa::ALL {
+            assert_eq!(Isa::from_name(isa.name()), Some(isa));
+            assert_eq!(Isa::from_name(&isa.name().replace(' ', "-")), Some(isa));
+        }
+        assert_eq!(Isa::from_name("avx1024"), None);
+        assert!(Isa::detect().runs_here());
+        assert!(Isa::PortableFused.runs_here() && Isa::PortableUnfused.runs_here());
     }
 }
