@@ -442,6 +442,8 @@ enum ChunkWork {
         jte: Vec<f64>,
     },
     Structured {
+        /// x̃_a·x̃_b of every sample of the chunk (they do not change between epochs).
+        input_pairs: Vec<f64>,
         block: kernel::Block,
         sums: kernel::Sums,
     },
@@ -556,6 +558,10 @@ impl Engine {
                         jte: vec![0.0; params],
                     },
                     JtjEngine::Structured => ChunkWork::Structured {
+                        input_pairs: kernel::input_pairs(
+                            &shape,
+                            &train.x[start * inputs..(start + len) * inputs],
+                        ),
                         block: kernel::Block::new(&shape, STRUCTURED_BLOCK_ROWS),
                         sums: kernel::Sums::new(&shape),
                     },
@@ -630,9 +636,13 @@ impl Engine {
         self.exec.for_each(&mut self.chunks, |c| {
             let (a, b) = (c.start, c.start + c.len);
             match &mut c.work {
-                ChunkWork::Structured { block, sums } => {
+                ChunkWork::Structured {
+                    input_pairs,
+                    block,
+                    sums,
+                } => {
                     let data = kernel::ChunkData {
-                        x: &train.x[a * r..b * r],
+                        input_pairs,
                         columns: &train.columns[a..],
                         column_stride: train.len(),
                         t: &train.t[a..b],

@@ -241,14 +241,32 @@ impl Sums {
     }
 }
 
+/// x̃_a·x̃_b for the pairs a ≤ b of every sample of `x` (len × R, sample by sample), `input_pairs_padded` a sample:
+/// the left factor of G1, computed once per training.
+pub(crate) fn input_pairs(shape: &Shape, x: &[f64]) -> Vec<f64> {
+    let (r, ipp) = (shape.inputs, shape.input_pairs_padded);
+    let len = x.len() / r.max(1);
+    let mut pairs = vec![0.0; len * ipp];
+    let mut augmented = vec![1.0; r + 1];
+    for (xn, ip) in x.chunks_exact(r).zip(pairs.chunks_exact_mut(ipp)) {
+        augmented[..r].copy_from_slice(xn);
+        let mut idx = 0;
+        for a in 0..=r {
+            for c in a..=r {
+                ip[idx] = augmented[a] * augmented[c];
+                idx += 1;
+            }
+        }
+    }
+    pairs
+}
+
 /// A chunk's block buffers, allocated once per training. The left factor of each product is stored sample by
 /// sample (`rows × width`), the right one column by column (`width × rows`, what the samples give across a block
 /// without transposing).
 #[derive(Debug, Clone)]
 pub(crate) struct Block {
     rows: usize,
-    /// x̃_a·x̃_b for pairs a ≤ b, sample by sample.
-    input_pairs: Vec<f64>,
     /// d_j·d_k for unit pairs j ≤ k, column by column.
     unit_pairs: Vec<f64>,
     /// h̃_n, sample by sample.
@@ -267,7 +285,6 @@ impl Block {
     pub(crate) fn new(shape: &Shape, rows: usize) -> Block {
         Block {
             rows,
-            input_pairs: vec![0.0; rows * shape.input_pairs_padded],
             unit_pairs: vec![0.0; shape.unit_pairs_padded * rows],
             tail: vec![0.0; rows * shape.tail],
             left: vec![0.0; shape.row_len * rows],
@@ -278,11 +295,11 @@ impl Block {
     }
 }
 
-/// One chunk's training samples: inputs (len × R, sample by sample, and column by column: input i of sample n at
+/// One chunk's training samples: their [`input_pairs`], inputs (column by column: input i of sample n at
 /// `columns[i·column_stride + n]`), normalised targets, cached hidden activations (unit by unit,
 /// `hidden[j·len + n]`).
 pub(crate) struct ChunkData<'a> {
-    pub(crate) x: &'a [f64],
+    pub(crate) input_pairs: &'a [f64],
     pub(crate) columns: &'a [f64],
     pub(crate) column_stride: usize,
     pub(crate) t: &'a [f64],
@@ -390,20 +407,6 @@ fn accumulate_chunk_body(
                 idx += 1;
             }
         }
-        for b in 0..rows {
-            let n = k0 + b;
-            let x = &data.x[n * r..(n + 1) * r];
-            let ip = &mut block.input_pairs[b * ipp..(b + 1) * ipp];
-            let augmented = |a: usize| if a < r { x[a] } else { 1.0 };
-            let mut idx = 0;
-            for a in 0..=r {
-                let xa = augmented(a);
-                for c in a..=r {
-                    ip[idx] = xa * augmented(c);
-                    idx += 1;
-                }
-            }
-        }
         for j in 0..h {
             for i in 0..r {
                 let from = i * data.column_stride + k0;
@@ -429,7 +432,7 @@ fn accumulate_chunk_body(
             row[h] = 1.0;
         }
         let g1 = TileProduct {
-            a: &block.input_pairs,
+            a: &data.input_pairs[k0 * ipp..(k0 + rows) * ipp],
             a_stride: ipp,
             b: &block.unit_pairs,
             b_k_stride: 1,
