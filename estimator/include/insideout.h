@@ -50,6 +50,16 @@ int32_t insideout_decode(const uint8_t *blob, size_t len, void *storage, size_t 
 /* Estimates from `count` inputs with a model decoded into `storage`. Returns INSIDEOUT_OK or a negative code. */
 int32_t insideout_estimate(const void *storage, const float *inputs, size_t count, insideout_estimate_t *out);
 
+/* A network trained behind an input low-pass (a version-2 blob) must read its inputs through the same filter:
+ * insideout_input_lowpass_alpha returns 1 and writes alpha if it has one, 0 if it reads them as measured.
+ * insideout_filter_inputs filters one frame of `count` inputs in place (a model without a filter leaves them
+ * alone); keep `count` floats of `state` and the byte `started` (0 before a stream's first frame) between frames:
+ *     static float state[6]; static uint8_t started = 0;
+ *     insideout_filter_inputs(model, state, &started, x, 6);   // then insideout_estimate(model, x, 6, &e)
+ * Returns INSIDEOUT_OK or a negative code. */
+int32_t insideout_input_lowpass_alpha(const void *storage, float *alpha);
+int32_t insideout_filter_inputs(const void *storage, float *state, uint8_t *started, float *inputs, size_t count);
+
 #ifdef __cplusplus
 }
 #endif

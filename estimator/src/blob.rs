@@ -10,6 +10,7 @@
 
 use crate::crc::crc32;
 use crate::error::BlobError;
+use crate::filter::InputLowPass;
 use crate::model::Model;
 use crate::network::Network;
 use crate::provenance::{set_ascii_label, Provenance, StopReason, PLANT_PRESET_CAPACITY};
@@ -19,7 +20,7 @@ use crate::validate::{check_input_count, finite, range_gain};
 /// The four magic bytes every weight blob starts with.
 pub const MAGIC: [u8; 4] = *b"IOWB";
 
-pub use crate::format::FORMAT_VERSION;
+pub use crate::format::{FORMAT_VERSION, FORMAT_VERSION_UNFILTERED};
 
 /// Bytes before the postcard body: magic and version.
 pub const HEADER_LEN: usize = 5;
@@ -29,6 +30,9 @@ pub const CRC_LEN: usize = 4;
 
 /// Most bytes [`Provenance`] takes in the body (u64 and u32 varints at their longest, a full label).
 pub const PROVENANCE_MAX_LEN: usize = 10 + 4 + 1 + PLANT_PRESET_CAPACITY + 3 * 4 + 5 + 5 + 1 + 1;
+
+/// Bytes of the input filter a version-2 body ends with (three f32: τ, T, α).
+pub const INPUT_FILTER_LEN: usize = 3 * 4;
 
 /// Everything [`inspect`] can tell about a blob without storage for its weights.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,6 +55,8 @@ pub struct BlobHeader {
     pub target_max_rad: f32,
     /// Where the network came from.
     pub provenance: Provenance,
+    /// The low-pass the network reads its inputs through (version 2), or `None` (version 1).
+    pub input_filter: Option<InputLowPass>,
     /// The CRC-32 stored in the blob's last four bytes.
     pub crc_stored: u32,
     /// The CRC-32 of the bytes before it.
@@ -99,7 +105,7 @@ pub fn inspect(bytes: &[u8]) -> Result<BlobHeader, BlobError> {
     };
     let mut provenance = Provenance::empty();
     let mut r = Reader::new(framed.body);
-    match parse_body(&mut r, None, &mut sink, &mut provenance) {
+    match parse_body(&mut r, framed.version, None, &mut sink, &mut provenance) {
         Some(body) => Ok(BlobHeader {
             format_version: framed.version,
             sensory_set: body.sensory_set,
@@ -110,6 +116,7 @@ pub fn inspect(bytes: &[u8]) -> Result<BlobHeader, BlobError> {
             target_min_rad: body.target_min_rad,
             target_max_rad: body.target_max_rad,
             provenance,
+            input_filter: body.input_filter,
             crc_stored: framed.crc_stored,
             crc_computed: framed.crc_computed,
             encoded_len: bytes.len(),
@@ -146,7 +153,7 @@ pub fn decode_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     let mut sink = NetworkSink {
         network: &mut model.network,
     };
-    match parse_body(&mut r, expected, &mut sink, &mut provenance) {
+    match parse_body(&mut r, framed.version, expected, &mut sink, &mut provenance) {
         Some(body) => {
             let network = &mut model.network;
             network.inputs = body.inputs;
@@ -154,6 +161,7 @@ pub fn decode_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
             network.b2 = body.b2;
             model.sensory_set = body.sensory_set;
             model.provenance = provenance;
+            model.input_filter = body.input_filter;
             Ok(())
         }
         None => {
@@ -178,7 +186,7 @@ impl<'a> Framed<'a> {
             return Err(BlobError::BadMagic);
         }
         let (&version, _) = rest.split_first().ok_or(BlobError::Truncated)?;
-        if version != FORMAT_VERSION {
+        if !(FORMAT_VERSION_UNFILTERED..=FORMAT_VERSION).contains(&version) {
             return Err(BlobError::UnsupportedVersion { found: version });
         }
         let (covered, crc_bytes) = bytes.split_last_chunk::<CRC_LEN>().ok_or(BlobError::Truncated)?;
@@ -207,6 +215,7 @@ struct Body {
     target_min_rad: f32,
     target_max_rad: f32,
     b2: f32,
+    input_filter: Option<InputLowPass>,
 }
 
 /// The body's f32 arrays, in blob order.
@@ -461,12 +470,25 @@ impl<'a> Reader<'a> {
         p.training_mode = self.u8()?;
         Some(())
     }
+
+    /// The input filter of a version-2 body.
+    fn input_filter(&mut self) -> Option<InputLowPass> {
+        let filter = InputLowPass {
+            time_constant_s: self.raw_f32()?,
+            sample_period_s: self.raw_f32()?,
+            alpha: self.raw_f32()?,
+        };
+        let valid = filter.validate();
+        self.lift(valid)?;
+        Some(filter)
+    }
 }
 
-/// Parses the postcard body (everything between the version byte and the CRC), in the order of `BLOB.md`: the
-/// arrays into `sink`, the provenance into `provenance`. On `None` the reason is in `r.error`.
+/// Parses the postcard body (everything between the version byte and the CRC) of format `version`, in the order of
+/// `BLOB.md`: the arrays into `sink`, the provenance into `provenance`. On `None` the reason is in `r.error`.
 fn parse_body(
     r: &mut Reader<'_>,
+    version: u8,
     expected: Option<SensorySet>,
     sink: &mut impl Sink,
     provenance: &mut Provenance,
@@ -505,6 +527,11 @@ fn parse_body(
     r.f32s(sink, Array::W2, "w2", 1, hidden)?;
     let b2 = r.f32("b2", 0)?;
     r.provenance(provenance)?;
+    let input_filter = if version >= 2 {
+        Some(r.input_filter()?)
+    } else {
+        None
+    };
     if !r.rest.is_empty() {
         let count = r.rest.len();
         return r.fail(BlobError::TrailingBytes { count });
@@ -516,6 +543,7 @@ fn parse_body(
         target_min_rad,
         target_max_rad,
         b2,
+        input_filter,
     })
 }
 
@@ -535,8 +563,9 @@ const fn f32_seq_len(len: usize) -> usize {
     varint_len(len).saturating_add(len.saturating_mul(4))
 }
 
-/// An upper bound of the blob size of an `inputs`-`hidden`-1 network (exact but for the provenance, counted at
-/// its longest, [`PROVENANCE_MAX_LEN`]). 6-15-1: 641 bytes at most, 607 with a short label and small seed.
+/// An upper bound of the blob size of an `inputs`-`hidden`-1 network, with an input filter (exact but for the
+/// provenance, counted at its longest, [`PROVENANCE_MAX_LEN`]). 6-15-1: 653 bytes at most (641 without a filter),
+/// 607 with a short label, small seed and no filter.
 pub const fn max_encoded_len(inputs: usize, hidden: usize) -> usize {
     let mut n = HEADER_LEN + 1; // magic, version, sensory set
     n += varint_len(inputs) + varint_len(hidden);
@@ -545,7 +574,7 @@ pub const fn max_encoded_len(inputs: usize, hidden: usize) -> usize {
     n = n
         .saturating_add(f32_seq_len(hidden).saturating_mul(2))
         .saturating_add(4); // b1, w2, b2
-    n.saturating_add(PROVENANCE_MAX_LEN + CRC_LEN)
+    n.saturating_add(PROVENANCE_MAX_LEN + INPUT_FILTER_LEN + CRC_LEN)
 }
 
 #[cfg(feature = "encode")]
@@ -555,9 +584,10 @@ pub use encoder::encode;
 mod encoder {
     use serde::Serialize;
 
-    use super::{max_encoded_len, FORMAT_VERSION, MAGIC};
+    use super::{max_encoded_len, FORMAT_VERSION, FORMAT_VERSION_UNFILTERED, MAGIC};
     use crate::crc::crc32;
     use crate::error::BlobError;
+    use crate::filter::InputLowPass;
     use crate::model::Model;
     use crate::network::NetworkWeights;
     use crate::provenance::Provenance;
@@ -626,12 +656,20 @@ mod encoder {
         set: SensorySet,
         parts: Parts<'_, W1>,
         provenance: &Provenance,
+        input_filter: Option<&InputLowPass>,
         out: &mut [u8],
     ) -> Result<usize, BlobError> {
+        if let Some(filter) = input_filter {
+            filter.validate()?;
+        }
         let needed = max_encoded_len(parts.inputs, parts.hidden);
         let mut w = Writer { out, pos: 0, needed };
         w.raw(&MAGIC)?;
-        w.raw(&[FORMAT_VERSION])?;
+        w.raw(&[if input_filter.is_some() {
+            FORMAT_VERSION
+        } else {
+            FORMAT_VERSION_UNFILTERED
+        }])?;
         w.put(&set.code())?;
         w.put(&parts.inputs)?;
         w.put(&parts.hidden)?;
@@ -644,19 +682,27 @@ mod encoder {
         w.f32_seq(parts.hidden, parts.w2.iter().copied())?;
         w.put(&parts.b2)?;
         w.put(provenance)?;
+        if let Some(filter) = input_filter {
+            w.put(&filter.time_constant_s)?;
+            w.put(&filter.sample_period_s)?;
+            w.put(&filter.alpha)?;
+        }
         let crc = crc32(w.out.get(..w.pos).unwrap_or(&[]));
         w.raw(&crc.to_le_bytes())?;
         Ok(w.pos)
     }
 
-    /// Encodes a network of any size as a weight blob into `out`; returns the number of bytes written.
+    /// Encodes a network of any size as a weight blob into `out`; returns the number of bytes written. With an
+    /// `input_filter` the blob is version 2, without one version 1.
     ///
-    /// Refuses weights that [`NetworkWeights::validate`] refuses, an input count that is not the set's, and a
-    /// buffer too small ([`BlobError::BufferTooSmall`]; [`max_encoded_len`] bytes always suffice).
+    /// Refuses weights that [`NetworkWeights::validate`] refuses, an input count that is not the set's, a filter
+    /// that [`InputLowPass::validate`] refuses, and a buffer too small ([`BlobError::BufferTooSmall`];
+    /// [`max_encoded_len`] bytes always suffice).
     pub fn encode(
         sensory_set: SensorySet,
         weights: &NetworkWeights<'_>,
         provenance: &Provenance,
+        input_filter: Option<&InputLowPass>,
         out: &mut [u8],
     ) -> Result<usize, BlobError> {
         check_input_count(sensory_set, weights.inputs)?;
@@ -674,7 +720,7 @@ mod encoder {
             w2: weights.w2,
             b2: weights.b2,
         };
-        write(sensory_set, parts, provenance, out)
+        write(sensory_set, parts, provenance, input_filter, out)
     }
 
     impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HIDDEN> {
@@ -696,7 +742,13 @@ mod encoder {
                 w2: net.w2(),
                 b2: net.b2,
             };
-            write(self.sensory_set, parts, &self.provenance, out)
+            write(
+                self.sensory_set,
+                parts,
+                &self.provenance,
+                self.input_filter.as_ref(),
+                out,
+            )
         }
     }
 }

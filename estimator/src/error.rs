@@ -83,6 +83,9 @@ pub enum BlobError {
         /// The input index (0 for the target).
         index: usize,
     },
+    /// The input filter of a version-2 blob has a time constant or sample period that is not positive and finite,
+    /// or a coefficient α outside (0, 1] ([`crate::InputLowPass::validate`]).
+    InvalidInputFilter,
     /// The plant-preset label of the provenance is longer than [`crate::PLANT_PRESET_CAPACITY`] bytes.
     LabelTooLong,
     /// The plant-preset label of the provenance holds a character that is not printable ASCII.
@@ -102,7 +105,7 @@ impl fmt::Display for BlobError {
             BlobError::BadMagic => write!(f, "not an insideout weight blob (bad magic bytes)"),
             BlobError::UnsupportedVersion { found } => write!(
                 f,
-                "unsupported weight-blob format version {found} (this build reads version {FORMAT_VERSION})"
+                "unsupported weight-blob format version {found} (this build reads versions 1 to {FORMAT_VERSION})"
             ),
             BlobError::Truncated => write!(f, "weight blob is truncated"),
             BlobError::BadCrc { stored, computed } => {
@@ -128,6 +131,10 @@ impl fmt::Display for BlobError {
             BlobError::InvalidRange { field, index } => {
                 write!(f, "`{field}[{index}]` is empty, reversed or too narrow (need min < max)")
             }
+            BlobError::InvalidInputFilter => write!(
+                f,
+                "input filter is invalid (need a positive, finite time constant and sample period and 0 < alpha <= 1)"
+            ),
             BlobError::LabelTooLong => {
                 write!(f, "plant-preset label is longer than {PLANT_PRESET_CAPACITY} bytes")
             }

@@ -152,9 +152,135 @@ pub unsafe extern "C" fn insideout_estimate(
     }
 }
 
+/// The input low-pass of the model in `storage`: writes its α to `alpha` and returns 1 when the network reads its
+/// inputs through a low-pass (a version-2 blob, `BLOB.md`), returns 0 (leaving `alpha` alone) when it reads them as
+/// measured, or `INSIDEOUT_E_ARGUMENT`.
+///
+/// # Safety
+/// `storage` must hold a model written by a successful [`insideout_decode`]; `alpha` must be writable.
+#[no_mangle]
+pub unsafe extern "C" fn insideout_input_lowpass_alpha(storage: *const c_void, alpha: *mut f32) -> i32 {
+    if storage.is_null() || alpha.is_null() || (storage as usize) % align_of::<FfiModel>() != 0 {
+        return INSIDEOUT_E_ARGUMENT;
+    }
+    // SAFETY: per the caller's contract, `storage` holds a decoded model.
+    let model = unsafe { &*storage.cast::<FfiModel>() };
+    match model.input_filter {
+        Some(filter) => {
+            // SAFETY: non-null; writable per the caller's contract.
+            unsafe { alpha.write_unaligned(filter.alpha) };
+            1
+        }
+        None => 0,
+    }
+}
+
+/// Passes one frame of `count` inputs, in place, through the input low-pass of the model in `storage` (a model
+/// without one leaves them alone): the caller keeps `count` floats of `state` and the flag `started` (0 before a
+/// stream's first frame; the call sets it to 1) between frames, and calls this on every frame in order before
+/// [`insideout_estimate`]. The arithmetic is the Rust `InputFilterState`'s, so the estimates are the trainer's.
+///
+/// # Safety
+/// `storage` must hold a decoded model; `state` and `inputs` must point to `count` readable and writable floats
+/// and `started` to a writable byte. Null pointers are reported as `INSIDEOUT_E_ARGUMENT`.
+#[no_mangle]
+pub unsafe extern "C" fn insideout_filter_inputs(
+    storage: *const c_void,
+    state: *mut f32,
+    started: *mut u8,
+    inputs: *mut f32,
+    count: usize,
+) -> i32 {
+    if storage.is_null() || state.is_null() || started.is_null() || inputs.is_null() {
+        return INSIDEOUT_E_ARGUMENT;
+    }
+    let aligned = (storage as usize) % align_of::<FfiModel>() == 0
+        && (state as usize) % align_of::<f32>() == 0
+        && (inputs as usize) % align_of::<f32>() == 0;
+    if !aligned {
+        return INSIDEOUT_E_ARGUMENT;
+    }
+    // SAFETY: per the caller's contract, `storage` holds a decoded model, `state` and `inputs` `count` floats each
+    // (distinct buffers) and `started` one byte.
+    let (model, state, started, inputs) = unsafe {
+        (
+            &*storage.cast::<FfiModel>(),
+            core::slice::from_raw_parts_mut(state, count),
+            &mut *started,
+            core::slice::from_raw_parts_mut(inputs, count),
+        )
+    };
+    let Some(filter) = model.input_filter else {
+        return INSIDEOUT_OK;
+    };
+    for (x, y) in inputs.iter_mut().zip(state.iter_mut()) {
+        *y = if *started != 0 {
+            crate::filter::low_pass_step(*y, *x, filter.alpha)
+        } else {
+            *x
+        };
+        *x = *y;
+    }
+    *started = 1;
+    INSIDEOUT_OK
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn c_surface_filters_like_the_rust_state_and_passes_unfiltered_models() {
+        const GOLDEN_V2: &[u8] = include_bytes!("../tests/fixtures/golden-v2.blob");
+        assert!(
+            insideout_model_size() <= 1280,
+            "INSIDEOUT_MODEL_STORAGE in insideout.h is too small"
+        );
+        let mut storage = Storage([0; 2048]);
+        let p = storage.0.as_mut_ptr().cast::<c_void>();
+        assert_eq!(
+            unsafe { insideout_decode(GOLDEN_V2.as_ptr(), GOLDEN_V2.len(), p, 2048) },
+            INSIDEOUT_OK
+        );
+        let model: FfiModel = crate::blob::decode(GOLDEN_V2).unwrap();
+        let mut alpha = 0.0_f32;
+        assert_eq!(unsafe { insideout_input_lowpass_alpha(p, &mut alpha) }, 1);
+        assert_eq!(Some(alpha), model.input_filter.map(|f| f.alpha));
+        let mut rust_state = model.input_filter_state();
+        let (mut c_state, mut started) = ([0.0_f32; 6], 0_u8);
+        for k in 0..20 {
+            let frame: [f32; 6] = core::array::from_fn(|i| ((k * 7 + i * 3) % 11) as f32 - 5.0);
+            let (mut via_c, mut via_rust) = (frame, frame);
+            let rc = unsafe {
+                insideout_filter_inputs(p, c_state.as_mut_ptr(), &mut started, via_c.as_mut_ptr(), 6)
+            };
+            assert_eq!(rc, INSIDEOUT_OK);
+            rust_state.apply(&mut via_rust);
+            assert_eq!(via_c.map(f32::to_bits), via_rust.map(f32::to_bits), "frame {k}");
+            assert_eq!(started, 1);
+        }
+        // The version-1 golden network has no filter: the frame passes and α is not written.
+        assert_eq!(
+            unsafe { insideout_decode(GOLDEN.as_ptr(), GOLDEN.len(), p, 2048) },
+            INSIDEOUT_OK
+        );
+        let mut alpha = -1.0_f32;
+        assert_eq!(unsafe { insideout_input_lowpass_alpha(p, &mut alpha) }, 0);
+        assert_eq!(alpha, -1.0);
+        let mut frame = [1.0_f32, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let rc =
+            unsafe { insideout_filter_inputs(p, c_state.as_mut_ptr(), &mut started, frame.as_mut_ptr(), 6) };
+        assert_eq!((rc, frame), (INSIDEOUT_OK, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]));
+        let null = core::ptr::null_mut();
+        assert_eq!(
+            unsafe { insideout_filter_inputs(p, null, &mut started, frame.as_mut_ptr(), 6) },
+            INSIDEOUT_E_ARGUMENT
+        );
+        assert_eq!(
+            unsafe { insideout_input_lowpass_alpha(p, null) },
+            INSIDEOUT_E_ARGUMENT
+        );
+    }
 
     const GOLDEN: &[u8] = include_bytes!("../tests/fixtures/golden-v1.blob");
 

@@ -1,6 +1,121 @@
-//! Causal filters for what a controller needs and no sensor gives: the joint angle and velocity *now*, from joint
-//! angle estimates that arrive a few samples late. Fixed-size state, no heap, no panics, f32 as on the MCU, so a
-//! firmware computes exactly what the host simulation computed.
+//! Causal filters, with fixed-size state, no heap, no panics, in f32 as on the MCU, so that a firmware computes
+//! exactly what the host computed:
+//!
+//! - [`InputLowPass`] and [`InputFilterState`]: the low-pass a network trained on noisy sensors reads its inputs
+//!   through (stored in the weight blob, version 2);
+//! - [`JointStatePredictor`], [`JointObserver`]: what a controller needs and no sensor gives, the joint angle and
+//!   velocity *now*, from joint angle estimates that arrive a few samples late.
+
+use crate::error::BlobError;
+use crate::sensory::SensorySet;
+
+/// A causal first-order low-pass on every network input, y ← y + α·(x − y) with α = 1 − exp(−T/τ) (T the sample
+/// period, τ the time constant), started at the first sample (y = x). A network trained on filtered inputs must
+/// read them filtered the same way: the blob stores the filter (`BLOB.md`, version 2) and [`InputFilterState`]
+/// applies it, in f32, identically on the host and the MCU.
+///
+/// Under real sensors the tension noise is white and the joint slow, so a low-pass of a millisecond or two takes
+/// noise out faster than its lag adds error (`docs/sensors.md`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputLowPass {
+    /// τ (s).
+    pub time_constant_s: f32,
+    /// T (s): the sample period of the data the network was trained on, which the filter is right for only.
+    pub sample_period_s: f32,
+    /// α = 1 − exp(−T/τ), what the filter multiplies by; 0 < α ≤ 1.
+    pub alpha: f32,
+}
+
+impl InputLowPass {
+    /// The low-pass of time constant `time_constant_s` at sample period `sample_period_s`; `None` unless both are
+    /// positive and finite.
+    pub fn new(time_constant_s: f32, sample_period_s: f32) -> Option<InputLowPass> {
+        let ok = time_constant_s.is_finite()
+            && time_constant_s > 0.0
+            && sample_period_s.is_finite()
+            && sample_period_s > 0.0;
+        if !ok {
+            return None;
+        }
+        let filter = InputLowPass {
+            time_constant_s,
+            sample_period_s,
+            alpha: -libm::expm1f(-sample_period_s / time_constant_s),
+        };
+        filter.validate().ok().map(|()| filter)
+    }
+
+    /// Checks what a blob may hold: τ and T positive and finite, 0 < α ≤ 1
+    /// ([`BlobError::InvalidInputFilter`] otherwise).
+    pub fn validate(&self) -> Result<(), BlobError> {
+        let positive = |v: f32| v.is_finite() && v > 0.0;
+        if positive(self.time_constant_s)
+            && positive(self.sample_period_s)
+            && positive(self.alpha)
+            && self.alpha <= 1.0
+        {
+            Ok(())
+        } else {
+            Err(BlobError::InvalidInputFilter)
+        }
+    }
+}
+
+/// One step of the input low-pass: y + α·(x − y), in f32, unfused (what every implementation computes).
+#[inline]
+pub(crate) fn low_pass_step(y: f32, x: f32, alpha: f32) -> f32 {
+    y + alpha * (x - y)
+}
+
+/// The running state of a network's input filter over one stream of input frames: pass-through for a network
+/// without one, else [`InputLowPass`] on each of up to [`SensorySet::MAX_INPUTS`] inputs. Make one per stream,
+/// call [`apply`](Self::apply) on every frame in order, and [`reset`](Self::reset) when the stream restarts (or the
+/// weights change).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputFilterState {
+    filter: Option<InputLowPass>,
+    state: [f32; SensorySet::MAX_INPUTS],
+    primed: bool,
+}
+
+impl InputFilterState {
+    /// The state of `filter` (`None`: pass-through), before the first frame.
+    pub const fn new(filter: Option<InputLowPass>) -> InputFilterState {
+        InputFilterState {
+            filter,
+            state: [0.0; SensorySet::MAX_INPUTS],
+            primed: false,
+        }
+    }
+
+    /// The filter applied.
+    pub const fn filter(&self) -> Option<InputLowPass> {
+        self.filter
+    }
+
+    /// Filters one frame of inputs in place (the first frame passes unchanged and starts the filter). Inputs beyond
+    /// [`SensorySet::MAX_INPUTS`] pass unchanged.
+    pub fn apply(&mut self, inputs: &mut [f32]) {
+        let Some(filter) = self.filter else {
+            return;
+        };
+        for (x, y) in inputs.iter_mut().zip(self.state.iter_mut()) {
+            *y = if self.primed {
+                low_pass_step(*y, *x, filter.alpha)
+            } else {
+                *x
+            };
+            *x = *y;
+        }
+        self.primed = true;
+    }
+
+    /// Forgets the stream: the next frame starts the filter again.
+    pub fn reset(&mut self) {
+        self.primed = false;
+        self.state = [0.0; SensorySet::MAX_INPUTS];
+    }
+}
 
 /// Predicts the joint angle and velocity `ahead` samples past the newest of a stream of angle samples, from the
 /// parabola through the last three: with a, b, c the newest three, `d1 = a − b` and `d2 = a − 2b + c`,
@@ -189,6 +304,59 @@ impl JointObserver {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_input_low_pass_starts_at_the_first_frame_and_follows_a_step_exponentially() {
+        let filter = InputLowPass::new(2e-3, 1e-3).unwrap();
+        assert!((filter.alpha - (1.0 - (-0.5f64).exp()) as f32).abs() < 1e-7);
+        let mut state = InputFilterState::new(Some(filter));
+        let mut frame = [1.0, -2.0];
+        state.apply(&mut frame);
+        assert_eq!(frame, [1.0, -2.0], "the first frame passes");
+        let mut distance = [0.0f32; 2];
+        for k in 1..=6 {
+            let mut frame = [3.0, -2.0];
+            state.apply(&mut frame);
+            distance[0] = 3.0 - frame[0];
+            let expected = 2.0 * (-0.5f64 * k as f64).exp();
+            assert!(
+                (f64::from(distance[0]) - expected).abs() < 1e-5,
+                "step {k}: {distance:?} vs {expected}"
+            );
+            assert_eq!(frame[1], -2.0, "a constant input stays put");
+        }
+        state.reset();
+        let mut frame = [7.0, 8.0];
+        state.apply(&mut frame);
+        assert_eq!(frame, [7.0, 8.0], "after a reset the next frame starts again");
+    }
+
+    #[test]
+    fn without_a_filter_inputs_pass_and_bad_filters_are_refused() {
+        let mut state = InputFilterState::new(None);
+        for _ in 0..3 {
+            let mut frame = [0.1, 0.2, 0.3];
+            state.apply(&mut frame);
+            assert_eq!(frame, [0.1, 0.2, 0.3]);
+        }
+        for (tau, dt) in [
+            (0.0, 1e-3),
+            (-1e-3, 1e-3),
+            (1e-3, 0.0),
+            (f32::NAN, 1e-3),
+            (1e-3, f32::INFINITY),
+        ] {
+            assert_eq!(InputLowPass::new(tau, dt), None, "τ {tau}, T {dt}");
+        }
+        let mut bad = InputLowPass::new(1e-3, 1e-3).unwrap();
+        bad.alpha = 1.5;
+        assert_eq!(bad.validate(), Err(BlobError::InvalidInputFilter));
+        bad.alpha = 0.0;
+        assert_eq!(bad.validate(), Err(BlobError::InvalidInputFilter));
+        // A very long time constant still gives a usable (tiny, positive) α; a very short one α = 1.
+        assert!(InputLowPass::new(1e3, 1e-3).unwrap().alpha > 0.0);
+        assert_eq!(InputLowPass::new(1e-9, 1e-3).unwrap().alpha, 1.0);
+    }
 
     #[test]
     fn a_parabola_is_predicted_exactly() {

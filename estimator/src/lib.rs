@@ -25,7 +25,7 @@ pub use blob::encode;
 pub use blob::{decode, decode_expecting, decode_into, inspect, max_encoded_len, BlobHeader};
 pub use crc::crc32;
 pub use error::{BlobError, EstimateError};
-pub use filter::{JointModel, JointObserver, JointStatePredictor};
+pub use filter::{InputFilterState, InputLowPass, JointModel, JointObserver, JointStatePredictor};
 /// The `heapless` crate this one uses (for [`PlantPresetLabel`] and [`BlobHeader`]), so users need not depend on it.
 pub use heapless;
 pub use model::Model;

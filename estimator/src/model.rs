@@ -1,6 +1,7 @@
 //! A trained estimator: the network, the sensory set it reads and where it came from.
 
 use crate::error::{BlobError, EstimateError};
+use crate::filter::{InputFilterState, InputLowPass};
 use crate::network::{Estimate, Network, NetworkWeights};
 use crate::provenance::Provenance;
 use crate::sensory::SensorySet;
@@ -19,6 +20,9 @@ pub struct Model<const MAX_INPUTS: usize = 6, const MAX_HIDDEN: usize = 32> {
     pub network: Network<MAX_INPUTS, MAX_HIDDEN>,
     /// Where the network came from.
     pub provenance: Provenance,
+    /// The low-pass the network reads its inputs through (`None`: the inputs as measured). The network was
+    /// trained on inputs filtered so; run [`Model::input_filter_state`] over the frames before estimating.
+    pub input_filter: Option<InputLowPass>,
 }
 
 impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HIDDEN> {
@@ -29,6 +33,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HID
             sensory_set: SensorySet::BioInspired,
             network: Network::zeroed(),
             provenance: Provenance::empty(),
+            input_filter: None,
         }
     }
 
@@ -45,7 +50,14 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HID
             sensory_set,
             network,
             provenance,
+            input_filter: None,
         })
+    }
+
+    /// A fresh state of the model's input filter (pass-through without one), for one stream of frames: apply it
+    /// to each frame, in order, before [`estimate`](Self::estimate).
+    pub const fn input_filter_state(&self) -> InputFilterState {
+        InputFilterState::new(self.input_filter)
     }
 
     /// [`Network::estimate`] of the model's network.

@@ -78,13 +78,15 @@ fn bad_magic_is_refused() {
 
 #[test]
 fn unsupported_version_is_refused_even_with_a_valid_crc() {
-    let mut b = golden();
-    b[4] = 2;
-    reseal(&mut b);
-    assert_eq!(
-        decode(&b).unwrap_err(),
-        BlobError::UnsupportedVersion { found: 2 }
-    );
+    for version in [0, 3, 255] {
+        let mut b = golden();
+        b[4] = version;
+        reseal(&mut b);
+        assert_eq!(
+            decode(&b).unwrap_err(),
+            BlobError::UnsupportedVersion { found: version }
+        );
+    }
 }
 
 #[test]
@@ -364,7 +366,7 @@ fn over_long_or_non_ascii_plant_labels_are_refused() {
     let w = golden_weights();
     let mut buf = vec![0u8; 1024];
     assert_eq!(
-        estimator::encode(GOLDEN_SET, &w.view(), &p, &mut buf).unwrap_err(),
+        estimator::encode(GOLDEN_SET, &w.view(), &p, None, &mut buf).unwrap_err(),
         BlobError::InvalidLabel
     );
 }
@@ -376,7 +378,7 @@ fn encoder_refuses_a_small_buffer_and_invalid_weights() {
     let p = golden_provenance();
     let mut small = [0u8; 100];
     assert_eq!(
-        estimator::encode(GOLDEN_SET, &view, &p, &mut small).unwrap_err(),
+        estimator::encode(GOLDEN_SET, &view, &p, None, &mut small).unwrap_err(),
         BlobError::BufferTooSmall {
             needed: blob::max_encoded_len(6, 15),
             available: 100
@@ -384,7 +386,7 @@ fn encoder_refuses_a_small_buffer_and_invalid_weights() {
     );
     let mut buf = vec![0u8; 1024];
     assert_eq!(
-        estimator::encode(SensorySet::AllAvailable, &view, &p, &mut buf).unwrap_err(),
+        estimator::encode(SensorySet::AllAvailable, &view, &p, None, &mut buf).unwrap_err(),
         BlobError::DimensionMismatch {
             field: "inputs",
             expected: 12,
@@ -395,7 +397,7 @@ fn encoder_refuses_a_small_buffer_and_invalid_weights() {
     b1[4] = f32::NAN;
     let bad = NetworkWeights { b1: &b1, ..view };
     assert_eq!(
-        estimator::encode(GOLDEN_SET, &bad, &p, &mut buf).unwrap_err(),
+        estimator::encode(GOLDEN_SET, &bad, &p, None, &mut buf).unwrap_err(),
         BlobError::NonFiniteWeight {
             field: "b1",
             index: 4
@@ -406,7 +408,7 @@ fn encoder_refuses_a_small_buffer_and_invalid_weights() {
         ..view
     };
     assert_eq!(
-        estimator::encode(GOLDEN_SET, &short, &p, &mut buf).unwrap_err(),
+        estimator::encode(GOLDEN_SET, &short, &p, None, &mut buf).unwrap_err(),
         BlobError::DimensionMismatch {
             field: "w2",
             expected: 15,
@@ -451,10 +453,11 @@ fn every_error_displays_a_message() {
             field: "input_range",
             index: 2,
         },
+        BlobError::InvalidInputFilter,
         BlobError::LabelTooLong,
         BlobError::InvalidLabel,
         BlobError::BufferTooSmall {
-            needed: 641,
+            needed: 653,
             available: 100,
         },
     ];

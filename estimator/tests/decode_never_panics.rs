@@ -84,6 +84,7 @@ proptest! {
         values in proptest::collection::vec(-1e3f32..1e3, 12 * 20 + 2 * 20 + 1),
         lows in proptest::collection::vec(-1e3f32..1e3, 12),
         widths in proptest::collection::vec(1e-3f32..1e3, 12),
+        filter_tau_s in proptest::option::of(1e-5f32..1.0),
     ) {
         let set = SensorySet::ALL[set_index];
         let r = set.input_count();
@@ -103,9 +104,15 @@ proptest! {
             epochs_run: hidden as u32 * 1000,
             ..Provenance::default()
         };
-        let bytes = encode_vec(set, &weights, &provenance);
+        let filter = filter_tau_s.map(|tau| estimator::InputLowPass::new(tau, 1e-3).unwrap());
+        let bytes = match &filter {
+            Some(f) => encode_vec_filtered(set, &weights, &provenance, f),
+            None => encode_vec(set, &weights, &provenance),
+        };
         prop_assert!(bytes.len() <= blob::max_encoded_len(r, hidden));
+        prop_assert_eq!(bytes[4], if filter.is_some() { 2 } else { 1 });
         let model: Model<12, 20> = blob::decode(&bytes).unwrap();
+        prop_assert_eq!(model.input_filter, filter);
         prop_assert_eq!(model.sensory_set, set);
         prop_assert_eq!(&model.provenance, &provenance);
         prop_assert_eq!(model.network.input_min(), &input_min[..]);

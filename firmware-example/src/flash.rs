@@ -8,7 +8,7 @@
 //! corrupt or truncated blob); a prefix whose CRC matches but whose content is refused gets the estimator's own
 //! error.
 
-use estimator::blob::{CRC_LEN, FORMAT_VERSION, HEADER_LEN, MAGIC};
+use estimator::blob::{CRC_LEN, FORMAT_VERSION, FORMAT_VERSION_UNFILTERED, HEADER_LEN, MAGIC};
 use estimator::Model;
 
 use crate::protocol::BlobFault;
@@ -67,7 +67,7 @@ pub fn decode_region_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
         return Err(BlobFault::BadMagic);
     }
     match region.get(MAGIC.len()) {
-        Some(&FORMAT_VERSION) => {}
+        Some(version) if (FORMAT_VERSION_UNFILTERED..=FORMAT_VERSION).contains(version) => {}
         Some(&found) => return Err(BlobFault::UnsupportedVersion { found }),
         None => return Err(BlobFault::Truncated),
     }
@@ -143,6 +143,7 @@ pub(crate) mod tests {
             estimator::SensorySet::MotorPosVel,
             &weights,
             &Default::default(),
+            None,
             &mut out,
         )
         .unwrap();

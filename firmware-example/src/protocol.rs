@@ -77,6 +77,12 @@ pub enum Request {
         /// Echoed in the reply.
         seq: u32,
     },
+    /// Restart the model's input filter (a version-2 blob's low-pass): the next [`Request::Estimate`] starts a new
+    /// stream of samples. Answered by [`Reply::Status`]. The filter also restarts at boot and after a commit.
+    ResetInputFilter {
+        /// Echoed in the reply.
+        seq: u32,
+    },
 }
 
 /// A failure the host can trigger with [`Request::Fault`].
@@ -107,7 +113,8 @@ pub enum Reply {
         /// What was wrong.
         error: FrameError,
     },
-    /// The state of the model; sent once at boot with `seq: None`, and in answer to [`Request::Status`].
+    /// The state of the model; sent once at boot with `seq: None`, and in answer to [`Request::Status`] and
+    /// [`Request::ResetInputFilter`].
     Status {
         /// The request's sequence number, `None` for the boot report.
         seq: Option<u32>,

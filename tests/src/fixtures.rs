@@ -133,7 +133,7 @@ pub fn scaled_seeded_blob(
 /// Encodes `weights` as a blob (panics on weights the estimator refuses: fixtures are meant to be valid).
 pub fn encode_weights(set: SensorySet, weights: &NetworkWeights<'_>, provenance: &Provenance) -> Vec<u8> {
     let mut out = vec![0u8; estimator::max_encoded_len(weights.inputs, weights.hidden)];
-    let n = estimator::encode(set, weights, provenance, &mut out).expect("fixture weights encode");
+    let n = estimator::encode(set, weights, provenance, None, &mut out).expect("fixture weights encode");
     out.truncate(n);
     out
 }

@@ -234,8 +234,14 @@ fn update_blobs() -> (&'static [u8], &'static [u8]) {
                 b2: 0.01,
             };
             let mut out = vec![0u8; estimator::max_encoded_len(inputs, hidden)];
-            let n =
-                estimator::encode(SensorySet::MotorPosVel, &weights, &Default::default(), &mut out).unwrap();
+            let n = estimator::encode(
+                SensorySet::MotorPosVel,
+                &weights,
+                &Default::default(),
+                None,
+                &mut out,
+            )
+            .unwrap();
             out.truncate(n);
             out
         };

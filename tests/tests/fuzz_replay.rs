@@ -79,6 +79,11 @@ fn write_seed_corpus() {
     )
     .unwrap();
     write("blob", "golden-v1", &golden);
+    let golden_v2 = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../estimator/tests/fixtures/golden-v2.blob"),
+    )
+    .unwrap();
+    write("blob", "golden-v2", &golden_v2);
     let babbling = fixtures::babbling(1.0, 3);
     for (set, hidden) in [
         (SensorySet::BioInspired, 15),
@@ -105,6 +110,7 @@ fn write_seed_corpus() {
             sensors,
             repetitions: 10,
         },
+        Request::ResetInputFilter { seq: 4 },
     ];
     let mut stream = Vec::new();
     for (k, request) in requests.iter().enumerate() {

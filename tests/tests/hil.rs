@@ -216,9 +216,14 @@ fn firmware_mae_matches_the_trainers_f32_evaluation() {
             SensorySet::BioInspired,
             &window.recording,
         );
-        let report = trainer::evaluate::evaluate(&s.blob.model.network, None, &data)
-            .expect("evaluates")
-            .report;
+        let report = trainer::evaluate::evaluate(
+            &s.blob.model.network,
+            None,
+            s.blob.model.input_filter.as_ref(),
+            &data,
+        )
+        .expect("evaluates")
+        .report;
         assert_eq!(report.samples, WINDOW_LEN);
         assert_eq!(firmware.samples, report.samples);
         assert!(firmware.mae_deg.is_finite() && firmware.mae_deg > 0.0);
@@ -289,13 +294,13 @@ fn corrupt_blob_in_flash_is_reported_and_the_firmware_keeps_answering() {
 
     // A future format version: reported with the version found.
     let mut future = s.blob.bytes.clone();
-    future[4] = 2;
+    future[4] = 3;
     let path = fixtures::write_blob(&future, &tmp("future.blob")).expect("write");
     let qemu = start(Some(&path));
     assert_eq!(
         qemu.boot_status(),
         Some(ModelStatus::Invalid {
-            error: BlobFault::UnsupportedVersion { found: 2 }
+            error: BlobFault::UnsupportedVersion { found: 3 }
         })
     );
 }
@@ -530,10 +535,15 @@ fn profile_reply_carries_the_estimate_and_consistent_counts() {
         "the stack fits the 8 KiB RAM budget"
     );
     // The model (2 KiB for 12 inputs × 32 units) is decoded in place into .bss: no model-sized temporary on the
-    // stack at boot (one crept in once through a layout change of `Model`).
+    // stack at boot (one crept in once through a layout change of `Model`). Without one the peak is about half
+    // the model (1.1 KiB with the input filter's state); with one it would exceed the model's size.
     let model_bytes = std::mem::size_of::<estimator::Model<12, 32>>();
+    eprintln!(
+        "profile: peak stack {} B, estimate stack {} B, model {model_bytes} B",
+        report.peak_stack_bytes, report.estimate_stack_bytes
+    );
     assert!(
-        (report.peak_stack_bytes as usize) < model_bytes / 2,
+        (report.peak_stack_bytes as usize) < model_bytes,
         "peak stack {} B: a model-sized ({model_bytes} B) temporary?",
         report.peak_stack_bytes
     );
@@ -542,4 +552,73 @@ fn profile_reply_carries_the_estimate_and_consistent_counts() {
         "estimate path {} B",
         report.estimate_stack_bytes
     );
+}
+
+/// A version-2 blob (the HIL network behind a 1.5 ms input low-pass): the firmware filters each stream of
+/// estimate requests exactly as the host does, restarts the filter on `ResetInputFilter`, and the filter matters
+/// (the unfiltered estimates differ).
+#[test]
+fn a_filtered_network_is_filtered_by_the_firmware_bit_for_bit_and_restarts_on_request() {
+    let s = setup();
+    let mut model = s.blob.model.clone();
+    model.input_filter = Some(estimator::InputLowPass::new(1.5e-3, 1e-3).unwrap());
+    let mut bytes = vec![0u8; estimator::max_encoded_len(6, 15)];
+    let n = model.encode(&mut bytes).expect("encodes");
+    bytes.truncate(n);
+    assert_eq!(bytes[4], 2);
+    let path = tmp("bio-6-15-1-lowpass.blob");
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(&path, &bytes).unwrap();
+    let mut qemu = start(Some(&path));
+    let window = &s.windows[1];
+    let rows = window.sensor_rows(SensorySet::BioInspired);
+    let angles = |replies: &[Reply]| -> Vec<u32> {
+        replies
+            .iter()
+            .map(|r| match r {
+                Reply::Estimate { joint_angle_rad, .. } => joint_angle_rad.to_bits(),
+                other => panic!("{other:?}"),
+            })
+            .collect()
+    };
+    let mut state = model.input_filter_state();
+    let host: Vec<u32> = rows
+        .iter()
+        .map(|row| {
+            let mut frame = row.clone();
+            state.apply(&mut frame);
+            model.estimate(&frame).unwrap().joint_angle_rad.to_bits()
+        })
+        .collect();
+    let unfiltered: Vec<u32> = rows
+        .iter()
+        .map(|row| model.estimate(row).unwrap().joint_angle_rad.to_bits())
+        .collect();
+    assert_ne!(host, unfiltered, "the filter changes the estimates");
+    let first = qemu
+        .estimate_stream(1, &rows, 8)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(angles(&first), host, "{:?}", window.movement);
+    // Without a reset the next stream continues the filter; after one it starts afresh.
+    let continued = qemu
+        .estimate_stream(1_000, &rows[..20], 8)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_ne!(angles(&continued), host[..20]);
+    let reply = qemu
+        .request(&Request::ResetInputFilter { seq: 7 })
+        .expect("link works");
+    assert!(
+        matches!(
+            reply,
+            Reply::Status {
+                seq: Some(7),
+                model: ModelStatus::Ready { .. }
+            }
+        ),
+        "{reply:?}"
+    );
+    let again = qemu
+        .estimate_stream(2_000, &rows, 8)
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(angles(&again), host);
 }

@@ -12,7 +12,7 @@
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use estimator::{EstimateError, SensorySet, Signal, JOINT_ANGLE_COLUMN};
+use estimator::{EstimateError, InputFilterState, InputLowPass, SensorySet, Signal, JOINT_ANGLE_COLUMN};
 use host_sim::signals::TIME_COLUMN;
 use host_sim::{Recording, SignalTable};
 
@@ -171,7 +171,31 @@ pub struct Evaluation {
     pub estimate_f64_rad: Option<Vec<f64>>,
 }
 
-/// Runs the f32 estimator (and the f64 network, if given) on every sample of `data`.
+/// Input columns (each one signal, all of one length) through `filter` as a firmware runs it: frame by frame, in
+/// f32 ([`estimator::InputFilterState`]), widened back to f64; without a filter, the columns as given.
+pub fn filter_columns(filter: Option<&InputLowPass>, columns: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    let Some(filter) = filter else {
+        return columns.to_vec();
+    };
+    let len = columns.iter().map(Vec::len).min().unwrap_or(0);
+    let mut out: Vec<Vec<f64>> = columns.iter().map(|_| Vec::with_capacity(len)).collect();
+    let mut state = InputFilterState::new(Some(*filter));
+    let mut frame = vec![0.0_f32; columns.len()];
+    for k in 0..len {
+        for (x, column) in frame.iter_mut().zip(columns) {
+            *x = column[k] as f32;
+        }
+        state.apply(&mut frame);
+        for (column, &x) in out.iter_mut().zip(&frame) {
+            column.push(f64::from(x));
+        }
+    }
+    out
+}
+
+/// Runs the f32 estimator (and the f64 network, if given) on every sample of `data`, through the network's
+/// `input_filter` if it has one (every sample in order, scored or not, as a firmware would: the f64 network reads
+/// the same filtered f32 values).
 ///
 /// When the true angle is known, samples outside [`JOINT_ANGLE_BOUNDS_RAD`] are excluded from scoring and counted
 /// (SPEC §9.6; simulator movements arrive already filtered). Without a true angle the metrics are NaN and only the
@@ -179,6 +203,7 @@ pub struct Evaluation {
 pub fn evaluate(
     network: &HostNetwork,
     f64_network: Option<&F64Network>,
+    input_filter: Option<&InputLowPass>,
     data: &EvalData<'_>,
 ) -> Result<Evaluation, EvalError> {
     let r = network.inputs();
@@ -209,14 +234,21 @@ pub fn evaluate(
     let (mut time_s, mut truth, mut estimate) = (Vec::new(), Vec::new(), Vec::new());
     let mut estimate_f64 = f64_network.map(|_| Vec::new());
     let (mut excluded, mut extrapolating) = (0_usize, 0_usize);
+    let mut filter_state = InputFilterState::new(input_filter.copied());
     for k in 0..n {
-        if !in_bounds(k) {
-            excluded += 1;
-            continue;
-        }
         for (i, column) in data.inputs.iter().enumerate() {
             input_f64[i] = column[k];
             input_f32[i] = column[k] as f32;
+        }
+        if input_filter.is_some() {
+            filter_state.apply(&mut input_f32);
+            for (x64, &x32) in input_f64.iter_mut().zip(&input_f32) {
+                *x64 = f64::from(x32);
+            }
+        }
+        if !in_bounds(k) {
+            excluded += 1;
+            continue;
         }
         let e = network
             .estimate(&input_f32)
@@ -350,7 +382,7 @@ mod tests {
         cols.push((JOINT_ANGLE_COLUMN, truth.clone()));
         let t = table(&cols);
         let data = EvalData::from_table(Path::new("x.csv"), SensorySet::MotorPosVel, &t).unwrap();
-        let e = evaluate(&net, Some(&f64_net), &data).unwrap();
+        let e = evaluate(&net, Some(&f64_net), None, &data).unwrap();
         assert_eq!(e.report.samples, 50);
         assert_eq!(e.report.excluded_out_of_bounds, 0);
         assert!(e.report.max_abs_f32_f64_difference_deg.unwrap() < 1e-4);
@@ -371,7 +403,7 @@ mod tests {
         ));
         let t = table(&cols);
         let data = EvalData::from_table(Path::new("x.csv"), SensorySet::MotorPosVel, &t).unwrap();
-        let e = evaluate(&net, None, &data).unwrap();
+        let e = evaluate(&net, None, None, &data).unwrap();
         assert_eq!((e.report.samples, e.report.excluded_out_of_bounds), (4, 2));
         assert_eq!(e.truth_rad.len(), 4);
     }
@@ -383,7 +415,7 @@ mod tests {
         cols[0].1[1] = 3.0; // far outside the babbled [0, 1]
         let t = table(&cols);
         let data = EvalData::from_table(Path::new("x.csv"), SensorySet::MotorPosVel, &t).unwrap();
-        let e = evaluate(&net, None, &data).unwrap();
+        let e = evaluate(&net, None, None, &data).unwrap();
         assert!(e.report.mae_deg.is_nan());
         assert_eq!(e.report.extrapolating_fraction, 0.25);
         assert_eq!(e.estimate_rad.len(), 4);
@@ -396,7 +428,7 @@ mod tests {
         let t = table(&motor_columns(0));
         let data = EvalData::from_table(Path::new("empty.csv"), SensorySet::MotorPosVel, &t).unwrap();
         assert!(matches!(
-            evaluate(&net, None, &data),
+            evaluate(&net, None, None, &data),
             Err(EvalError::NoSamples { .. })
         ));
     }

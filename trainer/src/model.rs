@@ -73,12 +73,13 @@ impl F64Network {
 }
 
 impl F64Network {
-    /// Narrows the network to f32 and encodes it as a weight blob for `set` with `provenance`; returns the blob
-    /// and the f32 model decoded back from it (what an MCU loads).
+    /// Narrows the network to f32 and encodes it as a weight blob for `set` with `provenance` and the input filter
+    /// it was trained behind; returns the blob and the f32 model decoded back from it (what an MCU loads).
     pub fn encode(
         &self,
         set: SensorySet,
         provenance: &Provenance,
+        input_filter: Option<&estimator::InputLowPass>,
     ) -> Result<(Vec<u8>, HostModel), BlobError> {
         let to_f32 = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
         let input_min: Vec<f32> = self.input_maps.iter().map(|m| m.min as f32).collect();
@@ -98,7 +99,7 @@ impl F64Network {
             b2: mlp.b2() as f32,
         };
         let mut blob = vec![0_u8; estimator::max_encoded_len(mlp.inputs, mlp.hidden)];
-        let len = estimator::encode(set, &weights, provenance, &mut blob)?;
+        let len = estimator::encode(set, &weights, provenance, input_filter, &mut blob)?;
         blob.truncate(len);
         let model: HostModel = estimator::decode(&blob)?;
         Ok((blob, model))

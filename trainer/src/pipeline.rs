@@ -6,7 +6,7 @@
 
 use std::fmt;
 
-use estimator::{BlobError, Provenance, SensorySet};
+use estimator::{BlobError, InputLowPass, Provenance, SensorySet};
 use host_sim::{
     Babbling, BabblingConfig, Movement, MovementConfig, PlantParams, Recording, SensorPreset, SimError,
     TableError, TendonPreset,
@@ -16,7 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
 use crate::data::{DataError, TrainingData};
-use crate::evaluate::{evaluate, EvalData, EvalError, Evaluation};
+use crate::evaluate::{evaluate, filter_columns, EvalData, EvalError, Evaluation};
 use crate::init::{initialise, Initialisation};
 use crate::lm::{self, EpochRecord, GradientNorm, LmConfig, LmMode, TrainError, TrainOutcome};
 use crate::model::{F64Network, HostModel, HOST_MAX_HIDDEN};
@@ -33,6 +33,9 @@ pub enum RequestError {
     BabblingSeconds(f64),
     /// An epoch limit of 0.
     NoEpochs,
+    /// An input low-pass time constant that is not a positive number of seconds (or too small or large for the
+    /// sample period).
+    InputLowPass(f64),
 }
 
 impl fmt::Display for RequestError {
@@ -51,6 +54,10 @@ impl fmt::Display for RequestError {
                 )
             }
             RequestError::NoEpochs => f.write_str("an epoch limit of 0: train for at least 1 epoch"),
+            RequestError::InputLowPass(tau) => write!(
+                f,
+                "an input low-pass time constant of {tau} s: it must be a positive number of seconds"
+            ),
         }
     }
 }
@@ -152,6 +159,33 @@ pub struct TrainRequest {
     pub initialisation: Initialisation,
     /// The sensors the babbling is measured with (SensorPreset::Ideal: the paper's exact signals).
     pub sensors: SensorPreset,
+    /// The low-pass the network reads its inputs through ([`InputFilterChoice::Auto`]: the recipe of the sensors).
+    pub input_filter: InputFilterChoice,
+}
+
+/// Whether a network reads its inputs through a low-pass ([`estimator::InputLowPass`]), applied in the same f32
+/// arithmetic to the training data, the test data and, from the blob, on the MCU.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum InputFilterChoice {
+    /// The recipe for the request's sensors: [`recommended_input_lowpass_s`] (none for ideal signals and logs).
+    #[default]
+    Auto,
+    /// No filter: the inputs as measured.
+    Off,
+    /// A low-pass of this time constant (s).
+    TimeConstant(f64),
+}
+
+/// The input low-pass time constant (s) that keeps the bio-inspired set most accurate under `sensors`, or `None`
+/// where filtering buys nothing (ideal signals): the best τ of the grid measured in `docs/sensors.md` (all inputs
+/// filtered, 15 s of babbling, seeds 0–2): precise 0.5 ms, typical 1.5 ms, harsh 5 ms.
+pub fn recommended_input_lowpass_s(sensors: SensorPreset) -> Option<f64> {
+    match sensors {
+        SensorPreset::Ideal => None,
+        SensorPreset::Precise => Some(0.5e-3),
+        SensorPreset::Typical => Some(1.5e-3),
+        SensorPreset::Harsh => Some(5e-3),
+    }
 }
 
 impl Default for TrainRequest {
@@ -166,6 +200,7 @@ impl Default for TrainRequest {
             lm: LmConfig::default(),
             initialisation: Initialisation::Uniform,
             sensors: SensorPreset::Ideal,
+            input_filter: InputFilterChoice::Auto,
         }
     }
 }
@@ -187,6 +222,24 @@ impl TrainRequest {
         }
     }
 
+    /// The input low-pass time constant (s) of the request, if any ([`InputFilterChoice`]).
+    pub fn input_lowpass_s(&self) -> Option<f64> {
+        match self.input_filter {
+            InputFilterChoice::Auto => recommended_input_lowpass_s(self.sensors),
+            InputFilterChoice::Off => None,
+            InputFilterChoice::TimeConstant(tau) => Some(tau),
+        }
+    }
+
+    /// The input low-pass of the request for data sampled every `sample_period_s`.
+    pub fn input_low_pass(&self, sample_period_s: f64) -> Result<Option<InputLowPass>, RequestError> {
+        self.input_lowpass_s()
+            .map(|tau| {
+                InputLowPass::new(tau as f32, sample_period_s as f32).ok_or(RequestError::InputLowPass(tau))
+            })
+            .transpose()
+    }
+
     /// Checks the parameters the simulator and LM code do not check themselves.
     pub fn validate(&self) -> Result<(), RequestError> {
         if self.hidden == 0 || self.hidden > HOST_MAX_HIDDEN {
@@ -197,6 +250,11 @@ impl TrainRequest {
         }
         if self.lm.epochs == 0 {
             return Err(RequestError::NoEpochs);
+        }
+        if let InputFilterChoice::TimeConstant(tau) = self.input_filter {
+            if !(tau.is_finite() && tau > 0.0) {
+                return Err(RequestError::InputLowPass(tau));
+            }
         }
         Ok(())
     }
@@ -302,22 +360,43 @@ pub fn train_on_recording(
         request,
         &inputs,
         recording.joint_angle_rad(),
+        sample_period_s(recording.time_s()),
         DataSource::Babbling,
         on_epoch,
     )
 }
 
-/// Trains one network for `request.sensory_set` on its input columns (`inputs`, in network-input order) and the
-/// joint angle `target_rad`, and encodes it with the provenance of `source`. The request's babbling and plant
-/// settings are used only for a [`DataSource::Babbling`] provenance.
+/// The sample period of evenly sampled times (s): the first step, or the simulator's 1 ms for fewer than two.
+pub fn sample_period_s(time_s: &[f64]) -> f64 {
+    match time_s {
+        [t0, t1, ..] => t1 - t0,
+        _ => 1e-3,
+    }
+}
+
+/// Trains one network for `request.sensory_set` on its input columns (`inputs`, in network-input order, sampled
+/// every `sample_period_s`) and the joint angle `target_rad`, and encodes it with the provenance of `source`. The
+/// request's babbling and plant settings are used only for a [`DataSource::Babbling`] provenance. With an input
+/// low-pass ([`TrainRequest::input_low_pass`]) the network trains on the filtered columns ([`filter_columns`]) and
+/// the blob carries the filter.
 pub fn train_on_signals(
     request: &TrainRequest,
     inputs: &[Vec<f64>],
     target_rad: &[f64],
+    sample_period_s: f64,
     source: DataSource,
     on_epoch: &mut dyn FnMut(&EpochRecord),
 ) -> Result<TrainedModel, PipelineError> {
     request.validate()?;
+    let input_filter = request.input_low_pass(sample_period_s)?;
+    let filtered;
+    let inputs = match &input_filter {
+        Some(filter) => {
+            filtered = filter_columns(Some(filter), inputs);
+            filtered.as_slice()
+        }
+        None => inputs,
+    };
     let set = request.sensory_set;
     let seeds = Seeds::derive(request.seed);
     let data = TrainingData::new(inputs, target_rad, seeds.split)?;
@@ -351,7 +430,7 @@ pub fn train_on_signals(
         stop_reason: outcome.stop_reason,
         training_mode: request.training_mode_code(),
     };
-    let (blob, model) = f64_network.encode(set, &provenance)?;
+    let (blob, model) = f64_network.encode(set, &provenance, input_filter.as_ref())?;
     Ok(TrainedModel {
         sensory_set: set,
         f64_network,
@@ -475,7 +554,7 @@ pub fn evaluate_model(
         .par_iter()
         .map(|m| {
             let data = EvalData::from_recording(m.movement.name(), model.sensory_set, &m.recording);
-            let mut evaluation = evaluate(&model.network, f64_network, &data)?;
+            let mut evaluation = evaluate(&model.network, f64_network, model.input_filter.as_ref(), &data)?;
             evaluation.report.excluded_out_of_bounds += m.excluded_out_of_bounds;
             Ok((m.movement, evaluation))
         })

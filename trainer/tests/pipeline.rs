@@ -109,7 +109,7 @@ fn evaluation_scores_all_four_movements_in_degrees() {
         .find(|m| m.movement == Movement::AngleSinStiffSin)
         .unwrap();
     let data = EvalData::from_recording("direct", SensorySet::BioInspired, &m.recording);
-    let direct = evaluate(&trained.model.network, None, &data).unwrap();
+    let direct = evaluate(&trained.model.network, None, None, &data).unwrap();
     assert_eq!(
         direct.report.mae_deg,
         scored_of(Movement::AngleSinStiffSin).report.mae_deg
@@ -139,4 +139,108 @@ fn plant_preset_labels_round_trip_and_pick_the_movement_settings() {
     }
     assert!("custom".parse::<PlantPreset>().is_err());
     assert!("low/3x".parse::<PlantPreset>().is_err());
+}
+
+#[test]
+fn a_sensor_preset_trains_behind_its_recipe_low_pass_and_ideal_signals_do_not() {
+    use host_sim::SensorPreset;
+    use pipeline::InputFilterChoice;
+    let ideal = pipeline::train_model(&small_request(6), &mut |_| {}).unwrap().1;
+    assert_eq!(ideal.model.input_filter, None);
+    assert_eq!(ideal.blob[4], 1, "an unfiltered network stays a version-1 blob");
+    let typical = TrainRequest {
+        sensors: SensorPreset::Typical,
+        ..small_request(6)
+    };
+    let trained = pipeline::train_model(&typical, &mut |_| {}).unwrap().1;
+    let filter = trained.model.input_filter.expect("the typical recipe filters");
+    assert_eq!(
+        filter.time_constant_s,
+        pipeline::recommended_input_lowpass_s(SensorPreset::Typical).unwrap() as f32
+    );
+    assert_eq!(filter.sample_period_s, 1e-3);
+    assert_eq!(trained.blob[4], 2);
+    assert_eq!(
+        estimator::inspect(&trained.blob).unwrap().input_filter,
+        Some(filter)
+    );
+    let off = TrainRequest {
+        input_filter: InputFilterChoice::Off,
+        ..typical.clone()
+    };
+    assert_eq!(
+        pipeline::train_model(&off, &mut |_| {})
+            .unwrap()
+            .1
+            .model
+            .input_filter,
+        None
+    );
+    for preset in SensorPreset::ALL {
+        let tau = pipeline::recommended_input_lowpass_s(preset);
+        assert_eq!(tau.is_none(), preset == SensorPreset::Ideal, "{preset:?}");
+    }
+    let bad = TrainRequest {
+        input_filter: InputFilterChoice::TimeConstant(-1e-3),
+        ..small_request(6)
+    };
+    let err = pipeline::train_model(&bad, &mut |_| {}).unwrap_err();
+    assert!(
+        err.to_string().contains("low-pass time constant of -0.001 s"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_filtered_network_trains_and_is_scored_on_the_filtered_columns() {
+    use pipeline::InputFilterChoice;
+    use trainer::evaluate::filter_columns;
+    let babbling = pipeline::babble_for(&small_request(7)).unwrap();
+    let filtered_request = TrainRequest {
+        input_filter: InputFilterChoice::TimeConstant(2e-3),
+        ..small_request(7)
+    };
+    let filtered = pipeline::train_on_recording(&filtered_request, &babbling.recording, &mut |_| {}).unwrap();
+    let filter = filtered.model.input_filter.unwrap();
+    // The same network as training an unfiltered request on the columns filtered by hand.
+    let columns: Vec<Vec<f64>> = SensorySet::BioInspired
+        .signals()
+        .iter()
+        .map(|&s| babbling.recording.signal(s).to_vec())
+        .collect();
+    let by_hand = filter_columns(Some(&filter), &columns);
+    assert_ne!(by_hand, columns);
+    assert_eq!(
+        by_hand[0][0], columns[0][0] as f32 as f64,
+        "the first sample starts the filter"
+    );
+    let plain = pipeline::train_on_signals(
+        &TrainRequest {
+            input_filter: InputFilterChoice::Off,
+            ..small_request(7)
+        },
+        &by_hand,
+        babbling.recording.joint_angle_rad(),
+        1e-3,
+        pipeline::DataSource::Babbling,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(plain.f64_network.mlp.params, filtered.f64_network.mlp.params);
+    assert_eq!(plain.model.network, filtered.model.network);
+    // Scoring applies the blob's filter: the same as the unfiltered evaluation of the filtered columns.
+    let m = &pipeline::simulate_test_movements(&PlantParams::default(), 0, host_sim::SensorPreset::Ideal)
+        .unwrap()[0];
+    let data = EvalData::from_recording("m", SensorySet::BioInspired, &m.recording);
+    let through_filter = evaluate(&filtered.model.network, None, Some(&filter), &data).unwrap();
+    let raw: Vec<Vec<f64>> = data.inputs.iter().map(|c| c.to_vec()).collect();
+    let pre_filtered = filter_columns(Some(&filter), &raw);
+    let pre = EvalData {
+        inputs: pre_filtered.iter().map(Vec::as_slice).collect(),
+        ..data.clone()
+    };
+    let by_hand = evaluate(&filtered.model.network, None, None, &pre).unwrap();
+    assert_eq!(through_filter.estimate_rad, by_hand.estimate_rad);
+    let unfiltered = evaluate(&filtered.model.network, None, None, &data).unwrap();
+    assert_ne!(unfiltered.estimate_rad, through_filter.estimate_rad);
 }

@@ -121,7 +121,28 @@ pub fn reseal(blob: &mut [u8]) {
 /// Encodes weights into a fresh `Vec`.
 pub fn encode_vec(set: SensorySet, w: &NetworkWeights<'_>, p: &Provenance) -> Vec<u8> {
     let mut buf = vec![0u8; estimator::max_encoded_len(w.inputs, w.hidden)];
-    let n = estimator::encode(set, w, p, &mut buf).expect("encodable");
+    let n = estimator::encode(set, w, p, None, &mut buf).expect("encodable");
+    buf.truncate(n);
+    buf
+}
+
+/// The version-2 golden blob: the golden network behind a 1.5 ms input low-pass at 1 kHz.
+pub const GOLDEN_V2_PATH: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/golden-v2.blob");
+
+/// The input filter of the version-2 golden blob.
+pub fn golden_input_filter() -> estimator::InputLowPass {
+    estimator::InputLowPass::new(1.5e-3, 1e-3).expect("a valid low-pass")
+}
+
+/// [`encode_vec`] with an input filter (a version-2 blob).
+pub fn encode_vec_filtered(
+    set: SensorySet,
+    w: &NetworkWeights<'_>,
+    p: &Provenance,
+    filter: &estimator::InputLowPass,
+) -> Vec<u8> {
+    let mut buf = vec![0u8; estimator::max_encoded_len(w.inputs, w.hidden)];
+    let n = estimator::encode(set, w, p, Some(filter), &mut buf).expect("encodable");
     buf.truncate(n);
     buf
 }

@@ -9,7 +9,8 @@ mod uart;
 use core::hint::black_box;
 
 use cortex_m_rt::entry;
-use firmware_example::protocol::{self, FrameAccumulator, Pushed, MAX_FRAME_LEN};
+use estimator::InputFilterState;
+use firmware_example::protocol::{self, FrameAccumulator, Pushed, MAX_FRAME_LEN, MAX_INPUTS};
 use firmware_example::{FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request};
 
 use blob::{Model, Store};
@@ -46,6 +47,7 @@ fn main() -> ! {
         self_test(&store.loaded(), boot_stack_bytes);
     }
 
+    let mut filter = input_filter_state(&store.loaded());
     let mut frames = FrameAccumulator::<MAX_FRAME_LEN>::new();
     loop {
         let reply = match frames.push(uart.read_byte()) {
@@ -55,7 +57,7 @@ fn main() -> ! {
                 error: FrameError::TooLong,
             },
             Pushed::Frame(frame) => match protocol::decode_frame::<Request>(frame) {
-                Ok(request) => serve(&request, &mut store, boot_stack_bytes),
+                Ok(request) => serve(&request, &mut store, &mut filter, boot_stack_bytes),
                 Err(error) => Reply::Error { seq: None, error },
             },
         };
@@ -63,8 +65,18 @@ fn main() -> ! {
     }
 }
 
+/// A fresh state of the live model's input filter (pass-through without a model or a filter).
+fn input_filter_state(loaded: &Loaded) -> InputFilterState {
+    loaded.map_or(InputFilterState::new(None), |model| model.input_filter_state())
+}
+
 /// The reply to one decoded request.
-fn serve(request: &Request, store: &mut Store, boot_stack_bytes: u32) -> Reply {
+fn serve(
+    request: &Request,
+    store: &mut Store,
+    filter: &mut InputFilterState,
+    boot_stack_bytes: u32,
+) -> Reply {
     let update_reply =
         |seq: u32,
          result: Result<firmware_example::UpdateProgress, firmware_example::update::UpdateError>| {
@@ -81,15 +93,31 @@ fn serve(request: &Request, store: &mut Store, boot_stack_bytes: u32) -> Reply {
             update_reply(*seq, store.update_begin(*length, *crc32))
         }
         Request::UpdateChunk { seq, offset, data } => update_reply(*seq, store.update_chunk(*offset, data)),
-        Request::UpdateCommit { seq } => update_reply(*seq, store.update_commit()),
-        _ => serve_model(request, &store.loaded(), boot_stack_bytes),
+        Request::UpdateCommit { seq } => {
+            let reply = update_reply(*seq, store.update_commit());
+            *filter = input_filter_state(&store.loaded());
+            reply
+        }
+        Request::ResetInputFilter { seq } => {
+            *filter = input_filter_state(&store.loaded());
+            Reply::Status {
+                seq: Some(*seq),
+                model: model_status(&store.loaded()),
+            }
+        }
+        _ => serve_model(request, &store.loaded(), filter, boot_stack_bytes),
     }
 }
 
 /// The reply to a request about the live model.
-fn serve_model(request: &Request, loaded: &Loaded, boot_stack_bytes: u32) -> Reply {
+fn serve_model(
+    request: &Request,
+    loaded: &Loaded,
+    filter: &mut InputFilterState,
+    boot_stack_bytes: u32,
+) -> Reply {
     match request {
-        Request::Estimate { seq, sensors } => match estimate(loaded, sensors) {
+        Request::Estimate { seq, sensors } => match filtered_estimate(loaded, sensors, filter) {
             Ok(estimate) => Reply::Estimate {
                 seq: *seq,
                 joint_angle_rad: estimate.joint_angle_rad,
@@ -125,14 +153,35 @@ fn serve_model(request: &Request, loaded: &Loaded, boot_stack_bytes: u32) -> Rep
         // Served by `serve`; never reached.
         Request::UpdateBegin { seq, .. }
         | Request::UpdateChunk { seq, .. }
-        | Request::UpdateCommit { seq } => Reply::Error {
+        | Request::UpdateCommit { seq }
+        | Request::ResetInputFilter { seq } => Reply::Error {
             seq: Some(*seq),
             error: FrameError::BadEncoding,
         },
     }
 }
 
-/// Validates the inputs and runs the estimator.
+/// Validates the inputs, passes them through the model's input filter (the next sample of its stream) and runs
+/// the estimator. Not inlined: its input buffer stays off the stack of the other requests.
+#[inline(never)]
+fn filtered_estimate(
+    loaded: &Loaded,
+    sensors: &[f32],
+    filter: &mut InputFilterState,
+) -> Result<estimator::Estimate, FrameError> {
+    let model = loaded.as_ref().map_err(|_| FrameError::NoModel)?;
+    protocol::validate_sensors(sensors, model.network.inputs())?;
+    let mut inputs = [0.0_f32; MAX_INPUTS];
+    for (x, &s) in inputs.iter_mut().zip(sensors) {
+        *x = s;
+    }
+    let inputs = inputs.get_mut(..sensors.len()).ok_or(FrameError::BadEncoding)?;
+    filter.apply(inputs);
+    model.estimate(inputs).map_err(|_| FrameError::EstimateOverflow)
+}
+
+/// Validates the inputs and runs the estimator on them as they are (no input filter: a profile measures the
+/// network alone).
 fn estimate(loaded: &Loaded, sensors: &[f32]) -> Result<estimator::Estimate, FrameError> {
     let model = loaded.as_ref().map_err(|_| FrameError::NoModel)?;
     protocol::validate_sensors(sensors, model.network.inputs())?;

@@ -13,6 +13,7 @@ use insideout_cli::sweep::run::parse_duration;
 use insideout_cli::sweep::{Experiment, Shard};
 use trainer::init::Initialisation;
 use trainer::lm::{JtjEngine, LmMode};
+use trainer::pipeline::InputFilterChoice;
 
 /// A `ValueEnum` over a closed set of the workspace (the type's `ALL` list), spelled by `$possible`.
 macro_rules! closed_set {
@@ -105,6 +106,29 @@ closed_set!(
     Movement::ALL,
     |movement| PossibleValue::new(movement.cli_name()).alias(movement.name())
 );
+
+/// `--input-lowpass`: `auto`, `off` or a time constant in milliseconds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputLowPassArg(pub InputFilterChoice);
+
+impl std::str::FromStr for InputLowPassArg {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim() {
+            "auto" => Ok(InputLowPassArg(InputFilterChoice::Auto)),
+            "off" | "none" | "0" => Ok(InputLowPassArg(InputFilterChoice::Off)),
+            ms => match ms.parse::<f64>() {
+                Ok(ms) if ms.is_finite() && ms > 0.0 => {
+                    Ok(InputLowPassArg(InputFilterChoice::TimeConstant(ms * 1e-3)))
+                }
+                _ => Err(format!(
+                    "`{s}` is not auto, off or a positive time constant in milliseconds (e.g. 1.5)"
+                )),
+            },
+        }
+    }
+}
 
 #[derive(Parser, Debug)]
 #[command(
@@ -199,6 +223,16 @@ pub struct TrainArgs {
     /// angles by the estimator's filter).
     #[arg(long, value_enum, default_value = "ideal", conflicts_with = "data")]
     pub sensors: SensorArg,
+    /// The causal low-pass every network input is read through, in training, in evaluation and (from the blob) on
+    /// the MCU: `auto` (the recipe of --sensors: none for ideal, 0.5 ms precise, 1.5 ms typical, 5 ms harsh;
+    /// none with --data), `off`, or a time constant in milliseconds (e.g. `1.5`).
+    #[arg(
+        long,
+        value_name = "auto|off|MS",
+        default_value = "auto",
+        allow_hyphen_values = true
+    )]
+    pub input_lowpass: InputLowPassArg,
     /// Train on this recorded log instead of simulated babbling: a CSV with the simulator's column names and
     /// units (`time_s`, `joint_angle_rad` and the set's inputs; optional `exclude` column, non-zero = leave the
     /// row out). The babbling and plant options are then unused, and no test movement is simulated.

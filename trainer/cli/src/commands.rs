@@ -66,13 +66,13 @@ impl Progress {
     fn epoch(&self, r: &EpochRecord) {
         if let Some(bar) = &self.bar {
             bar.set_position(r.epoch as u64);
-            if r.epoch % 10 == 0 || r.epoch < 10 {
+            if r.epoch.is_multiple_of(10) || r.epoch < 10 {
                 bar.set_message(format!(
                     "MSE {:.3e} val {:.3e} μ {:.1e}",
                     r.train_mse_rad2, r.validation_mse_rad2, r.mu
                 ));
             }
-        } else if self.lines && r.epoch > 0 && r.epoch % Self::LINE_EVERY_EPOCHS == 0 {
+        } else if self.lines && r.epoch > 0 && r.epoch.is_multiple_of(Self::LINE_EVERY_EPOCHS) {
             eprintln!(
                 "epoch {:>6}  MSE {:.3e} rad²  validation {:.3e} rad²  μ {:.1e}",
                 r.epoch, r.train_mse_rad2, r.validation_mse_rad2, r.mu
@@ -131,6 +131,17 @@ pub fn run_job(job: &JobRequest, quiet: bool) -> Result<()> {
     Ok(())
 }
 
+/// `, inputs low-passed at τ = … ms` for a network with an input filter, else nothing.
+fn input_filter_note(filter: Option<&estimator::InputLowPass>) -> String {
+    filter.map_or_else(String::new, |f| {
+        format!(
+            ", inputs low-passed at τ = {} ms (T = {} ms)",
+            f.time_constant_s * 1e3,
+            f.sample_period_s * 1e3
+        )
+    })
+}
+
 fn read_model(path: &Path) -> Result<(Vec<u8>, HostModel)> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read the weight blob {} (check the path)", path.display()))?;
@@ -158,7 +169,12 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
                 table = insideout_cli::job::read_column_map(map)?.apply(map, csv, &table)?;
             }
             let data = EvalData::from_table(csv, model.sensory_set, &table)?;
-            let e = evaluate(&model.network, Some(&f64_network), &data)?;
+            let e = evaluate(
+                &model.network,
+                Some(&f64_network),
+                model.input_filter.as_ref(),
+                &data,
+            )?;
             if data.joint_angle_rad.is_none() && !quiet {
                 eprintln!(
                     "note: {} has no `{}` column, so only the extrapolation fraction is known",
@@ -183,6 +199,7 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             "data": args.data.as_ref().map(|p| p.display().to_string()),
             "movement_seed": args.data.is_none().then_some(args.movement_seed),
             "sensory_set": model.sensory_set,
+            "input_lowpass_time_constant_s": model.input_filter.map(|f| f.time_constant_s),
             "f64_note": "f64 = the blob's f32 weights evaluated in f64 arithmetic",
             "movements": results,
         }))?;
@@ -191,11 +208,12 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
     }
     if !quiet {
         println!(
-            "{} ({} network, {} inputs, {} hidden); f64 = the stored weights in f64 arithmetic",
+            "{} ({} network, {} inputs, {} hidden{}); f64 = the stored weights in f64 arithmetic",
             args.model.display(),
             model.sensory_set.cli_name(),
             model.network.inputs(),
-            model.network.hidden()
+            model.network.hidden(),
+            input_filter_note(model.input_filter.as_ref())
         );
     }
     // The table is the command's output: print it even with --quiet.
@@ -285,6 +303,15 @@ pub fn run_inspect(file: &Path) -> Result<()> {
             "input range {i:>2}:   [{lo}, {hi}] {}",
             columns.get(i).copied().unwrap_or("")
         );
+    }
+    match &header.input_filter {
+        Some(f) => println!(
+            "input low-pass:   τ = {} ms at T = {} ms (α = {}), on every input",
+            f.time_constant_s * 1e3,
+            f.sample_period_s * 1e3,
+            f.alpha
+        ),
+        None => println!("input low-pass:   none (the inputs as measured)"),
     }
     println!("provenance:");
     println!("  seed:             {}", p.seed);

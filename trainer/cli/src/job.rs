@@ -282,8 +282,14 @@ fn train_on_log(
         crc32,
         duration_s: log.duration_s,
     };
-    let trained =
-        pipeline::train_on_signals(&job.train, &log.inputs, &log.joint_angle_rad, source, on_epoch)?;
+    let trained = pipeline::train_on_signals(
+        &job.train,
+        &log.inputs,
+        &log.joint_angle_rad,
+        log.sample_period_s,
+        source,
+        on_epoch,
+    )?;
     let report = LogReport {
         file: path.display().to_string(),
         crc32: format!("{crc32:08x}"),
@@ -339,6 +345,19 @@ pub fn build_report(
             model: t.sensors.model(),
             seed: trained.seeds.sensors,
         }),
+        input_lowpass: trained
+            .model
+            .input_filter
+            .map(|f| crate::job_report::InputLowPassReport {
+                time_constant_s: f.time_constant_s,
+                sample_period_s: f.sample_period_s,
+                alpha: f.alpha,
+                chosen: match t.input_filter {
+                    trainer::pipeline::InputFilterChoice::TimeConstant(_) => "set",
+                    _ => "auto",
+                }
+                .to_string(),
+            }),
         babbling: match source {
             TrainedOn::Babbling(babbling) => Some(BabblingReport {
                 seed: trained.seeds.babbling,

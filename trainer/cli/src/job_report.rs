@@ -86,6 +86,19 @@ pub struct SensorsReport {
     pub seed: u64,
 }
 
+/// The input low-pass of a run ([`estimator::InputLowPass`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputLowPassReport {
+    /// Time constant τ (s).
+    pub time_constant_s: f32,
+    /// Sample period T the filter is designed for (s).
+    pub sample_period_s: f32,
+    /// y ← y + α·(x − y).
+    pub alpha: f32,
+    /// `auto` (the sensors' recipe) or `set` (`--input-lowpass MS`).
+    pub chosen: String,
+}
+
 /// The whole `report.json` of a training run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Report {
@@ -119,6 +132,9 @@ pub struct Report {
     /// ideal sensors).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensors: Option<SensorsReport>,
+    /// The low-pass the network reads its inputs through, as stored in the blob (absent: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input_lowpass: Option<InputLowPassReport>,
     /// The babbling run (absent when trained on a log).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub babbling: Option<BabblingReport>,

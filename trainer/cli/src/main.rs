@@ -103,6 +103,7 @@ fn run(cli: Cli) -> Result<()> {
                     },
                     initialisation: args.init.0,
                     sensors: args.sensors.0,
+                    input_filter: args.input_lowpass.0,
                 },
                 movement_seed: args.movement_seed,
                 out_dir: args.out,

@@ -626,3 +626,46 @@ fn engine_flag_selects_and_records_the_jtj_engine() {
     ]);
     assert_usage_error_mentions(&bad, "structured-jtj-2");
 }
+
+#[test]
+fn input_lowpass_goes_into_the_blob_the_report_and_inspect_and_bad_values_are_usage_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("lp");
+    assert_success(&insideout(&small_train(
+        &out,
+        &["--input-lowpass", "2", "--no-plots"],
+    )));
+    let report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let lowpass = &report["input_lowpass"];
+    assert_eq!(lowpass["time_constant_s"].as_f64().unwrap() as f32, 2e-3);
+    assert_eq!(lowpass["sample_period_s"].as_f64().unwrap() as f32, 1e-3);
+    assert_eq!(lowpass["chosen"], "set");
+    let blob = fs::read(out.join("model.postcard")).unwrap();
+    assert_eq!(blob[4], 2);
+    let model: HostModel = estimator::decode(&blob).unwrap();
+    assert_eq!(model.input_filter.unwrap().time_constant_s, 2e-3);
+    let inspect = insideout(&["inspect", out.join("model.postcard").to_str().unwrap()]);
+    assert_success(&inspect);
+    assert!(
+        stdout(&inspect).contains("input low-pass:   τ = 2 ms at T = 1 ms"),
+        "{}",
+        stdout(&inspect)
+    );
+    // The shared ideal run has none: a version-1 blob, no report entry.
+    let (_, plain) = trained_run();
+    let report: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(plain.join("report.json")).unwrap()).unwrap();
+    assert!(report.get("input_lowpass").is_none());
+    assert_eq!(fs::read(plain.join("model.postcard")).unwrap()[4], 1);
+    let inspect = insideout(&["inspect", plain.join("model.postcard").to_str().unwrap()]);
+    assert!(
+        stdout(&inspect).contains("input low-pass:   none"),
+        "{}",
+        stdout(&inspect)
+    );
+    for bad in ["-1", "fast", "nan"] {
+        let o = insideout(&small_train(&out, &["--input-lowpass", bad]));
+        assert_usage_error_mentions(&o, "positive time constant in milliseconds");
+    }
+}

@@ -17,7 +17,7 @@ use trainer::init::Initialisation;
 use trainer::lm::{EpochRecord, LmConfig, LmMode};
 use trainer::metrics::{ErrorMetrics, MovementReport};
 use trainer::model::{F64Network, HostModel};
-use trainer::pipeline::{self, DataSource, PipelineError, RequestError, TrainRequest};
+use trainer::pipeline::{self, DataSource, InputFilterChoice, PipelineError, RequestError, TrainRequest};
 use trainer::recorded::{ColumnMap, LogData};
 
 /// The exception classes of `insideout.errors` that Rust errors become.
@@ -98,6 +98,29 @@ fn parse_plant(text: &str) -> PyResult<PlantPreset> {
             dampings.join(", ")
         ))
     })
+}
+
+/// `input_lowpass_ms=`: None or "auto" (the sensors' recipe), "off" or 0, or a time constant in milliseconds.
+fn parse_input_lowpass(value: Option<&Bound<'_, PyAny>>) -> PyResult<InputFilterChoice> {
+    let Some(value) = value.filter(|v| !v.is_none()) else {
+        return Ok(InputFilterChoice::Auto);
+    };
+    if let Ok(text) = value.extract::<String>() {
+        return match text.as_str() {
+            "auto" => Ok(InputFilterChoice::Auto),
+            "off" => Ok(InputFilterChoice::Off),
+            other => Err(value_error(format!(
+                "input_lowpass_ms={other:?}: use None or \"auto\", \"off\", or a time constant in ms such as 1.5"
+            ))),
+        };
+    }
+    match value.extract::<f64>() {
+        Ok(ms) if ms == 0.0 => Ok(InputFilterChoice::Off),
+        Ok(ms) if ms.is_finite() && ms > 0.0 => Ok(InputFilterChoice::TimeConstant(ms * 1e-3)),
+        _ => Err(value_error(
+            "input_lowpass_ms must be None, \"auto\", \"off\" or a positive number of milliseconds",
+        )),
+    }
 }
 
 fn parse_sensors(text: &str) -> PyResult<SensorPreset> {
@@ -426,6 +449,16 @@ impl Model {
         info.set_item("training_mode", p.training_mode)?;
         let (t_min, t_max) = self.model.network.target_range_rad();
         info.set_item("target_range_rad", (f64::from(t_min), f64::from(t_max)))?;
+        match &self.model.input_filter {
+            Some(f) => {
+                let lowpass = PyDict::new(py);
+                lowpass.set_item("time_constant_s", f64::from(f.time_constant_s))?;
+                lowpass.set_item("sample_period_s", f64::from(f.sample_period_s))?;
+                lowpass.set_item("alpha", f64::from(f.alpha))?;
+                info.set_item("input_lowpass", lowpass)?;
+            }
+            None => info.set_item("input_lowpass", py.None())?,
+        }
         Ok(info)
     }
 
@@ -433,15 +466,19 @@ impl Model {
     ///
     /// `inputs` is a 2-D float32/float64 array of shape (rows, len(model.inputs)) or a dict holding the
     /// `model.inputs` columns (as `simulate_babble` returns). float64 values are rounded to float32 first, as an
-    /// MCU receives them; every estimate is bit-identical to the `estimator` crate's (the firmware's).
+    /// MCU receives them; every estimate is bit-identical to the `estimator` crate's (the firmware's). A model with
+    /// an input low-pass (`info()["input_lowpass"]`) filters the rows in order first, as one stream starting at the
+    /// first row, as the MCU does.
     fn estimate<'py>(&self, py: Python<'py>, inputs: &Bound<'py, PyAny>) -> PyResult<Estimates<'py>> {
-        let (flat, rows) = self.inputs_f32(py, inputs)?;
+        let (mut flat, rows) = self.inputs_f32(py, inputs)?;
         let width = self.model.network.inputs();
+        let mut filter = self.model.input_filter_state();
         let (angles, flags) = py
             .detach(|| {
                 let mut angles = Vec::with_capacity(rows);
                 let mut flags = Vec::with_capacity(rows);
-                for (k, row) in flat.chunks_exact(width.max(1)).take(rows).enumerate() {
+                for (k, row) in flat.chunks_exact_mut(width.max(1)).take(rows).enumerate() {
+                    filter.apply(row);
                     let e = self.model.estimate(row).map_err(|e| (k, e))?;
                     angles.push(e.joint_angle_rad);
                     flags.push(e.extrapolating);
@@ -590,7 +627,7 @@ impl Progress {
 #[pyo3(signature = (
     *, set = "bio", hidden = 15, seconds = 15.0, seed = 0, plant = "low/1x", sensors = "ideal", mode = "trainlm",
     epochs = 10_000, init = "uniform", sub_steps = 1, data = None, log = None, map = None, threads = None,
-    progress = None
+    progress = None, input_lowpass_ms = None
 ))]
 #[allow(clippy::too_many_arguments)]
 fn train(
@@ -610,8 +647,10 @@ fn train(
     map: Option<PathBuf>,
     threads: Option<usize>,
     progress: Option<Py<PyAny>>,
+    input_lowpass_ms: Option<Bound<'_, PyAny>>,
 ) -> PyResult<Model> {
     let sensors = parse_sensors(sensors)?;
+    let input_filter = parse_input_lowpass(input_lowpass_ms.as_ref())?;
     if (data.is_some() || log.is_some()) && sensors != SensorPreset::Ideal {
         return Err(value_error(
             "sensors= models the sensors of simulated babbling; recorded data already went through real ones",
@@ -644,6 +683,7 @@ fn train(
         },
         initialisation: parse_init(init)?,
         sensors,
+        input_filter,
     };
     request.validate().map_err(value_error)?;
     // User data are read (and checked) while the GIL is held; training runs without it.
@@ -677,6 +717,7 @@ fn train(
                 &request,
                 &log.inputs,
                 &log.joint_angle_rad,
+                log.sample_period_s,
                 DataSource::Log {
                     crc32: *crc32,
                     duration_s: log.duration_s,
@@ -747,7 +788,7 @@ fn evaluate<'py>(
             let e: Evaluation = py
                 .detach(|| {
                     let eval_data = EvalData::from_table(&path, host.sensory_set, &table)?;
-                    evaluate_model_on(&host.network, Some(&f64_network), &eval_data)
+                    evaluate_model_on(&host.network, Some(&f64_network), host.input_filter.as_ref(), &eval_data)
                 })
                 .map_err(|e| error(Kind::Data, e))?;
             results.set_item(name, report_dict(py, &e.report)?)?;

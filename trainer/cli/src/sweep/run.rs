@@ -317,7 +317,9 @@ pub fn run_trial_group(
             babbling_sub_steps: babbling_config.sub_steps_per_sample,
             lm: lm.clone(),
             initialisation: Initialisation::Uniform,
+            // The sweep measures the recording through its value's sensor model itself; no input filter.
             sensors: host_sim::SensorPreset::Ideal,
+            input_filter: trainer::pipeline::InputFilterChoice::Off,
         };
         let network_error = |source| TrialError::Network { set, source };
         let trained = train_on_recording(&request, &recording, &mut |_| {}).map_err(network_error)?;
