@@ -96,13 +96,16 @@ cargo test -p insideout-tests --test c_export --locked --features estimator/fast
 
 step "C export: the golden 6-15-1 network's C estimator for Cortex-M4F (arm-none-eabi-gcc, warnings are errors)"
 c_export_dir="$(mktemp -d)"
-cargo run -q -p insideout --locked -- export estimator/tests/fixtures/golden-v1.blob --format c \
+# golden-v2: the golden network behind its input low-pass, so the filter is compiled (and checked for FMA) too.
+cargo run -q -p insideout --locked -- export estimator/tests/fixtures/golden-v2.blob --format c \
   --out "$c_export_dir/insideout_estimator.h"
 cat >"$c_export_dir/probe.c" <<'EOF_PROBE'
 #include "insideout_estimator.h"
-int probe_estimate(const float inputs[INSIDEOUT_INPUTS], float *joint_angle_rad, int *extrapolating);
-int probe_estimate(const float inputs[INSIDEOUT_INPUTS], float *joint_angle_rad, int *extrapolating)
+int probe_estimate(float inputs[INSIDEOUT_INPUTS], float *joint_angle_rad, int *extrapolating);
+int probe_estimate(float inputs[INSIDEOUT_INPUTS], float *joint_angle_rad, int *extrapolating)
 {
+    static insideout_input_filter_t filter;
+    insideout_filter_inputs(&filter, inputs);
     return insideout_estimate(inputs, joint_angle_rad, extrapolating);
 }
 EOF_PROBE
@@ -113,7 +116,7 @@ if arm-none-eabi-objdump -d "$c_export_dir/probe.o" | grep -E '\bvfn?m[as]'; the
   echo "fused multiply-add in the C estimator" >&2
   exit 1
 fi
-echo "C estimator, 6-15-1, Cortex-M4F -O2 (.text: estimate + tanh; .rodata: the weights and scaling):"
+echo "C estimator, 6-15-1, Cortex-M4F -O2 (.text: input filter + estimate + tanh; .rodata: the weights and scaling):"
 arm-none-eabi-size -A "$c_export_dir/probe.o" | grep -E '^(section|\.text|\.rodata) '
 rm -rf "$c_export_dir"
 

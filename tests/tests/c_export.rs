@@ -48,6 +48,8 @@ int main(int argc, char **argv)
     out = fopen(argv[2], "wb");
     if (!in || !out) return 3;
     if (fread(header, sizeof header, 1, in) != 1 || header[1] != PREFIX_INPUTS) return 4;
+    PREFIX_FILTER_T filter;
+    memset(&filter, 0, sizeof filter);
     for (row = 0; row < header[0]; row++) {
         float x[PREFIX_INPUTS];
         float angle = 0.0f;
@@ -55,6 +57,7 @@ int main(int argc, char **argv)
         int32_t record[3];
         uint32_t bits;
         if (fread(x, sizeof x, 1, in) != 1) return 5;
+        PREFIX_FILTER(&filter, x);
         record[0] = (int32_t)PREFIX_ESTIMATE(x, &angle, &extrapolating);
         memcpy(&bits, &angle, sizeof bits);
         record[1] = (int32_t)bits;
@@ -125,6 +128,8 @@ fn run_c(
         .arg(format!("-DPREFIXED_HEADER=\"{}\"", header.display()))
         .arg(format!("-DPREFIX_INPUTS={upper}_INPUTS"))
         .arg(format!("-DPREFIX_ESTIMATE={prefix}_estimate"))
+        .arg(format!("-DPREFIX_FILTER_T={prefix}_input_filter_t"))
+        .arg(format!("-DPREFIX_FILTER={prefix}_filter_inputs"))
         .arg(&driver)
         .arg("-o")
         .arg(&exe)
@@ -168,12 +173,16 @@ struct Counts {
     non_finite_output: usize,
 }
 
-/// Asserts that the C answers are the Rust estimator's, bit for bit, flag for flag, error for error.
+/// Asserts that the C answers are the Rust estimator's (behind the model's input filter, over the rows as one
+/// stream), bit for bit, flag for flag, error for error.
 fn assert_same(what: &str, blob: &BlobFixture, rows: &[Vec<f32>], c: &[CResult]) -> Counts {
     let mut counts = Counts::default();
     assert_eq!(rows.len(), c.len());
+    let mut filter = blob.model.input_filter_state();
     for (k, (row, got)) in rows.iter().zip(c).enumerate() {
-        match blob.model.network.estimate(row) {
+        let mut frame = row.clone();
+        filter.apply(&mut frame);
+        match blob.model.network.estimate(&frame) {
             Ok(want) => {
                 assert_eq!(
                     got.code, 0,
@@ -364,6 +373,30 @@ fn c_estimator_matches_the_fast_tanh_rust_estimator_bit_for_bit() {
     assert!(counts.extrapolating > 500, "{counts:?}");
     assert_eq!(counts.non_finite_input, 18, "{counts:?}");
     println!("of which {movement_samples} are the samples of the four test movements");
+
+    // The same network behind a 1.5 ms input low-pass (a version-2 blob): the C filter is the Rust one, bit for
+    // bit, over the movements' samples as one stream, and it changes the estimates.
+    let mut model = trained.model.clone();
+    model.input_filter = Some(estimator::InputLowPass::new(1.5e-3, 1e-3).unwrap());
+    let mut bytes = vec![0u8; estimator::max_encoded_len(6, 15)];
+    let n = model.encode(&mut bytes).expect("encodes");
+    bytes.truncate(n);
+    let filtered = BlobFixture::from_bytes(bytes).expect("a valid version-2 blob");
+    let movement_only = &rows[..movement_samples];
+    check("bio-lowpass", &filtered, "lp", movement_only);
+    let unfiltered_differ = movement_only
+        .iter()
+        .scan(filtered.model.input_filter_state(), |state, row| {
+            let mut frame = row.clone();
+            state.apply(&mut frame);
+            Some(frame != *row)
+        })
+        .filter(|&differs| differs)
+        .count();
+    assert!(
+        unfiltered_differ > movement_samples / 2,
+        "{unfiltered_differ} filtered rows differ"
+    );
 
     // Saturating units (weights 20× the usual draw: many |a| > 9, the tanh's ±1 branch) and other input counts
     // (12, 4: the other sensory sets), with other prefixes.

@@ -16,6 +16,17 @@ use trainer::HostModel;
 /// Version of the JSON export layout (bumped when a key changes meaning).
 pub const EXPORT_FORMAT_VERSION: u32 = 1;
 
+/// The input low-pass of an export.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ExportedLowPass {
+    /// τ (s).
+    pub time_constant_s: f32,
+    /// T (s), the sample period of the training data.
+    pub sample_period_s: f32,
+    /// α = 1 − exp(−T/τ), as stored.
+    pub alpha: f32,
+}
+
 /// Everything the exporters write: the network in plain vectors (f32, as stored in the blob), plus the blob bytes.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ExportedModel {
@@ -49,6 +60,9 @@ pub struct ExportedModel {
     pub b2: f32,
     /// The blob's provenance, as the estimator serialises it.
     pub provenance: serde_json::Value,
+    /// The input low-pass the network reads its inputs through (a version-2 blob), or null: `time_constant_s`,
+    /// `sample_period_s` and the `alpha` of y ← y + α·(x − y) (`estimator/BLOB.md`).
+    pub input_lowpass: Option<ExportedLowPass>,
     /// The blob bytes.
     #[serde(skip)]
     pub blob: Vec<u8>,
@@ -94,6 +108,11 @@ impl ExportedModel {
             w2: net.w2().to_vec(),
             b2: net.b2(),
             provenance: serde_json::to_value(&model.provenance).unwrap_or(serde_json::Value::Null),
+            input_lowpass: model.input_filter.map(|f| ExportedLowPass {
+                time_constant_s: f.time_constant_s,
+                sample_period_s: f.sample_period_s,
+                alpha: f.alpha,
+            }),
             blob_len: bytes.len(),
             blob: bytes,
             blob_crc32: crc,
@@ -152,6 +171,25 @@ impl ExportedModel {
         let _ = writeln!(s, "#define {upper}_INPUTS {}", self.inputs);
         let _ = writeln!(s, "#define {upper}_HIDDEN {}", self.hidden);
         let _ = writeln!(s, "#define {upper}_BLOB_LEN {}\n", self.blob.len());
+        match &self.input_lowpass {
+            Some(f) => {
+                let _ = writeln!(
+                    s,
+                    "/* The network reads every input through a low-pass (estimator/BLOB.md, version 2), over the stream of\n \
+                     * samples in order: y = x at the first sample, then y = y + ALPHA * (x - y) (tau = {} s at T = {} s). */",
+                    f.time_constant_s, f.sample_period_s
+                );
+                let _ = writeln!(s, "#define {upper}_INPUT_LOWPASS 1");
+                let _ = writeln!(s, "#define {upper}_INPUT_LOWPASS_ALPHA {}\n", c_float(f.alpha));
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "/* The network reads its inputs as measured (no input low-pass). */"
+                );
+                let _ = writeln!(s, "#define {upper}_INPUT_LOWPASS 0\n");
+            }
+        }
         let float_array = |s: &mut String, name: &str, len: &str, values: &[f32]| {
             let _ = writeln!(s, "static const float {lower}_{name}[{len}] = {{");
             for chunk in values.chunks(6) {
@@ -249,9 +287,11 @@ impl ExportedModel {
  * Provenance: {provenance}
  *
  * Usage:
+ *     static {lower}_input_filter_t filter;     (zeroed: a new stream of samples)
  *     float x[{upper}_INPUTS] = {{ ... }};        (the inputs above, in that order: rad, rad/s, N)
  *     float angle_rad;
  *     int extrapolating;
+ *     {lower}_filter_inputs(&filter, x);        (the network's input low-pass, if it has one: every sample, in order)
  *     if ({lower}_estimate(x, &angle_rad, &extrapolating) == {upper}_OK) use(angle_rad, extrapolating);
  *
  * Bit-exactness: with the flags below this gives, on any IEEE-754 single-precision target (x86-64, Cortex-M4F),
@@ -368,6 +408,52 @@ static const float {lower}_b2 = {b2};
         let [p0, p1, p2, p3, p4] = TANH_P.map(c_float);
         let [q0, q1, q2, q3, q4] = TANH_Q.map(c_float);
         let clamp = c_float(TANH_CLAMP);
+        let (lowpass_doc, lowpass_flag, lowpass_body) = match &self.input_lowpass {
+            Some(f) => (
+                format!(
+                    "The network was trained on inputs through a low-pass of tau = {} s at T = {} s (estimator/BLOB.md,\n \
+                     * version 2): y = x at a stream's first sample, then y = y + alpha * (x - y), alpha = {}.",
+                    f.time_constant_s,
+                    f.sample_period_s,
+                    c_float(f.alpha)
+                ),
+                1,
+                format!(
+                    "    int i;
+    for (i = 0; i < {upper}_INPUTS; i++) {{
+        filter->y[i] = filter->started ? filter->y[i] + {alpha} * (x[i] - filter->y[i]) : x[i];
+        x[i] = filter->y[i];
+    }}
+    filter->started = 1;",
+                    alpha = c_float(f.alpha)
+                ),
+            ),
+            None => (
+                "The network reads its inputs as measured: this filter passes them unchanged.".to_string(),
+                0,
+                "    (void)filter;\n    (void)x;".to_string(),
+            ),
+        };
+        let _ = writeln!(
+            w,
+            "/* Input filter. {lowpass_doc}
+ * Keep one {lower}_input_filter_t per stream of samples, zeroed before its first sample (and to restart it), and
+ * pass every sample through {lower}_filter_inputs, in order, before {lower}_estimate. */
+#define {upper}_INPUT_LOWPASS {lowpass_flag}
+typedef struct {{
+    float y[{upper}_INPUTS];
+    int started;
+}} {lower}_input_filter_t;
+
+static inline void {lower}_filter_inputs({lower}_input_filter_t *filter, float x[{upper}_INPUTS])
+{{
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF
+#endif
+{lowpass_body}
+}}
+"
+        );
         let _ = writeln!(
             w,
             "/* Nonzero if x is neither NaN nor infinite (by its bits: no libm, and immune to -ffinite-math-only). */
@@ -499,6 +585,7 @@ mod tests {
             w2: vec![0.5, 0.25, -0.125],
             b2: 0.01,
             provenance: serde_json::json!({"seed": 7}),
+            input_lowpass: None,
             blob: vec![0x49, 0x4f, 0xff, 0x00],
             blob_len: 4,
             blob_crc32: None,
@@ -534,6 +621,40 @@ mod tests {
         assert_eq!(v["hidden"], 3);
         assert_eq!(v["provenance"]["seed"], 7);
         assert_eq!(v["sensory_set"], "motor-pos-vel");
+    }
+
+    #[test]
+    fn the_input_low_pass_is_exported_to_json_and_both_c_headers() {
+        let plain = sample();
+        assert!(plain.to_json().contains("\"input_lowpass\": null"));
+        assert!(plain
+            .to_c_header("x", "insideout")
+            .contains("#define INSIDEOUT_INPUT_LOWPASS 0"));
+        let c = plain.to_c_estimator("x", "insideout");
+        assert!(c.contains("#define INSIDEOUT_INPUT_LOWPASS 0") && c.contains("(void)filter;"));
+        let mut filtered = sample();
+        filtered.input_lowpass = Some(ExportedLowPass {
+            time_constant_s: 1.5e-3,
+            sample_period_s: 1e-3,
+            alpha: 0.4865829,
+        });
+        let json: serde_json::Value = serde_json::from_str(&filtered.to_json()).unwrap();
+        assert_eq!(json["input_lowpass"]["alpha"].as_f64().unwrap() as f32, 0.4865829);
+        let h = filtered.to_c_header("x", "insideout");
+        assert!(h.contains("#define INSIDEOUT_INPUT_LOWPASS 1"));
+        assert!(
+            h.contains("#define INSIDEOUT_INPUT_LOWPASS_ALPHA 4.865829e-1f"),
+            "{h}"
+        );
+        let c = filtered.to_c_estimator("x", "my-net");
+        assert!(c.contains("#define MY_NET_INPUT_LOWPASS 1"));
+        assert!(c.contains(
+            "static inline void my_net_filter_inputs(my_net_input_filter_t *filter, float x[MY_NET_INPUTS])"
+        ));
+        assert!(
+            c.contains("filter->y[i] + 4.865829e-1f * (x[i] - filter->y[i])"),
+            "{c}"
+        );
     }
 
     #[test]

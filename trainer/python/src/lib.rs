@@ -788,7 +788,12 @@ fn evaluate<'py>(
             let e: Evaluation = py
                 .detach(|| {
                     let eval_data = EvalData::from_table(&path, host.sensory_set, &table)?;
-                    evaluate_model_on(&host.network, Some(&f64_network), host.input_filter.as_ref(), &eval_data)
+                    evaluate_model_on(
+                        &host.network,
+                        Some(&f64_network),
+                        host.input_filter.as_ref(),
+                        &eval_data,
+                    )
                 })
                 .map_err(|e| error(Kind::Data, e))?;
             results.set_item(name, report_dict(py, &e.report)?)?;

@@ -236,7 +236,7 @@ def test_training_releases_the_gil():
     done = threading.Event()
 
     def work():
-        insideout.train(seed=3, hidden=15, seconds=5.0, epochs=150, threads=1)
+        insideout.train(seed=3, hidden=15, seconds=15.0, epochs=600, threads=1)
         done.set()
 
     thread = threading.Thread(target=work)
@@ -313,3 +313,30 @@ def test_a_model_trained_on_arrays_is_scored_on_arrays_not_on_a_simulated_plant(
     scored = insideout.evaluate(model, data=movement)
     assert scored["<arrays>"]["samples"] == len(movement["time_s"])
     assert scored["<arrays>"]["mae_deg"] < 5.0
+
+
+# --- input low-pass -------------------------------------------------------------------------------------------------
+
+
+def test_sensor_presets_train_behind_the_recipe_low_pass_as_the_cli_does(cli, tmp_path):
+    out = tmp_path / "cli"
+    cli("train", "--hidden", 6, "--babble-seconds", 3, "--epochs", 30, "--seed", 7, "--sensors", "typical",
+        "--no-plots", "--out", out, "-q")
+    model = insideout.train(seed=7, sensors="typical", **SMALL)
+    assert model.to_bytes() == (out / "model.postcard").read_bytes()
+    assert model.info["format_version"] == 2
+    assert model.info["input_lowpass"]["time_constant_s"] == pytest.approx(1.5e-3)
+    assert model.info["input_lowpass"]["sample_period_s"] == pytest.approx(1e-3)
+    assert insideout.train(seed=7, sensors="typical", input_lowpass_ms="off", **SMALL).info["input_lowpass"] is None
+    assert insideout.train(seed=7, **SMALL).info["input_lowpass"] is None
+    chosen = insideout.train(seed=7, input_lowpass_ms=2.0, **SMALL).info["input_lowpass"]
+    assert chosen["time_constant_s"] == pytest.approx(2e-3)
+    # estimate filters the rows in order, as one stream, as evaluate (and the MCU) does.
+    movement = insideout.simulate_movement("angle_sin_stiff_step", 0, sensors="typical")
+    angles, _ = model.estimate(movement)
+    mae_deg = float(np.mean(np.abs(movement["joint_angle_rad"] - angles.astype(np.float64)))) * 180 / math.pi
+    scored = insideout.evaluate(model, sensors="typical")["angle_sin_stiff_step"]
+    assert mae_deg == pytest.approx(scored["mae_deg"], rel=1e-12)
+    for bad in (-1.0, "fast", float("nan")):
+        with pytest.raises(ValueError, match="input_lowpass_ms"):
+            insideout.train(input_lowpass_ms=bad, **SMALL)
