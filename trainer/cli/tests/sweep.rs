@@ -664,16 +664,21 @@ fn a_full_or_read_only_disk_fails_cleanly_and_the_rerun_resumes() {
 fn sensors_sweep_measures_training_and_test_data_through_each_model() {
     use insideout_cli::sweep::plan::parse_values;
     let mut plan = SweepPlan::published(Experiment::Sensors, 31);
-    assert_eq!(plan.values.len(), 9);
+    assert_eq!(plan.values.len(), 12);
     assert_eq!(plan.trials, 10);
-    plan.values = parse_values(Experiment::Sensors, "ideal,typical,typical-x0,harsh-x0.5").unwrap();
+    plan.values = parse_values(
+        Experiment::Sensors,
+        "ideal,typical,typical-x0,harsh-x0.5,typical-lp",
+    )
+    .unwrap();
     assert_eq!(
         plan.values.iter().map(|v| v.label()).collect::<Vec<_>>(),
         [
             "sensors-ideal",
             "sensors-typical",
             "sensors-typical-x0",
-            "sensors-harsh-x0.5"
+            "sensors-harsh-x0.5",
+            "sensors-typical-lp1.5ms"
         ]
     );
     assert!(parse_values(Experiment::Sensors, "typical-x-1").is_err());
@@ -685,13 +690,19 @@ fn sensors_sweep_measures_training_and_test_data_through_each_model() {
     let outcome = run(&plan, dir.path(), Shard::WHOLE, None);
     assert_eq!(
         (outcome.ran, outcome.failed.len()),
-        (4, 0),
+        (5, 0),
         "{:?}",
         outcome.failed
     );
     let trials = collect_trials(&[dir.path()]).unwrap();
     let by = |label: &str| trials.iter().find(|t| t.value_label == label).unwrap();
+    // The recipe value trains on the same measured babbling (same trial seed) behind its low-pass.
+    assert_eq!(
+        by("sensors-typical-lp1.5ms").trial_seed,
+        by("sensors-typical").trial_seed
+    );
     let mae = |label: &str| by(label).networks[0].movements[0].mae_deg;
+    assert_ne!(mae("sensors-typical-lp1.5ms"), mae("sensors-typical"));
     // Each value trains on its own measured babbling and is scored on its own measured movements.
     let (ideal, typical, perfect_but_derived) = (
         mae("sensors-ideal"),

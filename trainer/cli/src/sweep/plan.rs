@@ -112,12 +112,25 @@ impl Experiment {
                     .map(|preset| SweepValue::Sensors {
                         preset,
                         noise_scale: 1.0,
+                        input_lowpass_ms: None,
                     })
                     .collect();
                 values.extend([0.0, 0.1, 0.3, 3.0, 10.0].map(|noise_scale| SweepValue::Sensors {
                     preset: SensorPreset::Typical,
                     noise_scale,
+                    input_lowpass_ms: None,
                 }));
+                // The recipe: each non-ideal preset behind its input low-pass (`insideout train`'s default).
+                values.extend(
+                    [SensorPreset::Precise, SensorPreset::Typical, SensorPreset::Harsh].map(|preset| {
+                        SweepValue::Sensors {
+                            preset,
+                            noise_scale: 1.0,
+                            input_lowpass_ms: trainer::pipeline::recommended_input_lowpass_s(preset)
+                                .map(|s| s * 1e3),
+                        }
+                    }),
+                );
                 values
             }
             Experiment::ClosedLoop => vec![SweepValue::ClosedLoop { delay_samples: 1 }],
@@ -162,12 +175,16 @@ pub enum SweepValue {
     Plant(PlantPreset),
     /// The very-high-stiffness plant (Exp 5).
     VeryHighStiffness,
-    /// A sensor model (beyond the paper): a preset with its imperfections scaled by `noise_scale` (1: as named).
+    /// A sensor model (beyond the paper): a preset with its imperfections scaled by `noise_scale` (1: as named),
+    /// the networks trained behind an input low-pass of `input_lowpass_ms` (none if absent).
     Sensors {
         /// The preset.
         preset: SensorPreset,
         /// Factor on its quantisation, noise, bias and gain error ([`host_sim::SensorModel::scaled`]).
         noise_scale: f64,
+        /// The input low-pass time constant (ms), if the networks read their inputs through one (`-lp`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        input_lowpass_ms: Option<f64>,
     },
     /// Closed-loop control on the estimate (beyond the paper), with this many samples of measurement delay.
     ClosedLoop {
@@ -186,16 +203,52 @@ impl SweepValue {
             SweepValue::FrequencyHz(f) => format!("freq-{f}hz"),
             SweepValue::Plant(p) => format!("plant-{}-{}", p.tendon, p.damping),
             SweepValue::VeryHighStiffness => "very-high".to_string(),
-            SweepValue::Sensors { preset, noise_scale } if *noise_scale == 1.0 => format!("sensors-{preset}"),
-            SweepValue::Sensors { preset, noise_scale } => format!("sensors-{preset}-x{noise_scale}"),
+            SweepValue::Sensors {
+                input_lowpass_ms: Some(ms),
+                ..
+            } => format!("{}-lp{ms}ms", self.seed_label()),
+            SweepValue::Sensors {
+                preset, noise_scale, ..
+            } if *noise_scale == 1.0 => format!("sensors-{preset}"),
+            SweepValue::Sensors {
+                preset, noise_scale, ..
+            } => format!("sensors-{preset}-x{noise_scale}"),
             SweepValue::ClosedLoop { delay_samples } => format!("closed-loop-delay-{delay_samples}"),
+        }
+    }
+
+    /// The label the trial seeds and the sensor noise derive from: [`label`](Self::label) without the input
+    /// low-pass, so that a value with a low-pass trains and scores on the very data of its unfiltered twin.
+    pub fn seed_label(&self) -> String {
+        match *self {
+            SweepValue::Sensors {
+                preset,
+                noise_scale,
+                input_lowpass_ms: Some(_),
+            } => SweepValue::Sensors {
+                preset,
+                noise_scale,
+                input_lowpass_ms: None,
+            }
+            .label(),
+            _ => self.label(),
+        }
+    }
+
+    /// The input low-pass time constant (s) the value's networks are trained behind, if any.
+    pub fn input_lowpass_s(&self) -> Option<f64> {
+        match *self {
+            SweepValue::Sensors { input_lowpass_ms, .. } => input_lowpass_ms.map(|ms| ms * 1e-3),
+            _ => None,
         }
     }
 
     /// The sensor model of a [`SweepValue::Sensors`] value (`None` for the paper's experiments: ideal signals).
     pub fn sensor_model(&self) -> Option<host_sim::SensorModel> {
         match *self {
-            SweepValue::Sensors { preset, noise_scale } => Some(preset.model().scaled(noise_scale)),
+            SweepValue::Sensors {
+                preset, noise_scale, ..
+            } => Some(preset.model().scaled(noise_scale)),
             _ => None,
         }
     }
@@ -215,11 +268,16 @@ impl SweepValue {
                 (3 * t + d) as f64
             }
             SweepValue::VeryHighStiffness => 0.0,
-            // Presets 0..3 in `SensorPreset::ALL` order; the scaled typical models at 10 + their factor.
+            // Presets 0..3 in `SensorPreset::ALL` order (behind their input low-pass: 4..7); the scaled typical models
+            // at 10 + their factor.
             SweepValue::Sensors {
                 preset,
                 noise_scale: 1.0,
-            } => SensorPreset::ALL.iter().position(|&p| p == preset).unwrap_or(0) as f64,
+                input_lowpass_ms,
+            } => {
+                let index = SensorPreset::ALL.iter().position(|&p| p == preset).unwrap_or(0) as f64;
+                index + if input_lowpass_ms.is_some() { 4.0 } else { 0.0 }
+            }
             SweepValue::Sensors { noise_scale, .. } => 10.0 + noise_scale,
             SweepValue::ClosedLoop { delay_samples } => f64::from(delay_samples),
         }
@@ -278,6 +336,11 @@ pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue
                 Err(bad(item, "accepted: the high-stiffness experiment has one value"))
             }
             Experiment::Sensors => {
+                // `-lp` (the preset's recipe) or `-lpMS` last.
+                let (item, lowpass) = match item.rsplit_once("-lp") {
+                    Some((rest, ms)) => (rest, Some(ms.trim_end_matches("ms"))),
+                    None => (item, None),
+                };
                 let (name, scale) = match item.split_once("-x") {
                     Some((name, scale)) => (name, scale),
                     None => (item, "1"),
@@ -293,7 +356,33 @@ pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue
                     .ok()
                     .filter(|f: &f64| f.is_finite() && *f >= 0.0)
                     .ok_or_else(|| bad(item, "a noise factor ≥ 0 after -x, e.g. typical-x0.3"))?;
-                Ok(SweepValue::Sensors { preset, noise_scale })
+                let input_lowpass_ms = match lowpass {
+                    None => None,
+                    Some("") => Some(
+                        trainer::pipeline::recommended_input_lowpass_s(preset).ok_or_else(|| {
+                            bad(
+                                item,
+                                "a preset with a recipe low-pass (precise, typical, harsh) before -lp",
+                            )
+                        })? * 1e3,
+                    ),
+                    Some(ms) => Some(
+                        ms.parse::<f64>()
+                            .ok()
+                            .filter(|ms| ms.is_finite() && *ms > 0.0)
+                            .ok_or_else(|| {
+                                bad(
+                                    item,
+                                    "a low-pass time constant in ms after -lp, e.g. typical-lp1.5",
+                                )
+                            })?,
+                    ),
+                };
+                Ok(SweepValue::Sensors {
+                    preset,
+                    noise_scale,
+                    input_lowpass_ms,
+                })
             }
             Experiment::ClosedLoop => item
                 .trim_start_matches("delay-")
@@ -535,7 +624,7 @@ fn fnv1a(text: &str) -> u64 {
 pub fn trial_seed(seed: u64, experiment: Experiment, value: &SweepValue, trial: usize) -> u64 {
     let mut h = seeds::mix64(seed);
     h = seeds::mix64(h ^ experiment.code());
-    h = seeds::mix64(h ^ fnv1a(&value.label()));
+    h = seeds::mix64(h ^ fnv1a(&value.seed_label()));
     seeds::mix64(h ^ trial as u64)
 }
 
@@ -596,6 +685,56 @@ mod tests {
         assert_ne!(
             trial_seed(8, Experiment::Babbling, &tasks[0].value, 0),
             tasks[0].trial_seed
+        );
+    }
+
+    #[test]
+    fn sensor_values_with_a_low_pass_parse_label_and_share_their_twins_seeds() {
+        let values = parse_values(
+            Experiment::Sensors,
+            "typical,typical-lp,harsh-lp3,typical-x0.3-lp1.5ms",
+        )
+        .unwrap();
+        let labels: Vec<String> = values.iter().map(SweepValue::label).collect();
+        assert_eq!(
+            labels,
+            [
+                "sensors-typical",
+                "sensors-typical-lp1.5ms",
+                "sensors-harsh-lp3ms",
+                "sensors-typical-x0.3-lp1.5ms"
+            ]
+        );
+        assert_eq!(values[0].input_lowpass_s(), None);
+        assert_eq!(values[1].input_lowpass_s(), Some(1.5e-3));
+        assert_eq!(values[2].input_lowpass_s(), Some(3e-3));
+        // The filtered value trains and scores on its unfiltered twin's data.
+        assert_eq!(values[1].seed_label(), values[0].label());
+        assert_eq!(
+            trial_seed(0, Experiment::Sensors, &values[1], 4),
+            trial_seed(0, Experiment::Sensors, &values[0], 4)
+        );
+        assert_eq!(values[1].sensor_model(), values[0].sensor_model());
+        assert_ne!(values[1].axis_value(), values[0].axis_value());
+        // An unfiltered value serialises as before (no new field), so old trial files still match.
+        let json = serde_json::to_string(&values[0]).unwrap();
+        assert!(!json.contains("lowpass"), "{json}");
+        let back: SweepValue = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, values[0]);
+        let json = serde_json::to_string(&values[1]).unwrap();
+        assert_eq!(serde_json::from_str::<SweepValue>(&json).unwrap(), values[1]);
+        for bad in ["ideal-lp", "typical-lp0", "typical-lpfast"] {
+            assert!(parse_values(Experiment::Sensors, bad).is_err(), "{bad}");
+        }
+        // The published plan runs the three recipes after the unfiltered values.
+        let published = SweepPlan::published(Experiment::Sensors, 0);
+        assert_eq!(
+            published
+                .values
+                .iter()
+                .filter(|v| v.input_lowpass_s().is_some())
+                .count(),
+            3
         );
     }
 

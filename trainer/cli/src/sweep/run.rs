@@ -170,7 +170,7 @@ fn measure_movements(
     if let Some(model) = value.sensor_model() {
         let label = trainer::seeds::mix64(
             value
-                .label()
+                .seed_label()
                 .bytes()
                 .fold(0, |h, b| h.rotate_left(5) ^ u64::from(b)),
         );
@@ -317,9 +317,13 @@ pub fn run_trial_group(
             babbling_sub_steps: babbling_config.sub_steps_per_sample,
             lm: lm.clone(),
             initialisation: Initialisation::Uniform,
-            // The sweep measures the recording through its value's sensor model itself; no input filter.
+            // The sweep measures the recording through its value's sensor model itself, and filters the inputs
+            // only where the value says so.
             sensors: host_sim::SensorPreset::Ideal,
-            input_filter: trainer::pipeline::InputFilterChoice::Off,
+            input_filter: first.value.input_lowpass_s().map_or(
+                trainer::pipeline::InputFilterChoice::Off,
+                trainer::pipeline::InputFilterChoice::TimeConstant,
+            ),
         };
         let network_error = |source| TrialError::Network { set, source };
         let trained = train_on_recording(&request, &recording, &mut |_| {}).map_err(network_error)?;

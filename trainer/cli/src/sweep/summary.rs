@@ -393,7 +393,12 @@ pub fn sensors_markdown(trials: &[TrialResult]) -> Option<String> {
     type Key = (u8, usize, u64, String);
     let mut groups: BTreeMap<Key, (host_sim::SensorPreset, f64, [Vec<f64>; 4])> = BTreeMap::new();
     for t in trials {
-        let SweepValue::Sensors { preset, noise_scale } = t.value else {
+        let SweepValue::Sensors {
+            preset,
+            noise_scale,
+            input_lowpass_ms,
+        } = t.value
+        else {
             continue;
         };
         let preset_index = host_sim::SensorPreset::ALL
@@ -401,7 +406,7 @@ pub fn sensors_markdown(trials: &[TrialResult]) -> Option<String> {
             .position(|&p| p == preset)
             .unwrap_or(0);
         let key = (
-            u8::from(noise_scale != 1.0),
+            u8::from(noise_scale != 1.0) + 2 * u8::from(input_lowpass_ms.is_some()),
             preset_index,
             noise_scale.to_bits(),
             t.value_label.clone(),
@@ -565,10 +570,12 @@ mod tests {
         let typical = SweepValue::Sensors {
             preset: host_sim::SensorPreset::Typical,
             noise_scale: 1.0,
+            input_lowpass_ms: None,
         };
         let scaled = SweepValue::Sensors {
             preset: host_sim::SensorPreset::Typical,
             noise_scale: 3.0,
+            input_lowpass_ms: None,
         };
         assert!(sensors_markdown(&[trial(SweepValue::BabblingSeconds(5.0), 0, 1.0)]).is_none());
         let trials = vec![
