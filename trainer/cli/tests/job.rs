@@ -272,10 +272,29 @@ fn a_log_measured_by_a_sensor_model_trains_the_network_train_sensors_trains() {
     let csv = dir.path().join("typical.csv");
     measured.write_csv(&csv).unwrap();
     let out = dir.path().join("out");
-    let job = log_job(small_request(8), &out, Some(csv));
+    // `train --sensors typical` reads its inputs through the typical recipe's low-pass (`auto`); a log has no
+    // preset, so the same network needs the same filter asked for (`--input-lowpass 1.5`).
+    let tau = trainer::pipeline::recommended_input_lowpass_s(host_sim::SensorPreset::Typical).unwrap();
+    let log_request = TrainRequest {
+        input_filter: trainer::pipeline::InputFilterChoice::TimeConstant(tau),
+        ..small_request(8)
+    };
+    let job = log_job(log_request, &out, Some(csv));
     let from_log = run_job(&job, &mut |_| {}).unwrap();
     assert_eq!(direct.outcome.curve, from_log.trained.outcome.curve);
     assert_eq!(direct.model.network.w2(), from_log.trained.model.network.w2());
+    assert_eq!(direct.model.input_filter, from_log.trained.model.input_filter);
+    assert!(direct.model.input_filter.is_some());
+    let unfiltered = run_job(
+        &log_job(small_request(8), &dir.path().join("raw"), job.data.clone()),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(
+        unfiltered.trained.model.input_filter, None,
+        "a log gets no filter unless asked"
+    );
+    assert_ne!(unfiltered.trained.model.network.w2(), direct.model.network.w2());
 
     // The main job with sensors records them; with the ideal ones report.json has no such key.
     let job = log_job(request, &dir.path().join("with-sensors"), None);
