@@ -48,10 +48,11 @@ impl InputLowPass {
     /// Checks what a blob may hold: τ and T positive and finite, 0 < α ≤ 1
     /// ([`BlobError::InvalidInputFilter`] otherwise).
     pub fn validate(&self) -> Result<(), BlobError> {
-        let positive = |v: f32| v.is_finite() && v > 0.0;
+        // Comparisons with NaN are false, so these refuse NaN too.
+        let positive = |v: f32| v > 0.0 && v < f32::INFINITY;
         if positive(self.time_constant_s)
             && positive(self.sample_period_s)
-            && positive(self.alpha)
+            && self.alpha > 0.0
             && self.alpha <= 1.0
         {
             Ok(())
@@ -99,13 +100,17 @@ impl InputFilterState {
         let Some(filter) = self.filter else {
             return;
         };
-        for (x, y) in inputs.iter_mut().zip(self.state.iter_mut()) {
-            *y = if self.primed {
-                low_pass_step(*y, *x, filter.alpha)
-            } else {
-                *x
-            };
-            *x = *y;
+        let pairs = inputs.iter_mut().zip(self.state.iter_mut());
+        if self.primed {
+            for (x, y) in pairs {
+                *y = low_pass_step(*y, *x, filter.alpha);
+                *x = *y;
+            }
+        } else {
+            // The first frame: y = x exactly (y + 1·(x − y) need not be).
+            for (x, y) in pairs {
+                *y = *x;
+            }
         }
         self.primed = true;
     }

@@ -539,8 +539,12 @@ fn profile_reply_carries_the_estimate_and_consistent_counts() {
     // the model (1.1 KiB with the input filter's state); with one it would exceed the model's size.
     let model_bytes = std::mem::size_of::<estimator::Model<12, 32>>();
     eprintln!(
-        "profile: peak stack {} B, estimate stack {} B, model {model_bytes} B",
-        report.peak_stack_bytes, report.estimate_stack_bytes
+        "profile: peak stack {} B, estimate stack {} B, model {model_bytes} B; {} estimates in {} ticks (empty loop {})",
+        report.peak_stack_bytes,
+        report.estimate_stack_bytes,
+        report.repetitions,
+        report.estimate_ticks,
+        report.empty_loop_ticks
     );
     assert!(
         (report.peak_stack_bytes as usize) < model_bytes,

@@ -8,12 +8,18 @@ use cortex_m_rt::{exception, ExceptionFrame};
 /// Writes `text` to the debugger's console (QEMU: its stderr/stdout); does nothing without the `semihosting`
 /// feature.
 pub fn print(text: &str) {
+    print_bytes(text.as_bytes());
+}
+
+/// Writes ASCII `bytes` to the console (no UTF-8 check: the digit printers below need none, and
+/// `core::str::from_utf8` costs half a kilobyte of flash).
+fn print_bytes(bytes: &[u8]) {
     #[cfg(feature = "semihosting")]
     if let Ok(mut out) = cortex_m_semihosting::hio::hstdout() {
-        let _ = out.write_all(text.as_bytes());
+        let _ = out.write_all(bytes);
     }
     #[cfg(not(feature = "semihosting"))]
-    let _ = text;
+    let _ = bytes;
 }
 
 /// Prints `value` in decimal.
@@ -21,15 +27,19 @@ pub fn print_u32(value: u32) {
     let mut digits = [0u8; 10];
     let mut i = digits.len();
     let mut rest = value;
-    loop {
+    // An opaque bound: unrolled for ten digits, this loop took half a kilobyte of flash.
+    let most = core::hint::black_box(digits.len());
+    for _ in 0..most {
         i -= 1;
-        digits[i] = b'0' + (rest % 10) as u8;
+        if let Some(digit) = digits.get_mut(i) {
+            *digit = b'0' + (rest % 10) as u8;
+        }
         rest /= 10;
         if rest == 0 {
             break;
         }
     }
-    print(core::str::from_utf8(&digits[i..]).unwrap_or("?"));
+    print_bytes(digits.get(i..).unwrap_or(b"?"));
 }
 
 /// Prints `value` as 8 hex digits with a `0x` prefix.
@@ -39,7 +49,7 @@ pub fn print_hex(value: u32) {
         let nibble = (value >> (28 - 4 * k)) & 0xF;
         *digit = b"0123456789abcdef"[nibble as usize];
     }
-    print(core::str::from_utf8(&digits).unwrap_or("?"));
+    print_bytes(&digits);
 }
 
 /// Ends the run successfully (QEMU exits with 0). On a board without semihosting it resets.

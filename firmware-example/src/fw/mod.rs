@@ -10,7 +10,7 @@ use core::hint::black_box;
 
 use cortex_m_rt::entry;
 use estimator::InputFilterState;
-use firmware_example::protocol::{self, FrameAccumulator, Pushed, MAX_FRAME_LEN, MAX_INPUTS};
+use firmware_example::protocol::{self, FrameAccumulator, Pushed, MAX_FRAME_LEN};
 use firmware_example::{FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request};
 
 use blob::{Model, Store};
@@ -57,7 +57,7 @@ fn main() -> ! {
                 error: FrameError::TooLong,
             },
             Pushed::Frame(frame) => match protocol::decode_frame::<Request>(frame) {
-                Ok(request) => serve(&request, &mut store, &mut filter, boot_stack_bytes),
+                Ok(mut request) => serve(&mut request, &mut store, &mut filter, boot_stack_bytes),
                 Err(error) => Reply::Error { seq: None, error },
             },
         };
@@ -72,7 +72,7 @@ fn input_filter_state(loaded: &Loaded) -> InputFilterState {
 
 /// The reply to one decoded request.
 fn serve(
-    request: &Request,
+    request: &mut Request,
     store: &mut Store,
     filter: &mut InputFilterState,
     boot_stack_bytes: u32,
@@ -111,7 +111,7 @@ fn serve(
 
 /// The reply to a request about the live model.
 fn serve_model(
-    request: &Request,
+    request: &mut Request,
     loaded: &Loaded,
     filter: &mut InputFilterState,
     boot_stack_bytes: u32,
@@ -161,23 +161,17 @@ fn serve_model(
     }
 }
 
-/// Validates the inputs, passes them through the model's input filter (the next sample of its stream) and runs
-/// the estimator. Not inlined: its input buffer stays off the stack of the other requests.
-#[inline(never)]
+/// Validates the inputs, passes them (in place) through the model's input filter, the next sample of its stream,
+/// and runs the estimator.
 fn filtered_estimate(
     loaded: &Loaded,
-    sensors: &[f32],
+    sensors: &mut [f32],
     filter: &mut InputFilterState,
 ) -> Result<estimator::Estimate, FrameError> {
     let model = loaded.as_ref().map_err(|_| FrameError::NoModel)?;
     protocol::validate_sensors(sensors, model.network.inputs())?;
-    let mut inputs = [0.0_f32; MAX_INPUTS];
-    for (x, &s) in inputs.iter_mut().zip(sensors) {
-        *x = s;
-    }
-    let inputs = inputs.get_mut(..sensors.len()).ok_or(FrameError::BadEncoding)?;
-    filter.apply(inputs);
-    model.estimate(inputs).map_err(|_| FrameError::EstimateOverflow)
+    filter.apply(sensors);
+    model.estimate(sensors).map_err(|_| FrameError::EstimateOverflow)
 }
 
 /// Validates the inputs and runs the estimator on them as they are (no input filter: a profile measures the
