@@ -115,7 +115,7 @@ fn parse_input_lowpass(value: Option<&Bound<'_, PyAny>>) -> PyResult<InputFilter
         };
     }
     match value.extract::<f64>() {
-        Ok(ms) if ms == 0.0 => Ok(InputFilterChoice::Off),
+        Ok(0.0) => Ok(InputFilterChoice::Off),
         Ok(ms) if ms.is_finite() && ms > 0.0 => Ok(InputFilterChoice::TimeConstant(ms * 1e-3)),
         _ => Err(value_error(
             "input_lowpass_ms must be None, \"auto\", \"off\" or a positive number of milliseconds",
