@@ -13,29 +13,26 @@ fn golden_v2_bytes() -> Vec<u8> {
     std::fs::read(GOLDEN_V2_PATH).expect("the version-2 golden blob is committed")
 }
 
-#[test]
-#[ignore = "writes tests/fixtures/golden-v2.blob; run by hand when the format changes"]
-fn regenerate_golden_v2_blob() {
+/// The golden formulas behind the golden filter, encoded now.
+fn golden_v2_encoding() -> Vec<u8> {
     let w = golden_weights();
-    let bytes = encode_vec_filtered(
+    encode_vec_filtered(
         GOLDEN_SET,
         &w.view(),
         &golden_provenance(),
         &golden_input_filter(),
-    );
-    std::fs::write(GOLDEN_V2_PATH, bytes).unwrap();
+    )
+}
+
+#[test]
+#[ignore = "writes tests/fixtures/golden-v2.blob; run by hand when the format changes"]
+fn regenerate_golden_v2_blob() {
+    std::fs::write(GOLDEN_V2_PATH, golden_v2_encoding()).unwrap();
 }
 
 #[test]
 fn encoding_the_golden_formulas_with_the_filter_reproduces_the_committed_bytes() {
-    let w = golden_weights();
-    let bytes = encode_vec_filtered(
-        GOLDEN_SET,
-        &w.view(),
-        &golden_provenance(),
-        &golden_input_filter(),
-    );
-    assert_eq!(bytes, golden_v2_bytes());
+    assert_eq!(golden_v2_encoding(), golden_v2_bytes());
 }
 
 #[test]

@@ -327,31 +327,27 @@ pub(crate) fn accumulate_chunk(
     }
 }
 
+/// `unsafe fn $name(args) { $body(…) }` compiled with the target features `$features`: a body marked
+/// `#[inline(always)]` is then vectorised for them.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn accumulate_chunk_avx512(
-    shape: &Shape,
-    params: &[f64],
-    scale: f64,
-    data: ChunkData<'_>,
-    block: &mut Block,
-    sums: &mut Sums,
-) {
-    accumulate_chunk_body(Isa::Avx512, shape, params, scale, data, block, sums)
+macro_rules! with_features {
+    ($features:literal, fn $name:ident($($arg:ident: $ty:ty),*) $(-> $ret:ty)? = $body:expr) => {
+        #[target_feature(enable = $features)]
+        unsafe fn $name($($arg: $ty),*) $(-> $ret)? {
+            $body
+        }
+    };
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn accumulate_chunk_avx2(
-    shape: &Shape,
-    params: &[f64],
-    scale: f64,
-    data: ChunkData<'_>,
-    block: &mut Block,
-    sums: &mut Sums,
-) {
-    accumulate_chunk_body(Isa::Avx2Fma, shape, params, scale, data, block, sums)
-}
+with_features!("avx512f,avx2,fma", fn accumulate_chunk_avx512(
+    shape: &Shape, params: &[f64], scale: f64, data: ChunkData<'_>, block: &mut Block, sums: &mut Sums
+) = accumulate_chunk_body(Isa::Avx512, shape, params, scale, data, block, sums));
+
+#[cfg(target_arch = "x86_64")]
+with_features!("avx2,fma", fn accumulate_chunk_avx2(
+    shape: &Shape, params: &[f64], scale: f64, data: ChunkData<'_>, block: &mut Block, sums: &mut Sums
+) = accumulate_chunk_body(Isa::Avx2Fma, shape, params, scale, data, block, sums));
 
 #[inline(always)]
 fn accumulate_chunk_body(
@@ -736,28 +732,14 @@ pub(crate) fn forward_sse(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn forward_sse_avx512(
-    params: &[f64],
-    sizes: (usize, usize),
-    set: Columns<'_>,
-    scale: f64,
-    hidden_out: Option<&mut [f64]>,
-) -> f64 {
-    forward_sse_body(params, sizes, set, scale, hidden_out)
-}
+with_features!("avx512f,avx2,fma", fn forward_sse_avx512(
+    params: &[f64], sizes: (usize, usize), set: Columns<'_>, scale: f64, hidden_out: Option<&mut [f64]>
+) -> f64 = forward_sse_body(params, sizes, set, scale, hidden_out));
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn forward_sse_avx2(
-    params: &[f64],
-    sizes: (usize, usize),
-    set: Columns<'_>,
-    scale: f64,
-    hidden_out: Option<&mut [f64]>,
-) -> f64 {
-    forward_sse_body(params, sizes, set, scale, hidden_out)
-}
+with_features!("avx2,fma", fn forward_sse_avx2(
+    params: &[f64], sizes: (usize, usize), set: Columns<'_>, scale: f64, hidden_out: Option<&mut [f64]>
+) -> f64 = forward_sse_body(params, sizes, set, scale, hidden_out));
 
 #[inline(always)]
 fn forward_sse_body(
