@@ -19,6 +19,8 @@ pub struct ModelEstimator<'a> {
     /// Position of each of the set's signals in [`Signal::ALL`].
     columns: Vec<usize>,
     inputs: Vec<f32>,
+    /// The model's input low-pass over this run's samples (pass-through without one).
+    filter: estimator::InputFilterState,
     /// Estimates flagged as extrapolating.
     pub extrapolating: usize,
     /// Estimates made.
@@ -26,7 +28,7 @@ pub struct ModelEstimator<'a> {
 }
 
 impl<'a> ModelEstimator<'a> {
-    /// The estimator of `model`.
+    /// The estimator of `model`, for one run (its input filter, if any, starts at the run's first sample).
     pub fn new(model: &'a HostModel) -> Self {
         let columns = model
             .sensory_set
@@ -37,6 +39,7 @@ impl<'a> ModelEstimator<'a> {
         ModelEstimator {
             model,
             inputs: vec![0.0; columns.len()],
+            filter: model.input_filter_state(),
             columns,
             extrapolating: 0,
             estimates: 0,
@@ -49,6 +52,7 @@ impl JointAngleEstimator for ModelEstimator<'_> {
         for (input, &c) in self.inputs.iter_mut().zip(&self.columns) {
             *input = signals[c] as f32;
         }
+        self.filter.apply(&mut self.inputs);
         let estimate = self.model.estimate(&self.inputs).ok()?;
         self.estimates += 1;
         self.extrapolating += usize::from(estimate.extrapolating);
@@ -175,4 +179,54 @@ pub fn run_closed_loop(
         steps_per_s,
         written,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_model_estimator_reads_its_inputs_through_the_models_filter() {
+        let weights = estimator::NetworkWeights {
+            inputs: 4,
+            hidden: 2,
+            input_min: &[0.0; 4],
+            input_max: &[1.0; 4],
+            target_min_rad: 1.5,
+            target_max_rad: 4.5,
+            w1: &[0.3, -0.2, 0.1, 0.4, -0.5, 0.25, 0.05, -0.1],
+            b1: &[0.1, -0.2],
+            w2: &[0.7, -0.3],
+            b2: 0.05,
+        };
+        let plain = HostModel::from_weights(
+            estimator::SensorySet::MotorPosVel,
+            &weights,
+            estimator::Provenance::default(),
+        )
+        .unwrap();
+        let mut filtered = plain.clone();
+        filtered.input_filter = estimator::InputLowPass::new(2e-3, 1e-3);
+        let frames: Vec<[f64; 12]> = (0..6)
+            .map(|k| core::array::from_fn(|i| ((k * 3 + i) % 5) as f64 / 4.0))
+            .collect();
+        let (mut a, mut b) = (ModelEstimator::new(&plain), ModelEstimator::new(&filtered));
+        let mut state = filtered.input_filter_state();
+        let columns: Vec<usize> = estimator::SensorySet::MotorPosVel
+            .signals()
+            .iter()
+            .map(|s| s.index())
+            .collect();
+        let mut differ = 0;
+        for frame in &frames {
+            let mut x: Vec<f32> = columns.iter().map(|&c| frame[c] as f32).collect();
+            let raw = a.estimate_rad(frame).unwrap();
+            state.apply(&mut x);
+            let expected = f64::from(filtered.estimate(&x).unwrap().joint_angle_rad);
+            let got = b.estimate_rad(frame).unwrap();
+            assert_eq!(got, expected);
+            differ += usize::from(got != raw);
+        }
+        assert!(differ > 0, "the filter changes some estimates");
+    }
 }
