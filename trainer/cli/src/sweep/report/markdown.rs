@@ -13,29 +13,50 @@ use crate::sweep::plan::{Experiment, SweepValue};
 use crate::sweep::records::{NetworkResult, TrialResult};
 use crate::sweep::summary::{summary_markdown, SummaryRow};
 
-/// Per experiment: trials merged, the mean trial time, and the projected wall time of the full-N sweep.
+/// Per experiment: trials merged, the mean trial time, and the projected wall time of the full-N sweep; then the
+/// same from the trials of the current engine ([`trainer::lm::ENGINE`]) alone, with what is left to run at its pace.
 fn time_table(trials: &[TrialResult]) -> String {
     let parallel = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut out = format!(
-        "| experiment | trials merged | of the full N | mean trial time (s) | projected full-N wall time on {parallel} cores |\n\
-         |---|---|---|---|---|\n"
+        "| experiment | trials merged | of the full N | mean trial time (s) | projected full-N wall time on {parallel} cores | \
+         trials of {engine} (mean s) | full N at that pace | left to run at that pace |\n\
+         |---|---|---|---|---|---|---|---|\n",
+        engine = trainer::lm::ENGINE
     );
+    let hours =
+        |seconds_per_trial: f64, count: usize| seconds_per_trial * count as f64 / parallel as f64 / 3600.0;
     for experiment in Experiment::ALL {
-        let times: Vec<f64> = trials
+        let of_experiment: Vec<&TrialResult> = trials
             .iter()
             .filter(|t| t.plan.experiment == experiment)
-            .map(|t| t.seconds)
             .collect();
-        if times.is_empty() {
+        if of_experiment.is_empty() {
             continue;
         }
+        let times: Vec<f64> = of_experiment.iter().map(|t| t.seconds).collect();
+        let current: Vec<f64> = of_experiment
+            .iter()
+            .filter(|t| t.engine == trainer::lm::ENGINE)
+            .map(|t| t.seconds)
+            .collect();
         let full = experiment.default_trials() * experiment.default_values().len();
         let mean = times.iter().sum::<f64>() / times.len() as f64;
         // Trial times were measured with `jobs` trials sharing the cores, so they are wall times of one slot.
-        let projected_h = mean * full as f64 / parallel as f64 / 3600.0;
+        let projected_h = hours(mean, full);
+        let at_current_pace = if current.is_empty() {
+            "— | — | —".to_string()
+        } else {
+            let pace = current.iter().sum::<f64>() / current.len() as f64;
+            format!(
+                "{} ({pace:.0}) | {:.1} h | {:.1} h",
+                current.len(),
+                hours(pace, full),
+                hours(pace, full.saturating_sub(times.len()))
+            )
+        };
         let _ = writeln!(
             out,
-            "| {experiment} | {} | {full} | {mean:.0} | {projected_h:.1} h |",
+            "| {experiment} | {} | {full} | {mean:.0} | {projected_h:.1} h | {at_current_pace} |",
             times.len()
         );
     }
