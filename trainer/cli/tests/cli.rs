@@ -87,6 +87,11 @@ fn small_train<'a>(out: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
     args
 }
 
+/// The `report.json` a run wrote into `out`.
+fn report_of(out: &Path) -> serde_json::Value {
+    serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap()
+}
+
 fn names_in(dir: &Path) -> Vec<String> {
     let mut names: Vec<String> = fs::read_dir(dir)
         .unwrap()
@@ -112,8 +117,7 @@ fn train_writes_every_output_and_nothing_else() {
             "training_curve.png",
         ]
     );
-    let report: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(out);
     assert_eq!(report["sensory_set"], "bio");
     assert_eq!(report["hidden"], 5);
     assert_eq!(report["babbling_seconds"], 3.0);
@@ -308,8 +312,7 @@ fn evaluate_on_a_simulated_csv_matches_the_training_report() {
     ]);
     assert_success(&o);
     let eval: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
-    let report: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(out);
     let from_csv = &eval["movements"][csv.display().to_string()];
     let from_training = &report["movements"]["angle_sin_stiff_sin"];
     // The CSV round-trips f64 exactly and the f32 estimator is the same code: identical metrics.
@@ -601,8 +604,7 @@ fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples(
 #[test]
 fn engine_flag_selects_and_records_the_jtj_engine() {
     let (_, default_out) = trained_run();
-    let default_report: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(default_out.join("report.json")).unwrap()).unwrap();
+    let default_report = report_of(default_out);
     assert_eq!(default_report["lm_config"]["jtj"], "structured-jtj-2");
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("blocked");
@@ -610,8 +612,7 @@ fn engine_flag_selects_and_records_the_jtj_engine() {
         &out,
         &["--engine", "blocked-jtj-1", "--no-plots"],
     )));
-    let report: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&out);
     assert_eq!(report["lm_config"]["jtj"], "blocked-jtj-1");
     // Same rules, other summation order: the weights differ in their last bits, not in what they learnt.
     let curve = |report: &serde_json::Value| report["training"]["best_val_mse"].as_f64().unwrap();
@@ -635,8 +636,7 @@ fn input_lowpass_goes_into_the_blob_the_report_and_inspect_and_bad_values_are_us
         &out,
         &["--input-lowpass", "2", "--no-plots"],
     )));
-    let report: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    let report = report_of(&out);
     let lowpass = &report["input_lowpass"];
     assert_eq!(lowpass["time_constant_s"].as_f64().unwrap() as f32, 2e-3);
     assert_eq!(lowpass["sample_period_s"].as_f64().unwrap() as f32, 1e-3);
@@ -654,8 +654,7 @@ fn input_lowpass_goes_into_the_blob_the_report_and_inspect_and_bad_values_are_us
     );
     // The shared ideal run has none: a version-1 blob, no report entry.
     let (_, plain) = trained_run();
-    let report: serde_json::Value =
-        serde_json::from_str(&fs::read_to_string(plain.join("report.json")).unwrap()).unwrap();
+    let report = report_of(plain);
     assert!(report.get("input_lowpass").is_none());
     assert_eq!(fs::read(plain.join("model.postcard")).unwrap()[4], 1);
     let inspect = insideout(&["inspect", plain.join("model.postcard").to_str().unwrap()]);
