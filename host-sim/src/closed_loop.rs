@@ -2,19 +2,21 @@
 //! source: the true state (as [`crate::simulate_movement`]) or an estimator reading the sensor signals, its
 //! estimates reaching the controller a configurable number of samples late (1 on real hardware).
 //!
-//! Each 1 ms step k: the sensors sample the true state; the estimator turns the sample into x̂1, which arrives
-//! `delay` steps later; [`estimator::JointStatePredictor`] (the code a firmware runs) predicts from the estimates that
-//! have arrived the angle and velocity at step k; the controller computes τ_k from them, the motor states
-//! (encoders) and the tendons' model at the predicted angle; the plant integrates one Euler step under τ_k with the
-//! true dynamics. (The controller is very sensitive to lag: fed a one-step-late angle, or a backward-difference
-//! velocity, it loses the movement within half a second; the prediction removes that lag.)
+//! Each 1 ms step k: the sensors ([`SensorStream`] of the config's [`SensorModel`]) sample the true state; the
+//! estimator turns the sample into x̂1, which arrives `delay` steps later; the [`JointStateFilter`] (code a firmware
+//! runs) makes from the estimates that have arrived the angle and velocity at step k; the controller computes τ_k
+//! from them, the measured motor states (encoders) and the tendon tensions — the tension law at the fed-back angle,
+//! or the load cells' readings ([`ControllerTensions`]); the plant integrates one Euler step under τ_k with the true
+//! dynamics. (The controller is very sensitive to lag: fed a one-step-late angle, or a backward-difference velocity,
+//! it loses the movement within half a second; the filters remove that lag.)
 //!
 //! A slack tendon (at the state the controller sees), a torque beyond the limit, a refused estimate or a non-finite
 //! state ends the run early with the step, time and reason; the samples so far are kept.
 //!
-//! The sensor signals are causal: angles, velocities and tensions from the state, accelerations, tension rates and
-//! their rates as backward differences. (The training recordings' derivatives are central differences, so the two sets that read
-//! derivatives, `all` and `all-motor`, see slightly different inputs here.)
+//! The sensor signals are causal. Under ideal sensors: angles, velocities and tensions from the state, accelerations,
+//! tension rates and their rates as backward differences (the training recordings' derivatives are central
+//! differences, so the two sets that read derivatives, `all` and `all-motor`, see slightly different inputs here).
+//! Under a real sensor model every rate is derived from the measured signals as in training ([`SensorStream`]).
 
 use std::fmt;
 
@@ -25,7 +27,7 @@ use crate::error::SimError;
 use crate::integrate::check_finite;
 use crate::movement::MovementConfig;
 use crate::plant::{Plant, State, Tendons};
-use crate::sensors::derived_from;
+use crate::sensors::{SensorModel, SensorStream};
 
 /// Turns one sample of the twelve sensor signals ([`Signal::ALL`] order) into a joint-angle estimate (rad).
 pub trait JointAngleEstimator {
@@ -37,6 +39,12 @@ pub trait JointAngleEstimator {
 pub enum Feedback<'a> {
     /// The true state, as in the paper's test movements.
     TrueState,
+    /// The true joint angle and velocity, at once, with the measured motor states and the controller's tensions
+    /// from `tensions`: the baseline of a controller form, without the estimator.
+    TrueJointState {
+        /// Where the controller's tendon tensions come from.
+        tensions: ControllerTensions,
+    },
     /// An estimator's angles, `delay_samples` late, turned into the angle and velocity at the control step by
     /// `filter`.
     Estimated {
@@ -46,7 +54,42 @@ pub enum Feedback<'a> {
         delay_samples: u16,
         /// How the angle and velocity at the control step are made from the estimates that have arrived.
         filter: JointStateFilter,
+        /// Where the controller's tendon tensions come from.
+        tensions: ControllerTensions,
     },
+}
+
+/// Where a controller fed estimated angles takes the tendon tensions of its Lie derivatives (SPEC §2.2–§2.4) from.
+///
+/// The controller's model multiplies an angle error by the tendons' stiffness: at the fed-back angle the tension law
+/// (SPEC §1.3) is off by k_T·b_T·E·r_j per radian, and the joint acceleration it predicts by S/I_j ≈ 1 700 s⁻² per
+/// radian, which the 4th-order loop feeds back. Reading the load cells instead leaves the angle only in gravity's
+/// terms and in the k0, k1 feedback (docs/closed-loop.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ControllerTensions {
+    /// The tension law at the fed-back angle and the measured motor angles: what a controller without load cells
+    /// must do (the motor-only sensory sets).
+    #[default]
+    Model,
+    /// The load cells' readings of this step (the sensor sample), with E_i = fT_i/k_T + 1 (the tension law solved
+    /// for E_i; a reading ≤ 0 is a slack tendon), in SPEC §2's expressions: the tension rates still come from the
+    /// fed-back velocity, which reaches the jerk L3 through S/I_j.
+    Measured,
+    /// The load cells' readings and their rates ([`TensionRates`]) in the load-cell form of the Lie derivatives
+    /// ([`crate::FblController::lie_terms_from_load_cells`]): the fed-back angle and velocity enter only through
+    /// gravity, joint damping and the k0, k1 feedback.
+    MeasuredWithRates,
+}
+
+impl ControllerTensions {
+    /// `model`, `measured` or `measured-rates`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            ControllerTensions::Model => "model",
+            ControllerTensions::Measured => "measured",
+            ControllerTensions::MeasuredWithRates => "measured-rates",
+        }
+    }
 }
 
 /// How a controller fed estimated angles gets its joint angle and velocity.
@@ -89,6 +132,40 @@ impl JointStateFilter {
     }
 }
 
+/// The rates of the load cells' readings for [`ControllerTensions::MeasuredWithRates`], in f64: the rise over the
+/// next sample of the parabola through the last three readings, (2·f_k − 3·f_k−1 + f_k−2)/dt — the velocity of
+/// [`JointStatePredictor`] — which under the plant's Euler step (s_k+1 = s_k + dt·ṡ_k) is the tension law's rate
+/// k_T·b_T·E·ṡ to a relative 1e-3. After one reading 0, after two the backward difference.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TensionRates {
+    history: [[f64; 2]; 3],
+    readings: usize,
+    dt_s: f64,
+}
+
+impl TensionRates {
+    /// Rates of readings `dt_s` apart.
+    pub fn new(dt_s: f64) -> Self {
+        TensionRates {
+            history: [[0.0; 2]; 3],
+            readings: 0,
+            dt_s,
+        }
+    }
+
+    /// Adds this step's readings of both tendons (N) and returns their rates (N/s).
+    pub fn update(&mut self, read_n: [f64; 2]) -> [f64; 2] {
+        self.history = [read_n, self.history[0], self.history[1]];
+        self.readings = (self.readings + 1).min(3);
+        let [a, b, c] = self.history;
+        core::array::from_fn(|i| match self.readings {
+            3 => (2.0 * a[i] - 3.0 * b[i] + c[i]) / self.dt_s,
+            2 => (a[i] - b[i]) / self.dt_s,
+            _ => 0.0,
+        })
+    }
+}
+
 /// The filter's state during a run.
 enum FilterState {
     Predictor(JointStatePredictor),
@@ -104,6 +181,12 @@ pub struct ClosedLoopConfig {
     pub seconds: Option<f64>,
     /// |τ| above this, N·m, ends the run ([`LoopEnd::TorqueLimit`]).
     pub torque_limit_nm: f64,
+    /// What the robot's sensors make of the state under estimate feedback (the estimator's inputs, the motor
+    /// states and, with [`ControllerTensions::Measured`], the tensions the controller reads). True-state feedback
+    /// reads the state itself.
+    pub sensors: SensorModel,
+    /// Seed of the sensors' noise.
+    pub sensor_seed: u64,
 }
 
 impl ClosedLoopConfig {
@@ -113,6 +196,8 @@ impl ClosedLoopConfig {
             movement,
             seconds: None,
             torque_limit_nm: DEFAULT_TORQUE_LIMIT_NM,
+            sensors: SensorModel::IDEAL,
+            sensor_seed: 0,
         }
     }
 }
@@ -212,30 +297,6 @@ impl ClosedLoopRun {
     }
 }
 
-/// The twelve sensor signals at a state, in [`Signal::ALL`] order: angles, velocities and tensions from the state,
-/// every other signal the backward difference of the one it derives from ([`derived_from`]) over `previous` (the
-/// last sample's signals; 0 at the first step).
-fn sensor_sample(x: &State, tendons: &Tendons, previous: Option<&[f64; 12]>, dt: f64) -> [f64; 12] {
-    let mut s = [0.0; 12];
-    for signal in Signal::ALL {
-        let i = signal.index();
-        s[i] = match signal {
-            Signal::Motor1Angle => x[2],
-            Signal::Motor1Velocity => x[3],
-            Signal::Motor2Angle => x[4],
-            Signal::Motor2Velocity => x[5],
-            Signal::Tendon1Tension => tendons.tension_n[0],
-            Signal::Tendon2Tension => tendons.tension_n[1],
-            // Sources come first in `Signal::ALL`, so `s[source]` is already this sample's.
-            _ => match (derived_from(signal), previous) {
-                (Some(source), Some(p)) => (s[source.index()] - p[source.index()]) / dt,
-                _ => 0.0,
-            },
-        };
-    }
-    s
-}
-
 /// Runs `config`'s movement in closed loop with `feedback` (see the module documentation).
 ///
 /// Errors are for settings that cannot run at all (a bad plant, reference or start state); everything that goes
@@ -273,7 +334,23 @@ pub fn simulate_closed_loop(
         },
         ..ClosedLoopRun::default()
     };
-    let mut previous: Option<[f64; 12]> = None;
+    let mut sensors =
+        SensorStream::new(config.sensors, config.sensor_seed, dt).ok_or(SimError::InvalidParameter {
+            name: "dt_s",
+            value: dt,
+            reason: "must be positive and finite",
+        })?;
+    let k_t = movement.plant.tendon_stiffness_coeff_n;
+    let b_t = movement.plant.tendon_shape_coeff_per_m;
+    // The tendons as the load cells read them, E_i solved from the tension law.
+    let measured_tendons = |read: [f64; 2]| {
+        let exp_factor = read.map(|t| if t > 0.0 { t / k_t + 1.0 } else { 0.0 });
+        Tendons {
+            stretch_m: exp_factor.map(|e| if e > 0.0 { crate::math::ln(e) / b_t } else { -1.0 }),
+            exp_factor,
+            tension_n: read.map(|t| t.max(0.0)),
+        }
+    };
     // The estimates on their way to the controller, oldest first, and the predictor they go into on arrival.
     let mut in_flight: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
     let bad_dt = SimError::InvalidParameter {
@@ -302,6 +379,7 @@ pub fn simulate_closed_loop(
         _ => FilterState::Predictor(JointStatePredictor::new(dt as f32).ok_or(bad_dt)?),
     };
     let (mut fed_angle, mut fed_velocity) = (x[0], x[1]);
+    let mut tension_rates = TensionRates::new(dt);
     for k in 0..steps {
         let end = |reason| EarlyEnd {
             step: k,
@@ -310,14 +388,26 @@ pub fn simulate_closed_loop(
         };
         let r = reference.at(k);
         let tendons = plant.tendons(&x);
-        let signals = sensor_sample(&x, &tendons, previous.as_ref(), dt);
-        previous = Some(signals);
+        let signals = sensors.measure(&x, &tendons);
         let mut estimated = f64::NAN;
-        let x_fed: State = match &mut feedback {
-            Feedback::TrueState => x,
+        let at = |signal: Signal| signals[signal.index()];
+        let measured_motors = |angle: f64, velocity: f64| -> State {
+            [
+                angle,
+                velocity,
+                at(Signal::Motor1Angle),
+                at(Signal::Motor1Velocity),
+                at(Signal::Motor2Angle),
+                at(Signal::Motor2Velocity),
+            ]
+        };
+        let (x_fed, tensions): (State, ControllerTensions) = match &mut feedback {
+            Feedback::TrueState => (x, ControllerTensions::Model),
+            Feedback::TrueJointState { tensions } => (measured_motors(x[0], x[1]), *tensions),
             Feedback::Estimated {
                 estimator,
                 delay_samples,
+                tensions,
                 ..
             } => {
                 let Some(estimate) = estimator.estimate_rad(&signals) else {
@@ -343,11 +433,23 @@ pub fn simulate_closed_loop(
                     };
                     (fed_angle, fed_velocity) = (f64::from(angle), f64::from(velocity));
                 }
-                [fed_angle, fed_velocity, x[2], x[3], x[4], x[5]]
+                (measured_motors(fed_angle, fed_velocity), *tensions)
             }
         };
-        let tendons_fed = plant.tendons(&x_fed);
-        let u = match controller.torques(&x_fed, &tendons_fed, &r) {
+        let read = [at(Signal::Tendon1Tension), at(Signal::Tendon2Tension)];
+        let read_rates = tension_rates.update(read);
+        let result = match tensions {
+            // Under true-state feedback, `plant.tendons(&x)` is `tendons`.
+            ControllerTensions::Model => controller.torques(&x_fed, &plant.tendons(&x_fed), &r),
+            ControllerTensions::Measured => controller.torques(&x_fed, &measured_tendons(read), &r),
+            ControllerTensions::MeasuredWithRates => {
+                let terms = controller.lie_terms_from_load_cells(&x_fed, read, read_rates);
+                controller
+                    .control_from_terms(&x_fed, &terms, &r)
+                    .map(|c| c.torque_nm)
+            }
+        };
+        let u = match result {
             Ok(u) => u,
             Err(slack) => {
                 run.ended_early = Some(end(LoopEnd::SlackTendon { tendon: slack.tendon }));

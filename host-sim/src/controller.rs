@@ -229,6 +229,76 @@ impl FblController {
         }
     }
 
+    /// The Lie derivatives and decoupling matrix of [`FblController::lie_terms`] written with the tendon
+    /// tensions `tension_n` and their rates `tension_rate_n_per_s` as measured (load cells), the angle and velocity
+    /// of `x` entering only through gravity and joint damping.
+    ///
+    /// With E_i = fT_i/k_T + 1 and ḟT1 = k_T·b_T·E1·(r_m·x4 − r_j·x2), ḟT2 = k_T·b_T·E2·(r_m·x6 + r_j·x2)
+    /// (SPEC §1.3), the expressions of SPEC §2.3 become
+    /// `L3 = (−G·cos x1·x2 + r_j·(ḟT1 − ḟT2))/I_j + ∂_2·f2`,
+    /// `L4 = (G·sin x1·x2² − G·cos x1·f2 + r_j·(f̈T1 − f̈T2))/I_j + ∂_2·L3`,
+    /// `Lhs = r_j²·b_T·(ḟT1 + ḟT2)`, `L2hs = r_j²·b_T·(f̈T1 + f̈T2)`, with the input-free
+    /// `f̈T1 = b_T·ḟT1²/(k_T·b_T·E1) + k_T·b_T·E1·(r_m·f4 − r_j·f2)` and
+    /// `f̈T2 = b_T·ḟT2²/(k_T·b_T·E2) + k_T·b_T·E2·(r_m·f6 + r_j·f2)`: the same values at the true state and
+    /// exact measurements (up to rounding), but an error in x2 now reaches L3 through G/I_j (≈ 39 s⁻²) instead of
+    /// S/I_j (≈ 1 700 s⁻²). A slack reading (fT ≤ 0) gives E = 0.
+    pub fn lie_terms_from_load_cells(
+        &self,
+        x: &State,
+        tension_n: [f64; 2],
+        tension_rate_n_per_s: [f64; 2],
+    ) -> LieTerms {
+        let p = self.plant.params();
+        let (rj, rm) = (p.joint_moment_arm_m, p.motor_moment_arm_m);
+        let (kt, bt) = (p.tendon_stiffness_coeff_n, p.tendon_shape_coeff_per_m);
+        let c = kt * bt;
+        let inv_i = self.inv_joint_inertia;
+        let inv_j = self.inv_motor_inertia;
+        let k = &self.k;
+        let g = self.plant.gravity_torque_nm();
+        let [t1, t2] = tension_n.map(|t| t.max(0.0));
+        let [r1, r2] = tension_rate_n_per_s;
+        let (e1, e2) = (
+            if t1 > 0.0 { t1 / kt + 1.0 } else { 0.0 },
+            if t2 > 0.0 { t2 / kt + 1.0 } else { 0.0 },
+        );
+        let (sin1, cos1) = math::sin_cos(x[0]);
+        let f1 = x[1];
+        let f2 = (k.neg_bj * x[1] - g * sin1 + rj * (t1 - t2)) * inv_i;
+        let f3 = x[3];
+        let f4 = (k.neg_bm * x[3] - rm * t1) * inv_j;
+        let f5 = x[5];
+        let f6 = (k.neg_bm * x[5] - rm * t2) * inv_j;
+        let d2 = k.d2;
+        let l3 = (-g * cos1 * f1 + rj * (r1 - r2)) * inv_i + d2 * f2;
+        let accel = |rate: f64, e: f64, motor: f64| {
+            if e > 0.0 {
+                bt * rate * rate / (c * e) + c * e * motor
+            } else {
+                0.0
+            }
+        };
+        let a1 = accel(r1, e1, rm * f4 - rj * f2);
+        let a2 = accel(r2, e2, rm * f6 + rj * f2);
+        let l4 = (g * sin1 * f1 * f1 - g * cos1 * f2 + rj * (a1 - a2)) * inv_i + d2 * l3;
+        let rj2_bt = rj * rj * bt;
+        let d3 = k.rj_rm_c * e1 * inv_i;
+        let d5 = k.nrj_rm_c * e2 * inv_i;
+        LieTerms {
+            f2,
+            l3,
+            l4,
+            stiffness: k.rj2_c * (e1 + e2),
+            lhs: rj2_bt * (r1 + r2),
+            l2hs: rj2_bt * (a1 + a2),
+            q: [
+                [d3 * inv_j, d5 * inv_j],
+                [k.cs_rm * e1 * inv_j, k.cs_rm * e2 * inv_j],
+            ],
+            drift: [f1, f2, f3, f4, f5, f6],
+        }
+    }
+
     /// Motor torques `[τ1, τ2]` (N·m) at state `x` for the reference `r` (SPEC §2.5):
     /// `v0 = x1d⁽⁴⁾ + k3(x1d⁽³⁾ − L3) + k2(x1d'' − f2) + k1(x1d' − x2) + k0(x1d − x1)`,
     /// `vs = Sd'' + ks1(Sd' − Lhs) + ks0(Sd − S)`, `τ = Q⁻¹·[v0 − L4, vs − L2hs]`. No saturation.
@@ -255,6 +325,28 @@ impl FblController {
             return Err(SlackTendon { tendon: 2 });
         }
         let t = self.lie_terms(x, tendons);
+        Ok(self.control_with(x, &t, r))
+    }
+
+    /// The control law of [`FblController::control`] on Lie terms computed elsewhere (e.g.
+    /// [`FblController::lie_terms_from_load_cells`]); a slack tendon in them is [`SlackTendon`].
+    pub fn control_from_terms(
+        &self,
+        x: &State,
+        t: &LieTerms,
+        r: &ReferenceSample,
+    ) -> Result<Control, SlackTendon> {
+        if t.q[1][0] <= 0.0 {
+            return Err(SlackTendon { tendon: 1 });
+        }
+        if t.q[1][1] <= 0.0 {
+            return Err(SlackTendon { tendon: 2 });
+        }
+        Ok(self.control_with(x, t, r))
+    }
+
+    #[inline(always)]
+    fn control_with(&self, x: &State, t: &LieTerms, r: &ReferenceSample) -> Control {
         let [k0, k1, k2, k3] = self.gains.position;
         let [ks0, ks1] = self.gains.stiffness;
         let a = &r.angle_rad;
@@ -268,9 +360,9 @@ impl FblController {
         let mut derivative = t.drift;
         derivative[3] += torque_nm[0] * self.inv_motor_inertia;
         derivative[5] += torque_nm[1] * self.inv_motor_inertia;
-        Ok(Control {
+        Control {
             torque_nm,
             derivative,
-        })
+        }
     }
 }

@@ -34,8 +34,8 @@ pub mod trajectory;
 
 pub use babbling::{babble, Babbling, BabblingConfig};
 pub use closed_loop::{
-    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, EarlyEnd, Feedback, JointAngleEstimator,
-    JointStateFilter, LoopEnd,
+    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, ControllerTensions, EarlyEnd, Feedback,
+    JointAngleEstimator, JointStateFilter, LoopEnd, TensionRates,
 };
 pub use controller::{FblController, FblGains};
 pub use error::{SimError, TableError};
@@ -43,6 +43,6 @@ pub use estimator::{SensorySet, Signal, JOINT_ANGLE_COLUMN};
 pub use integrate::Integrator;
 pub use movement::{simulate_movement, Movement, MovementConfig, MovementRun, UnknownMovement};
 pub use plant::{MotorDampingPreset, Plant, PlantParams, PlantPreset, State, TendonPreset, UnknownPreset};
-pub use sensors::{derived_from, derived_rate, SensorModel, SensorNoise, SensorPreset};
+pub use sensors::{derived_from, derived_rate, SensorModel, SensorNoise, SensorPreset, SensorStream};
 pub use signals::{gradient, Recording};
 pub use table::SignalTable;

@@ -72,20 +72,20 @@ impl SensorNoise {
         delay_samples: 0,
     };
 
+    /// One reading of the value `v`, before the delay: `gain·(v + bias) + noise`, quantised.
+    fn read(&self, v: f64, rng: &mut ChaCha8Rng) -> f64 {
+        let mut m = (1.0 + self.gain_error) * (v + self.bias);
+        if self.noise_sd > 0.0 {
+            m += self.noise_sd * standard_normal(rng);
+        }
+        if self.step > 0.0 {
+            m = (m / self.step).round() * self.step;
+        }
+        m
+    }
+
     fn apply(&self, x: &[f64], rng: &mut ChaCha8Rng) -> Vec<f64> {
-        let measured: Vec<f64> = x
-            .iter()
-            .map(|&v| {
-                let mut m = (1.0 + self.gain_error) * (v + self.bias);
-                if self.noise_sd > 0.0 {
-                    m += self.noise_sd * standard_normal(rng);
-                }
-                if self.step > 0.0 {
-                    m = (m / self.step).round() * self.step;
-                }
-                m
-            })
-            .collect();
+        let measured: Vec<f64> = x.iter().map(|&v| self.read(v, rng)).collect();
         (0..measured.len())
             .map(|k| measured[k.saturating_sub(self.delay_samples)])
             .collect()
@@ -313,5 +313,97 @@ impl SensorModel {
             })
             .collect();
         Recording::from_table(&crate::table::SignalTable::from_columns(columns)?)
+    }
+}
+
+/// The sensors of [`SensorModel`] read sample by sample, as on a running robot (`host_sim::simulate_closed_loop`):
+/// each step's twelve signals ([`Signal::ALL`] order) from the plant's state and tendons.
+///
+/// The same imperfections as [`SensorModel::apply`] with draws from one ChaCha8 stream of the seed, taken sample by
+/// sample (motor 1 angle, motor 2 angle, tendon 1, tendon 2), so the noise realisation differs from the batch one.
+/// Rates: under a model that derives them, every rate signal is [`derived_rate`]'s predictor over the measured
+/// signal it derives from (what training read); otherwise the velocities are the state's and every other rate is
+/// the backward difference of its source (0 at the first sample).
+#[derive(Debug, Clone)]
+pub struct SensorStream {
+    model: SensorModel,
+    rng: ChaCha8Rng,
+    /// Readings not yet out of each sensor's delay line, oldest first (motor 1, motor 2, tendon 1, tendon 2).
+    pending: [std::collections::VecDeque<f64>; 4],
+    /// One predictor a rate signal, by [`Signal::index`] (unused slots for the measured signals).
+    rates: [JointStatePredictor; 12],
+    previous: Option<[f64; 12]>,
+    dt_s: f64,
+}
+
+impl SensorStream {
+    /// The sensors of `model` sampled every `dt_s` (positive, finite), their noise drawn from `seed`.
+    pub fn new(model: SensorModel, seed: u64, dt_s: f64) -> Option<SensorStream> {
+        let predictor = JointStatePredictor::new(dt_s as f32)?;
+        Some(SensorStream {
+            model,
+            rng: ChaCha8Rng::seed_from_u64(seed),
+            pending: Default::default(),
+            rates: [predictor; 12],
+            previous: None,
+            dt_s,
+        })
+    }
+
+    /// The sensors' model.
+    pub fn model(&self) -> &SensorModel {
+        &self.model
+    }
+
+    /// This step's readings of the state `x` (SPEC §1.2 order) with tendons `tendons`.
+    pub fn measure(&mut self, x: &[f64; 6], tendons: &crate::plant::Tendons) -> [f64; 12] {
+        let truth = [x[2], x[4], tendons.tension_n[0], tendons.tension_n[1]];
+        let ideal = self.model == SensorModel::IDEAL;
+        let mut read = [0.0; 4];
+        for (i, value) in truth.into_iter().enumerate() {
+            read[i] = if ideal {
+                value
+            } else {
+                let sensor = if i < 2 {
+                    &self.model.motor_angle
+                } else {
+                    &self.model.tension
+                };
+                let line = &mut self.pending[i];
+                line.push_back(sensor.read(value, &mut self.rng));
+                if line.len() > sensor.delay_samples + 1 {
+                    line.pop_front();
+                }
+                line.front().copied().unwrap_or(value)
+            };
+        }
+        let mut s = [0.0; 12];
+        for signal in Signal::ALL {
+            let i = signal.index();
+            s[i] = match signal {
+                Signal::Motor1Angle => read[0],
+                Signal::Motor2Angle => read[1],
+                Signal::Tendon1Tension => read[2],
+                Signal::Tendon2Tension => read[3],
+                // Sources come first in `Signal::ALL`, so `s[source]` is already this sample's.
+                _ => {
+                    let source = derived_from(signal).map_or(0, Signal::index);
+                    if self.model.derive_rates {
+                        f64::from(self.rates[i].update(s[source] as f32, 0).1)
+                    } else if signal == Signal::Motor1Velocity {
+                        x[3]
+                    } else if signal == Signal::Motor2Velocity {
+                        x[5]
+                    } else {
+                        match &self.previous {
+                            Some(p) => (s[source] - p[source]) / self.dt_s,
+                            None => 0.0,
+                        }
+                    }
+                }
+            };
+        }
+        self.previous = Some(s);
+        s
     }
 }

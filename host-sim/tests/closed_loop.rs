@@ -1,8 +1,8 @@
 //! The closed loop with the controller fed the joint angle from a source other than the true state.
 
 use host_sim::{
-    simulate_closed_loop, simulate_movement, ClosedLoopConfig, Feedback, JointAngleEstimator,
-    JointStateFilter, LoopEnd, Movement, MovementConfig, Plant, PlantParams, Signal,
+    simulate_closed_loop, simulate_movement, ClosedLoopConfig, ControllerTensions, Feedback,
+    JointAngleEstimator, JointStateFilter, LoopEnd, Movement, MovementConfig, Plant, PlantParams, Signal,
 };
 
 fn config(seconds: f64) -> ClosedLoopConfig {
@@ -86,6 +86,7 @@ fn an_exact_estimator_tracks_like_the_true_state_and_a_biased_one_does_not() {
             estimator: &mut exact,
             delay_samples: 1,
             filter: JointStateFilter::Predictor,
+            tensions: ControllerTensions::Model,
         },
     )
     .unwrap();
@@ -106,6 +107,7 @@ fn an_exact_estimator_tracks_like_the_true_state_and_a_biased_one_does_not() {
             estimator: &mut biased,
             delay_samples: 1,
             filter: JointStateFilter::Predictor,
+            tensions: ControllerTensions::Model,
         },
     )
     .unwrap();
@@ -126,6 +128,7 @@ fn early_ends_say_when_and_why_and_keep_no_nan() {
             estimator: &mut refusing,
             delay_samples: 1,
             filter: JointStateFilter::Predictor,
+            tensions: ControllerTensions::Model,
         },
     )
     .unwrap();
@@ -167,6 +170,7 @@ fn the_observer_fed_exact_estimates_tracks_like_the_true_state() {
             filter: JointStateFilter::Observer {
                 bandwidth_hz: JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
             },
+            tensions: ControllerTensions::Model,
         },
     )
     .unwrap();
@@ -190,6 +194,7 @@ fn the_observer_fed_exact_estimates_tracks_like_the_true_state() {
             estimator: &mut exact,
             delay_samples: 1,
             filter: JointStateFilter::Observer { bandwidth_hz: 0.05 },
+            tensions: ControllerTensions::Model,
         },
     )
     .unwrap();
@@ -198,4 +203,150 @@ fn the_observer_fed_exact_estimates_tracks_like_the_true_state() {
         slow.ended_early.is_some() || slow_rms > 10.0 * true_rms,
         "{slow_rms}°"
     );
+}
+
+#[test]
+fn measured_tensions_keep_an_angle_error_from_being_amplified() {
+    let seconds = 4.0;
+    let (true_rms, _) = simulate_closed_loop(&config(seconds), Feedback::TrueState)
+        .unwrap()
+        .tracking_error_deg()
+        .unwrap();
+    let bias_rad = 2e-5;
+    let run_with = |tensions| {
+        let mut biased = inversion(bias_rad);
+        simulate_closed_loop(
+            &config(seconds),
+            Feedback::Estimated {
+                estimator: &mut biased,
+                delay_samples: 1,
+                filter: JointStateFilter::Observer {
+                    bandwidth_hz: JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+                },
+                tensions,
+            },
+        )
+        .unwrap()
+    };
+    let measured = run_with(ControllerTensions::Measured);
+    assert!(measured.ended_early.is_none(), "{:?}", measured.ended_early);
+    let (measured_rms, _) = measured.tracking_error_deg().unwrap();
+    let model = run_with(ControllerTensions::Model);
+    let model_rms = model.tracking_error_deg().map_or(f64::INFINITY, |(rms, _)| rms);
+    // A 20 µrad bias (the size of a good network's error, 1.1e-3°). Through the load cells it reaches the joint
+    // a few times over (k0's term, and gravity's in f2 and L4); through the tension law at the biased angle the
+    // controller's model is wrong by S/I_j ≈ 1 700 s⁻² per radian and the loop multiplies it.
+    assert!(
+        measured_rms <= 1.02 * true_rms,
+        "measured tensions: {measured_rms}° vs true state {true_rms}°"
+    );
+    assert!(
+        model_rms > 10.0 * true_rms,
+        "model tensions: {model_rms}° vs true state {true_rms}°"
+    );
+}
+
+#[test]
+fn the_load_cell_form_of_the_lie_terms_is_the_specs_at_the_true_state() {
+    let plant = Plant::new(PlantParams::default()).unwrap();
+    let controller = host_sim::FblController::new(plant, host_sim::FblGains::default());
+    let p = plant.params();
+    let c = p.tendon_stiffness_coeff_n * p.tendon_shape_coeff_per_m;
+    let (rj, rm) = (p.joint_moment_arm_m, p.motor_moment_arm_m);
+    // Taut states around upright, moving.
+    for (k, x) in [
+        [3.2, 0.7, 9.6, 3.0, -6.1, -2.0],
+        [2.9, -1.3, 9.5, -4.0, -6.2, 1.5],
+        [3.6, 2.1, 9.7, 0.5, -5.9, 6.0],
+    ]
+    .iter()
+    .enumerate()
+    {
+        let tendons = plant.tendons(x);
+        assert!(tendons.exp_factor.iter().all(|&e| e > 1.0), "state {k} is taut");
+        let spec = controller.lie_terms(x, &tendons);
+        let [e1, e2] = tendons.exp_factor;
+        let rates = [c * e1 * (rm * x[3] - rj * x[1]), c * e2 * (rm * x[5] + rj * x[1])];
+        let cells = controller.lie_terms_from_load_cells(x, tendons.tension_n, rates);
+        let close = |a: f64, b: f64, what: &str| {
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                "state {k}, {what}: {a} vs {b}"
+            );
+        };
+        close(cells.f2, spec.f2, "f2");
+        close(cells.l3, spec.l3, "L3");
+        close(cells.l4, spec.l4, "L4");
+        close(cells.stiffness, spec.stiffness, "S");
+        close(cells.lhs, spec.lhs, "Lhs");
+        close(cells.l2hs, spec.l2hs, "L2hs");
+        for i in 0..2 {
+            for j in 0..2 {
+                close(cells.q[i][j], spec.q[i][j], "Q");
+            }
+        }
+        // A velocity error moves the SPEC jerk by S/I_j per rad/s, the load-cell one by about G/I_j only.
+        let mut wrong = *x;
+        wrong[1] += 1e-3;
+        let spec_shift = (controller.lie_terms(&wrong, &plant.tendons(&wrong)).l3 - spec.l3).abs();
+        let cells_shift = (controller
+            .lie_terms_from_load_cells(&wrong, tendons.tension_n, rates)
+            .l3
+            - cells.l3)
+            .abs();
+        assert!(
+            spec_shift > 1.0 && cells_shift < 0.05 * spec_shift,
+            "{spec_shift} vs {cells_shift}"
+        );
+    }
+}
+
+#[test]
+fn tension_rates_are_the_parabolas_rise_over_the_next_sample() {
+    let mut rates = host_sim::TensionRates::new(1e-3);
+    assert_eq!(rates.update([100.0, 200.0]), [0.0, 0.0]);
+    assert_eq!(rates.update([101.0, 199.0]), [1000.0, -1000.0]);
+    // 100, 101, 103: the parabola's next value is 106, a rise of 3 N in 1 ms.
+    let [r1, r2] = rates.update([103.0, 199.0]);
+    assert!(
+        (r1 - 3000.0).abs() < 1e-9 && (r2 - 1000.0).abs() < 1e-9,
+        "{r1} {r2}"
+    );
+}
+
+#[test]
+fn load_cells_with_their_rates_track_a_biased_estimate_like_the_true_joint_state() {
+    let seconds = 4.0;
+    let baseline = |tensions| {
+        simulate_closed_loop(&config(seconds), Feedback::TrueJointState { tensions })
+            .unwrap()
+            .tracking_error_deg()
+            .unwrap()
+            .0
+    };
+    let (true_rms, _) = simulate_closed_loop(&config(seconds), Feedback::TrueState)
+        .unwrap()
+        .tracking_error_deg()
+        .unwrap();
+    // The paper's controller at the true joint state is the true-state run.
+    assert_eq!(baseline(ControllerTensions::Model), true_rms);
+    let with_rates = baseline(ControllerTensions::MeasuredWithRates);
+    assert!(
+        (with_rates / true_rms - 1.0).abs() < 0.1,
+        "the load-cell controller at the true joint state: {with_rates}° vs {true_rms}°"
+    );
+    let mut biased = inversion(2e-5);
+    let run = simulate_closed_loop(
+        &config(seconds),
+        Feedback::Estimated {
+            estimator: &mut biased,
+            delay_samples: 1,
+            filter: JointStateFilter::Predictor,
+            tensions: ControllerTensions::MeasuredWithRates,
+        },
+    )
+    .unwrap();
+    assert!(run.ended_early.is_none(), "{:?}", run.ended_early);
+    let (rms, _) = run.tracking_error_deg().unwrap();
+    assert!(rms <= 1.02 * with_rates, "{rms}° vs {with_rates}°");
 }

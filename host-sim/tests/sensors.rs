@@ -1,6 +1,8 @@
 //! Sensor models applied to a babbling recording.
 
-use host_sim::{babble, BabblingConfig, PlantParams, SensorModel, SensorPreset, Signal};
+use host_sim::{
+    babble, BabblingConfig, PlantParams, SensorModel, SensorNoise, SensorPreset, SensorStream, Signal,
+};
 
 fn babbling() -> host_sim::Recording {
     babble(&BabblingConfig {
@@ -125,4 +127,89 @@ fn the_static_floor_grows_with_the_noise_and_vanishes_for_ideal_sensors() {
         .model()
         .static_floor_mae_rad(&empty, &plant)
         .is_nan());
+}
+
+/// The babbling's states, sample by sample, with their tendons.
+fn states(rec: &host_sim::Recording) -> Vec<([f64; 6], host_sim::plant::Tendons)> {
+    let plant = host_sim::Plant::new(PlantParams::default()).unwrap();
+    (0..rec.len())
+        .map(|k| {
+            let at = |s: Signal| rec.signal(s)[k];
+            let x = [
+                rec.joint_angle_rad()[k],
+                0.0,
+                at(Signal::Motor1Angle),
+                at(Signal::Motor1Velocity),
+                at(Signal::Motor2Angle),
+                at(Signal::Motor2Velocity),
+            ];
+            (x, plant.tendons(&x))
+        })
+        .collect()
+}
+
+#[test]
+fn a_sensor_stream_reads_like_the_batch_model_sample_by_sample() {
+    let rec = babbling();
+    let states = states(&rec);
+    let mut ideal = SensorStream::new(SensorModel::IDEAL, 0, 1e-3).unwrap();
+    for (x, tendons) in &states {
+        let s = ideal.measure(x, tendons);
+        assert_eq!(s[Signal::Motor1Angle.index()], x[2]);
+        assert_eq!(s[Signal::Motor2Velocity.index()], x[5]);
+        assert_eq!(s[Signal::Tendon1Tension.index()], tendons.tension_n[0]);
+    }
+
+    let model = SensorPreset::Typical.model();
+    let read = |seed| {
+        let mut stream = SensorStream::new(model, seed, 1e-3).unwrap();
+        states
+            .iter()
+            .map(|(x, t)| stream.measure(x, t))
+            .collect::<Vec<_>>()
+    };
+    let samples = read(4);
+    assert_eq!(samples, read(4), "seeded");
+    assert_ne!(samples, read(5));
+    let step = model.motor_angle.step;
+    let angles: Vec<f64> = samples.iter().map(|s| s[Signal::Motor1Angle.index()]).collect();
+    for (a, (x, _)) in angles.iter().zip(&states) {
+        assert!(((a / step).round() - a / step).abs() < 1e-6, "{a} is not a count");
+        assert!((a - x[2]).abs() <= 0.5 * step + 1e-12);
+    }
+    // The velocity is derived from the measured angles by the training recordings' filter.
+    let velocities: Vec<f64> = samples
+        .iter()
+        .map(|s| s[Signal::Motor1Velocity.index()])
+        .collect();
+    assert_eq!(velocities, host_sim::derived_rate(&angles, 1e-3));
+    let worst_tension = samples
+        .iter()
+        .zip(&states)
+        .map(|(s, (_, t))| (s[Signal::Tendon2Tension.index()] - t.tension_n[1]).abs())
+        .fold(0.0, f64::max);
+    assert!(worst_tension > 0.5 && worst_tension < 7.0, "{worst_tension} N");
+}
+
+#[test]
+fn a_sensor_stream_delays_its_readings() {
+    let rec = babbling();
+    let states = states(&rec);
+    let late = SensorModel {
+        tension: SensorNoise {
+            delay_samples: 2,
+            ..SensorNoise::PERFECT
+        },
+        ..SensorModel::IDEAL
+    };
+    let mut stream = SensorStream::new(late, 0, 1e-3).unwrap();
+    for (k, (x, t)) in states.iter().enumerate() {
+        let s = stream.measure(x, t);
+        assert_eq!(
+            s[Signal::Tendon1Tension.index()],
+            states[k.saturating_sub(2)].1.tension_n[0]
+        );
+        assert_eq!(s[Signal::Motor1Angle.index()], x[2]);
+    }
+    assert!(SensorStream::new(late, 0, 0.0).is_none());
 }

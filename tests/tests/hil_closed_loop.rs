@@ -1,7 +1,8 @@
 //! Closed loop through the firmware: the plant and controller on the host, the joint-angle estimate from the firmware
 //! under QEMU, one estimate request per 1 ms control step over the UART protocol. Its trajectory must be the host
 //! closed loop's (`host_sim::closed_loop` with the host's f32 estimator), bit for bit; a lost, late or refused reply
-//! is counted and fails the test.
+//! is counted and fails the test. The controller reads the load cells and the joint observer makes the velocity
+//! (the recommended feedback of a tension set, `insideout_cli::closed_loop::LoopFeedback::recommended`).
 
 use std::time::{Duration, Instant};
 
@@ -120,6 +121,7 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
                 filter: host_sim::JointStateFilter::Observer {
                     bandwidth_hz: host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
                 },
+                tensions: host_sim::ControllerTensions::Measured,
             },
         )
         .unwrap();
@@ -138,6 +140,7 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
                 filter: host_sim::JointStateFilter::Observer {
                     bandwidth_hz: host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
                 },
+                tensions: host_sim::ControllerTensions::Measured,
             },
         )
         .unwrap();

@@ -399,6 +399,17 @@ pub struct ClosedLoopArgs {
     /// corrected by the estimates).
     #[arg(long, value_enum, default_value = "predictor")]
     pub filter: FilterArg,
+    /// Where the controller's tendon tensions come from: `measured-rates` (the load cells' readings and their
+    /// rates), `measured` (the readings, their rates from the fed-back velocity) or `model` (the tension law at the
+    /// estimated angle); `auto`: measured-rates where the network's set reads the tensions, else model.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub tensions: TensionsArg,
+    /// The robot's sensors under estimate feedback (what the network, the filter and the controller read).
+    #[arg(long, value_enum, default_value = "ideal")]
+    pub sensors: SensorArg,
+    /// Seed of the sensors' noise.
+    #[arg(long, default_value_t = 0)]
+    pub sensor_seed: u64,
     /// The observer's correction bandwidth, Hz.
     #[arg(long, default_value_t = host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ)]
     pub observer_bandwidth: f64,
@@ -422,14 +433,38 @@ pub enum FilterArg {
     Predictor,
 }
 
+/// `--tensions` of `closed-loop`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TensionsArg {
+    /// Measured where the network's set reads the tensions, else model.
+    Auto,
+    /// The load cells' readings and their rates.
+    MeasuredRates,
+    /// The load cells' readings, their rates from the fed-back velocity.
+    Measured,
+    /// The tension law at the estimated angle.
+    Model,
+}
+
 impl ClosedLoopArgs {
-    /// The filter the flags choose.
-    pub fn filter(&self) -> host_sim::JointStateFilter {
-        match self.filter {
-            FilterArg::Observer => host_sim::JointStateFilter::Observer {
-                bandwidth_hz: self.observer_bandwidth,
+    /// The feedback the flags choose for a network of `set`.
+    pub fn feedback(&self, set: estimator::SensorySet) -> insideout_cli::closed_loop::LoopFeedback {
+        let recommended = insideout_cli::closed_loop::LoopFeedback::recommended(set, self.delay);
+        let observer = host_sim::JointStateFilter::Observer {
+            bandwidth_hz: self.observer_bandwidth,
+        };
+        insideout_cli::closed_loop::LoopFeedback {
+            delay_samples: self.delay,
+            filter: match self.filter {
+                FilterArg::Observer => observer,
+                FilterArg::Predictor => host_sim::JointStateFilter::Predictor,
             },
-            FilterArg::Predictor => host_sim::JointStateFilter::Predictor,
+            tensions: match self.tensions {
+                TensionsArg::Auto => recommended.tensions,
+                TensionsArg::MeasuredRates => host_sim::ControllerTensions::MeasuredWithRates,
+                TensionsArg::Measured => host_sim::ControllerTensions::Measured,
+                TensionsArg::Model => host_sim::ControllerTensions::Model,
+            },
         }
     }
 }

@@ -4,9 +4,10 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use estimator::{SensorySet, Signal};
 use host_sim::{
-    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, Feedback, JointAngleEstimator, JointStateFilter,
-    Movement, PlantParams, SignalTable, SimError, TableError,
+    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, ControllerTensions, Feedback, JointAngleEstimator,
+    JointStateFilter, Movement, PlantParams, SensorPreset, SignalTable, SimError, TableError,
 };
 use trainer::HostModel;
 
@@ -60,6 +61,122 @@ impl JointAngleEstimator for ModelEstimator<'_> {
     }
 }
 
+/// How a controller is fed from an estimator: the measurement delay, the filter that makes the angle and velocity
+/// at the control step, and where the tensions of its model come from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopFeedback {
+    /// Samples between a sensor sample and the control step that uses its estimate (1 on real hardware).
+    pub delay_samples: u16,
+    /// The angle and velocity filter.
+    pub filter: JointStateFilter,
+    /// The controller's tensions.
+    pub tensions: ControllerTensions,
+}
+
+impl LoopFeedback {
+    /// What a network of `set` controls best on (docs/closed-loop.md): the quadratic predictor over the estimates,
+    /// and where the set reads both tendon tensions the load cells' readings and rates in the controller's
+    /// model ([`ControllerTensions::MeasuredWithRates`]), otherwise the tension law at the estimated angle.
+    pub fn recommended(set: SensorySet, delay_samples: u16) -> LoopFeedback {
+        if reads_tensions(set) {
+            LoopFeedback {
+                delay_samples,
+                filter: JointStateFilter::Predictor,
+                tensions: ControllerTensions::MeasuredWithRates,
+            }
+        } else {
+            LoopFeedback::estimate_only(delay_samples)
+        }
+    }
+
+    /// The feedbacks `insideout sweep closed-loop` runs a network of `set` on: [`LoopFeedback::estimate_only`]
+    /// and, where the set reads the tensions, the load cells in SPEC §2's expressions with the joint observer
+    /// (at its default bandwidth), and [`LoopFeedback::recommended`].
+    pub fn studied(set: SensorySet, delay_samples: u16) -> Vec<LoopFeedback> {
+        let mut feedbacks = vec![LoopFeedback::estimate_only(delay_samples)];
+        if reads_tensions(set) {
+            feedbacks.push(LoopFeedback {
+                delay_samples,
+                filter: JointStateFilter::Observer {
+                    bandwidth_hz: JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+                },
+                tensions: ControllerTensions::Measured,
+            });
+            feedbacks.push(LoopFeedback::recommended(set, delay_samples));
+        }
+        feedbacks
+    }
+
+    /// The controller fed only the estimated angle: the quadratic predictor and the tension law at the estimate.
+    pub fn estimate_only(delay_samples: u16) -> LoopFeedback {
+        LoopFeedback {
+            delay_samples,
+            filter: JointStateFilter::Predictor,
+            tensions: ControllerTensions::Model,
+        }
+    }
+
+    /// Refuses a feedback that reads a load cell the network's set does not have (the observer and measured
+    /// tensions both do), naming what is missing.
+    pub fn check(&self, set: SensorySet) -> Result<(), ClosedLoopError> {
+        if reads_tensions(set) {
+            return Ok(());
+        }
+        let what = match (self.filter, self.tensions) {
+            (JointStateFilter::Observer { .. }, _) => "the joint observer",
+            (_, ControllerTensions::Measured | ControllerTensions::MeasuredWithRates) => {
+                "measured controller tensions"
+            }
+            _ => return Ok(()),
+        };
+        Err(ClosedLoopError::NeedsTensions {
+            what,
+            set: set.cli_name(),
+        })
+    }
+
+    /// `observer-10hz, measured tensions`: the filter and the tensions, for records and tables (the delay is
+    /// recorded beside it).
+    pub fn recipe_label(&self) -> String {
+        format!("{}, {} tensions", self.filter.label(), self.tensions.name())
+    }
+
+    /// `observer-10hz, measured tensions, 1 sample delay`, for titles and tables.
+    pub fn label(&self) -> String {
+        format!(
+            "{}, {} tensions, {} sample delay",
+            self.filter.label(),
+            self.tensions.name(),
+            self.delay_samples
+        )
+    }
+}
+
+/// Whether the set reads both tendon tensions.
+pub fn reads_tensions(set: SensorySet) -> bool {
+    let signals = set.signals();
+    signals.contains(&Signal::Tendon1Tension) && signals.contains(&Signal::Tendon2Tension)
+}
+
+/// One closed-loop run to make: the movement, its feedback and the robot's sensors.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClosedLoopRequest {
+    /// The movement.
+    pub movement: Movement,
+    /// Seed of its reference trajectory.
+    pub movement_seed: u64,
+    /// Simulate only this many seconds (`None`: the whole movement).
+    pub seconds: Option<f64>,
+    /// How the controller is fed.
+    pub feedback: LoopFeedback,
+    /// |τ| beyond this ends the run, N·m.
+    pub torque_limit_nm: f64,
+    /// The robot's sensors under estimate feedback.
+    pub sensors: SensorPreset,
+    /// Seed of their noise.
+    pub sensor_seed: u64,
+}
+
 /// One closed-loop comparison.
 #[derive(Debug, Clone)]
 pub struct ClosedLoopOutcome {
@@ -67,6 +184,9 @@ pub struct ClosedLoopOutcome {
     pub estimated: ClosedLoopRun,
     /// The same movement under true-state feedback.
     pub true_state: ClosedLoopRun,
+    /// The same movement with the controller of `estimated` (its tensions) fed the true joint angle and velocity;
+    /// `None` when that controller is the paper's (model tensions), whose baseline is `true_state`.
+    pub same_controller: Option<ClosedLoopRun>,
     /// Estimates flagged extrapolating, of all made.
     pub extrapolating: (usize, usize),
     /// Control steps per second of wall time under estimate feedback (plant, estimator and controller together).
@@ -87,6 +207,13 @@ pub enum ClosedLoopError {
     Plot(PlotError),
     /// The output directory is unusable.
     Output(crate::output::OutputError),
+    /// The feedback reads load cells the network's sensory set does not have.
+    NeedsTensions {
+        /// The part that needs them.
+        what: &'static str,
+        /// The set's CLI name.
+        set: &'static str,
+    },
 }
 
 impl std::fmt::Display for ClosedLoopError {
@@ -96,42 +223,57 @@ impl std::fmt::Display for ClosedLoopError {
             ClosedLoopError::Table(e) => e.fmt(f),
             ClosedLoopError::Plot(e) => e.fmt(f),
             ClosedLoopError::Output(e) => e.fmt(f),
+            ClosedLoopError::NeedsTensions { what, set } => write!(
+                f,
+                "{what} reads the tendon tensions, which a `{set}` network's robot does not measure; use \
+                 `--filter predictor --tensions model`"
+            ),
         }
     }
 }
 
 impl std::error::Error for ClosedLoopError {}
 
-/// Runs `movement` (reference seed `movement_seed`) on the blob's plant under the model's feedback with
-/// `delay_samples` of measurement delay through `filter`, and under true-state feedback; writes `closed_loop_<movement>.csv` and
-/// `.png` to `out_dir`.
-#[allow(clippy::too_many_arguments)]
+/// Runs `request`'s movement on the blob's plant under the model's feedback, and under true-state feedback; writes
+/// `closed_loop_<movement>.csv` and `.png` to `out_dir`.
 pub fn run_closed_loop(
     model: &HostModel,
     plant: &PlantParams,
-    movement: Movement,
-    movement_seed: u64,
-    seconds: Option<f64>,
-    delay_samples: u16,
-    filter: JointStateFilter,
-    torque_limit_nm: f64,
+    request: &ClosedLoopRequest,
     out_dir: &Path,
 ) -> Result<ClosedLoopOutcome, ClosedLoopError> {
+    request.feedback.check(model.sensory_set)?;
     prepare_output_dir(out_dir).map_err(ClosedLoopError::Output)?;
+    let movement = request.movement;
     let config = ClosedLoopConfig {
-        movement: trainer::pipeline::movement_config(movement, plant, movement_seed),
-        seconds,
-        torque_limit_nm,
+        movement: trainer::pipeline::movement_config(movement, plant, request.movement_seed),
+        seconds: request.seconds,
+        torque_limit_nm: request.torque_limit_nm,
+        sensors: request.sensors.model(),
+        sensor_seed: request.sensor_seed,
     };
     let true_state = simulate_closed_loop(&config, Feedback::TrueState).map_err(ClosedLoopError::Sim)?;
+    let same_controller = match request.feedback.tensions {
+        ControllerTensions::Model => None,
+        tensions => Some(
+            simulate_closed_loop(&config, Feedback::TrueJointState { tensions })
+                .map_err(ClosedLoopError::Sim)?,
+        ),
+    };
     let mut estimator = ModelEstimator::new(model);
     let started = Instant::now();
+    let LoopFeedback {
+        delay_samples,
+        filter,
+        tensions,
+    } = request.feedback;
     let estimated = simulate_closed_loop(
         &config,
         Feedback::Estimated {
             estimator: &mut estimator,
             delay_samples,
             filter,
+            tensions,
         },
     )
     .map_err(ClosedLoopError::Sim)?;
@@ -164,9 +306,10 @@ pub fn run_closed_loop(
     if !r.time_s.is_empty() {
         let png = out_dir.join(format!("closed_loop_{name}.png"));
         let title = format!(
-            "{name} in closed loop on the {} network's estimate ({delay_samples} sample delay, {}): reference vs joint angle",
+            "{name} in closed loop on the {} network's estimate ({}, {} sensors): reference vs joint angle",
             model.sensory_set,
-            filter.label()
+            request.feedback.label(),
+            request.sensors
         );
         plot_movement(&png, &title, &r.time_s, &r.reference_rad, &r.joint_angle_rad)
             .map_err(ClosedLoopError::Plot)?;
@@ -175,6 +318,7 @@ pub fn run_closed_loop(
     Ok(ClosedLoopOutcome {
         estimated,
         true_state,
+        same_controller,
         extrapolating: (estimator.extrapolating, estimator.estimates),
         steps_per_s,
         written,
@@ -184,6 +328,33 @@ pub fn run_closed_loop(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_recommended_feedback_reads_load_cells_only_where_the_set_has_them() {
+        for set in SensorySet::ALL {
+            let recommended = LoopFeedback::recommended(set, 1);
+            assert!(recommended.check(set).is_ok(), "{set}");
+            let measured = recommended.tensions == ControllerTensions::MeasuredWithRates;
+            assert_eq!(measured, reads_tensions(set), "{set}");
+            assert_eq!(recommended.filter, JointStateFilter::Predictor, "{set}");
+        }
+        assert!(reads_tensions(SensorySet::BioInspired) && reads_tensions(SensorySet::AllAvailable));
+        assert!(!reads_tensions(SensorySet::MotorPosVel) && !reads_tensions(SensorySet::AllMotor));
+        let observer = LoopFeedback {
+            filter: JointStateFilter::Observer { bandwidth_hz: 10.0 },
+            ..LoopFeedback::estimate_only(1)
+        };
+        let e = observer.check(SensorySet::MotorPosVel).unwrap_err().to_string();
+        assert!(e.contains("joint observer") && e.contains("motor-pos-vel"), "{e}");
+        let load_cells = LoopFeedback::recommended(SensorySet::BioInspired, 1);
+        let e = load_cells.check(SensorySet::AllMotor).unwrap_err().to_string();
+        assert!(e.contains("measured controller tensions"), "{e}");
+        assert!(LoopFeedback::estimate_only(1).check(SensorySet::AllMotor).is_ok());
+        assert_eq!(
+            load_cells.label(),
+            "predictor, measured-rates tensions, 1 sample delay"
+        );
+    }
 
     #[test]
     fn the_model_estimator_reads_its_inputs_through_the_models_filter() {

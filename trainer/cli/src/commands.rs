@@ -502,17 +502,17 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
     }
     let (_, model) = read_model(&args.model)?;
     let plant = blob_plant(&model);
-    let outcome = insideout_cli::closed_loop::run_closed_loop(
-        &model,
-        &plant,
-        args.movement.0,
-        args.movement_seed,
-        args.seconds,
-        args.delay,
-        args.filter(),
-        args.torque_limit,
-        &args.out,
-    )?;
+    let feedback = args.feedback(model.sensory_set);
+    let request = insideout_cli::closed_loop::ClosedLoopRequest {
+        movement: args.movement.0,
+        movement_seed: args.movement_seed,
+        seconds: args.seconds,
+        feedback,
+        torque_limit_nm: args.torque_limit,
+        sensors: args.sensors.0,
+        sensor_seed: args.sensor_seed,
+    };
+    let outcome = insideout_cli::closed_loop::run_closed_loop(&model, &plant, &request, &args.out)?;
     let movement = args.movement.0.name();
     let describe = |what: &str, run: &host_sim::ClosedLoopRun| {
         let tracking = match run.tracking_error_deg() {
@@ -527,18 +527,31 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
     };
     // The comparison is the command's output: print it even with --quiet.
     println!(
-        "{movement}, {} network, {} sample delay, {}:",
+        "{movement}, {} network, {}, {} sensors:",
         model.sensory_set,
-        args.delay,
-        args.filter().label()
+        feedback.label(),
+        args.sensors.0
     );
     println!("  {}", describe("estimate feedback  ", &outcome.estimated));
     println!("  {}", describe("true-state feedback", &outcome.true_state));
+    if let Some(same) = &outcome.same_controller {
+        println!("  {}", describe("true joint state, same controller", same));
+    }
     if let (Some((est, _)), Some((truth, _))) = (
         outcome.estimated.tracking_error_deg(),
         outcome.true_state.tracking_error_deg(),
     ) {
         println!("  RMS ratio estimate / true state: {:.3}", est / truth);
+        if let Some((same, _)) = outcome
+            .same_controller
+            .as_ref()
+            .and_then(|r| r.tracking_error_deg())
+        {
+            println!(
+                "  RMS ratio estimate / true joint state, same controller: {:.3}",
+                est / same
+            );
+        }
     }
     if !quiet {
         let (flagged, total) = outcome.extrapolating;

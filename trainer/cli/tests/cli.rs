@@ -537,6 +537,13 @@ fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples(
         text.contains("estimate feedback") && text.contains("true-state feedback"),
         "{text}"
     );
+    // A bio network's robot has load cells: by default their readings and rates feed the controller, whose own
+    // true-joint-state run is printed beside.
+    assert!(
+        text.contains("predictor, measured-rates tensions, 1 sample delay, ideal sensors")
+            && text.contains("true joint state, same controller"),
+        "{text}"
+    );
     let csv = cl.join("closed_loop_angle_sin_stiff_sin.csv");
     let table = SignalTable::read_csv(&csv).unwrap();
     // A 30-epoch network may lose the movement: then the command fails, says when and why, and keeps the samples.
@@ -585,6 +592,28 @@ fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples(
         observer.to_str().unwrap(),
     ]);
     assert!(stdout(&o).contains("observer-10hz"), "{}", stdout(&o));
+    let o = insideout(&[
+        "closed-loop",
+        "--model",
+        out.join("model.postcard").to_str().unwrap(),
+        "--movement",
+        "angle-sin-stiff-sin",
+        "--seconds",
+        "0.5",
+        "--filter",
+        "predictor",
+        "--tensions",
+        "model",
+        "--sensors",
+        "typical",
+        "--out",
+        observer.to_str().unwrap(),
+    ]);
+    assert!(
+        stdout(&o).contains("predictor, model tensions, 1 sample delay, typical sensors"),
+        "{}",
+        stdout(&o)
+    );
     let o = insideout(&[
         "closed-loop",
         "--model",

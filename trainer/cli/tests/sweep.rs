@@ -741,7 +741,28 @@ fn closed_loop_sweep_scores_tracking_on_the_estimate_and_reports_it() {
     );
     let trials = collect_trials(&[dir.path()]).unwrap();
     for network in &trials[0].networks {
-        assert_eq!(network.closed_loop.len(), 4, "four movements");
+        // Every network controls on its estimate alone; the bio network's robot also with its load cells, in two
+        // controller forms.
+        let feedbacks: Vec<&str> = network.closed_loop.iter().map(|c| c.feedback.as_str()).collect();
+        let estimate_only = "predictor, model tensions";
+        let load_cells = "observer-10hz, measured tensions";
+        let with_rates = "predictor, measured-rates tensions";
+        if network.set == SensorySet::BioInspired {
+            assert_eq!(
+                feedbacks,
+                [[estimate_only; 4], [load_cells; 4], [with_rates; 4]].concat()
+            );
+        } else {
+            assert_eq!(feedbacks, [estimate_only; 4], "four movements");
+        }
+        for c in &network.closed_loop {
+            // The load-cell controllers have their own true-state baseline; the paper's has the true state.
+            assert_eq!(
+                c.same_controller_rms_deg.is_some(),
+                c.feedback != estimate_only,
+                "{c:?}"
+            );
+        }
         assert_eq!(network.movements.len(), 4, "and the open-loop scores");
         for c in &network.closed_loop {
             let truth = c
@@ -766,7 +787,11 @@ fn closed_loop_sweep_scores_tracking_on_the_estimate_and_reports_it() {
         "{md}"
     );
     assert!(
-        md.contains("| closed-loop-delay-1 | bio | angle_sin_stiff_sin | 1 |"),
+        md.contains(
+            "| closed-loop-delay-1 | predictor, measured-rates tensions | bio | angle_sin_stiff_sin | 1 |"
+        ) && md.contains(
+            "| closed-loop-delay-1 | predictor, model tensions | motor-pos-vel | angle_sin_stiff_sin | 1 |"
+        ),
         "{md}"
     );
 }

@@ -56,14 +56,26 @@ pub struct NetworkResult {
 pub struct ClosedLoopScore {
     /// The movement.
     pub movement: Movement,
+    /// How the controller was fed ([`crate::closed_loop::LoopFeedback::recipe_label`]); trials from before it was
+    /// recorded ran the predictor on model tensions.
+    #[serde(default = "estimate_only_recipe")]
+    pub feedback: String,
     /// RMS of |x1 − x1d| over the scored window under estimate feedback (degrees); `None` if the run ended first.
     pub rms_deg: Option<f64>,
     /// Max of |x1 − x1d| there (degrees).
     pub max_deg: Option<f64>,
     /// The same RMS under true-state feedback (degrees).
     pub true_state_rms_deg: Option<f64>,
+    /// The same RMS with this feedback's controller fed the true joint angle and velocity (degrees); `None` for the
+    /// paper's controller (model tensions), whose baseline is `true_state_rms_deg`, and in older trials.
+    #[serde(default)]
+    pub same_controller_rms_deg: Option<f64>,
     /// Why and when the run under estimate feedback ended early, if it did.
     pub ended_early: Option<String>,
+}
+
+fn estimate_only_recipe() -> String {
+    crate::closed_loop::LoopFeedback::estimate_only(1).recipe_label()
 }
 
 /// Everything one finished trial produced; one JSON file per trial.

@@ -331,27 +331,43 @@ pub fn run_trial_group(
             let scores = evaluate_model(&trained.model, None, task_movements).map_err(network_error)?;
             let mut loop_scores = Vec::new();
             if let Some((delay_samples, configs, truth)) = loop_setup {
-                for (config, true_run) in configs.iter().zip(truth) {
-                    let mut estimator = crate::closed_loop::ModelEstimator::new(&trained.model);
-                    let run = simulate_closed_loop(
-                        config,
-                        Feedback::Estimated {
-                            estimator: &mut estimator,
-                            delay_samples: *delay_samples,
-                            filter: host_sim::JointStateFilter::Predictor,
-                        },
-                    )
-                    .map_err(TrialError::Babbling)?;
-                    let tracking = run.tracking_error_deg();
-                    loop_scores.push(ClosedLoopScore {
-                        movement: config.movement.movement,
-                        rms_deg: tracking.map(|t| t.0),
-                        max_deg: tracking.map(|t| t.1),
-                        true_state_rms_deg: true_run.tracking_error_deg().map(|t| t.0),
-                        ended_early: run
-                            .ended_early
-                            .map(|e| format!("{} at {:.3} s", e.reason, e.time_s)),
-                    });
+                for feedback in crate::closed_loop::LoopFeedback::studied(set, *delay_samples) {
+                    let same_controller: Vec<Option<f64>> = match feedback.tensions {
+                        host_sim::ControllerTensions::Model => vec![None; configs.len()],
+                        tensions => configs
+                            .iter()
+                            .map(|c| {
+                                simulate_closed_loop(c, Feedback::TrueJointState { tensions })
+                                    .map(|run| run.tracking_error_deg().map(|t| t.0))
+                            })
+                            .collect::<Result<_, _>>()
+                            .map_err(TrialError::Babbling)?,
+                    };
+                    for ((config, true_run), same) in configs.iter().zip(truth).zip(same_controller) {
+                        let mut estimator = crate::closed_loop::ModelEstimator::new(&trained.model);
+                        let run = simulate_closed_loop(
+                            config,
+                            Feedback::Estimated {
+                                estimator: &mut estimator,
+                                delay_samples: feedback.delay_samples,
+                                filter: feedback.filter,
+                                tensions: feedback.tensions,
+                            },
+                        )
+                        .map_err(TrialError::Babbling)?;
+                        let tracking = run.tracking_error_deg();
+                        loop_scores.push(ClosedLoopScore {
+                            movement: config.movement.movement,
+                            feedback: feedback.recipe_label(),
+                            rms_deg: tracking.map(|t| t.0),
+                            max_deg: tracking.map(|t| t.1),
+                            true_state_rms_deg: true_run.tracking_error_deg().map(|t| t.0),
+                            same_controller_rms_deg: same,
+                            ended_early: run
+                                .ended_early
+                                .map(|e| format!("{} at {:.3} s", e.reason, e.time_s)),
+                        });
+                    }
                 }
             }
             per_task.push(NetworkResult {

@@ -301,16 +301,18 @@ pub fn trials_csv(trials: &[TrialResult]) -> String {
 /// ratio, and how many runs ended early. `None` when no trial has closed-loop scores.
 pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<String> {
     // Sets and movements in their fixed orders.
-    type Key = (String, usize, usize);
-    // RMS under estimate feedback, under true state, their ratios, early ends, runs.
-    type Group = (Vec<f64>, Vec<f64>, Vec<f64>, usize, usize);
+    type Key = (String, String, usize, usize);
+    // RMS under estimate feedback, under true state, their ratios, early ends, runs, ratios to the same controller
+    // on the true joint state.
+    type Group = (Vec<f64>, Vec<f64>, Vec<f64>, usize, usize, Vec<f64>);
     let mut groups: std::collections::BTreeMap<Key, Group> = Default::default();
     for t in trials {
         for n in &t.networks {
             for c in &n.closed_loop {
                 let set = SensorySet::ALL.iter().position(|&x| x == n.set).unwrap_or(0);
                 let movement = Movement::ALL.iter().position(|&x| x == c.movement).unwrap_or(0);
-                let g = groups.entry((t.value_label.clone(), set, movement)).or_default();
+                let key = (t.value_label.clone(), c.feedback.clone(), set, movement);
+                let g = groups.entry(key).or_default();
                 g.4 += 1;
                 if let Some(truth) = c.true_state_rms_deg {
                     g.1.push(truth);
@@ -319,6 +321,9 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
                     g.0.push(rms);
                     if let Some(truth) = c.true_state_rms_deg.filter(|&v| v > 0.0) {
                         g.2.push(rms / truth);
+                    }
+                    if let Some(same) = c.same_controller_rms_deg.filter(|&v| v > 0.0) {
+                        g.5.push(rms / same);
                     }
                 }
                 if c.ended_early.is_some() {
@@ -332,9 +337,9 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
     }
     let mut out = String::from(
         "## Beyond the paper: closed loop on the estimate\n\n`insideout sweep closed-loop` (docs/closed-loop.md). RMS of |x1 − x1d| over each movement's scored window, degrees, \
-         mean ± population SD over trials; the ratio is estimate feedback / true-state feedback per trial. A run that ended early (slack tendon, torque limit, divergence) is scored up to its end if it reached the scored window at all, and counted under `ended early`.\n\n\
-         | value | set | movement | runs | RMS, estimate feedback (°) | RMS, true state (°) | ratio | ended early |\n\
-         |---|---|---|---|---|---|---|---|\n",
+         mean ± population SD over trials; the ratio is estimate feedback / true-state feedback per trial. `feedback`: the angle and velocity filter, and where the controller's tensions come from (`model`: the tension law at the estimated angle; `measured`: the load cells; `measured-rates`: the load cells' readings and their rates, docs/closed-loop.md); `same controller` is the ratio to that controller fed the true joint angle and velocity (— for the paper's controller, whose baseline is the true state). A run that ended early (slack tendon, torque limit, divergence) is scored up to its end if it reached the scored window at all, and counted under `ended early`.\n\n\
+         | value | feedback | set | movement | runs | RMS, estimate feedback (°) | RMS, true state (°) | ratio | same controller | ended early |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
     );
     let fmt = |v: &[f64]| {
         if v.is_empty() {
@@ -344,19 +349,23 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
             format!("{:.3e} ± {:.1e}", m.mean, m.sd)
         }
     };
-    for ((label, set, movement), (rms, truth, ratio, early, runs)) in &groups {
+    let ratio_fmt = |v: &[f64]| {
+        if v.is_empty() {
+            "—".to_string()
+        } else {
+            let m = MeanSd::of(v);
+            format!("{:.2} ± {:.2}", m.mean, m.sd)
+        }
+    };
+    for ((label, feedback, set, movement), (rms, truth, ratio, early, runs, same)) in &groups {
         let (set, movement) = (SensorySet::ALL[*set], Movement::ALL[*movement]);
         let _ = writeln!(
             out,
-            "| {label} | {set} | {movement} | {runs} | {} | {} | {} | {early} |",
+            "| {label} | {feedback} | {set} | {movement} | {runs} | {} | {} | {} | {} | {early} |",
             fmt(rms),
             fmt(truth),
-            if ratio.is_empty() {
-                "—".to_string()
-            } else {
-                let m = MeanSd::of(ratio);
-                format!("{:.2} ± {:.2}", m.mean, m.sd)
-            }
+            ratio_fmt(ratio),
+            ratio_fmt(same)
         );
     }
     Some(out)
