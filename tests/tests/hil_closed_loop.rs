@@ -1,8 +1,7 @@
 //! Closed loop through the firmware: the plant and controller on the host, the joint-angle estimate from the firmware
 //! under QEMU, one estimate request per 1 ms control step over the UART protocol. Its trajectory must be the host
 //! closed loop's (`host_sim::closed_loop` with the host's f32 estimator), bit for bit; a lost, late or refused reply
-//! is counted and fails the test. The controller reads the load cells and the joint observer makes the velocity
-//! (the recommended feedback of a tension set, `insideout_cli::closed_loop::LoopFeedback::recommended`).
+//! is counted and fails the test. The controller reads the load cells (`host_sim::ControllerTensions`).
 
 use std::time::{Duration, Instant};
 
@@ -107,7 +106,23 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
         .unwrap_or_else(|e| panic!("{e}"));
     let mut steps = 0usize;
     let started = Instant::now();
-    for movement in Movement::ALL {
+    for (k, movement) in Movement::ALL.into_iter().enumerate() {
+        // Two controller forms, so that both the observer's f32 code and the load-cell Lie terms run on the
+        // firmware's bits: the joint observer with the load cells in SPEC §2's expressions, and the recommended
+        // predictor with the load cells' readings and rates.
+        let (filter, tensions) = if k % 2 == 0 {
+            (
+                host_sim::JointStateFilter::Observer {
+                    bandwidth_hz: host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+                },
+                host_sim::ControllerTensions::Measured,
+            )
+        } else {
+            (
+                host_sim::JointStateFilter::Predictor,
+                host_sim::ControllerTensions::MeasuredWithRates,
+            )
+        };
         let config = ClosedLoopConfig {
             seconds: Some(SECONDS),
             ..ClosedLoopConfig::new(MovementConfig::main(movement, SEED))
@@ -118,10 +133,8 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
             Feedback::Estimated {
                 estimator: &mut host_estimator,
                 delay_samples: 1,
-                filter: host_sim::JointStateFilter::Observer {
-                    bandwidth_hz: host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
-                },
-                tensions: host_sim::ControllerTensions::Measured,
+                filter,
+                tensions,
             },
         )
         .unwrap();
@@ -137,10 +150,8 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
             Feedback::Estimated {
                 estimator: &mut fw,
                 delay_samples: 1,
-                filter: host_sim::JointStateFilter::Observer {
-                    bandwidth_hz: host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
-                },
-                tensions: host_sim::ControllerTensions::Measured,
+                filter,
+                tensions,
             },
         )
         .unwrap();
