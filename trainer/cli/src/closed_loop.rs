@@ -12,7 +12,7 @@ use host_sim::{
 use trainer::HostModel;
 
 use crate::output::prepare_output_dir;
-use crate::plots::{plot_movement, PlotError};
+use crate::plots::{plot_two_angles, PlotError};
 
 /// The f32 estimator of a blob, reading its set's signals from a sensor sample: what the MCU runs.
 pub struct ModelEstimator<'a> {
@@ -305,14 +305,22 @@ pub fn run_closed_loop(
     let mut written = vec![csv];
     if !r.time_s.is_empty() {
         let png = out_dir.join(format!("closed_loop_{name}.png"));
+        let feedback = &request.feedback;
         let title = format!(
-            "{name} in closed loop on the {} network's estimate ({}, {} sensors): reference vs joint angle",
+            "{name} on the {} estimate ({}, {} tensions, {} sensors)",
             model.sensory_set,
-            request.feedback.label(),
+            feedback.filter.label(),
+            feedback.tensions.name(),
             request.sensors
         );
-        plot_movement(&png, &title, &r.time_s, &r.reference_rad, &r.joint_angle_rad)
-            .map_err(ClosedLoopError::Plot)?;
+        plot_two_angles(
+            &png,
+            &title,
+            &r.time_s,
+            (&r.reference_rad, &r.joint_angle_rad),
+            ["reference x1d", "joint angle x1", "x1d − x1 (°)"],
+        )
+        .map_err(ClosedLoopError::Plot)?;
         written.push(png);
     }
     Ok(ClosedLoopOutcome {

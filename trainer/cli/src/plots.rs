@@ -347,6 +347,24 @@ pub fn plot_movement(
     true_rad: &[f64],
     estimate_rad: &[f64],
 ) -> Result<(), PlotError> {
+    plot_two_angles(
+        path,
+        title,
+        time_s,
+        (true_rad, estimate_rad),
+        ["true", "estimated", "error (°)"],
+    )
+}
+
+/// [`plot_movement`] with its own names: `labels` are the first series', the second's and the error axis's (the
+/// error is first − second).
+pub fn plot_two_angles(
+    path: &Path,
+    title: &str,
+    time_s: &[f64],
+    (true_rad, estimate_rad): (&[f64], &[f64]),
+    labels: [&str; 3],
+) -> Result<(), PlotError> {
     let n = time_s.len().min(true_rad.len()).min(estimate_rad.len());
     if n == 0 {
         return Err(PlotError::NoData {
@@ -400,14 +418,14 @@ pub fn plot_movement(
             &mut chart,
             truth.iter().copied(),
             BLACK.stroke_width(2),
-            "true",
+            labels[0],
             with_text,
         )?;
         labelled_line(
             &mut chart,
             estimate.iter().copied(),
             RED.stroke_width(1),
-            "estimated",
+            labels[1],
             with_text,
         )?;
         if with_text {
@@ -423,7 +441,7 @@ pub fn plot_movement(
         let mut mesh = chart.configure_mesh();
         if with_text {
             mesh.x_desc("time (s)")
-                .y_desc("error (°)")
+                .y_desc(labels[2])
                 .y_label_formatter(&error_label);
         } else {
             mesh.x_labels(0).y_labels(0);
