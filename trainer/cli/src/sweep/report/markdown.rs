@@ -214,6 +214,40 @@ pub fn results_markdown(
     out
 }
 
+/// The plots a person put in `<dir>/plots/` (PNG, by name) beside a sweep's trials, under the text of
+/// `<dir>/plots/README.md` (how they were made), linked relative to `md_dir`; `None` without PNGs there.
+pub fn representative_plots(dir: &Path, md_dir: &Path) -> Option<String> {
+    let plots_dir = dir.join("plots");
+    let mut pngs: Vec<PathBuf> = std::fs::read_dir(&plots_dir)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    if pngs.is_empty() {
+        return None;
+    }
+    pngs.sort();
+    let mut out = format!(
+        "### Plots: {}
+
+",
+        relative_to(&plots_dir, md_dir)
+    );
+    if let Ok(readme) = std::fs::read_to_string(plots_dir.join("README.md")) {
+        out.push_str(readme.trim_end());
+        out.push_str("\n\n");
+    }
+    for p in &pngs {
+        let _ = writeln!(
+            out,
+            "![{}]({})\n",
+            p.file_stem().map(|s| s.to_string_lossy()).unwrap_or_default(),
+            relative_to(p, md_dir)
+        );
+    }
+    Some(out)
+}
+
 /// `path` relative to `base` when it lies below it, otherwise as given.
 fn relative_to(path: &Path, base: &Path) -> String {
     let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());

@@ -102,6 +102,12 @@ pub fn write_report(
             text.push('\n');
             text.push_str(&table);
         }
+        for dir in dirs {
+            if let Some(section) = markdown::representative_plots(dir, md_dir) {
+                text.push('\n');
+                text.push_str(&section);
+            }
+        }
         write_atomic(md, text.as_bytes()).map_err(SweepError::Output)?;
         written.push(md.to_path_buf());
     }
@@ -375,5 +381,35 @@ mod tests {
         let page = markdown::results_markdown(&[], &trials, &[], &[], Path::new("."), None);
         assert!(page.contains("`future-engine-9` 1, UNKNOWN"), "{page}");
         assert!(page.contains(&format!("`{}` 1", trainer::lm::ENGINE)), "{page}");
+    }
+
+    #[test]
+    fn representative_plots_are_linked_under_their_readme() {
+        let dir = tempfile::tempdir().unwrap();
+        let sweep = dir.path().join("closed-loop");
+        assert!(markdown::representative_plots(&sweep, dir.path()).is_none());
+        std::fs::create_dir_all(sweep.join("plots")).unwrap();
+        std::fs::write(sweep.join("plots/notes.txt"), "not a plot").unwrap();
+        assert!(markdown::representative_plots(&sweep, dir.path()).is_none());
+        std::fs::write(sweep.join("plots/b-run.png"), b"png").unwrap();
+        std::fs::write(sweep.join("plots/a-run.png"), b"png").unwrap();
+        std::fs::write(
+            sweep.join("plots/README.md"),
+            "Made by `insideout closed-loop`.\n",
+        )
+        .unwrap();
+        let md = markdown::representative_plots(&sweep, dir.path()).unwrap();
+        assert!(
+            md.starts_with("### Plots: closed-loop/plots\n\nMade by `insideout closed-loop`."),
+            "{md}"
+        );
+        let a = md
+            .find("![a-run](closed-loop/plots/a-run.png)")
+            .expect("a linked");
+        let b = md
+            .find("![b-run](closed-loop/plots/b-run.png)")
+            .expect("b linked");
+        assert!(a < b, "by name");
+        assert!(!md.contains("notes.txt"));
     }
 }
