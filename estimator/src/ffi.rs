@@ -213,14 +213,7 @@ pub unsafe extern "C" fn insideout_filter_inputs(
     let Some(filter) = model.input_filter else {
         return INSIDEOUT_OK;
     };
-    for (x, y) in inputs.iter_mut().zip(state.iter_mut()) {
-        *y = if *started != 0 {
-            crate::filter::low_pass_step(*y, *x, filter.alpha)
-        } else {
-            *x
-        };
-        *x = *y;
-    }
+    crate::filter::filter_frame(filter.alpha, *started != 0, state, inputs);
     *started = 1;
     INSIDEOUT_OK
 }

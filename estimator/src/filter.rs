@@ -100,18 +100,7 @@ impl InputFilterState {
         let Some(filter) = self.filter else {
             return;
         };
-        let pairs = inputs.iter_mut().zip(self.state.iter_mut());
-        if self.primed {
-            for (x, y) in pairs {
-                *y = low_pass_step(*y, *x, filter.alpha);
-                *x = *y;
-            }
-        } else {
-            // The first frame: y = x exactly (y + 1·(x − y) need not be).
-            for (x, y) in pairs {
-                *y = *x;
-            }
-        }
+        filter_frame(filter.alpha, self.primed, &mut self.state, inputs);
         self.primed = true;
     }
 
@@ -119,6 +108,23 @@ impl InputFilterState {
     pub fn reset(&mut self) {
         self.primed = false;
         self.state = [0.0; SensorySet::MAX_INPUTS];
+    }
+}
+
+/// One frame through the low-pass of `alpha`, in place: each input becomes its state's next value
+/// ([`low_pass_step`]); an unprimed state (the first frame) takes the inputs exactly (y + 1·(x − y) need not be x).
+/// Pairs beyond the shorter slice are left alone. Shared by [`InputFilterState::apply`] and the C surface.
+pub(crate) fn filter_frame(alpha: f32, primed: bool, state: &mut [f32], inputs: &mut [f32]) {
+    let pairs = inputs.iter_mut().zip(state.iter_mut());
+    if primed {
+        for (x, y) in pairs {
+            *y = low_pass_step(*y, *x, alpha);
+            *x = *y;
+        }
+    } else {
+        for (x, y) in pairs {
+            *y = *x;
+        }
     }
 }
 
