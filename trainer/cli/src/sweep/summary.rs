@@ -341,31 +341,21 @@ pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<St
          | value | feedback | set | movement | runs | RMS, estimate feedback (°) | RMS, true state (°) | ratio | same controller | ended early |\n\
          |---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let fmt = |v: &[f64]| {
-        if v.is_empty() {
-            "—".to_string()
-        } else {
-            let m = MeanSd::of(v);
-            format!("{:.3e} ± {:.1e}", m.mean, m.sd)
-        }
-    };
-    let ratio_fmt = |v: &[f64]| {
-        if v.is_empty() {
-            "—".to_string()
-        } else {
-            let m = MeanSd::of(v);
-            format!("{:.2} ± {:.2}", m.mean, m.sd)
-        }
+    // Degrees in scientific notation, ratios with two decimals.
+    let mean_sd = |v: &[f64], ratio: bool| match (v.is_empty(), MeanSd::of(v)) {
+        (true, _) => "—".to_string(),
+        (false, m) if ratio => format!("{:.2} ± {:.2}", m.mean, m.sd),
+        (false, m) => format!("{:.3e} ± {:.1e}", m.mean, m.sd),
     };
     for ((label, feedback, set, movement), (rms, truth, ratio, early, runs, same)) in &groups {
         let (set, movement) = (SensorySet::ALL[*set], Movement::ALL[*movement]);
         let _ = writeln!(
             out,
             "| {label} | {feedback} | {set} | {movement} | {runs} | {} | {} | {} | {} | {early} |",
-            fmt(rms),
-            fmt(truth),
-            ratio_fmt(ratio),
-            ratio_fmt(same)
+            mean_sd(rms, false),
+            mean_sd(truth, false),
+            mean_sd(ratio, true),
+            mean_sd(same, true)
         );
     }
     Some(out)
