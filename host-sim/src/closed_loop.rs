@@ -182,7 +182,7 @@ pub struct ClosedLoopConfig {
     /// |τ| above this, N·m, ends the run ([`LoopEnd::TorqueLimit`]).
     pub torque_limit_nm: f64,
     /// What the robot's sensors make of the state under estimate feedback (the estimator's inputs, the motor
-    /// states and, with [`ControllerTensions::Measured`], the tensions the controller reads). True-state feedback
+    /// states and, with measured [`ControllerTensions`], the tensions the controller reads). True-state feedback
     /// reads the state itself.
     pub sensors: SensorModel,
     /// Seed of the sensors' noise.
@@ -334,12 +334,6 @@ pub fn simulate_closed_loop(
         },
         ..ClosedLoopRun::default()
     };
-    let mut sensors =
-        SensorStream::new(config.sensors, config.sensor_seed, dt).ok_or(SimError::InvalidParameter {
-            name: "dt_s",
-            value: dt,
-            reason: "must be positive and finite",
-        })?;
     let k_t = movement.plant.tendon_stiffness_coeff_n;
     let b_t = movement.plant.tendon_shape_coeff_per_m;
     // The tendons as the load cells read them, E_i solved from the tension law.
@@ -358,6 +352,7 @@ pub fn simulate_closed_loop(
         value: dt,
         reason: "must be positive and finite",
     };
+    let mut sensors = SensorStream::new(config.sensors, config.sensor_seed, dt).ok_or(bad_dt.clone())?;
     let mut filter = match &feedback {
         Feedback::Estimated {
             filter: JointStateFilter::Observer { bandwidth_hz },
