@@ -20,7 +20,7 @@
 
 use std::fmt;
 
-use estimator::{JointModel, JointObserver, JointStatePredictor, Signal};
+use estimator::{JointModel, JointObserver, JointStatePredictor, SensorySet, Signal};
 
 use crate::controller::FblController;
 use crate::error::SimError;
@@ -131,6 +131,125 @@ impl JointStateFilter {
         }
     }
 }
+
+/// How a controller is fed from an estimator: the measurement delay, the filter that makes the angle and velocity
+/// at the control step, and where the tensions of its model come from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopFeedback {
+    /// Samples between a sensor sample and the control step that uses its estimate (1 on real hardware).
+    pub delay_samples: u16,
+    /// The angle and velocity filter.
+    pub filter: JointStateFilter,
+    /// The controller's tensions.
+    pub tensions: ControllerTensions,
+}
+
+impl LoopFeedback {
+    /// What a network of `set` controls best on (docs/closed-loop.md): the quadratic predictor over the estimates,
+    /// and where the set reads both tendon tensions the load cells' readings and rates in the controller's
+    /// model ([`ControllerTensions::MeasuredWithRates`]), otherwise the tension law at the estimated angle.
+    pub fn recommended(set: SensorySet, delay_samples: u16) -> LoopFeedback {
+        if reads_tensions(set) {
+            LoopFeedback {
+                delay_samples,
+                filter: JointStateFilter::Predictor,
+                tensions: ControllerTensions::MeasuredWithRates,
+            }
+        } else {
+            LoopFeedback::estimate_only(delay_samples)
+        }
+    }
+
+    /// The feedbacks `insideout sweep closed-loop` runs a network of `set` on: [`LoopFeedback::estimate_only`]
+    /// and, where the set reads the tensions, the load cells in SPEC §2's expressions with the joint observer
+    /// (at its default bandwidth), and [`LoopFeedback::recommended`].
+    pub fn studied(set: SensorySet, delay_samples: u16) -> Vec<LoopFeedback> {
+        let mut feedbacks = vec![LoopFeedback::estimate_only(delay_samples)];
+        if reads_tensions(set) {
+            feedbacks.push(LoopFeedback {
+                delay_samples,
+                filter: JointStateFilter::Observer {
+                    bandwidth_hz: JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+                },
+                tensions: ControllerTensions::Measured,
+            });
+            feedbacks.push(LoopFeedback::recommended(set, delay_samples));
+        }
+        feedbacks
+    }
+
+    /// The controller fed only the estimated angle: the quadratic predictor and the tension law at the estimate.
+    pub fn estimate_only(delay_samples: u16) -> LoopFeedback {
+        LoopFeedback {
+            delay_samples,
+            filter: JointStateFilter::Predictor,
+            tensions: ControllerTensions::Model,
+        }
+    }
+
+    /// Refuses a feedback that reads a load cell the network's set does not have (the observer and measured
+    /// tensions both do), naming what is missing.
+    pub fn check(&self, set: SensorySet) -> Result<(), MissingLoadCells> {
+        if reads_tensions(set) {
+            return Ok(());
+        }
+        let what = match (self.filter, self.tensions) {
+            (JointStateFilter::Observer { .. }, _) => "the joint observer",
+            (_, ControllerTensions::Measured | ControllerTensions::MeasuredWithRates) => {
+                "measured controller tensions"
+            }
+            _ => return Ok(()),
+        };
+        Err(MissingLoadCells {
+            what,
+            set: set.cli_name(),
+        })
+    }
+
+    /// `observer-10hz, measured tensions`: the filter and the tensions, for records and tables (the delay is
+    /// recorded beside it).
+    pub fn recipe_label(&self) -> String {
+        format!("{}, {} tensions", self.filter.label(), self.tensions.name())
+    }
+
+    /// `observer-10hz, measured tensions, 1 sample delay`, for titles and tables.
+    pub fn label(&self) -> String {
+        format!(
+            "{}, {} tensions, {} sample delay",
+            self.filter.label(),
+            self.tensions.name(),
+            self.delay_samples
+        )
+    }
+}
+
+/// Whether the set reads both tendon tensions.
+pub fn reads_tensions(set: SensorySet) -> bool {
+    let signals = set.signals();
+    signals.contains(&Signal::Tendon1Tension) && signals.contains(&Signal::Tendon2Tension)
+}
+
+/// A feedback that reads load cells a network's sensory set does not have ([`LoopFeedback::check`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MissingLoadCells {
+    /// The part that needs them.
+    pub what: &'static str,
+    /// The set's CLI name.
+    pub set: &'static str,
+}
+
+impl fmt::Display for MissingLoadCells {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} reads the tendon tensions, which a `{}` network's robot does not measure; use the predictor and \
+             model tensions",
+            self.what, self.set
+        )
+    }
+}
+
+impl std::error::Error for MissingLoadCells {}
 
 /// The rates of the load cells' readings for [`ControllerTensions::MeasuredWithRates`], in f64: the rise over the
 /// next sample of the parabola through the last three readings, (2·f_k − 3·f_k−1 + f_k−2)/dt — the velocity of

@@ -34,8 +34,8 @@ pub mod trajectory;
 
 pub use babbling::{babble, Babbling, BabblingConfig};
 pub use closed_loop::{
-    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, ControllerTensions, EarlyEnd, Feedback,
-    JointAngleEstimator, JointStateFilter, LoopEnd, TensionRates,
+    reads_tensions, simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, ControllerTensions, EarlyEnd,
+    Feedback, JointAngleEstimator, JointStateFilter, LoopEnd, LoopFeedback, MissingLoadCells, TensionRates,
 };
 pub use controller::{FblController, FblGains};
 pub use error::{SimError, TableError};

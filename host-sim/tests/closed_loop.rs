@@ -1,8 +1,9 @@
 //! The closed loop with the controller fed the joint angle from a source other than the true state.
 
 use host_sim::{
-    simulate_closed_loop, simulate_movement, ClosedLoopConfig, ControllerTensions, Feedback,
-    JointAngleEstimator, JointStateFilter, LoopEnd, Movement, MovementConfig, Plant, PlantParams, Signal,
+    reads_tensions, simulate_closed_loop, simulate_movement, ClosedLoopConfig, ControllerTensions, Feedback,
+    JointAngleEstimator, JointStateFilter, LoopEnd, LoopFeedback, Movement, MovementConfig, Plant,
+    PlantParams, SensorySet, Signal,
 };
 
 fn config(seconds: f64) -> ClosedLoopConfig {
@@ -349,4 +350,31 @@ fn load_cells_with_their_rates_track_a_biased_estimate_like_the_true_joint_state
     assert!(run.ended_early.is_none(), "{:?}", run.ended_early);
     let (rms, _) = run.tracking_error_deg().unwrap();
     assert!(rms <= 1.02 * with_rates, "{rms}° vs {with_rates}°");
+}
+
+#[test]
+fn the_recommended_feedback_reads_load_cells_only_where_the_set_has_them() {
+    for set in SensorySet::ALL {
+        let recommended = LoopFeedback::recommended(set, 1);
+        assert!(recommended.check(set).is_ok(), "{set}");
+        let measured = recommended.tensions == ControllerTensions::MeasuredWithRates;
+        assert_eq!(measured, reads_tensions(set), "{set}");
+        assert_eq!(recommended.filter, JointStateFilter::Predictor, "{set}");
+    }
+    assert!(reads_tensions(SensorySet::BioInspired) && reads_tensions(SensorySet::AllAvailable));
+    assert!(!reads_tensions(SensorySet::MotorPosVel) && !reads_tensions(SensorySet::AllMotor));
+    let observer = LoopFeedback {
+        filter: JointStateFilter::Observer { bandwidth_hz: 10.0 },
+        ..LoopFeedback::estimate_only(1)
+    };
+    let e = observer.check(SensorySet::MotorPosVel).unwrap_err().to_string();
+    assert!(e.contains("joint observer") && e.contains("motor-pos-vel"), "{e}");
+    let load_cells = LoopFeedback::recommended(SensorySet::BioInspired, 1);
+    let e = load_cells.check(SensorySet::AllMotor).unwrap_err().to_string();
+    assert!(e.contains("measured controller tensions"), "{e}");
+    assert!(LoopFeedback::estimate_only(1).check(SensorySet::AllMotor).is_ok());
+    assert_eq!(
+        load_cells.label(),
+        "predictor, measured-rates tensions, 1 sample delay"
+    );
 }

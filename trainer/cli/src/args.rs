@@ -448,12 +448,12 @@ pub enum TensionsArg {
 
 impl ClosedLoopArgs {
     /// The feedback the flags choose for a network of `set`.
-    pub fn feedback(&self, set: estimator::SensorySet) -> insideout_cli::closed_loop::LoopFeedback {
-        let recommended = insideout_cli::closed_loop::LoopFeedback::recommended(set, self.delay);
+    pub fn feedback(&self, set: estimator::SensorySet) -> host_sim::LoopFeedback {
+        let recommended = host_sim::LoopFeedback::recommended(set, self.delay);
         let observer = host_sim::JointStateFilter::Observer {
             bandwidth_hz: self.observer_bandwidth,
         };
-        insideout_cli::closed_loop::LoopFeedback {
+        host_sim::LoopFeedback {
             delay_samples: self.delay,
             filter: match self.filter {
                 FilterArg::Observer => observer,

@@ -503,7 +503,7 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
     let (_, model) = read_model(&args.model)?;
     let plant = blob_plant(&model);
     let feedback = args.feedback(model.sensory_set);
-    let request = insideout_cli::closed_loop::ClosedLoopRequest {
+    let request = trainer::closed_loop::ClosedLoopRequest {
         movement: args.movement.0,
         movement_seed: args.movement_seed,
         seconds: args.seconds,
@@ -513,6 +513,7 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         sensor_seed: args.sensor_seed,
     };
     let outcome = insideout_cli::closed_loop::run_closed_loop(&model, &plant, &request, &args.out)?;
+    let (comparison, written) = (&outcome.comparison, &outcome.written);
     let movement = args.movement.0.name();
     let describe = |what: &str, run: &host_sim::ClosedLoopRun| {
         let tracking = match run.tracking_error_deg() {
@@ -532,17 +533,17 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         feedback.label(),
         args.sensors.0
     );
-    println!("  {}", describe("estimate feedback  ", &outcome.estimated));
-    println!("  {}", describe("true-state feedback", &outcome.true_state));
-    if let Some(same) = &outcome.same_controller {
+    println!("  {}", describe("estimate feedback  ", &comparison.estimated));
+    println!("  {}", describe("true-state feedback", &comparison.true_state));
+    if let Some(same) = &comparison.same_controller {
         println!("  {}", describe("true joint state, same controller", same));
     }
     if let (Some((est, _)), Some((truth, _))) = (
-        outcome.estimated.tracking_error_deg(),
-        outcome.true_state.tracking_error_deg(),
+        comparison.estimated.tracking_error_deg(),
+        comparison.true_state.tracking_error_deg(),
     ) {
         println!("  RMS ratio estimate / true state: {:.3}", est / truth);
-        if let Some((same, _)) = outcome
+        if let Some((same, _)) = comparison
             .same_controller
             .as_ref()
             .and_then(|r| r.tracking_error_deg())
@@ -554,16 +555,16 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         }
     }
     if !quiet {
-        let (flagged, total) = outcome.extrapolating;
+        let (flagged, total) = comparison.extrapolating;
         println!(
             "  {flagged} of {total} estimates flagged extrapolating; {:.0} control steps/s",
-            outcome.steps_per_s
+            comparison.steps_per_s
         );
-        for path in &outcome.written {
+        for path in written {
             println!("wrote {}", path.display());
         }
     }
-    if outcome.estimated.ended_early.is_some() {
+    if comparison.estimated.ended_early.is_some() {
         bail!("the closed loop on the estimate ended early (see above); the outputs hold the samples up to then");
     }
     Ok(())

@@ -56,7 +56,7 @@ pub struct NetworkResult {
 pub struct ClosedLoopScore {
     /// The movement.
     pub movement: Movement,
-    /// How the controller was fed ([`crate::closed_loop::LoopFeedback::recipe_label`]); trials from before it was
+    /// How the controller was fed ([`host_sim::LoopFeedback::recipe_label`]); trials from before it was
     /// recorded ran the predictor on model tensions.
     #[serde(default = "estimate_only_recipe")]
     pub feedback: String,
@@ -75,7 +75,7 @@ pub struct ClosedLoopScore {
 }
 
 fn estimate_only_recipe() -> String {
-    crate::closed_loop::LoopFeedback::estimate_only(1).recipe_label()
+    host_sim::LoopFeedback::estimate_only(1).recipe_label()
 }
 
 /// Everything one finished trial produced; one JSON file per trial.

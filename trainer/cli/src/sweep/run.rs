@@ -331,7 +331,7 @@ pub fn run_trial_group(
             let scores = evaluate_model(&trained.model, None, task_movements).map_err(network_error)?;
             let mut loop_scores = Vec::new();
             if let Some((delay_samples, configs, truth)) = loop_setup {
-                for feedback in crate::closed_loop::LoopFeedback::studied(set, *delay_samples) {
+                for feedback in host_sim::LoopFeedback::studied(set, *delay_samples) {
                     let same_controller: Vec<Option<f64>> = match feedback.tensions {
                         host_sim::ControllerTensions::Model => vec![None; configs.len()],
                         tensions => configs
@@ -344,7 +344,7 @@ pub fn run_trial_group(
                             .map_err(TrialError::Babbling)?,
                     };
                     for ((config, true_run), same) in configs.iter().zip(truth).zip(same_controller) {
-                        let mut estimator = crate::closed_loop::ModelEstimator::new(&trained.model);
+                        let mut estimator = trainer::closed_loop::ModelEstimator::new(&trained.model);
                         let run = simulate_closed_loop(
                             config,
                             Feedback::Estimated {
