@@ -819,6 +819,137 @@ fn evaluate<'py>(
     Ok(results)
 }
 
+/// The samples and scores of one closed-loop run: the CLI CSV's columns (float64 arrays), the tracking error over
+/// the scored window (RMS and max |x1 − x1d|, degrees; None if the run ended before it) and why it ended early.
+fn loop_run_dict<'py>(py: Python<'py>, run: &host_sim::ClosedLoopRun) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (name, values) in [
+        ("time_s", &run.time_s),
+        ("desired_joint_angle_rad", &run.reference_rad),
+        ("joint_angle_rad", &run.joint_angle_rad),
+        ("estimated_joint_angle_rad", &run.estimated_angle_rad),
+        ("fed_back_joint_angle_rad", &run.fed_back_angle_rad),
+        ("motor1_torque_nm", &run.torque_nm[0]),
+        ("motor2_torque_nm", &run.torque_nm[1]),
+        ("tendon1_tension_n", &run.tension_n[0]),
+        ("tendon2_tension_n", &run.tension_n[1]),
+    ] {
+        d.set_item(name, PyArray1::from_slice(py, values))?;
+    }
+    let tracking = run.tracking_error_deg();
+    d.set_item("tracking_rms_deg", tracking.map(|t| t.0))?;
+    d.set_item("tracking_max_deg", tracking.map(|t| t.1))?;
+    match &run.ended_early {
+        Some(end) => {
+            let e = PyDict::new(py);
+            e.set_item("step", end.step)?;
+            e.set_item("time_s", end.time_s)?;
+            e.set_item("reason", end.reason.to_string())?;
+            d.set_item("ended_early", e)?;
+        }
+        None => d.set_item("ended_early", py.None())?,
+    }
+    Ok(d)
+}
+
+/// Controls one test movement on `model`'s estimate, as `insideout closed-loop` does (the blob's plant), beside
+/// true-state feedback and, when the controller reads the load cells, that controller on the true joint state.
+/// `tensions`: "auto" (measured-rates where the set reads the tensions, else model), "measured-rates",
+/// "measured" or "model"; `filter`: "predictor" or "observer". Returns {"feedback", "sensors", "estimate",
+/// "true_state", "same_controller" (None for model tensions), "extrapolating" (flagged, made), "steps_per_s"}.
+#[pyfunction]
+#[pyo3(signature = (
+    model, movement, *, seconds = None, delay = 1, tensions = "auto", filter = "predictor",
+    observer_bandwidth_hz = host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ, sensors = "ideal",
+    sensor_seed = 0, movement_seed = 0, torque_limit_nm = host_sim::closed_loop::DEFAULT_TORQUE_LIMIT_NM
+))]
+#[allow(clippy::too_many_arguments)]
+fn closed_loop<'py>(
+    py: Python<'py>,
+    model: &Model,
+    movement: &str,
+    seconds: Option<f64>,
+    delay: u16,
+    tensions: &str,
+    filter: &str,
+    observer_bandwidth_hz: f64,
+    sensors: &str,
+    sensor_seed: u64,
+    movement_seed: u64,
+    torque_limit_nm: f64,
+) -> PyResult<Bound<'py, PyDict>> {
+    use host_sim::{ControllerTensions, JointStateFilter, LoopFeedback};
+    let host = &model.model;
+    let movement = parse_movement(movement)?;
+    let sensors = parse_sensors(sensors)?;
+    if let Some(s) = seconds.filter(|s| !(s.is_finite() && *s > 0.0)) {
+        return Err(value_error(format!(
+            "seconds={s} must be a positive number of seconds"
+        )));
+    }
+    let recommended = LoopFeedback::recommended(host.sensory_set, delay);
+    let tensions = match tensions {
+        "auto" => recommended.tensions,
+        "measured-rates" => ControllerTensions::MeasuredWithRates,
+        "measured" => ControllerTensions::Measured,
+        "model" => ControllerTensions::Model,
+        other => {
+            return Err(value_error(format!(
+                "tensions={other:?} is not one of: auto, measured-rates, measured, model"
+            )))
+        }
+    };
+    let filter = match filter {
+        "predictor" => JointStateFilter::Predictor,
+        "observer" => JointStateFilter::Observer {
+            bandwidth_hz: observer_bandwidth_hz,
+        },
+        other => {
+            return Err(value_error(format!(
+                "filter={other:?} is not one of: predictor, observer"
+            )))
+        }
+    };
+    let feedback = LoopFeedback {
+        delay_samples: delay,
+        filter,
+        tensions,
+    };
+    let plant = pipeline::blob_plant(host).ok_or_else(|| {
+        value_error(format!(
+            "the blob's plant `{}` is no simulator preset (trained on a log?): there is no plant to control",
+            host.provenance.plant_preset.as_str()
+        ))
+    })?;
+    let request = trainer::closed_loop::ClosedLoopRequest {
+        movement,
+        movement_seed,
+        seconds,
+        feedback,
+        torque_limit_nm,
+        sensors,
+        sensor_seed,
+    };
+    let comparison = py
+        .detach(|| trainer::closed_loop::compare(host, &plant, &request))
+        .map_err(|e| match e {
+            trainer::closed_loop::ClosedLoopError::Sim(e) => error(Kind::Simulation, e),
+            other => value_error(other),
+        })?;
+    let d = PyDict::new(py);
+    d.set_item("feedback", feedback.label())?;
+    d.set_item("sensors", sensors.to_string())?;
+    d.set_item("estimate", loop_run_dict(py, &comparison.estimated)?)?;
+    d.set_item("true_state", loop_run_dict(py, &comparison.true_state)?)?;
+    match &comparison.same_controller {
+        Some(run) => d.set_item("same_controller", loop_run_dict(py, run)?)?,
+        None => d.set_item("same_controller", py.None())?,
+    }
+    d.set_item("extrapolating", comparison.extrapolating)?;
+    d.set_item("steps_per_s", comparison.steps_per_s)?;
+    Ok(d)
+}
+
 /// The Python module `insideout._native`.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -827,6 +958,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate_movement, m)?)?;
     m.add_function(wrap_pyfunction!(train, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
+    m.add_function(wrap_pyfunction!(closed_loop, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add("TIME_COLUMN", PyString::new(m.py(), TIME_COLUMN))?;
     m.add("SENSORY_SETS", SensorySet::ALL.map(|s| s.cli_name()).to_vec())?;

@@ -164,6 +164,46 @@ def test_evaluate_returns_the_cli_json_metrics(cli, tmp_path, small_model):
     assert set(got) == set(insideout.MOVEMENTS)
 
 
+# --- closed loop ----------------------------------------------------------------------------------------------------
+
+
+def test_closed_loop_runs_as_the_cli_does(cli, tmp_path, small_model):
+    blob = tmp_path / "model.postcard"
+    small_model.save(blob)
+    out = tmp_path / "cl"
+    try:
+        cli("closed-loop", "--model", blob, "--movement", "angle-sin-stiff-sin", "--seconds", 1, "--out", out, "-q")
+    except AssertionError:
+        pass  # a 30-epoch network may lose the movement: the CLI then exits 1 and keeps the samples
+    expected = read_csv_columns(out / "closed_loop_angle_sin_stiff_sin.csv")
+    got = insideout.closed_loop(small_model, "angle_sin_stiff_sin", seconds=1)
+    assert got["feedback"] == "predictor, measured-rates tensions, 1 sample delay"
+    estimate = got["estimate"]
+    for name in ("time_s", "joint_angle_rad", "estimated_joint_angle_rad", "motor1_torque_nm", "tendon2_tension_n"):
+        assert np.array_equal(estimate[name], expected[name]), name
+    assert got["true_state"]["ended_early"] is None
+    assert len(got["true_state"]["time_s"]) == 1001
+    assert got["same_controller"] is not None
+    flagged, made = got["extrapolating"]
+    assert 0 <= flagged <= made and made >= len(estimate["time_s"])
+    paper = insideout.closed_loop(small_model, "angle_sin_stiff_sin", seconds=0.2, tensions="model")
+    assert paper["same_controller"] is None and paper["feedback"].startswith("predictor, model tensions")
+
+
+def test_closed_loop_refuses_load_cells_a_motor_only_network_lacks():
+    motor_only = insideout.train(set="motor-pos-vel", seed=4, **SMALL)
+    with pytest.raises(ValueError, match="motor-pos-vel"):
+        insideout.closed_loop(motor_only, "angle_sin_stiff_sin", seconds=0.1, tensions="measured-rates")
+    with pytest.raises(ValueError, match="joint observer"):
+        insideout.closed_loop(motor_only, "angle_sin_stiff_sin", seconds=0.1, filter="observer")
+    with pytest.raises(ValueError, match="tensions="):
+        insideout.closed_loop(motor_only, "angle_sin_stiff_sin", tensions="load-cells")
+    with pytest.raises(ValueError, match="seconds="):
+        insideout.closed_loop(motor_only, "angle_sin_stiff_sin", seconds=-1)
+    run = insideout.closed_loop(motor_only, "angle_sin_stiff_sin", seconds=0.3)
+    assert run["feedback"].startswith("predictor, model tensions")
+
+
 # --- estimate -------------------------------------------------------------------------------------------------------
 
 

@@ -2,7 +2,8 @@
 
 Simulate the paper's plant (``simulate_babble``, ``simulate_movement``), train the insideOut network by
 Levenberg-Marquardt on simulated babbling, your own arrays or a recorded log (``train``), run the f32 estimator the
-firmware runs (``Model.estimate``) and score it (``evaluate``). Columns are dicts of float64 numpy arrays named as
+firmware runs (``Model.estimate``), score it (``evaluate``) and control a test movement on its estimate
+(``closed_loop``). Columns are dicts of float64 numpy arrays named as
 the simulator's CSV columns, units in the names (``time_s``, ``joint_angle_rad``, ``tendon1_tension_n``, ...).
 """
 
@@ -13,6 +14,7 @@ from ._native import (
     TIME_COLUMN,
     Model,
     __version__,
+    closed_loop,
     evaluate,
     simulate_babble,
     simulate_movement,
@@ -32,6 +34,7 @@ __all__ = [
     "SimulationError",
     "TrainingError",
     "__version__",
+    "closed_loop",
     "evaluate",
     "simulate_babble",
     "simulate_movement",

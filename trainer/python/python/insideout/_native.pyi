@@ -41,6 +41,34 @@ class MovementMetrics(TypedDict):
     f32_minus_f64_mae_deg: Optional[float]
     max_abs_f32_f64_difference_deg: Optional[float]
 
+class EarlyEnd(TypedDict):
+    step: int
+    time_s: float
+    reason: str
+
+class LoopRun(TypedDict):
+    time_s: npt.NDArray[np.float64]
+    desired_joint_angle_rad: npt.NDArray[np.float64]
+    joint_angle_rad: npt.NDArray[np.float64]
+    estimated_joint_angle_rad: npt.NDArray[np.float64]
+    fed_back_joint_angle_rad: npt.NDArray[np.float64]
+    motor1_torque_nm: npt.NDArray[np.float64]
+    motor2_torque_nm: npt.NDArray[np.float64]
+    tendon1_tension_n: npt.NDArray[np.float64]
+    tendon2_tension_n: npt.NDArray[np.float64]
+    tracking_rms_deg: Optional[float]
+    tracking_max_deg: Optional[float]
+    ended_early: Optional[EarlyEnd]
+
+class ClosedLoop(TypedDict):
+    feedback: str
+    sensors: str
+    estimate: LoopRun
+    true_state: LoopRun
+    same_controller: Optional[LoopRun]
+    extrapolating: Tuple[int, int]
+    steps_per_s: float
+
 class Model:
     """A weight blob: the f32 network an MCU runs, its sensory set and its provenance."""
 
@@ -124,3 +152,19 @@ def evaluate(
     map: Optional[StrPath] = None,
 ) -> dict[str, MovementMetrics]:
     """Scores ``model`` as ``insideout evaluate`` does (the four test movements, or ``data``/``log``)."""
+
+def closed_loop(
+    model: Model,
+    movement: str,
+    *,
+    seconds: Optional[float] = None,
+    delay: int = 1,
+    tensions: str = "auto",
+    filter: str = "predictor",
+    observer_bandwidth_hz: float = 10.0,
+    sensors: str = "ideal",
+    sensor_seed: int = 0,
+    movement_seed: int = 0,
+    torque_limit_nm: float = 100.0,
+) -> ClosedLoop:
+    """Controls ``movement`` on ``model``'s estimate as ``insideout closed-loop`` does, beside true-state feedback."""
