@@ -1,7 +1,8 @@
 //! Closed loop through the firmware: the plant and controller on the host, the joint-angle estimate from the firmware
 //! under QEMU, one estimate request per 1 ms control step over the UART protocol. Its trajectory must be the host
 //! closed loop's (`host_sim::closed_loop` with the host's f32 estimator), bit for bit; a lost, late or refused reply
-//! is counted and fails the test. The controller reads the load cells (`host_sim::ControllerTensions`).
+//! is counted and fails the test. The controller reads the load cells (`host_sim::ControllerTensions`). The same
+//! link then serves `insideout closed-loop --port`'s client.
 
 use std::time::{Duration, Instant};
 
@@ -179,5 +180,65 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
         "{steps} closed-loop steps through QEMU in {seconds:.1} s: {:.0} steps/s (the UART's pace)",
         steps as f64 / seconds
     );
+    the_closed_loop_commands_firmware_client_runs_as_the_host(&qemu, &blob);
     qemu.stop();
+}
+
+/// `insideout closed-loop --port`'s client (`insideout_cli::firmware_link`) on the same QEMU link: it refuses a
+/// firmware holding another model, and on the right one its closed loop is the host's bit for bit, every request
+/// answered, every estimate the host's. Runs last on the session: its reader thread keeps the link.
+fn the_closed_loop_commands_firmware_client_runs_as_the_host(qemu: &QemuSession, blob: &BlobFixture) {
+    use insideout_cli::firmware_link::{spawn_replies, FirmwareEstimator, FirmwareLinkError};
+    use trainer::closed_loop::{compare, compare_with, ClosedLoopRequest};
+    let link = qemu.link().unwrap();
+    let replies = spawn_replies(link.try_clone().unwrap());
+    let timeout = Duration::from_secs(5);
+    // A motor-only model of the same size is another model.
+    let other = {
+        let inputs = SensorySet::MotorPosVel.signals().len();
+        let (w1, lo, hi) = (vec![0.1; 2 * inputs], vec![0.0; inputs], vec![1.0; inputs]);
+        let weights = estimator::NetworkWeights {
+            inputs,
+            hidden: 2,
+            input_min: &lo,
+            input_max: &hi,
+            target_min_rad: 1.5,
+            target_max_rad: 4.5,
+            w1: &w1,
+            b1: &[0.0; 2],
+            w2: &[0.5; 2],
+            b2: 0.0,
+        };
+        trainer::HostModel::from_weights(
+            SensorySet::MotorPosVel,
+            &weights,
+            estimator::Provenance::default(),
+        )
+        .unwrap()
+    };
+    let mut wrong = FirmwareEstimator::new(&link, replies, &other, timeout);
+    let refused = wrong.check();
+    assert!(
+        matches!(refused, Err(FirmwareLinkError::OtherModel { .. })),
+        "{refused:?}"
+    );
+    let mut firmware = FirmwareEstimator::new(&link, wrong.into_replies(), &blob.model, timeout);
+    firmware.check().unwrap();
+    let request = ClosedLoopRequest {
+        seconds: Some(1.0),
+        ..ClosedLoopRequest::recommended(Movement::AngleStepStiffStep, SensorySet::BioInspired)
+    };
+    let plant = host_sim::PlantParams::default();
+    let through = compare_with(&blob.model, &plant, &request, &mut firmware).unwrap();
+    let host = compare(&blob.model, &plant, &request).unwrap();
+    assert_same_trajectory(Movement::AngleStepStiffStep, &host.estimated, &through.estimated);
+    let st = &firmware.stats;
+    assert_eq!((st.requests, st.answered), (1001, 1001), "{st:?}");
+    assert_eq!(
+        (st.lost, st.late, st.refused, st.differing),
+        (0, 0, 0, 0),
+        "{st:?}"
+    );
+    assert!(st.failure.is_none());
+    assert_eq!(through.extrapolating, host.extrapolating);
 }

@@ -59,6 +59,10 @@ impl JointAngleEstimator for ModelEstimator<'_> {
         self.extrapolating += usize::from(estimate.extrapolating);
         Some(f64::from(estimate.joint_angle_rad))
     }
+
+    fn extrapolation_counts(&self) -> (usize, usize) {
+        (self.extrapolating, self.estimates)
+    }
 }
 
 /// One closed-loop run to make: the movement, its feedback and the robot's sensors.
@@ -147,12 +151,24 @@ impl std::error::Error for ClosedLoopError {
     }
 }
 
-/// Runs `request`'s movement on `plant` controlled on `model`'s estimate, under true-state feedback, and (for a
-/// controller that reads the load cells) that controller on the true joint state.
+/// Runs `request`'s movement on `plant` controlled on `model`'s estimate (the host's f32 [`ModelEstimator`]),
+/// under true-state feedback, and (for a controller that reads the load cells) that controller on the true joint
+/// state.
 pub fn compare(
     model: &HostModel,
     plant: &PlantParams,
     request: &ClosedLoopRequest,
+) -> Result<ClosedLoopComparison, ClosedLoopError> {
+    compare_with(model, plant, request, &mut ModelEstimator::new(model))
+}
+
+/// [`compare`] with the estimates from `estimator` (e.g. a firmware over its serial link), which must estimate as
+/// `model` does: the feedback is checked against `model`'s sensory set.
+pub fn compare_with(
+    model: &HostModel,
+    plant: &PlantParams,
+    request: &ClosedLoopRequest,
+    estimator: &mut dyn JointAngleEstimator,
 ) -> Result<ClosedLoopComparison, ClosedLoopError> {
     if !(request.torque_limit_nm.is_finite() && request.torque_limit_nm > 0.0) {
         return Err(ClosedLoopError::TorqueLimit(request.torque_limit_nm));
@@ -176,7 +192,6 @@ pub fn compare(
                 .map_err(ClosedLoopError::Sim)?,
         ),
     };
-    let mut estimator = ModelEstimator::new(model);
     let started = Instant::now();
     let LoopFeedback {
         delay_samples,
@@ -186,7 +201,7 @@ pub fn compare(
     let estimated = simulate_closed_loop(
         &config,
         Feedback::Estimated {
-            estimator: &mut estimator,
+            estimator: &mut *estimator,
             delay_samples,
             filter,
             tensions,
@@ -198,7 +213,7 @@ pub fn compare(
         estimated,
         true_state,
         same_controller,
-        extrapolating: (estimator.extrapolating, estimator.estimates),
+        extrapolating: estimator.extrapolation_counts(),
         steps_per_s,
     })
 }

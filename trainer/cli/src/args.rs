@@ -278,8 +278,8 @@ pub struct EvaluateArgs {
 /// `insideout flash-update`.
 #[derive(Debug, Args)]
 pub struct FlashUpdateArgs {
-    /// The link: `HOST:PORT` over TCP (QEMU: `-serial tcp::PORT,server=on,wait=off`), or a serial device such as
-    /// /dev/ttyACM0 (set it up first: `stty -F /dev/ttyACM0 115200 raw -echo`).
+    /// The link: `HOST:PORT` over TCP (QEMU: `-serial tcp::PORT,server=on,wait=off,nodelay=on`), or a serial device
+    /// such as /dev/ttyACM0 (set it up first: `stty -F /dev/ttyACM0 115200 raw -echo`).
     #[arg(long)]
     pub port: String,
     /// The weight blob (e.g. out/model.postcard).
@@ -410,6 +410,14 @@ pub struct ClosedLoopArgs {
     /// Seed of the sensors' noise.
     #[arg(long, default_value_t = 0)]
     pub sensor_seed: u64,
+    /// Take the estimates from a running firmware over its serial link (`HOST:PORT`, e.g. QEMU's
+    /// `-serial tcp::PORT,server=on,wait=off,nodelay=on`, or a device path), one request per control step, each
+    /// checked against the host's f32 estimator; the firmware must hold the --model blob.
+    #[arg(long, value_name = "HOST:PORT|DEVICE")]
+    pub port: Option<String>,
+    /// Seconds to wait for each firmware reply (with --port); a reply not in time ends the run.
+    #[arg(long, default_value_t = 2.0, requires = "port")]
+    pub reply_timeout: f64,
     /// The observer's correction bandwidth, Hz.
     #[arg(long, default_value_t = host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ)]
     pub observer_bandwidth: f64,

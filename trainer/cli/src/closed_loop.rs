@@ -3,8 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
+use host_sim::JointAngleEstimator;
 use host_sim::{PlantParams, SignalTable, TableError};
-use trainer::closed_loop::{compare, ClosedLoopComparison, ClosedLoopRequest};
+use trainer::closed_loop::{compare, compare_with, ClosedLoopComparison, ClosedLoopRequest};
 use trainer::HostModel;
 
 use crate::output::prepare_output_dir;
@@ -47,11 +48,13 @@ impl std::fmt::Display for ClosedLoopError {
 impl std::error::Error for ClosedLoopError {}
 
 /// Runs `request`'s movement on the blob's plant under the model's feedback and its baselines
-/// ([`compare`]); writes `closed_loop_<movement>.csv` and `.png` to `out_dir`.
+/// ([`compare`]), with the estimates of `estimator` if given (else the host's f32 estimator of `model`); writes
+/// `closed_loop_<movement>.csv` and `.png` to `out_dir`.
 pub fn run_closed_loop(
     model: &HostModel,
     plant: &PlantParams,
     request: &ClosedLoopRequest,
+    estimator: Option<&mut dyn JointAngleEstimator>,
     out_dir: &Path,
 ) -> Result<ClosedLoopOutcome, ClosedLoopError> {
     request
@@ -59,7 +62,11 @@ pub fn run_closed_loop(
         .check(model.sensory_set)
         .map_err(|e| ClosedLoopError::Compare(trainer::closed_loop::ClosedLoopError::MissingLoadCells(e)))?;
     prepare_output_dir(out_dir).map_err(ClosedLoopError::Output)?;
-    let comparison = compare(model, plant, request).map_err(ClosedLoopError::Compare)?;
+    let comparison = match estimator {
+        Some(estimator) => compare_with(model, plant, request, estimator),
+        None => compare(model, plant, request),
+    }
+    .map_err(ClosedLoopError::Compare)?;
     let (estimated, true_state) = (&comparison.estimated, &comparison.true_state);
     let movement = request.movement;
     let name = movement.name();

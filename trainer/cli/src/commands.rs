@@ -512,7 +512,32 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         sensors: args.sensors.0,
         sensor_seed: args.sensor_seed,
     };
-    let outcome = insideout_cli::closed_loop::run_closed_loop(&model, &plant, &request, &args.out)?;
+    let mut firmware = match &args.port {
+        Some(port) => {
+            if !(args.reply_timeout.is_finite() && args.reply_timeout > 0.0) {
+                bail!(
+                    "--reply-timeout {} must be a positive number of seconds",
+                    args.reply_timeout
+                );
+            }
+            let (reader, writer) = insideout_cli::firmware_link::open_link(port)
+                .with_context(|| format!("cannot open the firmware link {port}"))?;
+            let replies = insideout_cli::firmware_link::spawn_replies(reader);
+            let timeout = std::time::Duration::from_secs_f64(args.reply_timeout);
+            let mut firmware =
+                insideout_cli::firmware_link::FirmwareEstimator::new(writer, replies, &model, timeout);
+            firmware
+                .check()
+                .with_context(|| format!("the firmware on {port}"))?;
+            Some(firmware)
+        }
+        None => None,
+    };
+    let estimator = firmware
+        .as_mut()
+        .map(|f| f as &mut dyn host_sim::JointAngleEstimator);
+    let outcome =
+        insideout_cli::closed_loop::run_closed_loop(&model, &plant, &request, estimator, &args.out)?;
     let (comparison, written) = (&outcome.comparison, &outcome.written);
     let movement = args.movement.0.name();
     let describe = |what: &str, run: &host_sim::ClosedLoopRun| {
@@ -562,6 +587,24 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         );
         for path in written {
             println!("wrote {}", path.display());
+        }
+    }
+    if let (Some(firmware), Some(port)) = (&firmware, &args.port) {
+        let st = &firmware.stats;
+        println!(
+            "  firmware on {port}: {} requests, {} answered, {} lost, {} late, {} refused",
+            st.requests, st.answered, st.lost, st.late, st.refused
+        );
+        match st.first_difference {
+            None => println!("  every estimate bit-identical to the host's f32 estimator"),
+            Some((n, fw, host)) => println!(
+                "  {} estimates differ from the host's f32 estimator; the first, request {n}: firmware {fw:e} rad, \
+                 host {host:e} rad",
+                st.differing
+            ),
+        }
+        if let Some(failure) = &st.failure {
+            println!("  {failure}");
         }
     }
     if comparison.estimated.ended_early.is_some() {

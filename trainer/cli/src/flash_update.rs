@@ -1,9 +1,10 @@
 //! `insideout flash-update`: new weights into a running firmware over its serial link (the update requests of
 //! `firmware_example::update`: begin, chunks, commit; one request in flight, every reply checked).
 //!
-//! The link is a TCP address (`HOST:PORT`: QEMU's `-serial tcp::PORT,server=on,wait=off`, or a serial-to-TCP
-//! bridge) or a serial device path opened as a file (set its baud rate and raw mode first, e.g.
-//! `stty -F /dev/ttyACM0 115200 raw -echo`).
+//! The link is a TCP address (`HOST:PORT`: QEMU's `-serial tcp::PORT,server=on,wait=off,nodelay=on`, or a
+//! serial-to-TCP bridge) or a serial device path opened as a file (set its baud rate and raw mode first, e.g.
+//! `stty -F /dev/ttyACM0 115200 raw -echo`). Without `nodelay=on` QEMU holds each short reply back (Nagle's
+//! algorithm against delayed acknowledgements), about 40 ms a request.
 
 use std::fmt;
 use std::io::{Read, Write};
@@ -11,9 +12,9 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
-use firmware_example::protocol::{self, FrameAccumulator, Pushed, MAX_FRAME_LEN};
+use firmware_example::protocol::{self, MAX_FRAME_LEN};
 use firmware_example::update::{check_reply, requests, Step, MAX_BLOB_LEN};
-use firmware_example::{FrameError, Reply, Request};
+use firmware_example::{FrameError, Request};
 
 /// Lost replies tolerated per request before giving up (a chunk or a begin is safe to send again).
 const RETRIES: usize = 3;
@@ -143,27 +144,7 @@ pub fn update_over(
     on_step: &mut dyn FnMut(usize, usize),
 ) -> Result<UpdateOutcome, FlashUpdateError> {
     let started = Instant::now();
-    let (sender, replies) = mpsc::channel::<Result<Reply, FrameError>>();
-    std::thread::spawn(move || {
-        let mut reader = reader;
-        let mut accumulator = FrameAccumulator::<MAX_FRAME_LEN>::new();
-        let mut buffer = [0u8; 256];
-        while let Ok(n) = reader.read(&mut buffer) {
-            if n == 0 {
-                break;
-            }
-            for &byte in &buffer[..n] {
-                let reply = match accumulator.push(byte) {
-                    Pushed::Pending => continue,
-                    Pushed::Frame(frame) => protocol::decode_frame::<Reply>(frame),
-                    Pushed::Overflow => Err(FrameError::TooLong),
-                };
-                if sender.send(reply).is_err() {
-                    return;
-                }
-            }
-        }
-    });
+    let replies = crate::firmware_link::spawn_replies(reader);
     // A random first sequence number, so that replies to an earlier session's requests are never mistaken for ours.
     let first_seq = (started.elapsed().as_nanos() as u32) ^ std::process::id().rotate_left(16) ^ 0x5eed_0000;
     let total = requests(blob, first_seq).count();
@@ -244,22 +225,6 @@ pub fn flash_update(
         port: port.to_string(),
         source,
     };
-    if port.contains(':') && !Path::new(port).exists() {
-        let stream = std::net::TcpStream::connect(port).map_err(open_error)?;
-        stream.set_nodelay(true).map_err(open_error)?;
-        let reader = stream.try_clone().map_err(open_error)?;
-        let mut writer = stream;
-        let outcome = update_over(reader, &mut writer, &blob, timeout, on_step);
-        let _ = writer.shutdown(std::net::Shutdown::Both);
-        outcome
-    } else {
-        let device = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .open(port)
-            .map_err(open_error)?;
-        let reader = device.try_clone().map_err(open_error)?;
-        let mut writer = device;
-        update_over(reader, &mut writer, &blob, timeout, on_step)
-    }
+    let (reader, mut writer) = crate::firmware_link::open_link(port).map_err(open_error)?;
+    update_over(reader, &mut writer, &blob, timeout, on_step)
 }

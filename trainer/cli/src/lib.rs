@@ -9,6 +9,7 @@
 
 pub mod closed_loop;
 pub mod export;
+pub mod firmware_link;
 pub mod flash_update;
 pub mod job;
 pub mod job_report;

@@ -577,6 +577,21 @@ fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples(
         "0",
     ]);
     assert_failure_mentions(&o, "--torque-limit 0");
+    // A firmware link that is not there is named; no file is written.
+    let nowhere = dir.path().join("no-firmware");
+    let o = insideout(&[
+        "closed-loop",
+        "--model",
+        out.join("model.postcard").to_str().unwrap(),
+        "--movement",
+        "angle-sin-stiff-sin",
+        "--port",
+        "127.0.0.1:1",
+        "--out",
+        nowhere.to_str().unwrap(),
+    ]);
+    assert_failure_mentions(&o, "cannot open the firmware link 127.0.0.1:1");
+    assert!(!nowhere.exists());
     let observer = dir.path().join("observer");
     let o = insideout(&[
         "closed-loop",

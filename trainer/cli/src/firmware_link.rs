@@ -1,0 +1,265 @@
+//! A running firmware as the closed loop's estimator (`insideout closed-loop --port`): one `Estimate` request per
+//! control step over its serial link, every reply checked against the host's f32 estimator on the same sample, and
+//! every lost, late or refused reply counted (a lost or refused one ends the run: the controller has no estimate).
+//!
+//! The link is the one `insideout flash-update` opens: a TCP address (`HOST:PORT`, e.g. QEMU's
+//! `-serial tcp::PORT,server=on,wait=off,nodelay=on`) or a serial device path.
+
+use std::fmt;
+use std::io::{Read, Write};
+use std::path::Path;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+use firmware_example::protocol::{self, FrameAccumulator, ModelStatus, Pushed, MAX_FRAME_LEN};
+use firmware_example::{FrameError, Reply, Request};
+use host_sim::JointAngleEstimator;
+use trainer::closed_loop::ModelEstimator;
+use trainer::HostModel;
+
+/// The replies arriving on a link, decoded on a thread of their own.
+pub type Replies = mpsc::Receiver<Result<Reply, FrameError>>;
+
+/// Decodes the frames read from `reader` into replies, on a thread of its own, until the link closes.
+pub fn spawn_replies(reader: impl Read + Send + 'static) -> Replies {
+    let (sender, replies) = mpsc::channel();
+    std::thread::spawn(move || {
+        let mut reader = reader;
+        let mut accumulator = FrameAccumulator::<MAX_FRAME_LEN>::new();
+        let mut buffer = [0u8; 256];
+        while let Ok(n) = reader.read(&mut buffer) {
+            if n == 0 {
+                break;
+            }
+            for &byte in &buffer[..n] {
+                let reply = match accumulator.push(byte) {
+                    Pushed::Pending => continue,
+                    Pushed::Frame(frame) => protocol::decode_frame::<Reply>(frame),
+                    Pushed::Overflow => Err(FrameError::TooLong),
+                };
+                if sender.send(reply).is_err() {
+                    return;
+                }
+            }
+        }
+    });
+    replies
+}
+
+/// The two ends of a link: `port` is `HOST:PORT` (TCP, unless a file of that name exists) or a device path.
+pub fn open_link(port: &str) -> std::io::Result<(Box<dyn Read + Send>, Box<dyn Write + Send>)> {
+    if port.contains(':') && !Path::new(port).exists() {
+        let stream = std::net::TcpStream::connect(port)?;
+        stream.set_nodelay(true)?;
+        Ok((Box::new(stream.try_clone()?), Box::new(stream)))
+    } else {
+        let device = std::fs::OpenOptions::new().read(true).write(true).open(port)?;
+        Ok((Box::new(device.try_clone()?), Box::new(device)))
+    }
+}
+
+/// Why a firmware cannot serve as the estimator.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum FirmwareLinkError {
+    /// Writing to the link failed.
+    Link(std::io::Error),
+    /// No status reply within the timeout.
+    NoStatus,
+    /// The firmware has no valid model.
+    NoModel(String),
+    /// The firmware's model is not the one given.
+    OtherModel {
+        /// What the firmware reports: (sensory-set code, inputs, hidden units).
+        firmware: (u8, u8, u8),
+        /// What the blob has.
+        blob: (u8, u8, u8),
+    },
+}
+
+impl fmt::Display for FirmwareLinkError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FirmwareLinkError::Link(e) => write!(f, "the firmware link failed: {e}"),
+            FirmwareLinkError::NoStatus => f.write_str("the firmware did not answer a status request"),
+            FirmwareLinkError::NoModel(why) => write!(f, "the firmware has no valid model: {why}"),
+            FirmwareLinkError::OtherModel { firmware, blob } => write!(
+                f,
+                "the firmware runs another model (set code {}, {}-{}-1) than --model (set code {}, {}-{}-1): \
+                 flash it with `insideout flash-update`",
+                firmware.0, firmware.1, firmware.2, blob.0, blob.1, blob.2
+            ),
+        }
+    }
+}
+
+impl std::error::Error for FirmwareLinkError {}
+
+/// What happened to the requests of a run.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LinkStats {
+    /// Requests sent.
+    pub requests: usize,
+    /// Answered with their estimate.
+    pub answered: usize,
+    /// Not answered within the timeout (the run ends there).
+    pub lost: usize,
+    /// Replies to earlier requests that arrived after their timeout (skipped, counted).
+    pub late: usize,
+    /// Refused by the firmware (the run ends there).
+    pub refused: usize,
+    /// Answers whose estimate differs from the host's f32 estimator's.
+    pub differing: usize,
+    /// The first of them: (request number from 0, firmware's estimate, host's estimate), rad.
+    pub first_difference: Option<(usize, f32, f32)>,
+    /// Answers flagged as extrapolating.
+    pub extrapolating: usize,
+    /// Why the last request got no estimate, if one did not.
+    pub failure: Option<String>,
+}
+
+/// The firmware behind a link as a [`JointAngleEstimator`].
+pub struct FirmwareEstimator<'a, W: Write> {
+    writer: W,
+    replies: Replies,
+    timeout: Duration,
+    seq: u32,
+    columns: Vec<usize>,
+    host: ModelEstimator<'a>,
+    model: &'a HostModel,
+    /// The requests so far.
+    pub stats: LinkStats,
+}
+
+impl<'a, W: Write> FirmwareEstimator<'a, W> {
+    /// The firmware behind `writer` and `replies`, to estimate as `model` does (nothing is sent yet: see
+    /// [`FirmwareEstimator::check`]).
+    pub fn new(writer: W, replies: Replies, model: &'a HostModel, timeout: Duration) -> Self {
+        FirmwareEstimator {
+            writer,
+            replies,
+            timeout,
+            // A first sequence number unlike an earlier session's, so that their late replies are not ours.
+            seq: std::process::id().rotate_left(16) ^ 0x0c10_5ed0,
+            columns: model.sensory_set.signals().iter().map(|s| s.index()).collect(),
+            host: ModelEstimator::new(model),
+            stats: LinkStats::default(),
+            model,
+        }
+    }
+
+    /// Checks that the firmware serves the model (its status: set, inputs, hidden units) and restarts its input
+    /// filter, so that its stream starts with the run as the host estimator's does.
+    pub fn check(&mut self) -> Result<(), FirmwareLinkError> {
+        self.seq = self.seq.wrapping_add(1);
+        let seq = self.seq;
+        let mut frame = [0u8; MAX_FRAME_LEN];
+        let bytes = protocol::encode_frame(&Request::ResetInputFilter { seq }, &mut frame)
+            .expect("a reset fits a frame");
+        self.writer.write_all(bytes).map_err(FirmwareLinkError::Link)?;
+        self.writer.flush().map_err(FirmwareLinkError::Link)?;
+        let deadline = Instant::now() + self.timeout;
+        let status = loop {
+            match self
+                .replies
+                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+            {
+                Ok(Ok(Reply::Status { seq: Some(s), model })) if s == seq => break model,
+                Ok(_) => continue,
+                Err(_) => return Err(FirmwareLinkError::NoStatus),
+            }
+        };
+        let blob = (
+            self.model.sensory_set.code(),
+            self.model.network.inputs() as u8,
+            self.model.network.hidden() as u8,
+        );
+        match status {
+            ModelStatus::Ready {
+                sensory_set,
+                inputs,
+                hidden,
+            } if (sensory_set, inputs, hidden) == blob => Ok(()),
+            ModelStatus::Ready {
+                sensory_set,
+                inputs,
+                hidden,
+            } => Err(FirmwareLinkError::OtherModel {
+                firmware: (sensory_set, inputs, hidden),
+                blob,
+            }),
+            ModelStatus::Invalid { error } => Err(FirmwareLinkError::NoModel(format!("{error:?}"))),
+        }
+    }
+
+    /// The link's replies, for another estimator on the same link (one reader only may read a link).
+    pub fn into_replies(self) -> Replies {
+        self.replies
+    }
+}
+
+impl<W: Write> JointAngleEstimator for FirmwareEstimator<'_, W> {
+    fn estimate_rad(&mut self, signals: &[f64; 12]) -> Option<f64> {
+        let host = self.host.estimate_rad(signals);
+        let n = self.stats.requests;
+        self.stats.requests += 1;
+        self.seq = self.seq.wrapping_add(1);
+        let seq = self.seq;
+        let sensors: heapless::Vec<f32, { estimator::SensorySet::MAX_INPUTS }> =
+            self.columns.iter().map(|&c| signals[c] as f32).collect();
+        let mut frame = [0u8; MAX_FRAME_LEN];
+        let bytes = protocol::encode_frame(&Request::Estimate { seq, sensors }, &mut frame)
+            .expect("an estimate request fits a frame");
+        if let Err(e) = self.writer.write_all(bytes).and_then(|()| self.writer.flush()) {
+            self.stats.failure = Some(format!("request {n}: the link failed: {e}"));
+            return None;
+        }
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            match self
+                .replies
+                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+            {
+                Ok(Ok(Reply::Estimate {
+                    seq: s,
+                    joint_angle_rad,
+                    extrapolating,
+                })) if s == seq => {
+                    self.stats.answered += 1;
+                    self.stats.extrapolating += usize::from(extrapolating);
+                    let host = host.map(|h| h as f32);
+                    if host.map(f32::to_bits) != Some(joint_angle_rad.to_bits()) {
+                        self.stats.differing += 1;
+                        if self.stats.first_difference.is_none() {
+                            self.stats.first_difference =
+                                Some((n, joint_angle_rad, host.unwrap_or(f32::NAN)));
+                        }
+                    }
+                    return Some(f64::from(joint_angle_rad));
+                }
+                Ok(Ok(Reply::Error { seq: Some(s), error })) if s == seq => {
+                    self.stats.refused += 1;
+                    self.stats.failure = Some(format!("request {n}: the firmware refused it: {error}"));
+                    return None;
+                }
+                Ok(Ok(Reply::Estimate { .. } | Reply::Error { .. })) => self.stats.late += 1,
+                // A status or a corrupt frame: not an answer to this request.
+                Ok(_) => {}
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    self.stats.lost += 1;
+                    self.stats.failure = Some(format!("request {n}: no reply within {:?}", self.timeout));
+                    return None;
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    self.stats.lost += 1;
+                    self.stats.failure = Some(format!("request {n}: the link closed"));
+                    return None;
+                }
+            }
+        }
+    }
+
+    fn extrapolation_counts(&self) -> (usize, usize) {
+        (self.stats.extrapolating, self.stats.answered)
+    }
+}
