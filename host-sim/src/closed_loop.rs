@@ -33,6 +33,12 @@ use crate::sensors::{SensorModel, SensorStream};
 pub trait JointAngleEstimator {
     /// The estimate, or `None` if the estimator refuses the sample (e.g. a non-finite input).
     fn estimate_rad(&mut self, signals: &[f64; 12]) -> Option<f64>;
+
+    /// (estimates flagged as extrapolating, estimates made) so far; `(0, 0)` for an estimator that does not count
+    /// them.
+    fn extrapolation_counts(&self) -> (usize, usize) {
+        (0, 0)
+    }
 }
 
 /// Where the controller's joint angle and velocity come from.
