@@ -697,6 +697,12 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
         .collect::<Vec<_>>()
         .join(" ");
     let record_file = RunRecordFile::create(&run.out_dir, args.shard)?;
+    let cpu_at_start = insideout_cli::sweep::report::runs::process_cpu_seconds();
+    let cpu_since_start = || {
+        insideout_cli::sweep::report::runs::process_cpu_seconds()
+            .zip(cpu_at_start)
+            .map(|(now, start)| now - start)
+    };
     let so_far = Mutex::new(SweepOutcome::default());
     let warned = AtomicBool::new(false);
     let record_so_far = |update: &dyn Fn(&mut SweepOutcome)| {
@@ -704,6 +710,7 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
         update(&mut outcome);
         let record = RunRecord {
             in_progress: true,
+            cpu_seconds: cpu_since_start(),
             ..RunRecord::new(command.clone(), &plan, args.shard, jobs, &outcome)
         };
         if let Err(e) = record_file.write(&record) {
@@ -764,7 +771,10 @@ pub fn sweep_command(args: &SweepArgs, quiet: bool) -> Result<(), SweepError> {
     };
     let outcome = run_sweep(&run, &progress)?;
     bar.finish_and_clear();
-    record_file.write(&RunRecord::new(command, &plan, args.shard, jobs, &outcome))?;
+    record_file.write(&RunRecord {
+        cpu_seconds: cpu_since_start(),
+        ..RunRecord::new(command, &plan, args.shard, jobs, &outcome)
+    })?;
     if !quiet {
         eprintln!(
             "sweep {}: {} trials run, {} skipped{}, {} failed in {:.1} s; results in {}",

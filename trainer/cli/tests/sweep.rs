@@ -311,6 +311,15 @@ fn killed_sweep_command_resumes_and_report_merges_it() {
         text.contains("s wall by its last finished trial: killed, or still running"),
         "the killed run is listed as such: {text}"
     );
+    if cfg!(target_os = "linux") {
+        // Each run's CPU time is recorded, and the time table turns it into a cost per trial.
+        assert!(text.contains(" CPU-s"), "{text}");
+        let row = text
+            .lines()
+            .find(|l| l.starts_with("| babbling |"))
+            .expect("a time-table row");
+        assert!(row.contains(" trials) | "), "{row}");
+    }
 
     let bad = std::process::Command::new(env!("CARGO_BIN_EXE_insideout"))
         .args(["sweep", "hidden", "--shard", "3/2"])

@@ -15,12 +15,13 @@ use crate::sweep::summary::{summary_markdown, SummaryRow};
 
 /// Per experiment: trials merged, the mean trial time, and the projected wall time of the full-N sweep; then the
 /// same from the trials of the current engine ([`trainer::lm::ENGINE`]) alone, with what is left to run at its pace.
-fn time_table(trials: &[TrialResult]) -> String {
+fn time_table(trials: &[TrialResult], runs: &[RunRecord]) -> String {
     let parallel = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut out = format!(
         "| experiment | trials merged | of the full N | mean trial time (s) | projected full-N wall time on {parallel} cores | \
-         trials of {engine} (mean s) | full N at that pace | left to run at that pace |\n\
-         |---|---|---|---|---|---|---|---|\n",
+         trials of {engine} (mean s) | full N at that pace | left to run at that pace | CPU s a trial (runs that \
+         recorded it) | left to run at that cost |\n\
+         |---|---|---|---|---|---|---|---|---|---|\n",
         engine = trainer::lm::ENGINE
     );
     let hours =
@@ -54,9 +55,24 @@ fn time_table(trials: &[TrialResult]) -> String {
                 hours(pace, full.saturating_sub(times.len()))
             )
         };
+        // CPU time is what a trial costs whatever else shared the machine: the load-free pace.
+        let (cpu, ran) = runs
+            .iter()
+            .filter(|r| r.plan.settings.experiment == experiment)
+            .filter_map(|r| r.cpu_seconds.map(|c| (c, r.ran)))
+            .fold((0.0, 0usize), |(c, n), (rc, rn)| (c + rc, n + rn));
+        let at_cpu_cost = if ran == 0 {
+            "— | —".to_string()
+        } else {
+            let cost = cpu / ran as f64;
+            format!(
+                "{cost:.0} ({ran} trials) | {:.1} h",
+                cost * full.saturating_sub(times.len()) as f64 / parallel as f64 / 3600.0
+            )
+        };
         let _ = writeln!(
             out,
-            "| {experiment} | {} | {full} | {mean:.0} | {projected_h:.1} h | {at_current_pace} |",
+            "| {experiment} | {} | {full} | {mean:.0} | {projected_h:.1} h | {at_current_pace} | {at_cpu_cost} |",
             times.len()
         );
     }
@@ -148,8 +164,17 @@ pub fn results_markdown(
         };
         let _ = writeln!(
             out,
-            "- `{}` — shard {}, {} jobs: {} trials run, {} skipped, {} failed{left}, {:.0} s wall{killed}",
-            r.command, r.shard, r.jobs, r.ran, r.skipped, r.failed, r.seconds
+            "- `{}` — shard {}, {} jobs: {} trials run, {} skipped, {} failed{left}, {:.0} s wall{killed}{cpu}",
+            r.command,
+            r.shard,
+            r.jobs,
+            r.ran,
+            r.skipped,
+            r.failed,
+            r.seconds,
+            cpu = r
+                .cpu_seconds
+                .map_or(String::new(), |c| format!(", {c:.0} CPU-s"))
         );
     }
     let engines = crate::sweep::records::engine_counts(trials);
@@ -177,7 +202,7 @@ pub fn results_markdown(
         cpu,
         cpu / trials.len().max(1) as f64
     );
-    out.push_str(&time_table(trials));
+    out.push_str(&time_table(trials, runs));
     out.push_str("\n## The paper's claims, checked\n\n");
     let checks = claims(rows);
     if checks.is_empty() {

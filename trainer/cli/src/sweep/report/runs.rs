@@ -42,6 +42,10 @@ pub struct RunRecord {
     pub in_progress: bool,
     /// Wall time (s).
     pub seconds: f64,
+    /// CPU time the process spent (user + system, all threads, s) over the same span: what the trials cost whatever
+    /// else the machine ran; `None` where the platform does not say (and in records from before it).
+    #[serde(default)]
+    pub cpu_seconds: Option<f64>,
 }
 
 impl RunRecord {
@@ -60,8 +64,21 @@ impl RunRecord {
             interrupted: outcome.cancelled,
             in_progress: false,
             seconds: outcome.seconds,
+            cpu_seconds: None,
         }
     }
+}
+
+/// CPU time this process has spent so far (user + system, all its threads), s: from `/proc/self/stat` (fields 14
+/// and 15, in the kernel's fixed 100 ticks a second); `None` off Linux.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The command name (field 2) is parenthesised and may hold spaces: count fields after its closing parenthesis.
+    let after = stat.get(stat.rfind(')')? + 1..)?;
+    let mut fields = after.split_whitespace().skip(11);
+    let user: f64 = fields.next()?.parse().ok()?;
+    let system: f64 = fields.next()?.parse().ok()?;
+    Some((user + system) / 100.0)
 }
 
 /// The file under `<dir>/runs/` that holds one invocation's [`RunRecord`]. It is rewritten (atomically) as the run
@@ -142,4 +159,24 @@ pub fn read_run_records(dir: &Path) -> Vec<RunRecord> {
                 .and_then(|t| serde_json::from_str(&t).ok())
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn process_cpu_time_grows_with_work() {
+        let before = process_cpu_seconds().expect("Linux has /proc/self/stat");
+        let started = std::time::Instant::now();
+        let mut x = 1.0f64;
+        while started.elapsed().as_secs_f64() < 0.3 {
+            x = std::hint::black_box(x * 1.000_000_1 + 1e-9);
+        }
+        let after = process_cpu_seconds().unwrap();
+        // Ticks are 10 ms; 0.3 s of spinning is at least 0.1 s of CPU even on a loaded machine.
+        assert!(after - before >= 0.1, "{before} → {after} ({x})");
+        assert!(before >= 0.0);
+    }
 }
