@@ -420,7 +420,15 @@ fn accumulate_chunk_body(
             block.left[(tail_start + j) * cap..(tail_start + j) * cap + rows].copy_from_slice(hidden(j));
         }
         block.left[(tail_start + h) * cap..(tail_start + h) * cap + rows].fill(1.0);
-        for b in 0..rows {
+        let transposed = match isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Isa::Avx512` is only chosen on CPUs with AVX-512F.
+            Isa::Avx512 => unsafe {
+                tail_rows_avx512(&mut block.tail, data.hidden, (len, k0, rows), h, tail)
+            },
+            _ => 0,
+        };
+        for b in transposed..rows {
             let row = &mut block.tail[b * tail..(b + 1) * tail];
             for (j, slot) in row[..h].iter_mut().enumerate() {
                 *slot = data.hidden[j * len + k0 + b];
@@ -449,12 +457,13 @@ fn accumulate_chunk_body(
             col_tiles: row_len / TILE_COLS,
         };
         tiles(isa, g2, &mut sums.g2);
-        errors_times_left(
-            &mut sums.le[..shape.params],
-            &block.left,
-            cap,
-            &block.errors[..rows],
-        );
+        let (le, errors) = (&mut sums.le[..shape.params], &block.errors[..rows]);
+        match isa {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Isa::Avx512` is only chosen on CPUs with AVX-512F.
+            Isa::Avx512 => unsafe { errors_times_left_avx512(le, &block.left, cap, errors) },
+            _ => errors_times_left(le, &block.left, cap, errors),
+        }
         k0 += rows;
     }
     sums.sse = sse;
@@ -488,6 +497,153 @@ fn errors_times_left(le: &mut [f64], left: &[f64], cap: usize, errors: &[f64]) {
         le[p0..p0 + lanes].copy_from_slice(&acc[..lanes]);
         p0 += lanes;
     }
+}
+
+/// [`errors_times_left`] on AVX-512: eight sums a vector (two vectors at once), the samples taken eight at a time and
+/// transposed in registers. Each sum is the same unfused chain over the samples in order, so the bits are the same.
+///
+/// # Panics
+/// If `left` holds fewer than `le.len()` columns of `cap` ≥ `errors.len()` samples.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn errors_times_left_avx512(le: &mut [f64], left: &[f64], cap: usize, errors: &[f64]) {
+    const LANES: usize = 8;
+    assert!(errors.len() <= cap && left.len() >= le.len() * cap);
+    let mut p0 = 0;
+    while p0 + 2 * LANES <= le.len() {
+        chains_avx512::<2>(&mut le[p0..p0 + 2 * LANES], &left[p0 * cap..], cap, errors);
+        p0 += 2 * LANES;
+    }
+    if p0 + LANES <= le.len() {
+        chains_avx512::<1>(&mut le[p0..p0 + LANES], &left[p0 * cap..], cap, errors);
+        p0 += LANES;
+    }
+    if p0 < le.len() {
+        errors_times_left(&mut le[p0..], &left[p0 * cap..], cap, errors);
+    }
+}
+
+/// The `8·G` chains `le[q] += left[q·cap + b]·e[b]`, q < 8·G, b in order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[inline]
+unsafe fn chains_avx512<const G: usize>(le: &mut [f64], left: &[f64], cap: usize, errors: &[f64]) {
+    use core::arch::x86_64::*;
+    assert!(le.len() == 8 * G && errors.len() <= cap && left.len() >= (8 * G - 1) * cap + errors.len());
+    let (lp, l) = (le.as_mut_ptr(), left.as_ptr());
+    let mut acc = [_mm512_setzero_pd(); G];
+    for (g, a) in acc.iter_mut().enumerate() {
+        *a = _mm512_loadu_pd(lp.add(8 * g));
+    }
+    let rows = errors.len();
+    let mut b0 = 0;
+    while b0 + 8 <= rows {
+        for (g, a) in acc.iter_mut().enumerate() {
+            let base = l.add(8 * g * cap + b0);
+            let columns = transpose_8x8(core::array::from_fn(|q| _mm512_loadu_pd(base.add(q * cap))));
+            for (m, &column) in columns.iter().enumerate() {
+                *a = _mm512_add_pd(*a, _mm512_mul_pd(column, _mm512_set1_pd(errors[b0 + m])));
+            }
+        }
+        b0 += 8;
+    }
+    for (b, &e) in errors.iter().enumerate().skip(b0) {
+        for (g, a) in acc.iter_mut().enumerate() {
+            let base = l.add(8 * g * cap + b);
+            let values: [f64; 8] = core::array::from_fn(|q| *base.add(q * cap));
+            *a = _mm512_add_pd(
+                *a,
+                _mm512_mul_pd(_mm512_loadu_pd(values.as_ptr()), _mm512_set1_pd(e)),
+            );
+        }
+    }
+    for (g, a) in acc.iter().enumerate() {
+        _mm512_storeu_pd(lp.add(8 * g), *a);
+    }
+}
+
+/// h̃ of the samples `k0..k0 + rows` sample by sample (`tail[b·width + j]`, zeros after the 1) from the hidden
+/// activations unit by unit (`hidden[j·len + n]`), eight samples at a time by 8 × 8 transposes; returns how many
+/// samples it wrote (a multiple of 8: the caller writes the rest).
+///
+/// # Panics
+/// If the buffers are shorter than those shapes, or `width` is not a multiple of 8 above `h`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn tail_rows_avx512(
+    tail: &mut [f64],
+    hidden: &[f64],
+    (len, k0, rows): (usize, usize, usize),
+    h: usize,
+    width: usize,
+) -> usize {
+    use core::arch::x86_64::*;
+    assert!(width % 8 == 0 && width > h && tail.len() >= rows * width);
+    assert!(hidden.len() >= h * len && k0 + rows <= len);
+    let full = rows / 8 * 8;
+    let (tp, hp) = (tail.as_mut_ptr(), hidden.as_ptr());
+    let (one, zero) = (_mm512_set1_pd(1.0), _mm512_setzero_pd());
+    for b0 in (0..full).step_by(8) {
+        for j0 in (0..width).step_by(8) {
+            let unit_rows = core::array::from_fn(|q| match j0 + q {
+                j if j < h => _mm512_loadu_pd(hp.add(j * len + k0 + b0)),
+                j if j == h => one,
+                _ => zero,
+            });
+            for (m, column) in transpose_8x8(unit_rows).into_iter().enumerate() {
+                _mm512_storeu_pd(tp.add((b0 + m) * width + j0), column);
+            }
+        }
+    }
+    full
+}
+
+/// Rows `r[q]` of an 8 × 8 block to its columns: `out[m][q] = r[q][m]`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[inline]
+unsafe fn transpose_8x8(r: [core::arch::x86_64::__m512d; 8]) -> [core::arch::x86_64::__m512d; 8] {
+    use core::arch::x86_64::*;
+    let index = |v: [i64; 8]| _mm512_loadu_si512(v.as_ptr().cast());
+    let (pair_lo, pair_hi) = (
+        index([0, 1, 8, 9, 4, 5, 12, 13]),
+        index([2, 3, 10, 11, 6, 7, 14, 15]),
+    );
+    let (half_lo, half_hi) = (
+        index([0, 1, 2, 3, 8, 9, 10, 11]),
+        index([4, 5, 6, 7, 12, 13, 14, 15]),
+    );
+    // t: pairs of rows interleaved; s: quadruples; then halves.
+    let t: [__m512d; 8] = core::array::from_fn(|i| {
+        let (a, b) = (r[2 * (i / 2)], r[2 * (i / 2) + 1]);
+        if i % 2 == 0 {
+            _mm512_unpacklo_pd(a, b)
+        } else {
+            _mm512_unpackhi_pd(a, b)
+        }
+    });
+    // s[0..4] from rows 0–3: columns {0,4}, {2,6}, {1,5}, {3,7}; s[4..8] the same from rows 4–7.
+    let quad = |lo: __m512d, hi: __m512d, idx: __m512i| _mm512_permutex2var_pd(lo, idx, hi);
+    let s = [
+        quad(t[0], t[2], pair_lo),
+        quad(t[0], t[2], pair_hi),
+        quad(t[1], t[3], pair_lo),
+        quad(t[1], t[3], pair_hi),
+        quad(t[4], t[6], pair_lo),
+        quad(t[4], t[6], pair_hi),
+        quad(t[5], t[7], pair_lo),
+        quad(t[5], t[7], pair_hi),
+    ];
+    [
+        quad(s[0], s[4], half_lo),
+        quad(s[2], s[6], half_lo),
+        quad(s[1], s[5], half_lo),
+        quad(s[3], s[7], half_lo),
+        quad(s[0], s[4], half_hi),
+        quad(s[2], s[6], half_hi),
+        quad(s[1], s[5], half_hi),
+        quad(s[3], s[7], half_hi),
+    ]
 }
 
 /// One tiled product: Σ_k A[k, tile rows]ᵀ·B[k, tile cols] over `k_len` rows, A[k, m] at `a[k·a_stride + m]`,
@@ -694,8 +850,8 @@ unsafe fn block_avx512<const RB: usize, const NC: usize>(
     }
 }
 
-/// Samples a forward pass takes at a time.
-const FORWARD_BLOCK: usize = 64;
+/// Samples a forward pass takes at a time (one 512-bit register of each value).
+const FORWARD_LANES: usize = 8;
 
 /// A set's samples for a forward pass: `columns[i·stride + n]` is input i of sample n (inputs stored column by
 /// column), for the samples `start..start + t.len()`.
@@ -750,45 +906,62 @@ fn forward_sse_body(
     mut hidden_out: Option<&mut [f64]>,
 ) -> f64 {
     let len = set.t.len();
-    let (w1, rest) = params.split_at(h * r);
-    let (b1, rest) = rest.split_at(h);
-    let (w2, rest) = rest.split_at(h);
-    let b2 = rest[0];
-    let mut z = [0.0f64; FORWARD_BLOCK];
-    let mut y = [0.0f64; FORWARD_BLOCK];
     let mut sse = 0.0;
     let mut k0 = 0;
-    while k0 < len {
-        let nb = FORWARD_BLOCK.min(len - k0);
-        let (z, y) = (&mut z[..nb], &mut y[..nb]);
-        y.fill(b2);
-        for j in 0..h {
-            z.fill(b1[j]);
-            for i in 0..r {
-                let w = w1[j * r + i];
-                let from = i * set.stride + set.start + k0;
-                for (zn, &xn) in z.iter_mut().zip(&set.columns[from..from + nb]) {
-                    *zn += w * xn;
-                }
-            }
-            for zn in z.iter_mut() {
-                *zn = tanh(*zn);
-            }
-            if let Some(out) = hidden_out.as_deref_mut() {
-                out[j * len + k0..j * len + k0 + nb].copy_from_slice(z);
-            }
-            let w = w2[j];
-            for (yn, &hn) in y.iter_mut().zip(z.iter()) {
-                *yn += w * hn;
-            }
-        }
-        for (&yn, &tn) in y.iter().zip(&set.t[k0..k0 + nb]) {
+    while k0 + FORWARD_LANES <= len {
+        let y = forward_lanes::<FORWARD_LANES>(params, (r, h), &set, k0, hidden_out.as_deref_mut());
+        for (&yn, &tn) in y.iter().zip(&set.t[k0..k0 + FORWARD_LANES]) {
             let e = scale * (tn - yn);
             sse += e * e;
         }
-        k0 += nb;
+        k0 += FORWARD_LANES;
+    }
+    while k0 < len {
+        let [yn] = forward_lanes::<1>(params, (r, h), &set, k0, hidden_out.as_deref_mut());
+        let e = scale * (set.t[k0] - yn);
+        sse += e * e;
+        k0 += 1;
     }
     sse
+}
+
+/// The outputs of the `N` samples from `k0` (each in the order of [`Mlp::forward`](crate::network::Mlp::forward)),
+/// the lanes held in registers from the inputs to the output; their hidden activations into `hidden_out`.
+#[inline(always)]
+fn forward_lanes<const N: usize>(
+    params: &[f64],
+    (r, h): (usize, usize),
+    set: &Columns<'_>,
+    k0: usize,
+    hidden_out: Option<&mut [f64]>,
+) -> [f64; N] {
+    let len = set.t.len();
+    let (w1, rest) = params.split_at(h * r);
+    let (b1, rest) = rest.split_at(h);
+    let (w2, rest) = rest.split_at(h);
+    let mut y = [rest[0]; N];
+    let mut hidden_out = hidden_out;
+    for j in 0..h {
+        let mut z = [b1[j]; N];
+        for i in 0..r {
+            let w = w1[j * r + i];
+            let from = i * set.stride + set.start + k0;
+            let x: &[f64; N] = set.columns[from..from + N].try_into().expect("N inputs");
+            for (zn, &xn) in z.iter_mut().zip(x) {
+                *zn += w * xn;
+            }
+        }
+        for zn in z.iter_mut() {
+            *zn = tanh(*zn);
+        }
+        if let Some(out) = hidden_out.as_deref_mut() {
+            out[j * len + k0..j * len + k0 + N].copy_from_slice(&z);
+        }
+        for (yn, &hn) in y.iter_mut().zip(&z) {
+            *yn += w2[j] * hn;
+        }
+    }
+    y
 }
 
 #[cfg(test)]
@@ -894,6 +1067,96 @@ mod tests {
                         isa.name()
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn errors_times_left_gives_the_same_bits_on_every_kernel() {
+        if !Isa::Avx512.runs_here() {
+            return;
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for params in [1, 7, 8, 9, 15, 16, 17, 24, 33, 121] {
+            for rows in [0, 1, 7, 8, 9, 63, 65, 128] {
+                let cap = rows.max(1) + 3;
+                let left = pseudo(params * cap, 11 + params as u64);
+                let errors = pseudo(rows, 12 + rows as u64);
+                let start = pseudo(params, 13);
+                let mut scalar = start.clone();
+                errors_times_left(&mut scalar, &left, cap, &errors);
+                let mut vector = start.clone();
+                // SAFETY: checked above that this CPU has AVX-512F.
+                unsafe { errors_times_left_avx512(&mut vector, &left, cap, &errors) };
+                assert_eq!(bits(&scalar), bits(&vector), "{params} sums over {rows} samples");
+                if rows > 0 {
+                    assert_ne!(bits(&scalar), bits(&start));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn forward_passes_give_the_bits_of_the_network_sample_by_sample() {
+        let (inputs, hidden) = (6, 15);
+        let net = crate::network::Mlp::from_params(
+            inputs,
+            hidden,
+            pseudo(hidden * (inputs + 2) + 1, 21)
+                .iter()
+                .map(|v| 3.0 * v)
+                .collect(),
+        )
+        .expect("a network");
+        for len in [1, 7, 8, 9, 64, 67] {
+            let (start, stride) = (3, len + 5);
+            let columns = pseudo(inputs * stride, 22 + len as u64);
+            let t = pseudo(len, 23);
+            let scale = 0.7;
+            let mut expected_hidden = vec![0.0; hidden * len];
+            let mut expected_sse = 0.0;
+            for n in 0..len {
+                let x: Vec<f64> = (0..inputs).map(|i| columns[i * stride + start + n]).collect();
+                let e = scale * (t[n] - net.forward(&x));
+                expected_sse += e * e;
+                for j in 0..hidden {
+                    let row = &net.params[j * inputs..(j + 1) * inputs];
+                    let mut z = net.params[hidden * inputs + j];
+                    for (w, xi) in row.iter().zip(&x) {
+                        z += w * xi;
+                    }
+                    expected_hidden[j * len + n] = tanh(z);
+                }
+            }
+            for isa in Isa::ALL.into_iter().filter(|isa| isa.runs_here()) {
+                let set = Columns {
+                    columns: &columns,
+                    stride,
+                    start,
+                    t: &t,
+                };
+                let mut got_hidden = vec![0.0; hidden * len];
+                let sse = forward_sse(
+                    isa,
+                    &net.params,
+                    (inputs, hidden),
+                    set,
+                    scale,
+                    Some(&mut got_hidden),
+                );
+                assert_eq!(
+                    sse.to_bits(),
+                    expected_sse.to_bits(),
+                    "{}: {len} samples",
+                    isa.name()
+                );
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(&got_hidden),
+                    bits(&expected_hidden),
+                    "{}: {len} samples",
+                    isa.name()
+                );
             }
         }
     }
