@@ -578,7 +578,7 @@ unsafe fn tail_rows_avx512(
     width: usize,
 ) -> usize {
     use core::arch::x86_64::*;
-    assert!(width % 8 == 0 && width > h && tail.len() >= rows * width);
+    assert!(width.is_multiple_of(8) && width > h && tail.len() >= rows * width);
     assert!(hidden.len() >= h * len && k0 + rows <= len);
     let full = rows / 8 * 8;
     let (tp, hp) = (tail.as_mut_ptr(), hidden.as_ptr());
