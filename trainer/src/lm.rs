@@ -721,20 +721,98 @@ impl Engine {
     /// `diagonal` holds D's diagonal (`None`: identity).
     pub fn solve(&self, mu: f64, diagonal: Option<&[f64]>) -> Option<DVector<f64>> {
         let p = self.params;
+        // The factorisation and nalgebra's solves read the lower triangle only.
         let mut m = DMatrix::zeros(p, p);
+        let (upper, lower) = (self.jtj.as_slice(), m.as_mut_slice());
         for q in 0..p {
-            for i in 0..=q {
-                let v = self.jtj[(i, q)];
-                m[(i, q)] = v;
-                m[(q, i)] = v;
+            for (i, slot) in lower[q * p..(q + 1) * p].iter_mut().enumerate().skip(q) {
+                *slot = upper[i * p + q];
             }
-            m[(q, q)] += mu * diagonal.map_or(1.0, |d| d[q]);
+            lower[q * p + q] += mu * diagonal.map_or(1.0, |d| d[q]);
         }
-        let chol = m.cholesky()?;
+        if !cholesky_lower_in_place(self.isa, m.as_mut_slice(), p) {
+            return None;
+        }
+        let chol = nalgebra::Cholesky::pack_dirty(m);
         let mut delta = DVector::from_column_slice(&self.jte);
         chol.solve_mut(&mut delta);
         delta.iter().all(|v| v.is_finite()).then_some(delta)
     }
+}
+
+/// Factors the symmetric `n × n` matrix `a` (column-major, lower triangle read) as L·Lᵀ in place, L in the lower
+/// triangle; `false` if it is not positive definite. The arithmetic is nalgebra's `Cholesky::new` step for step
+/// (column j takes −L[j, k]·column k for k = 0, 1, … in order, unfused, then its square root and divisions), in
+/// loops that vectorise (in the widest registers of `isa`): the same bits, so nalgebra's triangular solves can use
+/// the factor.
+fn cholesky_lower_in_place(isa: Isa, a: &mut [f64], n: usize) -> bool {
+    assert_eq!(a.len(), n * n);
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Isa::Avx512` is only chosen on CPUs with AVX-512F (and AVX2, FMA).
+        Isa::Avx512 => unsafe { cholesky_avx512(a, n) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Isa::Avx2Fma` is only chosen on CPUs with AVX2 and FMA.
+        Isa::Avx2Fma => unsafe { cholesky_avx2(a, n) },
+        _ => cholesky_body(a, n),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn cholesky_avx512(a: &mut [f64], n: usize) -> bool {
+    cholesky_body(a, n)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn cholesky_avx2(a: &mut [f64], n: usize) -> bool {
+    cholesky_body(a, n)
+}
+
+#[inline(always)]
+fn cholesky_body(a: &mut [f64], n: usize) -> bool {
+    for j in 0..n {
+        let mut i0 = j;
+        while i0 + 32 <= n {
+            column_update::<32>(a, n, j, i0);
+            i0 += 32;
+        }
+        while i0 + 8 <= n {
+            column_update::<8>(a, n, j, i0);
+            i0 += 8;
+        }
+        while i0 < n {
+            column_update::<1>(a, n, j, i0);
+            i0 += 1;
+        }
+        let diagonal = a[j * n + j];
+        // nalgebra's test: zero, negative or NaN has no square root.
+        if diagonal.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
+            return false;
+        }
+        let root = diagonal.sqrt();
+        a[j * n + j] = root;
+        for y in &mut a[j * n + j + 1..(j + 1) * n] {
+            *y /= root;
+        }
+    }
+    true
+}
+
+/// Rows `i0..i0 + R` of column j: A[i, j] + Σ_k (−L[j, k])·L[i, k], k = 0, 1, … < j in order, unfused, the rows
+/// held in registers.
+#[inline(always)]
+fn column_update<const R: usize>(a: &mut [f64], n: usize, j: usize, i0: usize) {
+    let mut acc: [f64; R] = a[j * n + i0..j * n + i0 + R].try_into().expect("R rows");
+    for k in 0..j {
+        let factor = -a[k * n + j];
+        let from: &[f64; R] = a[k * n + i0..k * n + i0 + R].try_into().expect("R rows");
+        for (y, &x) in acc.iter_mut().zip(from) {
+            *y += factor * x;
+        }
+    }
+    a[j * n + i0..j * n + i0 + R].copy_from_slice(&acc);
 }
 
 /// [`JtjEngine::Blocked`]: sums a chunk's JᵀJ (upper triangle), Jᵀe and SSE; `sizes` = (R, H, P, scale), `hidden`
@@ -964,4 +1042,59 @@ pub fn train(
         curve,
         seconds: started.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn cholesky_in_place_gives_nalgebras_bits_and_refusals() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for n in [1, 2, 3, 8, 17, 121] {
+            let b = DMatrix::from_fn(n + 3, n, |_, _| rng.random_range(-1.0..1.0));
+            let spd = b.transpose() * &b + DMatrix::identity(n, n) * 1e-3;
+            let mut ours = spd.clone();
+            assert!(cholesky_lower_in_place(Isa::detect(), ours.as_mut_slice(), n));
+            for isa in Isa::ALL.into_iter().filter(|isa| isa.runs_here()) {
+                let mut other = spd.clone();
+                assert!(cholesky_lower_in_place(isa, other.as_mut_slice(), n));
+                let bits = |m: &DMatrix<f64>| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&other), bits(&ours), "{}", isa.name());
+            }
+            let theirs = spd.clone().cholesky().expect("positive definite");
+            let lower = |m: &DMatrix<f64>| {
+                (0..n)
+                    .flat_map(|q| (q..n).map(move |i| (i, q)))
+                    .map(|(i, q)| m[(i, q)].to_bits())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(lower(&ours), lower(&theirs.l_dirty().clone_owned()), "n = {n}");
+            let rhs = DVector::from_fn(n, |i, _| (i as f64 * 0.37).sin());
+            let mut x_ours = rhs.clone();
+            nalgebra::Cholesky::pack_dirty(ours).solve_mut(&mut x_ours);
+            let x_theirs = theirs.solve(&rhs);
+            assert_eq!(
+                x_ours.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                x_theirs.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+            let mut indefinite = spd.clone();
+            indefinite[(n - 1, n - 1)] = -1.0;
+            assert_eq!(
+                cholesky_lower_in_place(Isa::detect(), indefinite.as_mut_slice(), n),
+                indefinite_ok(&spd, n)
+            );
+        }
+        let mut nan = DMatrix::from_element(2, 2, f64::NAN);
+        assert!(!cholesky_lower_in_place(Isa::detect(), nan.as_mut_slice(), 2));
+        let mut zero = DMatrix::zeros(3, 3);
+        assert!(!cholesky_lower_in_place(Isa::detect(), zero.as_mut_slice(), 3));
+    }
+
+    fn indefinite_ok(spd: &DMatrix<f64>, n: usize) -> bool {
+        let mut m = spd.clone();
+        m[(n - 1, n - 1)] = -1.0;
+        m.cholesky().is_some()
+    }
 }
