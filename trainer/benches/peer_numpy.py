@@ -20,6 +20,7 @@ script prints the BLAS it uses (threadpoolctl) so the figure says which kernel r
 """
 
 import argparse
+import importlib.util
 import os
 import re
 import subprocess
@@ -129,10 +130,8 @@ def main():
     parser.add_argument("--epochs", type=int, default=300, help="timed epochs per side (after 30 warm-up epochs)")
     parser.add_argument("--rust-threads", type=int, default=None, help="LM_THREADS for the Rust side")
     args = parser.parse_args()
-    try:
-        import numpy  # noqa: F401
-        import scipy  # noqa: F401
-    except ImportError:
+    # Found, not imported: OpenBLAS's threads are not to run beside the Rust measurement.
+    if importlib.util.find_spec("numpy") is None or importlib.util.find_spec("scipy") is None:
         sys.exit("peer_numpy.py needs numpy and scipy: pip install numpy scipy threadpoolctl")
     rust_median, rust_min, rust_line = rust_epoch_ms(args.epochs, args.rust_threads)
     np_median, np_min = numpy_epoch_ms(args.epochs)
