@@ -22,7 +22,8 @@
 //!
 //! # Performance
 //! The training set is cut into [`CHUNKS`] fixed chunks (so results do not depend on the thread count), each
-//! processed by one rayon task; the chunks' sums are then added in order. How a chunk sums JᵀJ is the
+//! processed as one task by a small pool whose helpers spin between the epoch's parallel regions (waking a
+//! sleeping thread costs more than a region on a VM); the chunks' sums are then added in order. How a chunk sums JᵀJ is the
 //! [`JtjEngine`]: [`JtjEngine::Structured`] (the default) sums only the distinct products the Jacobian's structure
 //! allows, in tiles held in registers (AVX2 + FMA where the CPU has them, chosen at run time; the portable kernel
 //! gives the same bits, see [`kernel`]); [`JtjEngine::Blocked`] builds blocks of [`BLOCK_ROWS`] Jacobian rows and
@@ -37,12 +38,13 @@ pub use estimator::StopReason;
 use serde::{Deserialize, Serialize};
 
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector};
-use rayon::prelude::*;
+use std::sync::Mutex;
 
 use crate::data::TrainingData;
 use crate::network::{jacobian_row_from_hidden, Mlp};
 
 pub mod kernel;
+mod spin;
 pub use kernel::Isa;
 
 /// Fixed number of chunks the training set is cut into for parallel accumulation.
@@ -202,7 +204,8 @@ pub struct LmConfig {
     pub gradient_norm: GradientNorm,
     /// Damping matrix of [`LmMode::Fast`] (ignored by `trainlm`).
     pub fast_damping: FastDamping,
-    /// Worker threads: `None` uses rayon's global pool, `Some(1)` runs on the calling thread.
+    /// Worker threads (at most [`CHUNKS`]): `None` takes rayon's count (one a core, or `RAYON_NUM_THREADS`),
+    /// `Some(1)` runs on the calling thread. The helpers spin between the epoch's parallel regions.
     pub threads: Option<usize>,
     /// How JᵀJ is summed (reports written before this field read as `blocked-jtj-1`).
     #[serde(default = "engine_of_old_reports")]
@@ -451,37 +454,63 @@ enum ChunkWork {
 
 enum Exec {
     Sequential,
-    Global,
-    Pool(rayon::ThreadPool),
+    Spin(spin::SpinPool),
 }
 
 impl Exec {
     fn new(threads: Option<usize>) -> Result<Exec, TrainError> {
-        match threads {
-            None => Ok(Exec::Global),
-            Some(0) => Err(TrainError::InvalidConfig("threads must be ≥ 1")),
-            Some(1) => Ok(Exec::Sequential),
-            Some(n) => rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .map(Exec::Pool)
-                .map_err(|e| TrainError::ThreadPool(e.to_string())),
+        let threads = match threads {
+            // rayon's count: one a core, or RAYON_NUM_THREADS.
+            None => rayon::current_num_threads().min(CHUNKS),
+            Some(0) => return Err(TrainError::InvalidConfig("threads must be ≥ 1")),
+            Some(n) => n.min(CHUNKS),
+        };
+        if threads == 1 {
+            return Ok(Exec::Sequential);
         }
+        spin::SpinPool::new(threads)
+            .map(Exec::Spin)
+            .map_err(|e| TrainError::ThreadPool(e.to_string()))
     }
 
     fn for_each<T: Send>(&self, items: &mut [T], f: impl Fn(&mut T) + Sync + Send) {
         match self {
             Exec::Sequential => items.iter_mut().for_each(f),
-            Exec::Global => items.par_iter_mut().for_each(f),
-            Exec::Pool(pool) => pool.install(|| items.par_iter_mut().for_each(f)),
+            Exec::Spin(pool) => {
+                let items = spin::Items::new(items);
+                // SAFETY: the pool runs each index once.
+                pool.run(items.len(), &|i| f(unsafe { items.get(i) }));
+            }
         }
     }
 
     fn join<A: Send, B: Send>(&self, a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
         match self {
             Exec::Sequential => (a(), b()),
-            Exec::Global => rayon::join(a, b),
-            Exec::Pool(pool) => pool.install(|| rayon::join(a, b)),
+            Exec::Spin(pool) => {
+                let (a, b) = (Mutex::new(Some(a)), Mutex::new(Some(b)));
+                let (ra, rb) = (Mutex::new(None), Mutex::new(None));
+                pool.run(2, &|i| {
+                    if i == 0 {
+                        let a = a
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .take()
+                            .expect("run once");
+                        *ra.lock().unwrap_or_else(|e| e.into_inner()) = Some(a());
+                    } else {
+                        let b = b
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .take()
+                            .expect("run once");
+                        *rb.lock().unwrap_or_else(|e| e.into_inner()) = Some(b());
+                    }
+                });
+                let ra = ra.into_inner().unwrap_or_else(|e| e.into_inner()).expect("ran");
+                let rb = rb.into_inner().unwrap_or_else(|e| e.into_inner()).expect("ran");
+                (ra, rb)
+            }
         }
     }
 }
