@@ -49,6 +49,8 @@ unsafe impl Sync for Shared {}
 pub(crate) struct SpinPool {
     shared: Arc<Shared>,
     helpers: Vec<JoinHandle<()>>,
+    /// Held by [`run`](Self::run): one region at a time, whichever thread calls.
+    caller: Mutex<()>,
 }
 
 impl SpinPool {
@@ -66,6 +68,7 @@ impl SpinPool {
         let mut pool = SpinPool {
             shared,
             helpers: Vec::new(),
+            caller: Mutex::new(()),
         };
         for k in 1..threads.max(2) {
             let shared = Arc::clone(&pool.shared);
@@ -84,10 +87,12 @@ impl SpinPool {
     }
 
     /// Calls `f(i)` for every i < `count`, each once, on this thread and the helpers; returns when all are done.
+    /// Calls from several threads take turns; `f` must not call `run` on the same pool.
     ///
     /// # Panics
     /// If `f` panicked on any thread.
     pub(crate) fn run<F: Fn(usize) + Sync>(&self, count: usize, f: &F) {
+        let _turn = self.caller.lock().unwrap_or_else(|e| e.into_inner());
         unsafe fn call<F: Fn(usize) + Sync>(data: *const (), i: usize) {
             // SAFETY: `data` is the `&F` given to `run`, alive until `run` returns.
             let f = unsafe { &*(data as *const F) };
@@ -250,6 +255,24 @@ mod tests {
                 assert!(hits.iter().all(|h| h.load(Ordering::Relaxed) == region + 1));
             }
         }
+    }
+
+    #[test]
+    fn regions_from_several_threads_take_turns() {
+        let pool = SpinPool::new(2).expect("threads");
+        let hits = AtomicUsize::new(0);
+        std::thread::scope(|scope| {
+            for _ in 0..3 {
+                scope.spawn(|| {
+                    for _ in 0..100 {
+                        pool.run(5, &|_| {
+                            hits.fetch_add(1, Ordering::Relaxed);
+                        });
+                    }
+                });
+            }
+        });
+        assert_eq!(hits.load(Ordering::Relaxed), 3 * 100 * 5);
     }
 
     #[test]
