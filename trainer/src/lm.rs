@@ -38,7 +38,6 @@ pub use estimator::StopReason;
 use serde::{Deserialize, Serialize};
 
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector};
-use std::sync::Mutex;
 
 use crate::data::TrainingData;
 use crate::network::{jacobian_row_from_hidden, Mlp};
@@ -484,33 +483,20 @@ impl Exec {
         }
     }
 
+    /// `(a(), b())`, the two at once when there are threads.
     fn join<A: Send, B: Send>(&self, a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
-        match self {
-            Exec::Sequential => (a(), b()),
-            Exec::Spin(pool) => {
-                let (a, b) = (Mutex::new(Some(a)), Mutex::new(Some(b)));
-                let (ra, rb) = (Mutex::new(None), Mutex::new(None));
-                pool.run(2, &|i| {
-                    if i == 0 {
-                        let a = a
-                            .lock()
-                            .unwrap_or_else(|e| e.into_inner())
-                            .take()
-                            .expect("run once");
-                        *ra.lock().unwrap_or_else(|e| e.into_inner()) = Some(a());
-                    } else {
-                        let b = b
-                            .lock()
-                            .unwrap_or_else(|e| e.into_inner())
-                            .take()
-                            .expect("run once");
-                        *rb.lock().unwrap_or_else(|e| e.into_inner()) = Some(b());
-                    }
-                });
-                let ra = ra.into_inner().unwrap_or_else(|e| e.into_inner()).expect("ran");
-                let rb = rb.into_inner().unwrap_or_else(|e| e.into_inner()).expect("ran");
-                (ra, rb)
-            }
+        enum Side<F, G, A, B> {
+            A(Option<F>, Option<A>),
+            B(Option<G>, Option<B>),
+        }
+        let mut sides = [Side::A(Some(a), None), Side::B(Some(b), None)];
+        self.for_each(&mut sides, |side| match side {
+            Side::A(f, out) => *out = f.take().map(|f| f()),
+            Side::B(g, out) => *out = g.take().map(|g| g()),
+        });
+        match sides {
+            [Side::A(_, Some(a)), Side::B(_, Some(b))] => (a, b),
+            _ => unreachable!("for_each runs every item"),
         }
     }
 }
@@ -788,16 +774,10 @@ fn cholesky_lower_in_place(isa: Isa, a: &mut [f64], n: usize) -> bool {
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn cholesky_avx512(a: &mut [f64], n: usize) -> bool {
-    cholesky_body(a, n)
-}
+kernel::with_features!("avx512f,avx2,fma", fn cholesky_avx512(a: &mut [f64], n: usize) -> bool = cholesky_body(a, n));
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn cholesky_avx2(a: &mut [f64], n: usize) -> bool {
-    cholesky_body(a, n)
-}
+kernel::with_features!("avx2,fma", fn cholesky_avx2(a: &mut [f64], n: usize) -> bool = cholesky_body(a, n));
 
 #[inline(always)]
 fn cholesky_body(a: &mut [f64], n: usize) -> bool {
@@ -1110,20 +1090,15 @@ mod tests {
             );
             let mut indefinite = spd.clone();
             indefinite[(n - 1, n - 1)] = -1.0;
+            let nalgebra_factors = indefinite.clone().cholesky().is_some();
             assert_eq!(
                 cholesky_lower_in_place(Isa::detect(), indefinite.as_mut_slice(), n),
-                indefinite_ok(&spd, n)
+                nalgebra_factors
             );
         }
         let mut nan = DMatrix::from_element(2, 2, f64::NAN);
         assert!(!cholesky_lower_in_place(Isa::detect(), nan.as_mut_slice(), 2));
         let mut zero = DMatrix::zeros(3, 3);
         assert!(!cholesky_lower_in_place(Isa::detect(), zero.as_mut_slice(), 3));
-    }
-
-    fn indefinite_ok(spd: &DMatrix<f64>, n: usize) -> bool {
-        let mut m = spd.clone();
-        m[(n - 1, n - 1)] = -1.0;
-        m.cholesky().is_some()
     }
 }

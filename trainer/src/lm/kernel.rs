@@ -338,6 +338,8 @@ macro_rules! with_features {
         }
     };
 }
+#[cfg(target_arch = "x86_64")]
+pub(crate) use with_features;
 
 #[cfg(target_arch = "x86_64")]
 with_features!("avx512f,avx2,fma", fn accumulate_chunk_avx512(
@@ -968,6 +970,10 @@ fn forward_lanes<const N: usize>(
 mod tests {
     use super::*;
 
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
     #[test]
     fn pairs_enumerate_the_upper_triangle_row_by_row() {
         let n = 7;
@@ -1055,7 +1061,6 @@ mod tests {
                 let start = pseudo(row_tiles * col_tiles * TILE, 5);
                 let mut fused = start.clone();
                 tiles(Isa::PortableFused, product, &mut fused);
-                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_ne!(bits(&fused), bits(&start));
                 for &isa in &vector_isas {
                     let mut vector = start.clone();
@@ -1076,7 +1081,6 @@ mod tests {
         if !Isa::Avx512.runs_here() {
             return;
         }
-        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
         for params in [1, 7, 8, 9, 15, 16, 17, 24, 33, 121] {
             for rows in [0, 1, 7, 8, 9, 63, 65, 128] {
                 let cap = rows.max(1) + 3;
@@ -1119,13 +1123,10 @@ mod tests {
                 let x: Vec<f64> = (0..inputs).map(|i| columns[i * stride + start + n]).collect();
                 let e = scale * (t[n] - net.forward(&x));
                 expected_sse += e * e;
-                for j in 0..hidden {
-                    let row = &net.params[j * inputs..(j + 1) * inputs];
-                    let mut z = net.params[hidden * inputs + j];
-                    for (w, xi) in row.iter().zip(&x) {
-                        z += w * xi;
-                    }
-                    expected_hidden[j * len + n] = tanh(z);
+                let mut h = vec![0.0; hidden];
+                net.hidden_into(&x, &mut h);
+                for (j, &hj) in h.iter().enumerate() {
+                    expected_hidden[j * len + n] = hj;
                 }
             }
             for isa in Isa::ALL.into_iter().filter(|isa| isa.runs_here()) {
@@ -1150,7 +1151,6 @@ mod tests {
                     "{}: {len} samples",
                     isa.name()
                 );
-                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                 assert_eq!(
                     bits(&got_hidden),
                     bits(&expected_hidden),
