@@ -482,23 +482,6 @@ impl Exec {
             }
         }
     }
-
-    /// `(a(), b())`, the two at once when there are threads.
-    fn join<A: Send, B: Send>(&self, a: impl FnOnce() -> A + Send, b: impl FnOnce() -> B + Send) -> (A, B) {
-        enum Side<F, G, A, B> {
-            A(Option<F>, Option<A>),
-            B(Option<G>, Option<B>),
-        }
-        let mut sides = [Side::A(Some(a), None), Side::B(Some(b), None)];
-        self.for_each(&mut sides, |side| match side {
-            Side::A(f, out) => *out = f.take().map(|f| f()),
-            Side::B(g, out) => *out = g.take().map(|g| g()),
-        });
-        match sides {
-            [Side::A(_, Some(a)), Side::B(_, Some(b))] => (a, b),
-            _ => unreachable!("for_each runs every item"),
-        }
-    }
 }
 
 /// The numerical engine: sums JᵀJ, Jᵀe and SSE over the training set, and evaluates trial weights.
@@ -729,7 +712,9 @@ impl Engine {
             };
             kernel::forward_sse(isa, params, sizes, columns, s, None)
         };
-        self.exec.join(|| sse(&self.validation), || sse(&self.test))
+        let mut sets = [(&self.validation, 0.0), (&self.test, 0.0)];
+        self.exec.for_each(&mut sets, |(set, out)| *out = sse(set));
+        (sets[0].1, sets[1].1)
     }
 
     /// Solves (JᵀJ + μD)·δ = Jᵀe by Cholesky; `None` if the matrix is not positive definite.
