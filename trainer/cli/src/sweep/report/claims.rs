@@ -230,20 +230,23 @@ fn frequency_claims(rows: &[SummaryRow], out: &mut Vec<Claim>) {
 }
 
 /// Exp 4 (SPEC §7.2): on every plant the tension sets stay far ahead of the motor-only ones, and their error rises
-/// with tendon stiffness (low → medium → high) at each motor damping. Errors are means over the movements.
+/// with tendon stiffness (low → medium → high) at each motor damping. Errors are means over the movements of the
+/// per-row means; where the per-row medians give another verdict on the rise, the claim says so.
 fn plant_claims(rows: &[SummaryRow], out: &mut Vec<Claim>) {
     let plant: Vec<&SummaryRow> = rows
         .iter()
         .filter(|r| r.experiment == Experiment::Plant)
         .collect();
-    let mean_over_movements = |label: &str, tension: bool| -> Option<f64> {
+    let over_movements = |label: &str, tension: bool, stat: &dyn Fn(&SummaryRow) -> f64| -> Option<f64> {
         let values: Vec<f64> = plant
             .iter()
             .filter(|r| r.value_label == label && r.set.has_tension() == tension)
-            .map(|r| r.mae_deg.mean)
+            .map(|r| stat(r))
             .collect();
         (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
     };
+    let mean = |r: &SummaryRow| r.mae_deg.mean;
+    let median = |r: &SummaryRow| r.mae_median_deg;
     let mut labels: Vec<&str> = Vec::new();
     for r in &plant {
         if !labels.contains(&r.value_label.as_str()) {
@@ -252,8 +255,8 @@ fn plant_claims(rows: &[SummaryRow], out: &mut Vec<Claim>) {
     }
     for label in &labels {
         if let (Some(tension), Some(motor)) = (
-            mean_over_movements(label, true),
-            mean_over_movements(label, false),
+            over_movements(label, true, &mean),
+            over_movements(label, false, &mean),
         ) {
             let ratio = motor / tension;
             let holds = ratio >= 10.0;
@@ -270,25 +273,46 @@ fn plant_claims(rows: &[SummaryRow], out: &mut Vec<Claim>) {
         }
     }
     for damping in MotorDampingPreset::ALL {
-        let errors: Vec<Option<f64>> = [TendonPreset::Low, TendonPreset::Medium, TendonPreset::High]
-            .into_iter()
-            .map(|tendon| {
-                mean_over_movements(&SweepValue::Plant(PlantPreset { tendon, damping }).label(), true)
-            })
-            .collect();
-        if let [Some(low), Some(medium), Some(high)] = errors[..] {
-            let holds = low <= medium && medium <= high;
-            out.push(Claim {
-                text: format!(
-                    "plant, damping {damping}: tension-set error low {} °, medium {} °, high {} ° tendon stiffness \
-                     (claim: rises with stiffness: {})",
-                    format_deg(low),
-                    format_deg(medium),
-                    format_deg(high),
-                    verdict(holds)
-                ),
-                holds,
-            });
-        }
+        // (low, medium, high) tension-set error of one statistic, and whether it rises.
+        let rise_of = |stat: &dyn Fn(&SummaryRow) -> f64| {
+            let errors: Vec<Option<f64>> = [TendonPreset::Low, TendonPreset::Medium, TendonPreset::High]
+                .into_iter()
+                .map(|tendon| {
+                    over_movements(
+                        &SweepValue::Plant(PlantPreset { tendon, damping }).label(),
+                        true,
+                        stat,
+                    )
+                })
+                .collect();
+            let [Some(low), Some(medium), Some(high)] = errors[..] else {
+                return None;
+            };
+            Some((low, medium, high, low <= medium && medium <= high))
+        };
+        let Some((low, medium, high, holds)) = rise_of(&mean) else {
+            continue;
+        };
+        let verdict = match rise_of(&median) {
+            Some((m_low, m_medium, m_high, m_holds)) if m_holds != holds => format!(
+                "{} on the means; {} on the medians (low {} °, medium {} °, high {} °): outlier trials",
+                verdict(holds),
+                verdict(m_holds),
+                format_deg(m_low),
+                format_deg(m_medium),
+                format_deg(m_high)
+            ),
+            _ => verdict(holds).to_string(),
+        };
+        out.push(Claim {
+            text: format!(
+                "plant, damping {damping}: tension-set error low {} °, medium {} °, high {} ° tendon stiffness \
+                 (claim: rises with stiffness: {verdict})",
+                format_deg(low),
+                format_deg(medium),
+                format_deg(high),
+            ),
+            holds,
+        });
     }
 }

@@ -316,11 +316,38 @@ mod tests {
                 .any(|c| c.starts_with("plant, damping 1x") && c.ends_with("holds)")),
             "{checks:?}"
         );
-        rows[2].mae_deg.mean = 1e-5;
-        let checks = claim_texts(&rows);
-        assert!(checks
+        // One early-stopped network lifts the low tendons' mean above the medium ones'; the medians still rise.
+        let mut outlier = rows.clone();
+        outlier[0] = row_with_median(
+            Experiment::Plant,
+            SweepValue::VeryHighStiffness,
+            "plant-low-1x",
+            "bio",
+            2e-3,
+            1e-4,
+        );
+        let checks = claim_texts(&outlier);
+        let rise = checks
             .iter()
-            .any(|c| c.starts_with("plant, damping 1x") && c.ends_with("does NOT hold)")));
+            .find(|c| c.starts_with("plant, damping 1x"))
+            .unwrap();
+        assert!(
+            rise.contains(
+                "does NOT hold on the means; holds on the medians (low 1.00e-4 °, medium 1.00e-3 °, high 0.010 °): \
+                 outlier trials"
+            ),
+            "{rise}"
+        );
+        // Medium below low on the medians too: the claim fails, and no medians are shown.
+        rows[2].mae_deg.mean = 1e-5;
+        rows[2].mae_median_deg = 1e-5;
+        let checks = claim_texts(&rows);
+        assert!(
+            checks
+                .iter()
+                .any(|c| c.starts_with("plant, damping 1x") && c.ends_with("does NOT hold)")),
+            "{checks:?}"
+        );
     }
 
     #[test]
