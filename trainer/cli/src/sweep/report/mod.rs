@@ -146,6 +146,16 @@ mod tests {
             .collect()
     }
 
+    /// The first claim whose text starts with `prefix`.
+    fn claim_starting(rows: &[SummaryRow], prefix: &str) -> String {
+        let checks = claim_texts(rows);
+        checks
+            .iter()
+            .find(|c| c.starts_with(prefix))
+            .cloned()
+            .unwrap_or_else(|| panic!("no claim starts with {prefix:?}: {checks:?}"))
+    }
+
     fn trial(value: SweepValue, networks: &[(&str, usize, &str)]) -> TrialResult {
         TrialResult {
             plan: PlanFingerprint {
@@ -263,11 +273,7 @@ mod tests {
             1.2e-3,
             3e-4,
         ));
-        let checks = claim_texts(&outlier);
-        let bio = checks
-            .iter()
-            .find(|c| c.starts_with("hidden-unit plateau, bio"))
-            .unwrap();
+        let bio = claim_starting(&outlier, "hidden-unit plateau, bio");
         assert!(
             bio.contains(
                 "does NOT hold on the means; holds on the medians (9 units 4.00e-4 °, 15 units 3.00e-4 °"
@@ -326,11 +332,7 @@ mod tests {
             2e-3,
             1e-4,
         );
-        let checks = claim_texts(&outlier);
-        let rise = checks
-            .iter()
-            .find(|c| c.starts_with("plant, damping 1x"))
-            .unwrap();
+        let rise = claim_starting(&outlier, "plant, damping 1x");
         assert!(
             rise.contains(
                 "does NOT hold on the means; holds on the medians (low 1.00e-4 °, medium 1.00e-3 °, high 0.010 °): \
