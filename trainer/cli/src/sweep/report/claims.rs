@@ -23,6 +23,18 @@ fn verdict(holds: bool) -> &'static str {
     }
 }
 
+/// The verdict on the means, and, where the medians give the other one, both with the medians' figures.
+fn verdict_beside_medians(holds: bool, on_medians: Option<(bool, String)>) -> String {
+    match on_medians {
+        Some((medians_hold, figures)) if medians_hold != holds => format!(
+            "{} on the means; {} on the medians ({figures}): outlier trials",
+            verdict(holds),
+            verdict(medians_hold)
+        ),
+        _ => verdict(holds).to_string(),
+    }
+}
+
 /// The sets with tension information (the paper's "tension sets") and the motor-only ones.
 fn sets_with_tension(tension: bool) -> impl Iterator<Item = SensorySet> {
     SensorySet::ALL
@@ -140,19 +152,19 @@ fn plateau_claims(rows: &[SummaryRow], out: &mut Vec<Claim>) {
                 let Some((first, last, best_later, holds)) = plateau_of(&|r| r.mae_deg.mean) else {
                     continue;
                 };
-                let verdict = match plateau_of(&|r| r.mae_median_deg) {
-                    Some((m_first, m_last, m_later, m_holds)) if m_holds != holds => format!(
-                        "{} on the means; {} on the medians ({} {} °, {} {} °, best later {} °): outlier trials",
-                        verdict(holds),
-                        verdict(m_holds),
-                        start.1,
-                        format_deg(m_first),
-                        end.1,
-                        format_deg(m_last),
-                        format_deg(m_later)
-                    ),
-                    _ => verdict(holds).to_string(),
-                };
+                let on_medians =
+                    plateau_of(&|r| r.mae_median_deg).map(|(m_first, m_last, m_later, m_holds)| {
+                        let figures = format!(
+                            "{} {} °, {} {} °, best later {} °",
+                            start.1,
+                            format_deg(m_first),
+                            end.1,
+                            format_deg(m_last),
+                            format_deg(m_later)
+                        );
+                        (m_holds, figures)
+                    });
+                let verdict = verdict_beside_medians(holds, on_medians);
                 out.push(Claim {
                     text: format!(
                         "{what}, {set} on {movement}: {} {} °, {} {} °, best later {} ° (claim: flat from {} to {} \
@@ -293,17 +305,16 @@ fn plant_claims(rows: &[SummaryRow], out: &mut Vec<Claim>) {
         let Some((low, medium, high, holds)) = rise_of(&mean) else {
             continue;
         };
-        let verdict = match rise_of(&median) {
-            Some((m_low, m_medium, m_high, m_holds)) if m_holds != holds => format!(
-                "{} on the means; {} on the medians (low {} °, medium {} °, high {} °): outlier trials",
-                verdict(holds),
-                verdict(m_holds),
+        let on_medians = rise_of(&median).map(|(m_low, m_medium, m_high, m_holds)| {
+            let figures = format!(
+                "low {} °, medium {} °, high {} °",
                 format_deg(m_low),
                 format_deg(m_medium),
                 format_deg(m_high)
-            ),
-            _ => verdict(holds).to_string(),
-        };
+            );
+            (m_holds, figures)
+        });
+        let verdict = verdict_beside_medians(holds, on_medians);
         out.push(Claim {
             text: format!(
                 "plant, damping {damping}: tension-set error low {} °, medium {} °, high {} ° tendon stiffness \
