@@ -8,7 +8,7 @@ step() { printf '\n==> %s\n' "$*"; }
 
 step "toolchain and tools"
 installed_targets=$(rustup target list --installed)
-for target in thumbv6m-none-eabi thumbv7em-none-eabihf; do
+for target in thumbv6m-none-eabi thumbv7em-none-eabihf thumbv8m.main-none-eabihf; do
   grep -qx "$target" <<<"$installed_targets" || rustup target add "$target"
 done
 rustup component list --installed | grep -q '^clippy' || rustup component add clippy
@@ -42,9 +42,18 @@ cargo fmt --check --manifest-path tests/fuzz/Cargo.toml
 step "clippy (workspace, host)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-step "clippy (firmware, thumbv7em-none-eabihf)"
-cargo clippy -p firmware-example --release --target thumbv7em-none-eabihf --locked -- -D warnings
-cargo clippy -p firmware-example --release --target thumbv7em-none-eabihf --locked --features fast-tanh -- -D warnings
+# The firmware boards: "crate target" (the QEMU ones first; see firmware-example/README.md).
+firmware_boards=(
+  "board-mps2-an386 thumbv7em-none-eabihf"
+  "board-mps2-an505 thumbv8m.main-none-eabihf"
+)
+
+step "clippy (firmware core and every board, on its target)"
+for board in "${firmware_boards[@]}"; do
+  read -r crate target <<<"$board"
+  cargo clippy -p "$crate" --profile firmware --target "$target" --locked -- -D warnings
+done
+cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --features fast-tanh -- -D warnings
 
 step "estimator no_std builds"
 cargo build -p estimator --release --locked --target thumbv6m-none-eabi
@@ -66,29 +75,55 @@ for probe_features in "" "in-place" "fast-tanh" "in-place fast-tanh"; do
   fi
 done
 
-step "firmware build"
-cargo build -p firmware-example --release --locked --target thumbv7em-none-eabihf
-firmware_elf="${CARGO_TARGET_DIR:-$PWD/target}/thumbv7em-none-eabihf/release/firmware-example"
-# The hil tests (in `cargo test --workspace` below) run exactly this build.
-export INSIDEOUT_FIRMWARE_ELF="$firmware_elf"
-
-step "firmware size (informational; budgets: 32 KiB flash, 8 KiB RAM, enforced by memory.x)"
+step "firmware builds (the HIL harness's target directory, so that its own builds find them done)"
+# The HIL harness (tests/src/lib.rs, `Firmware::build`) builds every variant it runs itself, into
+# target/hil-firmware, and checks each firmware's boot status against the variant it needs: the order of these
+# steps does not matter. Building here first only shares the work.
+hil_target_dir="${CARGO_TARGET_DIR:-$PWD/target}/hil-firmware"
 llvm_size="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin/llvm-size"
-if [ -x "$llvm_size" ]; then
-  "$llvm_size" -A "$firmware_elf" | grep -E '^(section|\.vector_table|\.text|\.rodata|\.data|\.bss|\.uninit) '
-else
-  echo "llvm-size not found (rustup component add llvm-tools)"
-fi
+llvm_nm="$(dirname "$llvm_size")/llvm-nm"
+size_rows=()
+for board in "${firmware_boards[@]}"; do
+  read -r crate target <<<"$board"
+  for features in semihosting "semihosting fast-tanh" ""; do
+    CARGO_TARGET_DIR="$hil_target_dir" cargo build -q -p "$crate" --profile firmware --target "$target" --locked \
+      --no-default-features --features "$features"
+    elf="$hil_target_dir/$target/firmware/$crate"
+    # No formatting machinery in any image (panic messages and Display impls would pull in 2+ KiB of it).
+    if "$llvm_nm" -C "$elf" | grep 'core::fmt'; then
+      echo "$crate (features: ${features:-none}): core::fmt is linked" >&2
+      exit 1
+    fi
+    read -r flash ram < <("$llvm_size" -A "$elf" | awk '
+      /^\.(vector_table|text|rodata|data) / { flash += $2 }
+      /^\.(data|bss|uninit) / { ram += $2 }
+      END { print flash, ram }')
+    size_rows+=("$(printf '%-15s %-26s %-22s %7s %6s' "${crate#board-}" "$target" "${features:-(none)}" "$flash" "$ram")")
+  done
+done
+
+step "firmware sizes (flash = vector table + text + rodata + data; RAM = data + bss, the stack comes on top)"
+printf '%-15s %-26s %-22s %7s %6s\n' board target features flash_B ram_B
+printf '%s\n' "${size_rows[@]}"
 
 step "firmware self-test under QEMU (erased blob region; exit code 0 expected)"
 timeout 60 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none -serial null -icount shift=3 \
-  -semihosting-config enable=on,target=native,arg=firmware-example,arg=self-test -kernel "$firmware_elf"
+  -semihosting-config enable=on,target=native,arg=firmware-example,arg=self-test \
+  -kernel "$hil_target_dir/thumbv7em-none-eabihf/firmware/board-mps2-an386"
+timeout 60 qemu-system-arm -machine mps2-an505 -display none -monitor none -serial null -icount shift=3 \
+  -semihosting-config enable=on,target=native,arg=firmware-example,arg=self-test \
+  -kernel "$hil_target_dir/thumbv8m.main-none-eabihf/firmware/board-mps2-an505"
 
-step "cargo test --workspace (includes the hil tests: the firmware under QEMU)"
+step "cargo test --workspace (includes the hil tests: the mps2-an386 firmware under QEMU)"
 cargo test --workspace --locked
 
+step "HIL suite on the other QEMU boards (estimates, filter, malformed frames, updates where QEMU models flash)"
+for board in mps2-an505; do
+  echo "--- $board"
+  INSIDEOUT_HIL_BOARD="$board" cargo test -p insideout-tests --test hil --test hil_update --locked
+done
+
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
-cargo build -p firmware-example --release --locked --target thumbv7em-none-eabihf --features fast-tanh
 cargo test -p insideout-tests --test hil --test hil_closed_loop --locked --features estimator/fast-tanh
 
 step "C export: the generated C99 estimator (host cc) against the Rust fast-tanh estimator, bit for bit"

@@ -7,16 +7,21 @@ const POLY_REFLECTED: u32 = 0xEDB8_8320;
 
 /// The CRC-32 of `bytes` (IEEE, reflected, as `zlib.crc32`).
 pub fn crc32(bytes: &[u8]) -> u32 {
-    let mut crc = 0xFFFF_FFFF_u32;
-    for &byte in bytes {
-        crc ^= u32::from(byte);
-        for _ in 0..8 {
-            // Shift right; if the bit shifted out was 1, XOR the polynomial in.
-            let mask = (crc & 1).wrapping_neg();
-            crc = (crc >> 1) ^ (POLY_REFLECTED & mask);
-        }
+    !bytes
+        .iter()
+        .fold(0xFFFF_FFFF_u32, |register, &byte| crc32_update(register, byte))
+}
+
+/// Feeds one byte into a running CRC-32 register: start from `0xFFFF_FFFF`, feed every byte, and the CRC is the
+/// register inverted (`!register`). For checksums over data that arrives in pieces (a firmware's update chunks).
+pub fn crc32_update(register: u32, byte: u8) -> u32 {
+    let mut crc = register ^ u32::from(byte);
+    for _ in 0..8 {
+        // Shift right; if the bit shifted out was 1, XOR the polynomial in.
+        let mask = (crc & 1).wrapping_neg();
+        crc = (crc >> 1) ^ (POLY_REFLECTED & mask);
     }
-    !crc
+    crc
 }
 
 #[cfg(test)]

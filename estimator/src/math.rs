@@ -37,6 +37,10 @@ pub fn tanh(x: f32) -> f32 {
     }
 }
 
+/// Whether this build's [`tanh`] is [`tanh_rational`] (feature `fast-tanh`) rather than [`tanh_libm`]: what a
+/// firmware reports, so that a host compares it with an estimator of the same kernel.
+pub const TANH_IS_RATIONAL: bool = cfg!(feature = "fast-tanh");
+
 /// The largest error of [`tanh`] as this build chooses it ([`TANH_LIBM_MAX_ABS_ERROR`] or
 /// [`TANH_RATIONAL_MAX_ABS_ERROR`]).
 pub const TANH_MAX_ABS_ERROR: f32 = if cfg!(feature = "fast-tanh") {

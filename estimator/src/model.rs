@@ -37,6 +37,24 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HID
         }
     }
 
+    /// Writes [`Model::empty`] into `slot` in place and returns it: what a firmware does with its static model
+    /// buffers, where `slot.write(Model::empty())` would build the 2 KiB model on the stack first when compiled
+    /// for size.
+    #[allow(unsafe_code)]
+    pub fn write_empty(slot: &mut core::mem::MaybeUninit<Self>) -> &mut Self {
+        let model = slot.as_mut_ptr();
+        // SAFETY: `model` points to a `MaybeUninit<Self>`, valid for writes and aligned. Each field is written in
+        // place without reading or dropping what was there (none of them has drop glue), so once all four are
+        // written the model is initialised.
+        unsafe {
+            core::ptr::addr_of_mut!((*model).sensory_set).write(SensorySet::BioInspired);
+            Network::write_zeroed(core::ptr::addr_of_mut!((*model).network));
+            core::ptr::addr_of_mut!((*model).provenance).write(Provenance::empty());
+            core::ptr::addr_of_mut!((*model).input_filter).write(None);
+            slot.assume_init_mut()
+        }
+    }
+
     /// A model from a size-unlimited weight view; refuses weights whose input count is not the set's
     /// ([`BlobError::DimensionMismatch`]) and everything [`Network::from_weights`] refuses.
     pub fn from_weights(
@@ -64,5 +82,31 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HID
     #[inline]
     pub fn estimate(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
         self.network.estimate(inputs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_model_written_in_place_is_the_empty_model() {
+        // Over a slot full of garbage, as a firmware's static buffer may be after a warm reset.
+        let mut slot = core::mem::MaybeUninit::<Model<12, 32>>::uninit();
+        // SAFETY: writing bytes into a MaybeUninit is always allowed.
+        #[allow(unsafe_code)]
+        unsafe {
+            core::ptr::write_bytes(
+                slot.as_mut_ptr().cast::<u8>(),
+                0xA5,
+                core::mem::size_of::<Model<12, 32>>(),
+            );
+        }
+        let written = Model::write_empty(&mut slot);
+        assert_eq!(*written, Model::<12, 32>::empty());
+        assert!(
+            written.estimate(&[0.0; 6]).is_err(),
+            "an empty model refuses every estimate"
+        );
     }
 }

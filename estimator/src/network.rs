@@ -283,6 +283,23 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         }
     }
 
+    /// Writes the empty network of [`Network::zeroed`] into `slot` field by field, so that no network-sized
+    /// temporary is built on the stack (what `slot.write(Network::zeroed())` costs a firmware compiled for size).
+    ///
+    /// # Safety
+    /// `slot` must be valid for writes of one `Network` and properly aligned.
+    #[allow(unsafe_code)]
+    pub(crate) unsafe fn write_zeroed(slot: *mut Self) {
+        // SAFETY (the caller's slot): every field is an integer, an f32 or an array of them, for which all-zero
+        // bytes are a valid value (0, 0.0); the two non-zero fields are then written in place.
+        unsafe {
+            core::ptr::write_bytes(slot, 0, 1);
+            core::ptr::addr_of_mut!((*slot).extrapolation_margin).write(DEFAULT_EXTRAPOLATION_MARGIN);
+            core::ptr::addr_of_mut!((*slot).extrapolation_limit)
+                .write(1.0 + 2.0 * DEFAULT_EXTRAPOLATION_MARGIN);
+        }
+    }
+
     /// Resets to the empty network of [`Network::zeroed`] in place (no temporary copy).
     pub(crate) fn clear(&mut self) {
         self.inputs = 0;

@@ -9,27 +9,10 @@
 //! error.
 
 use estimator::blob::{CRC_LEN, FORMAT_VERSION, FORMAT_VERSION_UNFILTERED, HEADER_LEN, MAGIC};
-use estimator::Model;
+use estimator::{Model, SensorySet};
 
-use crate::protocol::BlobFault;
-
-/// The reflected IEEE CRC-32 polynomial (the estimator's blob CRC: zlib's CRC-32).
-const CRC32_POLY_REFLECTED: u32 = 0xEDB8_8320;
-
-/// Feeds one byte into a running (not yet inverted) CRC-32 register.
-pub(crate) fn crc32_update(register: u32, byte: u8) -> u32 {
-    let mut crc = register ^ u32::from(byte);
-    for _ in 0..8 {
-        let mask = (crc & 1).wrapping_neg();
-        crc = (crc >> 1) ^ (CRC32_POLY_REFLECTED & mask);
-    }
-    crc
-}
-
-/// CRC-32 (zlib's) of `bytes`, bitwise (no table: flash is scarce).
-pub(crate) fn crc32(bytes: &[u8]) -> u32 {
-    !bytes.iter().fold(0xFFFF_FFFF_u32, |r, &b| crc32_update(r, b))
-}
+use crate::fault::BlobFault;
+use estimator::crc::crc32_update;
 
 /// Lengths `n` (shortest first) such that `region[..n]` ends with the CRC-32 of `region[..n - 4]`.
 pub fn crc_candidates(region: &[u8]) -> impl Iterator<Item = usize> + '_ {
@@ -57,9 +40,11 @@ pub fn crc_candidates(region: &[u8]) -> impl Iterator<Item = usize> + '_ {
 }
 
 /// Decodes the weight blob at the start of `region` (see the module docs for how its end is found) straight into
-/// `model` (no model-sized temporaries: `estimator::blob::decode_into`). On error `model` refuses every estimate.
+/// `model` (no model-sized temporaries: `estimator::blob::decode_into`), refusing a network for another sensory set
+/// than `expected` (any set with `None`). On error `model` refuses every estimate.
 pub fn decode_region_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     region: &[u8],
+    expected: Option<SensorySet>,
     model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
 ) -> Result<(), BlobFault> {
     // Magic and version come first: a region that is no blob at all says so.
@@ -73,7 +58,7 @@ pub fn decode_region_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     }
     let mut first_error = None;
     for len in crc_candidates(region) {
-        match estimator::blob::decode_into(&region[..len], None, model) {
+        match estimator::blob::decode_into(&region[..len], expected, model) {
             Ok(()) => return Ok(()),
             Err(e) => {
                 first_error.get_or_insert(e);
@@ -87,9 +72,10 @@ pub fn decode_region_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
 /// stack temporary).
 pub fn decode_region<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     region: &[u8],
+    expected: Option<SensorySet>,
 ) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobFault> {
     let mut model = Model::empty();
-    decode_region_into(region, &mut model).map(|()| model)
+    decode_region_into(region, expected, &mut model).map(|()| model)
 }
 
 #[cfg(test)]
@@ -158,10 +144,10 @@ pub(crate) mod tests {
         for erased in [0x00u8, 0xFF] {
             let mut region = blob.clone();
             region.resize(4096, erased);
-            assert_eq!(decode_region::<12, 32>(&region).unwrap(), alone);
+            assert_eq!(decode_region::<12, 32>(&region, None).unwrap(), alone);
         }
         assert_eq!(
-            decode_region::<12, 32>(&blob).unwrap(),
+            decode_region::<12, 32>(&blob, None).unwrap(),
             alone,
             "a blob filling its region exactly"
         );
@@ -174,22 +160,25 @@ pub(crate) mod tests {
         flipped[20] ^= 0x04;
         flipped.resize(4096, 0xFF);
         assert_eq!(
-            decode_region::<12, 32>(&flipped).unwrap_err(),
+            decode_region::<12, 32>(&flipped, None).unwrap_err(),
             BlobFault::NoCrcMatch
         );
         let mut cut = blob[..blob.len() - 1].to_vec();
         cut.resize(4096, 0x00);
-        assert_eq!(decode_region::<12, 32>(&cut).unwrap_err(), BlobFault::NoCrcMatch);
+        assert_eq!(
+            decode_region::<12, 32>(&cut, None).unwrap_err(),
+            BlobFault::NoCrcMatch
+        );
     }
 
     #[test]
     fn erased_flash_is_bad_magic() {
         assert_eq!(
-            decode_region::<12, 32>(&[0u8; 256]).unwrap_err(),
+            decode_region::<12, 32>(&[0u8; 256], None).unwrap_err(),
             BlobFault::BadMagic
         );
         assert_eq!(
-            decode_region::<12, 32>(&[0xFF; 256]).unwrap_err(),
+            decode_region::<12, 32>(&[0xFF; 256], None).unwrap_err(),
             BlobFault::BadMagic
         );
     }
@@ -199,12 +188,12 @@ pub(crate) mod tests {
         let mut region = std::vec::Vec::from(*b"IOWB\x01");
         region.extend_from_slice(&[0x5A; 200]);
         assert_eq!(
-            decode_region::<12, 32>(&region).unwrap_err(),
+            decode_region::<12, 32>(&region, None).unwrap_err(),
             BlobFault::NoCrcMatch
         );
         region[4] = 9;
         assert_eq!(
-            decode_region::<12, 32>(&region).unwrap_err(),
+            decode_region::<12, 32>(&region, None).unwrap_err(),
             BlobFault::UnsupportedVersion { found: 9 }
         );
     }

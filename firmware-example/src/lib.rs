@@ -1,20 +1,31 @@
-//! The host-visible half of the firmware example: the serial protocol ([`protocol`]) and its COBS framing
-//! ([`cobs`]), `#![no_std]` and heap-free, shared by the firmware binary and the host harness in `tests/`.
+//! The portable core of the insideout firmware, `#![no_std]` and heap-free, with no board in it: the serial
+//! protocol ([`protocol`], COBS frames with a CRC-32), the weight blob in its flash slots ([`flash`], [`slots`]), the
+//! A/B update ([`update`]), the request handling and link loop ([`service`], over `embedded-io` and
+//! `embedded-storage`), what a build is ([`identity`]) and the host's half of an update ([`client`]).
 //!
-//! The firmware itself is the binary target (`src/main.rs`); on the host it is only a stub.
+//! On Cortex-M targets [`rt`] adds what every board shares: the SysTick profiler, stack painting, the semihosting
+//! console, the panic and HardFault handlers, and [`rt::run`], which a board's `main` calls with its UART and flash.
+//! The boards are thin crates in `boards/` (memory map, UART and flash glue only).
 #![cfg_attr(not(test), no_std)]
 #![deny(missing_docs)]
-#![deny(unsafe_code)]
+#![cfg_attr(not(target_os = "none"), deny(unsafe_code))]
 
-pub mod cobs;
+pub mod client;
+pub mod fault;
 pub mod flash;
+pub mod identity;
 pub mod protocol;
+#[cfg(target_os = "none")]
+pub mod rt;
+pub mod service;
 pub mod slots;
 pub mod update;
 
-pub use protocol::{
-    BlobFault, FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request, UpdateProgress,
-};
+/// The COBS crate the frames are encoded with (`protocol`), for hosts that build frames by hand.
+pub use cobs;
+pub use fault::BlobFault;
+pub use identity::{Board, FirmwareBuild, TanhKernel};
+pub use protocol::{FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request, UpdateProgress};
 
 /// Where the weight blob lives in flash (the `BLOB` region of `memory.x`), for the QEMU `-device loader` or a
 /// flasher's `--base-address`.
@@ -37,7 +48,7 @@ mod tests {
 
     /// The ORIGIN and LENGTH (in bytes) of `region` in memory.x.
     fn region(name: &str) -> (u32, u32) {
-        let line = include_str!("../memory.x")
+        let line = include_str!("../boards/mps2-an386/memory.x")
             .lines()
             .find(|l| l.trim_start().starts_with(name) && l.contains("ORIGIN"))
             .expect("region in memory.x");

@@ -7,7 +7,8 @@
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
-use crate::cobs;
+pub use crate::fault::BlobFault;
+pub use crate::identity::FirmwareBuild;
 
 /// The most sensor values one request carries (the All Available Data set, 12 signals; SPEC §5.3).
 pub const MAX_INPUTS: usize = estimator::SensorySet::MAX_INPUTS;
@@ -15,9 +16,15 @@ pub const MAX_INPUTS: usize = estimator::SensorySet::MAX_INPUTS;
 /// The longest postcard payload of any message (before COBS), in bytes.
 pub const MAX_PAYLOAD_LEN: usize = 64;
 
-/// The longest frame on the wire, delimiter included, in bytes. Longer frames are answered with
-/// [`FrameError::TooLong`].
-pub const MAX_FRAME_LEN: usize = cobs::max_encoded_len(MAX_PAYLOAD_LEN) + 1;
+/// The longest COBS encoding of a payload, delimiter excluded, in bytes: what a receiver buffers
+/// ([`LinkAccumulator`]). A longer frame is answered with [`FrameError::TooLong`].
+pub const MAX_ENCODED_LEN: usize = cobs::max_encoding_length(MAX_PAYLOAD_LEN);
+
+/// The longest frame on the wire, delimiter included, in bytes.
+pub const MAX_FRAME_LEN: usize = MAX_ENCODED_LEN + 1;
+
+/// The receiver's frame buffer: frames up to [`MAX_ENCODED_LEN`] bytes, so payloads up to [`MAX_PAYLOAD_LEN`].
+pub type LinkAccumulator = FrameAccumulator<MAX_ENCODED_LEN>;
 
 /// The frame delimiter.
 pub const DELIMITER: u8 = 0x00;
@@ -120,6 +127,8 @@ pub enum Reply {
         seq: Option<u32>,
         /// The model in flash.
         model: ModelStatus,
+        /// What the firmware was built as (board, tanh kernel, sensory set, protocol version).
+        build: FirmwareBuild,
     },
     /// The answer to [`Request::Profile`].
     Profile(ProfileReport),
@@ -183,7 +192,7 @@ impl ProfileReport {
 }
 
 /// The state of the weight blob in flash, as the firmware found it at boot.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum ModelStatus {
     /// The blob decoded and validated; the estimator is on.
     Ready {
@@ -193,6 +202,8 @@ pub enum ModelStatus {
         inputs: u8,
         /// Hidden units H.
         hidden: u8,
+        /// The input low-pass the network was trained behind (a version-2 blob's), or `None`.
+        input_lowpass: Option<LowPassStatus>,
     },
     /// The blob did not decode; the estimator is off and estimate requests get [`FrameError::NoModel`].
     Invalid {
@@ -201,151 +212,13 @@ pub enum ModelStatus {
     },
 }
 
-/// Why the firmware rejected the weight blob in flash: a wire-stable mirror of [`estimator::BlobError`] (the
-/// field names of the estimator's error are left out; numbers are kept).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[non_exhaustive]
-pub enum BlobFault {
-    /// Not an insideout weight blob (erased or never-flashed memory reads as this).
-    BadMagic,
-    /// A format version this firmware's estimator cannot read.
-    UnsupportedVersion {
-        /// The version byte found.
-        found: u8,
-    },
-    /// The blob ends before its content does.
-    Truncated,
-    /// The CRC-32 does not match: the blob is corrupt.
-    BadCrc {
-        /// The CRC-32 stored in the blob.
-        stored: u32,
-        /// The CRC-32 computed over the blob.
-        computed: u32,
-    },
-    /// Bytes follow the blob's CRC.
-    TrailingBytes {
-        /// How many.
-        count: u32,
-    },
-    /// A field could not be decoded.
-    Malformed,
-    /// An unknown sensory-set code.
-    UnknownSensorySet {
-        /// The code found.
-        code: u8,
-    },
-    /// The network is for another sensory set than expected.
-    WrongSensorySet,
-    /// The dimensions disagree.
-    DimensionMismatch {
-        /// The length the dimensions call for.
-        expected: u32,
-        /// The length found.
-        found: u32,
-    },
-    /// The network is larger than the firmware's fixed storage.
-    TooLarge {
-        /// Inputs of the network.
-        inputs: u32,
-        /// Hidden units of the network.
-        hidden: u32,
-    },
-    /// A weight, bias or bound is not finite.
-    NonFiniteWeight {
-        /// Its index in its array.
-        index: u32,
-    },
-    /// A normalisation range is empty or reversed.
-    InvalidRange {
-        /// The input index (0 for the target).
-        index: u32,
-    },
-    /// No prefix of the flash region ends with its own CRC-32: the blob is corrupt or cut off (the firmware finds
-    /// the blob's length by its CRC; see [`crate::flash`]).
-    NoCrcMatch,
-    /// Another error (a variant newer than this mirror).
-    Other,
-}
-
-fn saturate(value: usize) -> u32 {
-    u32::try_from(value).unwrap_or(u32::MAX)
-}
-
-impl From<estimator::BlobError> for BlobFault {
-    fn from(error: estimator::BlobError) -> Self {
-        use estimator::BlobError as E;
-        match error {
-            E::BadMagic => BlobFault::BadMagic,
-            E::UnsupportedVersion { found } => BlobFault::UnsupportedVersion { found },
-            E::Truncated => BlobFault::Truncated,
-            E::BadCrc { stored, computed } => BlobFault::BadCrc { stored, computed },
-            E::TrailingBytes { count } => BlobFault::TrailingBytes {
-                count: saturate(count),
-            },
-            E::Malformed { .. } => BlobFault::Malformed,
-            E::UnknownSensorySet { code } => BlobFault::UnknownSensorySet { code },
-            E::WrongSensorySet { .. } => BlobFault::WrongSensorySet,
-            E::DimensionMismatch { expected, found, .. } => BlobFault::DimensionMismatch {
-                expected: saturate(expected),
-                found: saturate(found),
-            },
-            E::TooLarge { inputs, hidden, .. } => BlobFault::TooLarge {
-                inputs: saturate(inputs),
-                hidden: saturate(hidden),
-            },
-            E::NonFiniteWeight { index, .. } => BlobFault::NonFiniteWeight {
-                index: saturate(index),
-            },
-            E::InvalidRange { index, .. } => BlobFault::InvalidRange {
-                index: saturate(index),
-            },
-            _ => BlobFault::Other,
-        }
-    }
-}
-
-impl core::fmt::Display for BlobFault {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())?;
-        match *self {
-            BlobFault::UnsupportedVersion { found } => write!(f, " (version {found})"),
-            BlobFault::BadCrc { stored, computed } => {
-                write!(f, " (stored {stored:#010x}, computed {computed:#010x})")
-            }
-            BlobFault::TrailingBytes { count } => write!(f, " ({count} bytes)"),
-            BlobFault::UnknownSensorySet { code } => write!(f, " (code {code})"),
-            BlobFault::DimensionMismatch { expected, found } => {
-                write!(f, " (expected {expected}, found {found})")
-            }
-            BlobFault::TooLarge { inputs, hidden } => write!(f, " ({inputs}-{hidden}-1)"),
-            BlobFault::NonFiniteWeight { index } | BlobFault::InvalidRange { index } => {
-                write!(f, " (index {index})")
-            }
-            _ => Ok(()),
-        }
-    }
-}
-
-impl BlobFault {
-    /// A short name of the fault, as the firmware prints it on its console.
-    pub const fn name(&self) -> &'static str {
-        match self {
-            BlobFault::BadMagic => "bad magic",
-            BlobFault::UnsupportedVersion { .. } => "unsupported version",
-            BlobFault::Truncated => "truncated",
-            BlobFault::BadCrc { .. } => "bad CRC",
-            BlobFault::TrailingBytes { .. } => "trailing bytes",
-            BlobFault::Malformed => "malformed field",
-            BlobFault::UnknownSensorySet { .. } => "unknown sensory set",
-            BlobFault::WrongSensorySet => "wrong sensory set",
-            BlobFault::DimensionMismatch { .. } => "dimension mismatch",
-            BlobFault::TooLarge { .. } => "too large for the firmware",
-            BlobFault::NonFiniteWeight { .. } => "non-finite weight",
-            BlobFault::InvalidRange { .. } => "invalid range",
-            BlobFault::NoCrcMatch => "no CRC match",
-            BlobFault::Other => "other",
-        }
-    }
+/// The input low-pass of a model ([`ModelStatus::Ready`]; `estimator::InputLowPass`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LowPassStatus {
+    /// τ (s).
+    pub time_constant_s: f32,
+    /// The sample period T (s) it is right for.
+    pub sample_period_s: f32,
 }
 
 /// Why a request frame was refused (the firmware goes on with the next frame).
@@ -380,6 +253,12 @@ pub enum FrameError {
     Update(crate::update::UpdateError),
     /// The frame's CRC-32 does not match its payload: it was damaged on the link.
     BadFrameCrc,
+    /// A [`Request::Profile`] whose repetitions take longer than the firmware's tick counter can measure without
+    /// wrapping (SysTick's 24 bits).
+    ProfileTooLong {
+        /// The most repetitions of this estimate that fit (about half the counter's range).
+        max_repetitions: u16,
+    },
 }
 
 impl core::fmt::Display for FrameError {
@@ -394,6 +273,10 @@ impl core::fmt::Display for FrameError {
             FrameError::NonFinite { index } => write!(f, "sensor value {index} is not finite"),
             FrameError::NoModel => f.write_str("no valid model in flash; the estimator is off"),
             FrameError::BadRepetitions => f.write_str("a profile needs at least one repetition"),
+            FrameError::ProfileTooLong { max_repetitions } => write!(
+                f,
+                "the repetitions overflow the firmware's tick counter: ask for at most {max_repetitions}"
+            ),
             FrameError::Update(e) => write!(f, "update refused: {e}"),
             FrameError::BadFrameCrc => f.write_str("the frame's CRC-32 does not match: damaged on the link"),
             FrameError::EstimateOverflow => {
@@ -433,9 +316,9 @@ pub fn encode_frame<'a, T: Serialize>(message: &T, out: &'a mut [u8]) -> Result<
     let used = postcard::to_slice(message, &mut payload[..MAX_PAYLOAD_LEN - FRAME_CRC_LEN])
         .map_err(|_| EncodeError::TooLong)?
         .len();
-    let crc = crate::flash::crc32(&payload[..used]);
+    let crc = estimator::crc32(&payload[..used]);
     payload[used..used + FRAME_CRC_LEN].copy_from_slice(&crc.to_le_bytes());
-    let n = cobs::encode(&payload[..used + FRAME_CRC_LEN], out).map_err(|_| EncodeError::TooLong)?;
+    let n = cobs::try_encode(&payload[..used + FRAME_CRC_LEN], out).map_err(|_| EncodeError::TooLong)?;
     *out.get_mut(n).ok_or(EncodeError::TooLong)? = DELIMITER;
     Ok(&out[..=n])
 }
@@ -444,10 +327,13 @@ pub fn encode_frame<'a, T: Serialize>(message: &T, out: &'a mut [u8]) -> Result<
 /// of the payload (a frame damaged on the link is [`FrameError::BadFrameCrc`], never a different message), then
 /// postcard.
 pub fn decode_frame<T: serde::de::DeserializeOwned>(frame: &mut [u8]) -> Result<T, FrameError> {
+    if frame.len() > MAX_ENCODED_LEN {
+        return Err(FrameError::TooLong);
+    }
     let len = cobs::decode_in_place(frame).map_err(|_| FrameError::BadCobs)?;
     let body_len = len.checked_sub(FRAME_CRC_LEN).ok_or(FrameError::BadFrameCrc)?;
     let (body, crc) = frame[..len].split_at(body_len);
-    if crate::flash::crc32(body).to_le_bytes() != crc {
+    if estimator::crc32(body).to_le_bytes() != crc {
         return Err(FrameError::BadFrameCrc);
     }
     let (message, rest) = postcard::take_from_bytes(body).map_err(|_| FrameError::BadEncoding)?;
@@ -597,6 +483,7 @@ mod tests {
                         computed: u32::MAX,
                     },
                 },
+                build: crate::FirmwareBuild::for_board(crate::Board::Microbit),
             },
             Reply::Status {
                 seq: Some(2),
@@ -604,6 +491,17 @@ mod tests {
                     sensory_set: 1,
                     inputs: 6,
                     hidden: 15,
+                    input_lowpass: Some(LowPassStatus {
+                        time_constant_s: 0.002,
+                        sample_period_s: f32::MAX,
+                    }),
+                },
+                build: crate::FirmwareBuild {
+                    protocol_version: u16::MAX,
+                    board: crate::Board::Host,
+                    tanh: crate::TanhKernel::Rational,
+                    sensory_set: u8::MAX,
+                    max_hidden: u8::MAX,
                 },
             },
             Reply::Profile(ProfileReport {
@@ -641,9 +539,9 @@ mod tests {
     /// COBS of `payload` followed by its CRC-32: a frame whose payload arrives intact.
     fn framed(payload: &[u8]) -> std::vec::Vec<u8> {
         let mut body = payload.to_vec();
-        body.extend_from_slice(&crate::flash::crc32(payload).to_le_bytes());
+        body.extend_from_slice(&estimator::crc32(payload).to_le_bytes());
         let mut out = [0u8; 128];
-        let n = cobs::encode(&body, &mut out).unwrap();
+        let n = cobs::encode(&body, &mut out);
         out[..n].to_vec()
     }
 

@@ -16,10 +16,11 @@
 //! `-device loader` or a probe, as before slots existed) is valid with sequence 0.
 
 use estimator::blob::MAGIC as BLOB_MAGIC;
-use estimator::Model;
+use estimator::{Model, SensorySet};
 
-use crate::flash::{crc32_update, decode_region_into};
-use crate::protocol::BlobFault;
+use crate::fault::BlobFault;
+use crate::flash::decode_region_into;
+use estimator::crc::crc32_update;
 
 /// The slot header's magic.
 pub const SLOT_MAGIC: [u8; 4] = *b"IOSL";
@@ -126,17 +127,19 @@ pub fn read_slot(slot: &[u8]) -> SlotContent<'_> {
     SlotContent::Slotted { header, blob }
 }
 
-/// Decodes the model of one slot into `model`; returns its sequence number.
+/// Decodes the model of one slot into `model` (a network for another sensory set than `expected` is refused);
+/// returns its sequence number.
 pub fn decode_slot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     slot: &[u8],
+    expected: Option<SensorySet>,
     model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
 ) -> Result<u32, BlobFault> {
     match read_slot(slot) {
         SlotContent::Slotted { header, blob } => {
-            estimator::blob::decode_into(blob, None, model).map_err(BlobFault::from)?;
+            estimator::blob::decode_into(blob, expected, model).map_err(BlobFault::from)?;
             Ok(header.sequence)
         }
-        SlotContent::Bare => decode_region_into(slot, model).map(|()| 0),
+        SlotContent::Bare => decode_region_into(slot, expected, model).map(|()| 0),
         SlotContent::Invalid(fault) => Err(fault),
     }
 }
@@ -154,6 +157,7 @@ pub struct BootChoice {
 /// first that decodes. With no valid slot, returns slot A's fault (the error a single-slot firmware reported).
 pub fn boot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     slots: [&[u8]; SLOT_COUNT],
+    expected: Option<SensorySet>,
     model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
 ) -> Result<BootChoice, BlobFault> {
     let sequence = |slot: &[u8]| match read_slot(slot) {
@@ -167,7 +171,7 @@ pub fn boot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     }
     let mut slot_a_fault = None;
     for slot in order {
-        match decode_slot_into(slots[slot], model) {
+        match decode_slot_into(slots[slot], expected, model) {
             Ok(sequence) => return Ok(BootChoice { slot, sequence }),
             Err(fault) if slot == 0 => slot_a_fault = Some(fault),
             Err(_) => {}

@@ -11,10 +11,9 @@
 use embedded_storage::nor_flash::NorFlash;
 use serde::{Deserialize, Serialize};
 
-use crate::flash::crc32_update;
-use crate::protocol::BlobFault;
+use crate::fault::BlobFault;
 use crate::slots::{SlotHeader, SLOT_HEADER_LEN, SLOT_LEN};
-use crate::UpdateProgress;
+use estimator::crc::crc32_update;
 
 /// Blob bytes per `UpdateChunk` (a multiple of every usual write size; the chunk request fits a frame).
 pub const CHUNK_LEN: usize = 32;
@@ -232,75 +231,6 @@ impl Updater {
     }
 }
 
-/// The requests of a whole update of `blob` (`UpdateBegin`, the chunks in order, `UpdateCommit`), numbered from
-/// `first_seq`: what a host sends, one at a time, checking each reply with [`check_reply`].
-pub fn requests(blob: &[u8], first_seq: u32) -> impl Iterator<Item = crate::Request> + '_ {
-    let begin = crate::Request::UpdateBegin {
-        seq: first_seq,
-        length: blob.len() as u32,
-        crc32: estimator::crc32(blob),
-    };
-    let chunk_count = blob.len().div_ceil(CHUNK_LEN);
-    let chunks = blob
-        .chunks(CHUNK_LEN)
-        .enumerate()
-        .map(move |(k, data)| crate::Request::UpdateChunk {
-            seq: first_seq.wrapping_add(1 + k as u32),
-            offset: (k * CHUNK_LEN) as u32,
-            data: heapless::Vec::from_slice(data).unwrap_or_default(),
-        });
-    let commit = crate::Request::UpdateCommit {
-        seq: first_seq.wrapping_add(1 + chunk_count as u32),
-    };
-    core::iter::once(begin)
-        .chain(chunks)
-        .chain(core::iter::once(commit))
-}
-
-/// What the reply to one update request says.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Step {
-    /// Accepted; send the next request.
-    Accepted,
-    /// The commit went through: the firmware serves the new model, from `slot` with `sequence`.
-    Committed {
-        /// The slot written.
-        slot: u8,
-        /// Its sequence number.
-        sequence: u32,
-    },
-    /// The firmware refused the request (the old model keeps serving).
-    Refused(crate::FrameError),
-    /// Not the reply to this request (another sequence number or kind): a stale or unsolicited frame; wait on.
-    Other,
-}
-
-/// Classifies `reply` as the answer to the update request `request`.
-pub fn check_reply(request: &crate::Request, reply: &crate::Reply) -> Step {
-    use crate::{Reply, Request};
-    let (seq, expected_next) = match request {
-        Request::UpdateBegin { seq, .. } => (*seq, Some(0)),
-        Request::UpdateChunk { seq, offset, data } => (*seq, Some(offset + data.len() as u32)),
-        Request::UpdateCommit { seq } => (*seq, None),
-        _ => return Step::Other,
-    };
-    match reply {
-        Reply::Update {
-            seq: s,
-            progress: UpdateProgress::Receiving { next_offset },
-        } if *s == seq && Some(*next_offset) == expected_next => Step::Accepted,
-        Reply::Update {
-            seq: s,
-            progress: UpdateProgress::Committed { slot, sequence },
-        } if *s == seq && expected_next.is_none() => Step::Committed {
-            slot: *slot,
-            sequence: *sequence,
-        },
-        Reply::Error { seq: Some(s), error } if *s == seq => Step::Refused(*error),
-        _ => Step::Other,
-    }
-}
-
 /// A RAM-backed NOR flash (erase to 0xFF in 4 KiB sectors, 4-byte writes that can only clear bits): the model of
 /// the QEMU memory, for tests and the host.
 #[derive(Debug, Clone)]
@@ -418,7 +348,7 @@ mod tests {
         flash.bytes[..old.len()].copy_from_slice(&old);
         let mut model = Model::empty();
         assert_eq!(
-            boot_into(slots(&flash), &mut model),
+            boot_into(slots(&flash), None, &mut model),
             Ok(BootChoice { slot: 0, sequence: 0 })
         );
         let old_model: Model = estimator::decode(&old).unwrap();
@@ -426,14 +356,14 @@ mod tests {
         update(&mut flash, 1, 1, &new).unwrap();
         assert!(matches!(read_slot(slots(&flash)[1]), SlotContent::Slotted { .. }));
         assert_eq!(
-            boot_into(slots(&flash), &mut model),
+            boot_into(slots(&flash), None, &mut model),
             Ok(BootChoice { slot: 1, sequence: 1 })
         );
         assert_eq!(model, estimator::decode::<12, 32>(&new).unwrap());
         // And the next update goes back to slot A, newer again.
         update(&mut flash, 0, 2, &old).unwrap();
         assert_eq!(
-            boot_into(slots(&flash), &mut model),
+            boot_into(slots(&flash), None, &mut model),
             Ok(BootChoice { slot: 0, sequence: 2 })
         );
         assert_eq!(model, old_model);
@@ -468,7 +398,7 @@ mod tests {
             flash.inner.bytes = reference.bytes;
             let _ = update_cut(&mut flash, &new);
             let mut model = Model::empty();
-            let choice = boot_into(slots(&flash.inner), &mut model).expect("always a model to boot");
+            let choice = boot_into(slots(&flash.inner), None, &mut model).expect("always a model to boot");
             if choice.slot == 0 {
                 assert_eq!(model, old_model, "cut {cut}");
                 saw_old += 1;
@@ -591,7 +521,7 @@ mod tests {
         ));
         let mut model = Model::empty();
         assert_eq!(
-            boot_into(slots(&flash), &mut model),
+            boot_into(slots(&flash), None, &mut model),
             Ok(BootChoice { slot: 0, sequence: 0 })
         );
         assert_eq!(model, estimator::decode::<12, 32>(&old).unwrap());

@@ -27,7 +27,7 @@ fn main() -> Result<(), HarnessError> {
     let blob_path = blob.write_to(&std::env::temp_dir().join("insideout-hil-measure.blob"))?;
     let windows = fixtures::movement_windows(500, seed);
 
-    let mut options = QemuOptions::new(&firmware.elf);
+    let mut options = QemuOptions::new(&firmware);
     options.blob = Some(blob_path.clone());
     options.timeout = Duration::from_secs(120);
     options.icount_shift = Some(ICOUNT_SHIFT);
@@ -69,7 +69,7 @@ fn main() -> Result<(), HarnessError> {
     println!("stack: estimate path {stack} bytes, peak since boot {peak} bytes");
 
     // Throughput: no icount (QEMU runs as fast as it can), 8 frames in flight.
-    let mut qemu = QemuSession::start(&firmware.elf, Some(&blob_path), Duration::from_secs(120))?;
+    let mut qemu = QemuSession::start(&firmware, Some(&blob_path), Duration::from_secs(120))?;
     let rows: Vec<Vec<f32>> = windows
         .iter()
         .flat_map(|w| w.sensor_rows(SensorySet::BioInspired))

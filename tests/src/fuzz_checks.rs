@@ -14,7 +14,7 @@ use trainer::recorded::{ColumnMap, LogData};
 /// decodes re-encodes to one that decodes to the same model, and the model estimates without panicking.
 pub fn blob(data: &[u8]) {
     let _ = estimator::inspect(data);
-    let _ = firmware_example::flash::decode_region::<{ SensorySet::MAX_INPUTS }, 32>(data);
+    let _ = firmware_example::flash::decode_region::<{ SensorySet::MAX_INPUTS }, 32>(data, None);
     let Ok(model) = estimator::decode::<{ SensorySet::MAX_INPUTS }, 64>(data) else {
         return;
     };
@@ -66,7 +66,7 @@ pub fn frames(data: &[u8]) {
         let mut payload = piece.to_vec();
         payload.extend_from_slice(&estimator::crc32(piece).to_le_bytes());
         let mut frame = [0_u8; 2 * MAX_FRAME_LEN];
-        let Ok(n) = firmware_example::cobs::encode(&payload, &mut frame) else {
+        let Ok(n) = firmware_example::cobs::try_encode(&payload, &mut frame) else {
             continue;
         };
         let mut reply_frame = frame[..n].to_vec();
@@ -143,8 +143,12 @@ pub fn update(data: &[u8]) {
     let mut model = Model::empty();
     // Decoded models hold only finite weights, so `==` compares them fully.
     let mut known: Vec<Model> = vec![estimator::decode::<{ SensorySet::MAX_INPUTS }, 32>(old).unwrap()];
-    let mut live =
-        boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model).expect("boots");
+    let mut live = boot_into(
+        [&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]],
+        None,
+        &mut model,
+    )
+    .expect("boots");
     let mut updater = Updater::new();
     let mut bytes = data.iter().copied();
     let mut next = || bytes.next();
@@ -200,13 +204,21 @@ pub fn update(data: &[u8]) {
         // A power cut after this operation: the boot must find a whole model (checked after every commit and every
         // 4th operation, to keep the target fast; and at the end).
         if op % 4 == 2 || ops % 4 == 0 {
-            live = boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model)
-                .expect("after any operation a slot boots");
+            live = boot_into(
+                [&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]],
+                None,
+                &mut model,
+            )
+            .expect("after any operation a slot boots");
             assert!(known.contains(&model), "the booted model was never committed");
         }
     }
-    boot_into([&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]], &mut model)
-        .expect("a slot boots at the end");
+    boot_into(
+        [&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]],
+        None,
+        &mut model,
+    )
+    .expect("a slot boots at the end");
     assert!(known.contains(&model), "the booted model was never committed");
 }
 

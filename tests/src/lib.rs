@@ -1,14 +1,15 @@
 //! Cross-crate and hardware-in-the-loop (HIL) test support for insideout.
 //!
-//! The HIL harness runs a firmware ELF under QEMU (`qemu-system-arm -machine mps2-an386`) with UART0 on a loopback
-//! TCP socket, and speaks the firmware's serial protocol ([`firmware_example::protocol`]) to it:
+//! The HIL harness builds a firmware variant ([`FirmwareSpec`]: board, tanh kernel, sensory set), runs it under
+//! QEMU (the board's machine, [`HilBoard`]) with its UART on a loopback TCP socket, refuses it unless its boot status
+//! reports that variant, and speaks the firmware's serial protocol ([`firmware_example::protocol`]) to it:
 //!
 //! ```no_run
 //! use std::time::Duration;
 //! use insideout_tests::{Firmware, QemuSession};
 //!
-//! let firmware = Firmware::locate()?; // INSIDEOUT_FIRMWARE_ELF, the workspace build, or a fresh build
-//! let mut qemu = QemuSession::start(&firmware.elf, None, Duration::from_secs(30))?;
+//! let firmware = Firmware::locate()?; // the variant this test build compares against, built if need be
+//! let mut qemu = QemuSession::start(&firmware, None, Duration::from_secs(30))?;
 //! println!("model in flash: {:?}", qemu.boot_status());
 //! qemu.stop();
 //! # Ok::<(), insideout_tests::HarnessError>(())
@@ -31,7 +32,7 @@ use std::sync::{Arc, Mutex};
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
-use firmware_example::protocol::{self, FrameAccumulator, Pushed, MAX_FRAME_LEN};
+use firmware_example::protocol::{self, Pushed, MAX_FRAME_LEN};
 use firmware_example::{ModelStatus, Reply, Request, WEIGHT_BLOB_ADDRESS};
 
 /// The environment variable that points the harness at a firmware ELF.
@@ -39,9 +40,6 @@ pub const FIRMWARE_ELF_ENV: &str = "INSIDEOUT_FIRMWARE_ELF";
 
 /// The QEMU binary the harness runs.
 pub const QEMU: &str = "qemu-system-arm";
-
-/// The Rust target of the firmware.
-pub const FIRMWARE_TARGET: &str = "thumbv7em-none-eabihf";
 
 /// What went wrong in the harness.
 #[derive(Debug)]
@@ -79,6 +77,16 @@ pub enum HarnessError {
     },
     /// A message did not fit in a frame.
     Encode(protocol::EncodeError),
+    /// The firmware is not the variant the test compares against (another board, tanh kernel, sensory set or
+    /// protocol version): it was not run.
+    WrongFirmware {
+        /// The ELF that booted.
+        elf: PathBuf,
+        /// The variant the test needs.
+        expected: Box<FirmwareSpec>,
+        /// What the firmware reported.
+        found: firmware_example::FirmwareBuild,
+    },
     /// The firmware refused a step of a weight update (the old model keeps serving).
     UpdateRefused {
         /// The request refused.
@@ -107,6 +115,30 @@ impl fmt::Display for HarnessError {
                 write!(f, "expected {expected}, the firmware sent {got:?}")
             }
             HarnessError::Encode(e) => write!(f, "{e}"),
+            HarnessError::WrongFirmware {
+                elf,
+                expected,
+                found,
+            } => write!(
+                f,
+                "{} is the wrong firmware: it reports board {}, tanh {}, sensory set {}, protocol {}; the test \
+                 compares against {} (board {}, tanh {}, set {}, protocol {}). Unset {FIRMWARE_ELF_ENV} to let \
+                 the harness build the right one, or build it with `cargo build -p {} --profile firmware \
+                 --target {} --features {}`",
+                elf.display(),
+                found.board.name(),
+                found.tanh.name(),
+                found.sensory_set,
+                found.protocol_version,
+                expected.label(),
+                expected.board.name(),
+                expected.expected_build().tanh.name(),
+                expected.sensory_set.code(),
+                firmware_example::identity::PROTOCOL_VERSION,
+                expected.board.crate_name(),
+                expected.board.target(),
+                expected.features().join(",")
+            ),
             HarnessError::UpdateRefused { request, error } => {
                 write!(f, "the firmware refused the update at {request:?}: {error}")
             }
@@ -131,77 +163,298 @@ impl From<io::Error> for HarnessError {
     }
 }
 
-/// A firmware build to run.
+/// A board the harness runs under QEMU: its crate, Rust target, QEMU machine and memory map.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum HilBoard {
+    /// `mps2-an386` (Cortex-M4F): `firmware-example/boards/mps2-an386`.
+    Mps2An386,
+    /// `mps2-an505` (Cortex-M33): `firmware-example/boards/mps2-an505`.
+    Mps2An505,
+    /// `microbit` (nRF51822, Cortex-M0 without an FPU): `firmware-example/boards/microbit`.
+    Microbit,
+    /// `netduinoplus2` (STM32F405, Cortex-M4F): `firmware-example/boards/netduinoplus2`.
+    NetduinoPlus2,
+}
+
+/// The environment variable that picks the board of the HIL tests (`mps2-an386` unless set).
+pub const HIL_BOARD_ENV: &str = "INSIDEOUT_HIL_BOARD";
+
+impl HilBoard {
+    /// Every board the harness runs.
+    pub const ALL: [HilBoard; 4] = [
+        HilBoard::Mps2An386,
+        HilBoard::Mps2An505,
+        HilBoard::Microbit,
+        HilBoard::NetduinoPlus2,
+    ];
+
+    /// The board the HIL tests run on: `$INSIDEOUT_HIL_BOARD` (a board's name), else `mps2-an386`.
+    pub fn from_env() -> Result<HilBoard, HarnessError> {
+        match std::env::var(HIL_BOARD_ENV) {
+            Err(_) => Ok(HilBoard::Mps2An386),
+            Ok(name) => HilBoard::ALL
+                .into_iter()
+                .find(|b| b.name() == name)
+                .ok_or_else(|| HarnessError::FirmwareUnavailable {
+                    message: format!(
+                        "{HIL_BOARD_ENV}={name} is not a board the harness knows (one of: {})",
+                        HilBoard::ALL.map(HilBoard::name).join(", ")
+                    ),
+                }),
+        }
+    }
+
+    /// The board as the firmware names itself.
+    pub fn id(self) -> firmware_example::Board {
+        match self {
+            HilBoard::Mps2An386 => firmware_example::Board::Mps2An386,
+            HilBoard::Mps2An505 => firmware_example::Board::Mps2An505,
+            HilBoard::Microbit => firmware_example::Board::Microbit,
+            HilBoard::NetduinoPlus2 => firmware_example::Board::NetduinoPlus2,
+        }
+    }
+
+    /// Its name (the QEMU machine's).
+    pub fn name(self) -> &'static str {
+        self.id().name()
+    }
+
+    /// The board crate.
+    pub fn crate_name(self) -> String {
+        format!("board-{}", self.name())
+    }
+
+    /// The Rust target the board builds for.
+    pub fn target(self) -> &'static str {
+        match self {
+            HilBoard::Mps2An386 | HilBoard::NetduinoPlus2 => "thumbv7em-none-eabihf",
+            HilBoard::Mps2An505 => "thumbv8m.main-none-eabihf",
+            HilBoard::Microbit => "thumbv6m-none-eabi",
+        }
+    }
+
+    /// QEMU's `-machine` and, where the machine takes one, `-cpu`.
+    pub fn machine(self) -> (&'static str, Option<&'static str>) {
+        match self {
+            HilBoard::Mps2An386 => ("mps2-an386", Some("cortex-m4")),
+            HilBoard::Mps2An505 => ("mps2-an505", None),
+            HilBoard::Microbit => ("microbit", None),
+            HilBoard::NetduinoPlus2 => ("netduinoplus2", None),
+        }
+    }
+
+    /// Where slot A (the weight blob a flasher writes) starts (the board's memory.x `BLOB`).
+    pub fn blob_address(self) -> u32 {
+        match self {
+            HilBoard::Mps2An386 => WEIGHT_BLOB_ADDRESS,
+            HilBoard::Mps2An505 => 0x1000_8000,
+            HilBoard::Microbit => 0x0000_8000,
+            HilBoard::NetduinoPlus2 => 0x0800_8000,
+        }
+    }
+
+    /// Slot A's address in QEMU's system address space, for the monitor's `pmemsave` (mps2-an505: the
+    /// non-secure alias 0x0000_8000 of the SSRAM the firmware sees at 0x1000_8000).
+    pub fn monitor_blob_address(self) -> u32 {
+        match self {
+            HilBoard::Mps2An505 => 0x0000_8000,
+            other => other.blob_address(),
+        }
+    }
+
+    /// Where slot B starts (memory.x `BLOB_B`).
+    pub fn blob_b_address(self) -> u32 {
+        match self {
+            HilBoard::NetduinoPlus2 => 0x0800_C000,
+            other => other.blob_address() + firmware_example::WEIGHT_BLOB_REGION_LEN,
+        }
+    }
+
+    /// Whether QEMU models the board's flash writes, so that weight updates can be tested (netduinoplus2: its
+    /// flash is ROM to the CPU and its flash controller is not modelled).
+    pub fn updates_in_qemu(self) -> bool {
+        !matches!(self, HilBoard::NetduinoPlus2)
+    }
+}
+
+/// One firmware variant: a board, the estimator's tanh kernel and the sensory set it reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FirmwareSpec {
+    /// The board.
+    pub board: HilBoard,
+    /// The rational tanh (`fast-tanh`) rather than libm's.
+    pub fast_tanh: bool,
+    /// The sensory set it is built to read.
+    pub sensory_set: estimator::SensorySet,
+}
+
+impl FirmwareSpec {
+    /// The variant this test build compares against: the host estimator's tanh kernel, the bio-inspired set, the
+    /// board of [`HilBoard::from_env`].
+    pub fn for_host() -> Result<FirmwareSpec, HarnessError> {
+        Ok(FirmwareSpec {
+            board: HilBoard::from_env()?,
+            fast_tanh: estimator::math::TANH_IS_RATIONAL,
+            sensory_set: estimator::SensorySet::BioInspired,
+        })
+    }
+
+    /// The same variant reading `set`.
+    pub fn with_set(self, set: estimator::SensorySet) -> FirmwareSpec {
+        FirmwareSpec {
+            sensory_set: set,
+            ..self
+        }
+    }
+
+    /// The cargo features of the board crate that build this variant.
+    pub fn features(&self) -> Vec<&'static str> {
+        let mut features = vec!["semihosting"];
+        if self.fast_tanh {
+            features.push("fast-tanh");
+        }
+        match self.sensory_set {
+            estimator::SensorySet::BioInspired => {}
+            estimator::SensorySet::AllAvailable => features.push("set-all-available"),
+            estimator::SensorySet::AllMotor => features.push("set-all-motor"),
+            estimator::SensorySet::MotorPosVel => features.push("set-motor-pos-vel"),
+            // A set newer than this harness: built as the default, which the boot status then refuses.
+            _ => {}
+        }
+        features
+    }
+
+    /// A name for this variant's ELF (`mps2-an386-libm-bio`).
+    pub fn label(&self) -> String {
+        format!(
+            "{}-{}-{}",
+            self.board.name(),
+            if self.fast_tanh { "fast-tanh" } else { "libm" },
+            self.sensory_set.cli_name()
+        )
+    }
+
+    /// What the firmware must report in its `Status` to be this variant.
+    pub fn expected_build(&self) -> firmware_example::FirmwareBuild {
+        firmware_example::FirmwareBuild {
+            tanh: if self.fast_tanh {
+                firmware_example::TanhKernel::Rational
+            } else {
+                firmware_example::TanhKernel::Libm
+            },
+            sensory_set: self.sensory_set.code(),
+            ..firmware_example::FirmwareBuild::for_board(self.board.id())
+        }
+    }
+}
+
+/// A firmware build to run, and the variant it must be (checked against its boot `Status`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Firmware {
     /// The firmware ELF (for `qemu-system-arm -kernel`).
     pub elf: PathBuf,
+    /// The variant it was built as.
+    pub spec: FirmwareSpec,
 }
 
+/// Serialises the harness's nested builds within one test process.
+static BUILD_LOCK: Mutex<()> = Mutex::new(());
+
 impl Firmware {
-    /// The firmware at `elf` (your own build, for instance).
-    pub fn from_elf(elf: impl Into<PathBuf>) -> Self {
-        Firmware { elf: elf.into() }
+    /// The firmware at `elf`, which must be the variant `spec` (a session refuses it otherwise).
+    pub fn from_elf(elf: impl Into<PathBuf>, spec: FirmwareSpec) -> Self {
+        Firmware {
+            elf: elf.into(),
+            spec,
+        }
     }
 
-    /// Finds the firmware: `$INSIDEOUT_FIRMWARE_ELF`; else the release build in `$CARGO_TARGET_DIR` or the
-    /// workspace's `target/` (what `cargo fw-build` and `./ci.sh` produce); else builds it with a nested cargo into
-    /// the separate target directory `target/hil-firmware` (a nested cargo on the outer build's target directory
-    /// could wait forever on its lock).
+    /// The firmware the HIL tests run: [`FirmwareSpec::for_host`], built as [`Firmware::build`] says, or
+    /// `$INSIDEOUT_FIRMWARE_ELF` (checked against the variant when a session boots it).
     pub fn locate() -> Result<Firmware, HarnessError> {
+        Self::for_spec(FirmwareSpec::for_host()?)
+    }
+
+    /// The firmware of variant `spec`: `$INSIDEOUT_FIRMWARE_ELF` if set (a session refuses it unless it reports
+    /// `spec`), else [`Firmware::build`].
+    pub fn for_spec(spec: FirmwareSpec) -> Result<Firmware, HarnessError> {
         if let Some(elf) = std::env::var_os(FIRMWARE_ELF_ENV) {
             let elf = PathBuf::from(elf);
             if elf.is_file() {
-                return Ok(Firmware { elf });
+                return Ok(Firmware { elf, spec });
             }
             return Err(HarnessError::FirmwareUnavailable {
                 message: format!("{FIRMWARE_ELF_ENV}={} is not a file", elf.display()),
             });
         }
-        let relative = Path::new(FIRMWARE_TARGET)
-            .join("release")
-            .join("firmware-example");
-        let mut candidates = Vec::new();
-        if let Some(dir) = std::env::var_os("CARGO_TARGET_DIR") {
-            candidates.push(PathBuf::from(dir).join(&relative));
-        }
-        candidates.push(workspace_root().join("target").join(&relative));
-        if let Some(elf) = candidates.iter().find(|p| p.is_file()) {
-            return Ok(Firmware { elf: elf.clone() });
-        }
-        Self::build_into(&workspace_root().join("target").join("hil-firmware"))
+        Self::build(spec)
     }
 
-    /// Builds the firmware with `cargo build -p firmware-example --release --target thumbv7em-none-eabihf` into
-    /// `target_dir`.
-    pub fn build_into(target_dir: &Path) -> Result<Firmware, HarnessError> {
+    /// Builds variant `spec` with a nested cargo (`cargo build -p board-… --profile firmware --target …
+    /// --features …`) into the target directory `target/hil-firmware` (its own, so that it never waits on the
+    /// outer build's lock; cargo rebuilds only what changed) and keeps the ELF under a name of its own,
+    /// `target/hil-firmware/elf/<board>-<tanh>-<set>`, so that no variant is ever run as another.
+    pub fn build(spec: FirmwareSpec) -> Result<Firmware, HarnessError> {
+        let _guard = BUILD_LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let target_dir = hil_target_dir();
         let cargo = std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into());
-        let status = Command::new(cargo)
+        let board = spec.board;
+        let features = spec.features().join(",");
+        let output = Command::new(cargo)
             .current_dir(workspace_root())
             .args([
                 "build",
+                "--locked",
+                "-q",
                 "-p",
-                "firmware-example",
-                "--release",
-                "--target",
-                FIRMWARE_TARGET,
+                &board.crate_name(),
+                "--profile",
+                "firmware",
             ])
-            .env("CARGO_TARGET_DIR", target_dir)
-            .status();
-        let elf = target_dir
-            .join(FIRMWARE_TARGET)
-            .join("release")
-            .join("firmware-example");
-        match status {
-            Ok(s) if s.success() && elf.is_file() => Ok(Firmware { elf }),
-            outcome => Err(HarnessError::FirmwareUnavailable {
-                message: format!(
-                    "no firmware ELF found and building one failed ({outcome:?}); run `cargo fw-build` \
-                     (`rustup target add {FIRMWARE_TARGET}` first) or set {FIRMWARE_ELF_ENV}"
-                ),
-            }),
+            .args([
+                "--target",
+                board.target(),
+                "--no-default-features",
+                "--features",
+                &features,
+            ])
+            .env("CARGO_TARGET_DIR", &target_dir)
+            .stdin(Stdio::null())
+            .output();
+        let built = target_dir
+            .join(board.target())
+            .join("firmware")
+            .join(board.crate_name());
+        let failure = |what: String| HarnessError::FirmwareUnavailable {
+            message: format!(
+                "building the {} firmware failed ({what}): `rustup target add {}` (./ci.sh does), then \
+                 `cargo build -p {} --profile firmware --target {} --features {features}`",
+                spec.label(),
+                board.target(),
+                board.crate_name(),
+                board.target()
+            ),
+        };
+        match output {
+            Ok(out) if out.status.success() && built.is_file() => {}
+            Ok(out) => return Err(failure(String::from_utf8_lossy(&out.stderr).trim().to_string())),
+            Err(e) => return Err(failure(e.to_string())),
         }
+        let elf = target_dir.join("elf").join(spec.label());
+        std::fs::create_dir_all(target_dir.join("elf"))?;
+        // Copy to a temporary name, then rename: a reader never sees half an ELF.
+        let partial = elf.with_extension("partial");
+        std::fs::copy(&built, &partial)?;
+        std::fs::rename(&partial, &elf)?;
+        Ok(Firmware { elf, spec })
     }
+}
+
+/// The harness's own target directory: `$INSIDEOUT_HIL_TARGET_DIR`, else `target/hil-firmware` in the workspace.
+pub fn hil_target_dir() -> PathBuf {
+    std::env::var_os("INSIDEOUT_HIL_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| workspace_root().join("target").join("hil-firmware"))
 }
 
 /// The workspace root (the parent of this crate).
@@ -225,9 +478,10 @@ pub fn qemu_available() -> bool {
 /// How to start QEMU.
 #[derive(Debug, Clone)]
 pub struct QemuOptions {
-    /// The firmware ELF.
-    pub elf: PathBuf,
-    /// A weight blob to load at [`WEIGHT_BLOB_ADDRESS`] (`-device loader`); `None` leaves the region erased.
+    /// The firmware (its ELF, and the variant its boot status must report).
+    pub firmware: Firmware,
+    /// A weight blob to load at the board's slot A ([`HilBoard::blob_address`], `-device loader`); `None` leaves
+    /// the region erased.
     pub blob: Option<PathBuf>,
     /// The whole session's time limit.
     pub timeout: Duration,
@@ -243,10 +497,10 @@ pub struct QemuOptions {
 }
 
 impl QemuOptions {
-    /// Options for `elf` with an erased blob region, a 30 s timeout, no icount.
-    pub fn new(elf: impl Into<PathBuf>) -> Self {
+    /// Options for `firmware` with an erased blob region, a 30 s timeout, no icount.
+    pub fn new(firmware: &Firmware) -> Self {
         QemuOptions {
-            elf: elf.into(),
+            firmware: firmware.clone(),
             blob: None,
             timeout: Duration::from_secs(30),
             icount_shift: None,
@@ -256,25 +510,20 @@ impl QemuOptions {
         }
     }
 
-    /// The `qemu-system-arm` arguments, UART0 connecting to `127.0.0.1:port`.
+    /// The `qemu-system-arm` arguments, the board's first UART connecting to `127.0.0.1:port`.
     pub fn qemu_args(&self, port: u16) -> Vec<String> {
         let mut semihosting = String::from("enable=on,target=native,arg=firmware-example");
         for arg in &self.firmware_args {
             semihosting.push_str(",arg=");
             semihosting.push_str(arg);
         }
-        let mut args: Vec<String> = [
-            "-machine",
-            "mps2-an386",
-            "-cpu",
-            "cortex-m4",
-            "-display",
-            "none",
-            "-monitor",
-        ]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+        let board = self.firmware.spec.board;
+        let (machine, cpu) = board.machine();
+        let mut args: Vec<String> = vec!["-machine".into(), machine.into()];
+        if let Some(cpu) = cpu {
+            args.extend(["-cpu".into(), cpu.into()]);
+        }
+        args.extend(["-display", "none", "-monitor"].map(String::from));
         args.push(match &self.monitor {
             Some(socket) => format!("unix:{},server=on,wait=off", socket.display()),
             None => "none".to_string(),
@@ -282,12 +531,13 @@ impl QemuOptions {
         args.push("-serial".to_string());
         args.push(format!("tcp:127.0.0.1:{port},nodelay=on"));
         args.extend(["-semihosting-config".to_string(), semihosting]);
-        args.extend(["-kernel".to_string(), self.elf.display().to_string()]);
+        args.extend(["-kernel".to_string(), self.firmware.elf.display().to_string()]);
         if let Some(blob) = &self.blob {
             args.push("-device".into());
             args.push(format!(
-                "loader,file={},addr={WEIGHT_BLOB_ADDRESS:#x},force-raw=on",
-                blob.display()
+                "loader,file={},addr={:#x},force-raw=on",
+                blob.display(),
+                board.blob_address()
             ));
         }
         if let Some(shift) = self.icount_shift {
@@ -381,7 +631,7 @@ impl QemuMonitor {
 pub struct QemuSession {
     child: Arc<Mutex<Child>>,
     stream: TcpStream,
-    accumulator: FrameAccumulator<MAX_FRAME_LEN>,
+    accumulator: protocol::LinkAccumulator,
     deadline: Instant,
     console: Arc<Mutex<Vec<u8>>>,
     console_threads: Vec<JoinHandle<()>>,
@@ -398,10 +648,10 @@ impl fmt::Debug for QemuSession {
 }
 
 impl QemuSession {
-    /// Starts `elf` under QEMU with `blob` in the weight-blob region, waits for its boot status report, and kills
-    /// it after `timeout` at the latest.
-    pub fn start(elf: &Path, blob: Option<&Path>, timeout: Duration) -> Result<Self, HarnessError> {
-        let mut options = QemuOptions::new(elf);
+    /// Starts `firmware` under QEMU with `blob` in the weight-blob region, waits for its boot status report (and
+    /// refuses a firmware that is not the variant it should be), and kills it after `timeout` at the latest.
+    pub fn start(firmware: &Firmware, blob: Option<&Path>, timeout: Duration) -> Result<Self, HarnessError> {
+        let mut options = QemuOptions::new(firmware);
         options.blob = blob.map(Path::to_path_buf);
         options.timeout = timeout;
         Self::start_with(&options)
@@ -457,7 +707,7 @@ impl QemuSession {
         let mut session = QemuSession {
             child,
             stream,
-            accumulator: FrameAccumulator::new(),
+            accumulator: protocol::LinkAccumulator::new(),
             deadline,
             console,
             console_threads,
@@ -467,7 +717,22 @@ impl QemuSession {
         session.stream.set_nodelay(true)?;
         if options.expect_boot_report {
             match session.receive()? {
-                Reply::Status { seq: None, model } => session.boot_status = Some(model),
+                Reply::Status {
+                    seq: None,
+                    model,
+                    build,
+                } => {
+                    let expected = options.firmware.spec.expected_build();
+                    if build != expected {
+                        session.kill();
+                        return Err(HarnessError::WrongFirmware {
+                            elf: options.firmware.elf.clone(),
+                            expected: Box::new(options.firmware.spec),
+                            found: build,
+                        });
+                    }
+                    session.boot_status = Some(model);
+                }
                 other => {
                     return Err(HarnessError::Unexpected {
                         expected: "the boot status report",
@@ -534,7 +799,7 @@ impl QemuSession {
         }
     }
 
-    /// Updates the firmware's weights over the link ([`firmware_example::update::requests`]): one request in flight,
+    /// Updates the firmware's weights over the link ([`firmware_example::client::requests`]): one request in flight,
     /// each reply checked; `on_step(done, total)` after each accepted step. Returns the slot and sequence number
     /// the firmware committed.
     pub fn update(
@@ -543,7 +808,7 @@ impl QemuSession {
         first_seq: u32,
         on_step: &mut dyn FnMut(usize, usize),
     ) -> Result<UpdateReport, HarnessError> {
-        use firmware_example::update::{check_reply, requests, Step};
+        use firmware_example::client::{check_reply, requests, Step};
         let started = Instant::now();
         let total = requests(blob, first_seq).count();
         for (k, request) in requests(blob, first_seq).enumerate() {
@@ -579,6 +844,7 @@ impl QemuSession {
                 model: ModelStatus::Invalid {
                     error: firmware_example::BlobFault::Malformed,
                 },
+                build: firmware_example::FirmwareBuild::for_board(firmware_example::Board::Host),
             }),
         })
     }

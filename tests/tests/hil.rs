@@ -11,7 +11,7 @@ use estimator::SensorySet;
 use firmware_example::protocol::MAX_INPUTS;
 use firmware_example::{BlobFault, FaultKind, FrameError, ModelStatus, Reply, Request, MAX_HIDDEN};
 use insideout_tests::fixtures::{self, BlobFixture, MovementWindow};
-use insideout_tests::{Firmware, QemuOptions, QemuSession};
+use insideout_tests::{Firmware, HarnessError, QemuOptions, QemuSession};
 
 /// Generous: a session normally lasts well under a second.
 const SESSION_TIMEOUT: Duration = Duration::from_secs(60);
@@ -56,7 +56,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn start(blob: Option<&std::path::Path>) -> QemuSession {
-    QemuSession::start(&setup().firmware.elf, blob, SESSION_TIMEOUT).unwrap_or_else(|e| panic!("{e}"))
+    QemuSession::start(&setup().firmware, blob, SESSION_TIMEOUT).unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn sensors(values: &[f32]) -> heapless::Vec<f32, { firmware_example::protocol::MAX_INPUTS }> {
@@ -72,7 +72,8 @@ fn valid_blob_boots_ready_with_its_dimensions() {
         Some(ModelStatus::Ready {
             sensory_set: SensorySet::BioInspired.code(),
             inputs: 6,
-            hidden: 15
+            hidden: 15,
+            input_lowpass: None,
         })
     );
 }
@@ -259,7 +260,8 @@ fn erased_blob_region_reports_bad_magic_and_refuses_estimates() {
             seq: Some(6),
             model: ModelStatus::Invalid {
                 error: BlobFault::BadMagic
-            }
+            },
+            build: setup().firmware.spec.expected_build(),
         }
     );
 }
@@ -306,12 +308,53 @@ fn corrupt_blob_in_flash_is_reported_and_the_firmware_keeps_answering() {
 }
 
 #[test]
+fn a_blob_for_another_sensory_set_is_refused_at_boot_and_at_commit() {
+    let s = setup();
+    let motor_only = fixtures::seeded_blob(SensorySet::MotorPosVel, 4, &s.babbling, 7);
+    let expected = BlobFault::WrongSensorySet {
+        expected: SensorySet::BioInspired.code(),
+        found: SensorySet::MotorPosVel.code(),
+    };
+    let path = fixtures::write_blob(&motor_only, &tmp("motor-only.blob")).expect("write");
+    let qemu = start(Some(&path));
+    assert_eq!(qemu.boot_status(), Some(ModelStatus::Invalid { error: expected }));
+    drop(qemu);
+
+    // Over the link: the commit is refused with the same reason and the bio-inspired model keeps serving.
+    let board = s.firmware.spec.board;
+    if !board.updates_in_qemu() {
+        eprintln!(
+            "{}: QEMU does not model this board's flash writes; the commit half is not run",
+            board.name()
+        );
+        return;
+    }
+    let mut qemu = start(Some(&s.blob_path));
+    let refused = qemu
+        .update(&motor_only, 100, &mut |_, _| {})
+        .expect_err("refused");
+    assert!(
+        matches!(
+            refused,
+            HarnessError::UpdateRefused {
+                error: FrameError::Update(firmware_example::update::UpdateError::Invalid(fault)),
+                ..
+            } if fault == expected
+        ),
+        "{refused}"
+    );
+    let row = s.windows[0].sensor_rows(SensorySet::BioInspired)[0].clone();
+    let reply = qemu.estimate(200, &row).expect("link works");
+    assert!(reply.is_ok(), "{reply:?}");
+}
+
+#[test]
 fn blob_refused_by_the_estimator_reports_the_estimators_error() {
     let s = setup();
     let babbling = &s.babbling;
     // One hidden unit more than the firmware holds: a valid blob, refused for its size.
     let hidden = MAX_HIDDEN + 1;
-    let too_large = fixtures::seeded_blob(SensorySet::MotorPosVel, hidden, babbling, 7);
+    let too_large = fixtures::seeded_blob(SensorySet::BioInspired, hidden, babbling, 7);
     let expected = BlobFault::from(
         estimator::decode::<{ MAX_INPUTS }, { MAX_HIDDEN }>(&too_large)
             .expect_err("too large for the firmware"),
@@ -319,7 +362,7 @@ fn blob_refused_by_the_estimator_reports_the_estimators_error() {
     assert_eq!(
         expected,
         BlobFault::TooLarge {
-            inputs: 4,
+            inputs: 6,
             hidden: hidden as u32
         }
     );
@@ -376,7 +419,7 @@ fn malformed_frames_get_error_replies_and_later_good_frames_are_answered() {
     let mut payload = vec![0x09_u8];
     payload.extend_from_slice(&estimator::crc32(&[0x09]).to_le_bytes());
     let mut no_request = [0u8; 16];
-    let n = firmware_example::cobs::encode(&payload, &mut no_request).unwrap();
+    let n = firmware_example::cobs::encode(&payload, &mut no_request);
     let mut frame = no_request[..n].to_vec();
     frame.push(0);
     expect_error(
@@ -492,7 +535,7 @@ fn hard_fault_ends_the_qemu_run_with_a_failure_code() {
 #[test]
 fn self_test_boot_mode_passes_and_exits_zero() {
     let s = setup();
-    let mut options = QemuOptions::new(&s.firmware.elf);
+    let mut options = QemuOptions::new(&s.firmware);
     options.blob = Some(s.blob_path.clone());
     options.timeout = SESSION_TIMEOUT;
     options.firmware_args = vec!["self-test".into()];
@@ -506,7 +549,7 @@ fn self_test_boot_mode_passes_and_exits_zero() {
 #[test]
 fn profile_reply_carries_the_estimate_and_consistent_counts() {
     let s = setup();
-    let mut options = QemuOptions::new(&s.firmware.elf);
+    let mut options = QemuOptions::new(&s.firmware);
     options.blob = Some(s.blob_path.clone());
     options.timeout = SESSION_TIMEOUT;
     options.icount_shift = Some(3);
@@ -616,7 +659,11 @@ fn a_filtered_network_is_filtered_by_the_firmware_bit_for_bit_and_restarts_on_re
             reply,
             Reply::Status {
                 seq: Some(7),
-                model: ModelStatus::Ready { .. }
+                model: ModelStatus::Ready {
+                    input_lowpass: Some(_),
+                    ..
+                },
+                ..
             }
         ),
         "{reply:?}"

@@ -103,7 +103,7 @@ fn the_firmwares_closed_loop_is_the_hosts_bit_for_bit() {
                 .join("bio.blob"),
         )
         .expect("write blob");
-    let mut qemu = QemuSession::start(&firmware.elf, Some(&path), Duration::from_secs(600))
+    let mut qemu = QemuSession::start(&firmware, Some(&path), Duration::from_secs(600))
         .unwrap_or_else(|e| panic!("{e}"));
     let mut steps = 0usize;
     let started = Instant::now();

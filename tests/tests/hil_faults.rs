@@ -108,7 +108,7 @@ fn run(frames: usize) -> Tally {
                 .collect()
         })
         .collect();
-    let mut options = QemuOptions::new(&firmware.elf);
+    let mut options = QemuOptions::new(&firmware);
     options.blob = Some(blob_path);
     options.timeout = Duration::from_secs(900);
     let qemu = QemuSession::start_with(&options).unwrap();
@@ -234,6 +234,7 @@ fn run(frames: usize) -> Tally {
             Some(Ok(Reply::Status {
                 seq: Some(u32::MAX),
                 model,
+                ..
             })) => break Some(model),
             Some(_) => continue,
             None => break None,

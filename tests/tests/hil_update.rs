@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use estimator::SensorySet;
-use firmware_example::update::{check_reply, requests, Step, UpdateError};
-use firmware_example::{FrameError, ModelStatus, Reply, Request, WEIGHT_BLOB_ADDRESS};
+use firmware_example::client::{check_reply, requests, Step};
+use firmware_example::update::UpdateError;
+use firmware_example::{FrameError, ModelStatus, Reply, Request};
 use insideout_tests::fixtures;
 use insideout_tests::{Firmware, HarnessError, QemuMonitor, QemuOptions, QemuSession};
 use rand::{Rng, SeedableRng};
@@ -78,8 +79,16 @@ fn hidden_of(status: Option<ModelStatus>) -> Option<u8> {
     }
 }
 
-fn options(elf: &Path, image: &Path, monitor: Option<PathBuf>) -> QemuOptions {
-    let mut o = QemuOptions::new(elf);
+/// Where the board under test keeps slot A (slot B follows it; both are saved and restored together), in QEMU's
+/// system address space (the monitor's `pmemsave`).
+fn monitor_blob_address() -> u32 {
+    insideout_tests::HilBoard::from_env()
+        .unwrap_or_else(|e| panic!("{e}"))
+        .monitor_blob_address()
+}
+
+fn options(firmware: &Firmware, image: &Path, monitor: Option<PathBuf>) -> QemuOptions {
+    let mut o = QemuOptions::new(firmware);
     o.blob = Some(image.to_path_buf());
     o.timeout = TIMEOUT;
     o.monitor = monitor;
@@ -91,7 +100,7 @@ fn save_flash(monitor: &mut QemuMonitor, image: &Path) {
     let _ = std::fs::remove_file(image);
     monitor.stop_machine().unwrap();
     monitor
-        .save_memory(WEIGHT_BLOB_ADDRESS, FLASH_IMAGE_LEN, image)
+        .save_memory(monitor_blob_address(), FLASH_IMAGE_LEN, image)
         .unwrap();
 }
 
@@ -101,7 +110,7 @@ fn reboot_from_flash(b: &Blobs, qemu: QemuSession, socket: &Path, name: &str) ->
     let image = tmp(name);
     save_flash(&mut monitor, &image);
     qemu.stop();
-    QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap()
+    QemuSession::start_with(&options(&b.firmware, &image, None)).unwrap()
 }
 
 #[test]
@@ -111,8 +120,7 @@ fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot()
     assert_ne!(old_bits, new_bits);
     let socket = tmp("monitor-update.sock");
     let _ = std::fs::remove_file(&socket);
-    let mut qemu =
-        QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, Some(socket.clone()))).unwrap();
+    let mut qemu = QemuSession::start_with(&options(&b.firmware, &b.old_path, Some(socket.clone()))).unwrap();
     assert_eq!(hidden_of(qemu.boot_status()), Some(4));
     // By hand, with an estimate between every step: the old model serves until the commit.
     let started = Instant::now();
@@ -180,7 +188,7 @@ fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot()
 fn corrupt_and_invalid_transfers_are_refused_and_the_old_model_stays() {
     let b = blobs("refusals");
     let old_bits = host_estimate(&b.old, &b.row);
-    let mut qemu = QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, None)).unwrap();
+    let mut qemu = QemuSession::start_with(&options(&b.firmware, &b.old_path, None)).unwrap();
     // A byte flipped in transit: every chunk is accepted, the commit refuses the CRC.
     let mut corrupt = b.new.clone();
     corrupt[100] ^= 0x04;
@@ -238,8 +246,7 @@ fn corrupt_and_invalid_transfers_are_refused_and_the_old_model_stays() {
 fn cut_once(b: &Blobs, requests_before: usize, delay: Duration, index: usize) -> (Option<u8>, Option<u32>) {
     let socket = tmp(&format!("monitor-cut-{index}.sock"));
     let _ = std::fs::remove_file(&socket);
-    let mut qemu =
-        QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, Some(socket.clone()))).unwrap();
+    let mut qemu = QemuSession::start_with(&options(&b.firmware, &b.old_path, Some(socket.clone()))).unwrap();
     let mut monitor = QemuMonitor::connect(&socket, Duration::from_secs(5)).unwrap();
     let all: Vec<Request> = requests(&b.new, 1).collect();
     for request in all.iter().take(requests_before) {
@@ -260,7 +267,7 @@ fn cut_once(b: &Blobs, requests_before: usize, delay: Duration, index: usize) ->
     save_flash(&mut monitor, &image);
     qemu.stop();
     let _ = std::fs::remove_file(&socket);
-    let mut booted = QemuSession::start_with(&options(&b.firmware.elf, &image, None)).unwrap();
+    let mut booted = QemuSession::start_with(&options(&b.firmware, &image, None)).unwrap();
     let hidden = hidden_of(booted.boot_status());
     let bits = hidden.map(|_| firmware_estimate(&mut booted, 1, &b.row));
     if hidden.is_none() {
@@ -321,7 +328,7 @@ fn the_flash_update_command_updates_the_firmware_and_refuses_a_bad_file() {
     let new_bits = host_estimate(&b.new, &b.row);
     let socket = tmp("monitor-cli.sock");
     let _ = std::fs::remove_file(&socket);
-    let qemu = QemuSession::start_with(&options(&b.firmware.elf, &b.old_path, Some(socket.clone()))).unwrap();
+    let qemu = QemuSession::start_with(&options(&b.firmware, &b.old_path, Some(socket.clone()))).unwrap();
     let reader = qemu.link().unwrap();
     let mut writer = qemu.link().unwrap();
     let mut steps = 0;

@@ -75,6 +75,13 @@ pub enum FirmwareLinkError {
         /// What the blob has.
         blob: (u8, u8, u8),
     },
+    /// The firmware evaluates tanh with another kernel than this host's estimator, so their bits would differ.
+    OtherTanh {
+        /// The firmware's kernel.
+        firmware: firmware_example::TanhKernel,
+        /// This host's.
+        host: firmware_example::TanhKernel,
+    },
 }
 
 impl fmt::Display for FirmwareLinkError {
@@ -88,6 +95,16 @@ impl fmt::Display for FirmwareLinkError {
                 "the firmware runs another model (set code {}, {}-{}-1) than --model (set code {}, {}-{}-1): \
                  flash it with `insideout flash-update`",
                 firmware.0, firmware.1, firmware.2, blob.0, blob.1, blob.2
+            ),
+            FirmwareLinkError::OtherTanh { firmware, host } => write!(
+                f,
+                "the firmware evaluates tanh with `{}` and this insideout with `{}`, so their estimates would \
+                 differ in the last bits: flash a firmware built {} `--features fast-tanh`, or use an insideout \
+                 built {} `--features estimator/fast-tanh`",
+                firmware.name(),
+                host.name(),
+                if *host == firmware_example::TanhKernel::Rational { "with" } else { "without" },
+                if *firmware == firmware_example::TanhKernel::Rational { "with" } else { "without" },
             ),
         }
     }
@@ -159,12 +176,16 @@ impl<'a, W: Write> FirmwareEstimator<'a, W> {
         self.writer.write_all(bytes).map_err(FirmwareLinkError::Link)?;
         self.writer.flush().map_err(FirmwareLinkError::Link)?;
         let deadline = Instant::now() + self.timeout;
-        let status = loop {
+        let (status, build) = loop {
             match self
                 .replies
                 .recv_timeout(deadline.saturating_duration_since(Instant::now()))
             {
-                Ok(Ok(Reply::Status { seq: Some(s), model })) if s == seq => break model,
+                Ok(Ok(Reply::Status {
+                    seq: Some(s),
+                    model,
+                    build,
+                })) if s == seq => break (model, build),
                 Ok(_) => continue,
                 Err(_) => return Err(FirmwareLinkError::NoStatus),
             }
@@ -174,16 +195,25 @@ impl<'a, W: Write> FirmwareEstimator<'a, W> {
             self.model.network.inputs() as u8,
             self.model.network.hidden() as u8,
         );
+        let host_tanh = firmware_example::TanhKernel::BUILT;
+        if build.tanh != host_tanh {
+            return Err(FirmwareLinkError::OtherTanh {
+                firmware: build.tanh,
+                host: host_tanh,
+            });
+        }
         match status {
             ModelStatus::Ready {
                 sensory_set,
                 inputs,
                 hidden,
+                ..
             } if (sensory_set, inputs, hidden) == blob => Ok(()),
             ModelStatus::Ready {
                 sensory_set,
                 inputs,
                 hidden,
+                ..
             } => Err(FirmwareLinkError::OtherModel {
                 firmware: (sensory_set, inputs, hidden),
                 blob,

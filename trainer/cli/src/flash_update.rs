@@ -12,8 +12,9 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use firmware_example::client::{check_reply, requests, Step};
 use firmware_example::protocol::{self, MAX_FRAME_LEN};
-use firmware_example::update::{check_reply, requests, Step, MAX_BLOB_LEN};
+use firmware_example::update::MAX_BLOB_LEN;
 use firmware_example::{FrameError, Request};
 
 /// Lost replies tolerated per request before giving up (a chunk or a begin is safe to send again).

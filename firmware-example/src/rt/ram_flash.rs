@@ -1,13 +1,15 @@
-//! The two weight-blob slots as `embedded-storage` NOR flash. On QEMU's mps2-an386 the "flash" is SSRAM, so this
-//! driver models NOR semantics itself: erase sets a 4 KiB sector to 0xFF, a write can only clear bits and goes in
-//! aligned 4-byte words. A real board replaces this file with its flash controller's driver (page sizes in the
-//! README's porting notes); the update logic (`firmware_example::update`) only sees the traits.
+//! The two weight-blob slots as `embedded-storage` NOR flash over plain RAM, for QEMU boards whose "flash" is
+//! SSRAM (mps2-an386, mps2-an505): this driver models NOR semantics itself — erase sets a 4 KiB sector to 0xFF, a
+//! write can only clear bits and goes in aligned 4-byte words. A board with real flash implements
+//! [`SlotFlash`] with its flash controller's driver instead (README: porting); the update logic only sees the
+//! traits.
 
+use crate::service::SlotFlash;
+use crate::slots::{SLOT_COUNT, SLOT_LEN};
 use embedded_storage::nor_flash::{ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash};
-use firmware_example::slots::{SLOT_COUNT, SLOT_LEN};
 
 extern "C" {
-    /// First byte of slot A (memory.x).
+    /// First byte of slot A (the board's memory.x).
     static __weight_blob_start: u8;
 }
 
@@ -22,24 +24,19 @@ impl NorFlashError for FlashError {
 }
 
 /// Both slots, `SLOT_COUNT * SLOT_LEN` bytes from slot A's start (slot B follows it in memory.x).
-pub struct SlotFlash {
+pub struct MappedRamNor {
     base: *mut u8,
 }
 
-impl SlotFlash {
-    /// The flash of the two slots.
-    pub fn new() -> SlotFlash {
-        // Only the address is taken; memory.x places slot B right after slot A.
-        SlotFlash {
+impl MappedRamNor {
+    /// The two slots from `__weight_blob_start` on (memory.x places slot B right after slot A).
+    ///
+    /// # Safety
+    /// The slots must be RAM that nothing else writes, and only one `MappedRamNor` may exist.
+    pub unsafe fn new() -> MappedRamNor {
+        MappedRamNor {
             base: core::ptr::addr_of!(__weight_blob_start) as *mut u8,
         }
-    }
-
-    /// The bytes of `slot` as the CPU reads them.
-    pub fn slot(&self, slot: usize) -> &'static [u8] {
-        // SAFETY: the slots are reserved for this driver (nothing is linked there); the slice is read while no write
-        // is in progress (the firmware is single-threaded, without interrupts that write).
-        unsafe { core::slice::from_raw_parts(self.base.add(slot * SLOT_LEN), SLOT_LEN) }
     }
 
     fn check(&self, offset: u32, len: usize, align: usize) -> Result<usize, FlashError> {
@@ -55,11 +52,19 @@ impl SlotFlash {
     }
 }
 
-impl ErrorType for SlotFlash {
+impl SlotFlash for MappedRamNor {
+    fn slot(&self, slot: usize) -> &[u8] {
+        // SAFETY: the slots are reserved for this driver (nothing is linked there); the slice is read while no write
+        // is in progress (the firmware is single-threaded, without interrupts that write).
+        unsafe { core::slice::from_raw_parts(self.base.add(slot * SLOT_LEN), SLOT_LEN) }
+    }
+}
+
+impl ErrorType for MappedRamNor {
     type Error = FlashError;
 }
 
-impl ReadNorFlash for SlotFlash {
+impl ReadNorFlash for MappedRamNor {
     const READ_SIZE: usize = 1;
 
     fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), FlashError> {
@@ -76,7 +81,7 @@ impl ReadNorFlash for SlotFlash {
     }
 }
 
-impl NorFlash for SlotFlash {
+impl NorFlash for MappedRamNor {
     const WRITE_SIZE: usize = 4;
     const ERASE_SIZE: usize = SLOT_LEN;
 

@@ -1,4 +1,5 @@
-//! Measuring the estimate path on the target: SysTick ticks, a calibration loop of known length, stack painting.
+//! Measuring the estimate path on the target ([`crate::service::Profiler`]): SysTick ticks, a calibration loop of
+//! known length, stack painting.
 //!
 //! On QEMU with `-icount shift=N` every instruction advances virtual time by 2^N ns and SysTick (core clock) counts
 //! virtual time, so ticks are proportional to executed instructions; the calibration loop gives the ratio. On a real
@@ -9,6 +10,8 @@ use core::ptr::{read_volatile, write_volatile};
 
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m::peripheral::SYST;
+
+use crate::service::Profiler;
 
 /// SysTick's counter is 24 bits wide.
 const SYSTICK_MASK: u32 = 0x00FF_FFFF;
@@ -25,32 +28,58 @@ const PAINT: u32 = 0xC0FF_EE55;
 /// The most stack bytes [`stack_bytes_used`] can see.
 const PAINT_DEPTH_BYTES: u32 = 2048;
 
-/// Starts SysTick free-running on the core clock.
-pub fn start_systick(syst: &mut SYST) {
-    syst.set_clock_source(SystClkSource::Core);
-    syst.set_reload(SYSTICK_MASK);
-    syst.clear_current();
-    syst.enable_counter();
+/// SysTick, free-running on the core clock, and the stack: the firmware's [`Profiler`].
+pub struct SysTickProfiler {
+    syst: SYST,
 }
 
-/// SysTick ticks spent in `work` (at most 2^24 − 1; SysTick counts down).
-pub fn ticks<F: FnOnce()>(work: F) -> u32 {
-    let start = SYST::get_current();
-    work();
-    let end = SYST::get_current();
-    start.wrapping_sub(end) & SYSTICK_MASK
+impl SysTickProfiler {
+    /// Starts SysTick counting down from 2^24 − 1 on the core clock, over and over.
+    pub fn start(mut syst: SYST) -> SysTickProfiler {
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(SYSTICK_MASK);
+        syst.clear_current();
+        syst.enable_counter();
+        SysTickProfiler { syst }
+    }
 }
 
-/// SysTick ticks over a loop of exactly [`CALIBRATION_INSTRUCTIONS`] instructions.
-pub fn calibration_ticks() -> u32 {
-    ticks(|| {
-        let mut n = CALIBRATION_ITERATIONS;
-        // SAFETY: a register-only countdown loop.
-        unsafe {
-            asm!("2:", "subs {n}, {n}, #1", "bne 2b", n = inout(reg) n, options(nomem, nostack));
+impl Profiler for SysTickProfiler {
+    const CALIBRATION_INSTRUCTIONS: u32 = CALIBRATION_INSTRUCTIONS;
+
+    /// SysTick ticks spent in `work`; `None` if the counter passed zero during it (COUNTFLAG), so that a count of
+    /// more than 2^24 ticks is never reported as its remainder.
+    fn ticks<F: FnOnce()>(&mut self, work: F) -> Option<u32> {
+        // Reading COUNTFLAG clears it.
+        let _ = self.syst.has_wrapped();
+        let start = SYST::get_current();
+        work();
+        let end = SYST::get_current();
+        if self.syst.has_wrapped() {
+            return None;
         }
-        core::hint::black_box(n);
-    })
+        Some(start.wrapping_sub(end) & SYSTICK_MASK)
+    }
+
+    fn calibration_ticks(&mut self) -> u32 {
+        self.ticks(|| {
+            let mut n = CALIBRATION_ITERATIONS;
+            // SAFETY: a register-only countdown loop.
+            unsafe {
+                asm!("2:", "subs {n}, {n}, #1", "bne 2b", n = inout(reg) n, options(nomem, nostack));
+            }
+            core::hint::black_box(n);
+        })
+        .unwrap_or(0)
+    }
+
+    fn stack_peak_bytes(&self) -> u32 {
+        stack_peak_bytes()
+    }
+
+    fn stack_bytes_used<F: FnOnce()>(&mut self, work: F) -> u32 {
+        stack_bytes_used(work)
+    }
 }
 
 extern "C" {

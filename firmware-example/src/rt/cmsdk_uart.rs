@@ -1,0 +1,142 @@
+//! A polling driver for Arm's CMSDK APB UART, the UART of the MPS2 boards (mps2-an386's UART0 at 0x4000_4000,
+//! mps2-an505's at 0x5020_0000 secure), as `embedded-io` Read and Write; and the small vector table those boards
+//! need (cortex-m-rt's `device` feature), since no PAC provides one.
+
+use core::ptr::{read_volatile, write_volatile};
+
+const DATA: usize = 0x00;
+const STATE: usize = 0x04;
+const CTRL: usize = 0x08;
+const INTCLEAR: usize = 0x0C;
+const BAUDDIV: usize = 0x10;
+
+const STATE_TX_FULL: u32 = 1 << 0;
+const STATE_RX_FULL: u32 = 1 << 1;
+const CTRL_TX_ENABLE: u32 = 1 << 0;
+const CTRL_RX_ENABLE: u32 = 1 << 1;
+const CTRL_RX_INTERRUPT_ENABLE: u32 = 1 << 3;
+const INT_RX: u32 = 1 << 1;
+
+/// A UART's receive interrupt line (an external interrupt number of the board).
+#[derive(Clone, Copy)]
+struct RxIrq(u16);
+
+// SAFETY: `Uart::new`'s caller vouches that the number is the UART's RX line, below `VECTOR_COUNT`.
+unsafe impl cortex_m::interrupt::InterruptNumber for RxIrq {
+    fn number(self) -> u16 {
+        self.0
+    }
+}
+
+/// External interrupts in the MPS2 boards' vector table (mps2-an386: 32 lines; mps2-an505: 48 lines on the
+/// IoT Kit, UART0 RX at 32).
+pub const VECTOR_COUNT: usize = 48;
+
+/// The device part of the vector table (cortex-m-rt's `device` feature): every external interrupt goes to
+/// `DefaultHandler` (none is enabled with a handler: the UART's only wakes the core from WFI).
+#[link_section = ".vector_table.interrupts"]
+#[no_mangle]
+#[used]
+pub static __INTERRUPTS: [unsafe extern "C" fn(); VECTOR_COUNT] = [DefaultHandler; VECTOR_COUNT];
+
+extern "C" {
+    /// cortex-m-rt's default exception handler.
+    fn DefaultHandler();
+}
+
+/// The smallest baud divider the CMSDK UART accepts (QEMU ignores the rate itself).
+const MIN_BAUDDIV: u32 = 16;
+
+/// One CMSDK UART, transmitter and receiver enabled, no interrupts.
+pub struct Uart {
+    base: usize,
+    rx_irq: RxIrq,
+}
+
+impl Uart {
+    /// Enables the UART at `base`, whose receive interrupt is external interrupt `rx_irq` (it only wakes WFI).
+    ///
+    /// # Safety
+    /// `base` must be the address of a CMSDK APB UART that nothing else drives, `rx_irq` its RX interrupt line.
+    pub unsafe fn new(base: usize, rx_irq: u16) -> Self {
+        let uart = Uart {
+            base,
+            rx_irq: RxIrq(rx_irq),
+        };
+        uart.write_reg(BAUDDIV, MIN_BAUDDIV);
+        // The RX interrupt only wakes the core from WFI (interrupts stay masked by PRIMASK; no handler runs), so
+        // waiting for a byte does not spin on the UART's registers.
+        uart.write_reg(CTRL, CTRL_TX_ENABLE | CTRL_RX_ENABLE | CTRL_RX_INTERRUPT_ENABLE);
+        cortex_m::interrupt::disable();
+        cortex_m::peripheral::NVIC::unmask(uart.rx_irq);
+        uart
+    }
+
+    fn read_reg(&self, offset: usize) -> u32 {
+        // SAFETY: `base` is a CMSDK UART (see `new`); the offsets are its registers.
+        unsafe { read_volatile((self.base + offset) as *const u32) }
+    }
+
+    fn write_reg(&self, offset: usize, value: u32) {
+        // SAFETY: as in `read_reg`.
+        unsafe { write_volatile((self.base + offset) as *mut u32, value) }
+    }
+
+    /// Sends one byte, waiting while the transmit buffer is full.
+    fn write_byte(&self, byte: u8) {
+        while self.read_reg(STATE) & STATE_TX_FULL != 0 {}
+        self.write_reg(DATA, u32::from(byte));
+    }
+
+    /// Waits for one received byte, sleeping (WFI) while none is there.
+    fn read_byte(&self) -> u8 {
+        loop {
+            if self.read_reg(STATE) & STATE_RX_FULL != 0 {
+                return (self.read_reg(DATA) & 0xFF) as u8;
+            }
+            // Clear the latched RX interrupt, then sleep until the next one. A byte arriving after the check
+            // leaves the interrupt pending, and WFI returns at once.
+            self.write_reg(INTCLEAR, INT_RX);
+            cortex_m::peripheral::NVIC::unpend(self.rx_irq);
+            if self.read_reg(STATE) & STATE_RX_FULL == 0 {
+                cortex_m::asm::wfi();
+            }
+        }
+    }
+}
+
+impl embedded_io::ErrorType for Uart {
+    type Error = core::convert::Infallible;
+}
+
+impl embedded_io::Read for Uart {
+    /// Waits for the first byte, then takes what else has arrived, up to `buf.len()`.
+    fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
+        let Some((first, rest)) = buf.split_first_mut() else {
+            return Ok(0);
+        };
+        *first = self.read_byte();
+        let mut n = 1;
+        for slot in rest {
+            if self.read_reg(STATE) & STATE_RX_FULL == 0 {
+                break;
+            }
+            *slot = (self.read_reg(DATA) & 0xFF) as u8;
+            n += 1;
+        }
+        Ok(n)
+    }
+}
+
+impl embedded_io::Write for Uart {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        for &byte in buf {
+            self.write_byte(byte);
+        }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        Ok(())
+    }
+}
