@@ -1,8 +1,8 @@
 //! PNG plots (plotters, bitmap backend): the training curve and, per movement, estimated vs true joint angle.
 //!
-//! Text is drawn with plotters' `ttf` feature, which finds a system font through fontconfig (DejaVu Sans on Debian:
-//! `fonts-dejavu-core`). On a machine without any font the plot is still written, without text (captions, tick
-//! labels and legends are left out) — a plot must never fail a run for lack of a font.
+//! Text is drawn with DejaVu Sans, embedded in the binary ([`register_embedded_font`]; the font and its licence are
+//! in `trainer/cli/assets/fonts/`) and rasterised by plotters' `ab_glyph` feature: drawing needs no system library
+//! and no installed font, and a plot has the same pixels on every machine.
 //!
 //! Each PNG is rendered in memory, written as an 8-bit palette PNG ([`palette_of`]) to a temporary file next to the
 //! destination and renamed over it when complete ([`crate::output`]), so a failed plot leaves no partial file.
@@ -11,6 +11,7 @@ use std::collections::HashMap;
 use std::fmt;
 use std::fs;
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -34,6 +35,13 @@ pub enum PlotError {
         /// plotters' message.
         message: String,
     },
+    /// The embedded font could not be registered with plotters: a bug (the file is not a font plotters reads).
+    Font {
+        /// The font file, in `trainer/cli/assets/fonts/`.
+        file: &'static str,
+        /// The family it was registered as.
+        family: &'static str,
+    },
     /// The file could not be written.
     Output(OutputError),
 }
@@ -43,6 +51,10 @@ impl fmt::Display for PlotError {
         match self {
             PlotError::NoData { path } => write!(f, "nothing to plot in {}", path.display()),
             PlotError::Draw { path, message } => write!(f, "could not draw {}: {message}", path.display()),
+            PlotError::Font { file, family } => write!(
+                f,
+                "bug: the embedded font {file} could not be registered as font family \"{family}\""
+            ),
             PlotError::Output(e) => e.fmt(f),
         }
     }
@@ -69,13 +81,39 @@ pub const PLOT_SIZE: (u32, u32) = (1200, 800);
 /// Most points drawn per series; longer series are reduced to per-bucket min and max (the envelope stays exact).
 const MAX_POINTS: usize = 4000;
 
+/// The font family every text style of the plots names: plotters' own default (a bare font size, the mesh's tick
+/// labels and the legend all ask for it), registered as the embedded font.
+pub(crate) const FONT_FAMILY: &str = "sans-serif";
+
+/// The embedded font's file name in `trainer/cli/assets/fonts/` (Bitstream Vera licence in `LICENSE-DejaVu.txt`).
+const FONT_FILE: &str = "DejaVuSans.ttf";
+
+/// DejaVu Sans 2.37, the font of every plot.
+static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+/// Registers the embedded font as [`FONT_FAMILY`] with plotters, once per process; every drawing calls this first
+/// (plotters finds no font otherwise: there is no system font lookup).
+pub(crate) fn register_embedded_font() -> Result<(), PlotError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let registered = *REGISTERED
+        .get_or_init(|| plotters::style::register_font(FONT_FAMILY, FontStyle::Normal, FONT).is_ok());
+    if registered {
+        Ok(())
+    } else {
+        Err(PlotError::Font {
+            file: FONT_FILE,
+            family: FONT_FAMILY,
+        })
+    }
+}
+
 type DrawResult = Result<(), Box<dyn std::error::Error>>;
 
-/// Renders with `draw` into an RGB buffer, first with text and, if that fails (no font), without; then writes it
-/// as a palette PNG ([`write_palette_png`]) to a temporary file renamed onto `path`.
+/// Renders with `draw` into an RGB buffer, then writes it as a palette PNG ([`write_palette_png`]) to a temporary
+/// file renamed onto `path`.
 fn render_png(
     path: &Path,
-    draw: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>, bool) -> DrawResult,
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult,
 ) -> Result<(), PlotError> {
     render_png_sized(path, PLOT_SIZE, draw)
 }
@@ -84,35 +122,40 @@ fn render_png(
 pub(crate) fn render_png_sized(
     path: &Path,
     size: (u32, u32),
-    draw: impl Fn(&DrawingArea<BitMapBackend<'_>, Shift>, bool) -> DrawResult,
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult,
 ) -> Result<(), PlotError> {
-    let mut last_error = String::new();
-    for with_text in [true, false] {
-        let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
-        let drawn = {
-            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-            draw(&root, with_text).and_then(|()| root.present().map_err(|e| e.into()))
-        };
-        if let Err(e) = drawn {
-            last_error = e.to_string();
-            continue;
-        }
-        let temp = temporary_path_next_to(path)?;
-        return match write_palette_png(&temp, &rgb, size) {
-            Ok(()) => Ok(commit_temporary(&temp, path)?),
-            Err(e) => {
-                let _ = fs::remove_file(&temp);
-                Err(PlotError::Draw {
-                    path: path.to_path_buf(),
-                    message: format!("PNG encoding failed: {e}"),
-                })
-            }
-        };
-    }
-    Err(PlotError::Draw {
+    register_embedded_font()?;
+    let rgb = render_rgb(size, draw).map_err(|e| PlotError::Draw {
         path: path.to_path_buf(),
-        message: last_error,
-    })
+        message: e.to_string(),
+    })?;
+    let temp = temporary_path_next_to(path)?;
+    match write_palette_png(&temp, &rgb, size) {
+        Ok(()) => Ok(commit_temporary(&temp, path)?),
+        Err(e) => {
+            let _ = fs::remove_file(&temp);
+            Err(PlotError::Draw {
+                path: path.to_path_buf(),
+                message: format!("PNG encoding failed: {e}"),
+            })
+        }
+    }
+}
+
+/// The RGB pixels (row-major, 3 bytes a pixel) of `draw` on a `size` bitmap, the embedded font registered first
+/// (as [`render_png_sized`] does before, to return its error as [`PlotError::Font`]).
+fn render_rgb(
+    size: (u32, u32),
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> DrawResult,
+) -> Result<Vec<u8>, Box<dyn std::error::Error>> {
+    register_embedded_font()?;
+    let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        draw(&root)?;
+        root.present()?;
+    }
+    Ok(rgb)
 }
 
 /// The 256-colour palette of an RGB image and each pixel's index into it: the image's colours when it has at most
@@ -164,27 +207,59 @@ fn write_palette_png(path: &Path, rgb: &[u8], size: (u32, u32)) -> Result<(), Bo
     Ok(())
 }
 
-/// Draws `points` as a line in `style`; with text, also enters it in the legend as `label` (a short line in the
-/// same colour, 1 px wide).
+/// Rows at the bottom of a plot of the main job (training curve, movements) that hold its x-axis title and the
+/// bottom margin, and nothing else: the tick labels end above them.
+pub const X_TITLE_STRIP_ROWS: u32 = 32;
+
+/// How many pixels are darker than mid-grey in the x-axis title strip of an RGB image (row-major, 3 bytes a pixel):
+/// the bottom [`X_TITLE_STRIP_ROWS`] rows, the middle half of the width (the title is centred under the plot).
+/// Zero when the title is missing: nothing else is drawn there.
+pub fn x_axis_title_ink(rgb: &[u8], (width, height): (u32, u32)) -> usize {
+    let (width, height) = (width as usize, height as usize);
+    let rows = height.saturating_sub(X_TITLE_STRIP_ROWS as usize)..height;
+    let columns = width / 4..width * 3 / 4;
+    rows.flat_map(|y| columns.clone().map(move |x| 3 * (y * width + x)))
+        .filter(|&i| rgb[i..i + 3].iter().map(|&c| u32::from(c)).sum::<u32>() < 3 * 128)
+        .count()
+}
+
+/// [`x_axis_title_ink`] of a PNG file (8-bit palette, RGB or RGBA, as the plots are written).
+pub fn png_x_axis_title_ink(path: &Path) -> Result<usize, Box<dyn std::error::Error>> {
+    let mut decoder = png::Decoder::new(std::io::BufReader::new(fs::File::open(path)?));
+    decoder.set_transformations(png::Transformations::EXPAND);
+    let mut reader = decoder.read_info()?;
+    let mut pixels = vec![0; reader.output_buffer_size()];
+    let frame = reader.next_frame(&mut pixels)?;
+    let pixels = &pixels[..frame.buffer_size()];
+    let rgb: Vec<u8> = match (frame.color_type, frame.bit_depth) {
+        (png::ColorType::Rgb, png::BitDepth::Eight) => pixels.to_vec(),
+        (png::ColorType::Rgba, png::BitDepth::Eight) => pixels
+            .chunks_exact(4)
+            .flat_map(|px| [px[0], px[1], px[2]])
+            .collect(),
+        (colour, depth) => return Err(format!("{}: {colour:?} {depth:?} PNG", path.display()).into()),
+    };
+    Ok(x_axis_title_ink(&rgb, (frame.width, frame.height)))
+}
+
+/// Draws `points` as a line in `style` and enters it in the legend as `label` (a short line in the same colour,
+/// 1 px wide).
 fn labelled_line<DB, CT>(
     chart: &mut ChartContext<'_, DB, CT>,
     points: impl IntoIterator<Item = (f64, f64)>,
     style: ShapeStyle,
     label: &str,
-    with_text: bool,
 ) -> DrawResult
 where
     DB: DrawingBackend,
     DB::ErrorType: 'static,
     CT: CoordTranslate<From = (f64, f64)>,
 {
-    let series = chart.draw_series(LineSeries::new(points, style))?;
-    if with_text {
-        let colour = style.color;
-        series
-            .label(label)
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
-    }
+    let colour = style.color;
+    chart
+        .draw_series(LineSeries::new(points, style))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], colour));
     Ok(())
 }
 
@@ -256,86 +331,103 @@ pub fn plot_training_curve(
     curve: &[EpochRecord],
     best_epoch: usize,
 ) -> Result<(), PlotError> {
-    let positive = |v: f64| v.is_finite() && v > 0.0;
-    let values = curve
-        .iter()
-        .flat_map(|p| [p.train_mse_rad2, p.validation_mse_rad2])
-        .filter(|&v| positive(v));
-    let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
-    for v in values {
-        lo = lo.min(v);
-        hi = hi.max(v);
-    }
-    if curve.is_empty() || lo > hi {
-        return Err(PlotError::NoData {
-            path: path.to_path_buf(),
-        });
-    }
-    let (y_lo, y_hi) = (lo / 2.0, hi * 2.0);
-    let first_epoch = curve.iter().map(|p| p.epoch).min().unwrap_or(0);
-    let last_epoch = curve
-        .iter()
-        .map(|p| p.epoch)
-        .max()
-        .unwrap_or(1)
-        .max(first_epoch + 1);
-    let series = |f: fn(&EpochRecord) -> f64| -> Vec<(f64, f64)> {
-        curve
+    let plot = TrainingCurvePlot::new(curve, best_epoch).ok_or_else(|| PlotError::NoData {
+        path: path.to_path_buf(),
+    })?;
+    render_png(path, |root| plot.draw(root, title, "epoch"))
+}
+
+/// The training curve's axes and series, ready to draw.
+struct TrainingCurvePlot {
+    epochs: (f64, f64),
+    mse_rad2: (f64, f64),
+    best_epoch: usize,
+    train: Vec<(f64, f64)>,
+    validation: Vec<(f64, f64)>,
+}
+
+impl TrainingCurvePlot {
+    /// The axes and the (decimated) series of `curve`; `None` without an epoch or a positive finite MSE.
+    fn new(curve: &[EpochRecord], best_epoch: usize) -> Option<Self> {
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let values = curve
             .iter()
-            .filter(|p| positive(f(p)))
-            .map(|p| (p.epoch as f64, f(p)))
-            .collect()
-    };
-    let train = decimate(&series(|p| p.train_mse_rad2));
-    let validation = decimate(&series(|p| p.validation_mse_rad2));
-    render_png(path, |root, with_text| {
+            .flat_map(|p| [p.train_mse_rad2, p.validation_mse_rad2])
+            .filter(|&v| positive(v));
+        let (mut lo, mut hi) = (f64::INFINITY, 0.0_f64);
+        for v in values {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        if curve.is_empty() || lo > hi {
+            return None;
+        }
+        let first_epoch = curve.iter().map(|p| p.epoch).min().unwrap_or(0);
+        let last_epoch = curve
+            .iter()
+            .map(|p| p.epoch)
+            .max()
+            .unwrap_or(1)
+            .max(first_epoch + 1);
+        let series = |f: fn(&EpochRecord) -> f64| -> Vec<(f64, f64)> {
+            let points: Vec<(f64, f64)> = curve
+                .iter()
+                .filter(|p| positive(f(p)))
+                .map(|p| (p.epoch as f64, f(p)))
+                .collect();
+            decimate(&points)
+        };
+        Some(TrainingCurvePlot {
+            epochs: (first_epoch as f64, last_epoch as f64),
+            mse_rad2: (lo / 2.0, hi * 2.0),
+            best_epoch,
+            train: series(|p| p.train_mse_rad2),
+            validation: series(|p| p.validation_mse_rad2),
+        })
+    }
+
+    /// Draws the plot captioned `title`, its x axis titled `x_title`.
+    fn draw<DB>(&self, root: &DrawingArea<DB, Shift>, title: &str, x_title: &str) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+    {
+        let (y_lo, y_hi) = self.mse_rad2;
         root.fill(&WHITE)?;
-        let mut builder = ChartBuilder::on(root);
-        builder.margin(20);
-        if with_text {
-            builder
-                .caption(title, ("sans-serif", 24))
-                .x_label_area_size(45)
-                .y_label_area_size(90);
-        }
-        let mut chart =
-            builder.build_cartesian_2d(first_epoch as f64..last_epoch as f64, (y_lo..y_hi).log_scale())?;
-        let mut mesh = chart.configure_mesh();
-        if with_text {
-            mesh.x_desc("epoch")
-                .y_desc("MSE (rad²)")
-                .x_label_formatter(&|v| format!("{v:.0}"))
-                .y_label_formatter(&|v| format!("{v:.0e}"));
-        } else {
-            mesh.x_labels(0).y_labels(0);
-        }
-        mesh.draw()?;
+        let mut chart = ChartBuilder::on(root)
+            .margin(20)
+            .caption(title, (FONT_FAMILY, 24))
+            .x_label_area_size(45)
+            .y_label_area_size(90)
+            .build_cartesian_2d(self.epochs.0..self.epochs.1, (y_lo..y_hi).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc(x_title)
+            .y_desc("MSE (rad²)")
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .draw()?;
+        let best = self.best_epoch as f64;
         labelled_line(
             &mut chart,
-            [(best_epoch as f64, y_lo), (best_epoch as f64, y_hi)],
+            [(best, y_lo), (best, y_hi)],
             BLACK.mix(0.4).stroke_width(1),
-            &format!("best epoch {best_epoch}"),
-            with_text,
+            &format!("best epoch {}", self.best_epoch),
         )?;
         labelled_line(
             &mut chart,
-            train.iter().copied(),
+            self.train.iter().copied(),
             BLUE.stroke_width(2),
             "training",
-            with_text,
         )?;
         labelled_line(
             &mut chart,
-            validation.iter().copied(),
+            self.validation.iter().copied(),
             RED.stroke_width(2),
             "validation",
-            with_text,
         )?;
-        if with_text {
-            draw_legend(&mut chart)?;
-        }
-        Ok(())
-    })
+        draw_legend(&mut chart)
+    }
 }
 
 /// One movement: true and estimated angle (degrees from upright, x1 − π, SPEC §1.2) vs time on the upper panel,
@@ -390,63 +482,52 @@ pub fn plot_two_angles(
         })?;
     let error_range = finite_range(error.iter().map(|p| p.1)).unwrap_or((-1.0, 1.0));
     let (truth, estimate, error) = (decimate(&truth), decimate(&estimate), decimate(&error));
-    render_png(path, |root, with_text| {
+    render_png(path, |root| {
         root.fill(&WHITE)?;
         let (upper, lower) = root.split_vertically(PLOT_SIZE.1 * 3 / 5);
-        let mut builder = ChartBuilder::on(&upper);
-        builder.margin(15).margin_left(25);
-        if with_text {
-            builder
-                .caption(title, ("sans-serif", 26))
-                .x_label_area_size(35)
-                .y_label_area_size(95);
-        }
-        let mut chart = builder.build_cartesian_2d(t_lo..t_hi, angle_range.0..angle_range.1)?;
-        let mut mesh = chart.configure_mesh();
         let angle_span = angle_range.1 - angle_range.0;
         let angle_label = move |v: &f64| tick_label(*v, angle_span, false);
         let error_span = error_range.1 - error_range.0;
         let error_label = move |v: &f64| tick_label(*v, error_span, true);
-        if with_text {
-            mesh.y_desc("joint angle from upright (°)")
-                .y_label_formatter(&angle_label);
-        } else {
-            mesh.x_labels(0).y_labels(0);
-        }
-        mesh.draw()?;
+
+        let mut chart = ChartBuilder::on(&upper)
+            .margin(15)
+            .margin_left(25)
+            .caption(title, (FONT_FAMILY, 26))
+            .x_label_area_size(35)
+            .y_label_area_size(95)
+            .build_cartesian_2d(t_lo..t_hi, angle_range.0..angle_range.1)?;
+        chart
+            .configure_mesh()
+            .y_desc("joint angle from upright (°)")
+            .y_label_formatter(&angle_label)
+            .draw()?;
         labelled_line(
             &mut chart,
             truth.iter().copied(),
             BLACK.stroke_width(2),
             labels[0],
-            with_text,
         )?;
         labelled_line(
             &mut chart,
             estimate.iter().copied(),
             RED.stroke_width(1),
             labels[1],
-            with_text,
         )?;
-        if with_text {
-            draw_legend(&mut chart)?;
-        }
+        draw_legend(&mut chart)?;
 
-        let mut builder = ChartBuilder::on(&lower);
-        builder.margin(15).margin_left(25);
-        if with_text {
-            builder.x_label_area_size(45).y_label_area_size(95);
-        }
-        let mut chart = builder.build_cartesian_2d(t_lo..t_hi, error_range.0..error_range.1)?;
-        let mut mesh = chart.configure_mesh();
-        if with_text {
-            mesh.x_desc("time (s)")
-                .y_desc(labels[2])
-                .y_label_formatter(&error_label);
-        } else {
-            mesh.x_labels(0).y_labels(0);
-        }
-        mesh.draw()?;
+        let mut chart = ChartBuilder::on(&lower)
+            .margin(15)
+            .margin_left(25)
+            .x_label_area_size(45)
+            .y_label_area_size(95)
+            .build_cartesian_2d(t_lo..t_hi, error_range.0..error_range.1)?;
+        chart
+            .configure_mesh()
+            .x_desc("time (s)")
+            .y_desc(labels[2])
+            .y_label_formatter(&error_label)
+            .draw()?;
         chart.draw_series(LineSeries::new(error.iter().copied(), BLUE.stroke_width(1)))?;
         Ok(())
     })
@@ -499,6 +580,45 @@ mod tests {
             && used.len() > 1
     }
 
+    fn falling_curve() -> Vec<EpochRecord> {
+        (1..=50)
+            .map(|e| EpochRecord {
+                epoch: e,
+                train_mse_rad2: 1.0 / (e * e) as f64,
+                validation_mse_rad2: 1.2 / (e * e) as f64,
+                test_mse_rad2: 1.1 / (e * e) as f64,
+                mu: 1e-3,
+                gradient: 1.0,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn embedded_font_is_registered_as_the_family_plotters_defaults_to() {
+        register_embedded_font().unwrap();
+        assert_eq!(FontFamily::SansSerif.as_str(), FONT_FAMILY);
+        let font = FontDesc::new(FontFamily::SansSerif, 20.0, FontStyle::Normal);
+        let ((x0, y0), (x1, y1)) = font.layout_box("epoch").unwrap();
+        assert!(x1 - x0 > 20 && y1 - y0 > 10, "{:?}", ((x0, y0), (x1, y1)));
+    }
+
+    #[test]
+    fn x_axis_title_puts_dark_pixels_in_the_title_strip_and_nothing_else_does() {
+        let plot = TrainingCurvePlot::new(&falling_curve(), 44).unwrap();
+        let titled = render_rgb(PLOT_SIZE, |root| plot.draw(root, "curve", "epoch")).unwrap();
+        let untitled = render_rgb(PLOT_SIZE, |root| plot.draw(root, "curve", "")).unwrap();
+        let ink = x_axis_title_ink(&titled, PLOT_SIZE);
+        assert!(ink >= 30, "{ink} dark pixels in the x-axis title strip");
+        assert_eq!(x_axis_title_ink(&untitled, PLOT_SIZE), 0);
+    }
+
+    #[test]
+    fn plots_are_the_same_pixels_every_time() {
+        let plot = TrainingCurvePlot::new(&falling_curve(), 44).unwrap();
+        let draw = || render_rgb(PLOT_SIZE, |root| plot.draw(root, "curve", "epoch")).unwrap();
+        assert!(draw() == draw());
+    }
+
     #[test]
     fn palette_is_exact_up_to_256_colours_and_nearest_beyond() {
         // 256 distinct colours, each on two pixels: every pixel keeps its colour.
@@ -535,18 +655,9 @@ mod tests {
     fn training_curve_writes_a_png_and_nothing_else() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("training_curve.png");
-        let curve: Vec<EpochRecord> = (1..=50)
-            .map(|e| EpochRecord {
-                epoch: e,
-                train_mse_rad2: 1.0 / (e * e) as f64,
-                validation_mse_rad2: 1.2 / (e * e) as f64,
-                test_mse_rad2: 1.1 / (e * e) as f64,
-                mu: 1e-3,
-                gradient: 1.0,
-            })
-            .collect();
-        plot_training_curve(&path, "curve", &curve, 44).unwrap();
+        plot_training_curve(&path, "curve", &falling_curve(), 44).unwrap();
         assert!(is_png(&path));
+        assert!(png_x_axis_title_ink(&path).unwrap() >= 30);
         assert_eq!(only_file(dir.path()), vec!["training_curve.png".to_string()]);
     }
 
@@ -575,6 +686,7 @@ mod tests {
             .collect();
         plot_movement(&path, "angle_sin_stiff_sin", &t, &truth, &est).unwrap();
         assert!(is_png(&path));
+        assert!(png_x_axis_title_ink(&path).unwrap() >= 30);
         assert_eq!(only_file(dir.path()).len(), 1);
     }
 

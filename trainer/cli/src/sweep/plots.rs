@@ -12,7 +12,7 @@ use plotters::prelude::*;
 use super::plan::Experiment;
 use super::summary::SummaryRow;
 use crate::output::{commit_temporary, temporary_path_next_to};
-use crate::plots::PlotError;
+use crate::plots::{register_embedded_font, PlotError, FONT_FAMILY};
 
 /// The fixed colour of each sensory set, the same in every plot.
 pub fn set_colour(set: SensorySet) -> RGBColor {
@@ -47,7 +47,6 @@ fn draw_panels<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     experiment: Experiment,
     rows: &[&SummaryRow],
-    with_text: bool,
 ) -> DrawResult
 where
     DB::ErrorType: 'static,
@@ -90,44 +89,31 @@ where
     let x_range = (x_min - pad)..(x_max + pad);
 
     for (panel, &movement) in panels.iter().zip(&movements) {
-        let mut builder = ChartBuilder::on(panel);
-        builder.margin(12);
-        if with_text {
-            builder
-                .caption(movement.name(), ("sans-serif", 20))
-                .x_label_area_size(40)
-                .y_label_area_size(70);
-        }
-        let mut chart = builder.build_cartesian_2d(x_range.clone(), y_range.clone().log_scale())?;
-        if with_text {
-            let plant_label = |x: &f64| {
-                let i = x.round() as usize;
-                if experiment == Experiment::Plant && (x - x.round()).abs() < 1e-9 && i < 9 {
-                    let t = ["L", "M", "H"][i / 3];
-                    let d = ["0.5x", "1x", "2x"][i % 3];
-                    format!("{t}/{d}")
-                } else if experiment == Experiment::Plant {
-                    String::new()
-                } else {
-                    format!("{x}")
-                }
-            };
-            chart
-                .configure_mesh()
-                .x_desc(x_label(experiment))
-                .y_desc("MAE (deg)")
-                .x_label_formatter(&plant_label)
-                .y_label_formatter(&|y: &f64| format!("{y:.0e}"))
-                .draw()?;
-        } else {
-            chart
-                .configure_mesh()
-                .disable_x_mesh()
-                .disable_y_mesh()
-                .x_labels(0)
-                .y_labels(0)
-                .draw()?;
-        }
+        let mut chart = ChartBuilder::on(panel)
+            .margin(12)
+            .caption(movement.name(), (FONT_FAMILY, 20))
+            .x_label_area_size(40)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x_range.clone(), y_range.clone().log_scale())?;
+        let plant_label = |x: &f64| {
+            let i = x.round() as usize;
+            if experiment == Experiment::Plant && (x - x.round()).abs() < 1e-9 && i < 9 {
+                let t = ["L", "M", "H"][i / 3];
+                let d = ["0.5x", "1x", "2x"][i % 3];
+                format!("{t}/{d}")
+            } else if experiment == Experiment::Plant {
+                String::new()
+            } else {
+                format!("{x}")
+            }
+        };
+        chart
+            .configure_mesh()
+            .x_desc(x_label(experiment))
+            .y_desc("MAE (deg)")
+            .x_label_formatter(&plant_label)
+            .y_label_formatter(&|y: &f64| format!("{y:.0e}"))
+            .draw()?;
         for &set in &sets {
             let colour = set_colour(set);
             let mut series: Vec<(f64, f64, f64)> = rows
@@ -151,43 +137,39 @@ where
                     .iter()
                     .map(|&(x, m, _)| Circle::new((x, m), 3, colour.filled())),
             )?;
-            let line = chart.draw_series(LineSeries::new(
-                series.iter().map(|&(x, m, _)| (x, m)),
-                colour.stroke_width(2),
-            ))?;
-            if with_text {
-                line.label(set.cli_name())
-                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2)));
-            }
-        }
-        if with_text {
             chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()?;
+                .draw_series(LineSeries::new(
+                    series.iter().map(|&(x, m, _)| (x, m)),
+                    colour.stroke_width(2),
+                ))?
+                .label(set.cli_name())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2)));
         }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()?;
     }
     root.present()?;
     Ok(())
 }
 
-fn render(path: &Path, draw: impl Fn(&Path, bool) -> DrawResult) -> Result<(), PlotError> {
-    let mut last = String::new();
-    for with_text in [true, false] {
-        let temp = temporary_path_next_to(path)?;
-        match draw(&temp, with_text) {
-            Ok(()) => return Ok(commit_temporary(&temp, path)?),
-            Err(e) => {
-                let _ = std::fs::remove_file(&temp);
-                last = e.to_string();
-            }
+/// Draws with `draw` to a temporary file next to `path` and renames it onto `path` (the SVG; its text names
+/// [`FONT_FAMILY`], laid out with the embedded font's metrics and shown in the viewer's own sans-serif).
+fn render_svg(path: &Path, draw: impl FnOnce(&Path) -> DrawResult) -> Result<(), PlotError> {
+    register_embedded_font()?;
+    let temp = temporary_path_next_to(path)?;
+    match draw(&temp) {
+        Ok(()) => Ok(commit_temporary(&temp, path)?),
+        Err(e) => {
+            let _ = std::fs::remove_file(&temp);
+            Err(PlotError::Draw {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })
         }
     }
-    Err(PlotError::Draw {
-        path: path.to_path_buf(),
-        message: last,
-    })
 }
 
 /// Draws `<dir>/<experiment>_mae.png` and `.svg` from the summary rows of `experiment`; returns the paths written.
@@ -202,13 +184,11 @@ pub fn plot_experiment(
         return Err(PlotError::NoData { path: png });
     }
     let size = (1100, 800);
-    crate::plots::render_png_sized(&png, size, |root, with_text| {
-        draw_panels(root, experiment, &rows, with_text)
-    })?;
+    crate::plots::render_png_sized(&png, size, |root| draw_panels(root, experiment, &rows))?;
     let svg = dir.join(format!("{experiment}_mae.svg"));
-    render(&svg, |temp, with_text| {
+    render_svg(&svg, |temp| {
         let root = SVGBackend::new(temp, size).into_drawing_area();
-        draw_panels(&root, experiment, &rows, with_text)
+        draw_panels(&root, experiment, &rows)
     })?;
     Ok(vec![png, svg])
 }
