@@ -14,16 +14,13 @@ done
 rustup component list --installed | grep -q '^clippy' || rustup component add clippy
 rustup component list --installed | grep -q '^rustfmt' || rustup component add rustfmt
 rustup component list --installed | grep -q '^llvm-tools' || rustup component add llvm-tools || true
-# System packages: QEMU for the firmware, fontconfig (+ a font) for the plots' text (plotters' ttf feature), and
-# the Arm GNU toolchain for the C export's Cortex-M4F build.
+# System packages: QEMU for the firmware, the Arm GNU toolchain for the C export's Cortex-M4F build, python3-venv
+# for the Python package (the plots need none: their font is embedded).
 missing=()
 command -v qemu-system-arm >/dev/null 2>&1 || missing+=(qemu-system-arm)
 command -v arm-none-eabi-gcc >/dev/null 2>&1 || missing+=(gcc-arm-none-eabi)
-command -v pkg-config >/dev/null 2>&1 || missing+=(pkg-config)
 command -v python3 >/dev/null 2>&1 || missing+=(python3)
 python3 -c 'import venv, ensurepip' >/dev/null 2>&1 || missing+=(python3-venv)
-{ command -v pkg-config >/dev/null 2>&1 && pkg-config --exists fontconfig; } || missing+=(libfontconfig1-dev)
-{ command -v fc-list >/dev/null 2>&1 && [ -n "$(fc-list 2>/dev/null | head -1)" ]; } || missing+=(fonts-dejavu-core)
 if [ ${#missing[@]} -gt 0 ]; then
   echo "installing: ${missing[*]}"
   export DEBIAN_FRONTEND=noninteractive
@@ -41,6 +38,9 @@ cargo fmt --check --manifest-path tests/fuzz/Cargo.toml
 
 step "clippy (workspace, host)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+
+step "plots: the main job without pkg-config or installed fonts, its PNGs' text checked"
+trainer/cli/check-no-system-fonts.sh
 
 # The firmware boards: "crate target" (the QEMU ones first; see firmware-example/README.md).
 firmware_boards=(
