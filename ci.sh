@@ -42,15 +42,18 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 step "plots: the main job without pkg-config or installed fonts, its PNGs' text checked"
 trainer/cli/check-no-system-fonts.sh
 
-# The firmware boards: "crate target" (the QEMU ones first; see firmware-example/README.md).
+# The firmware boards: "crate target QEMU-machine" ("-" for a board QEMU has no model of; firmware-example/README.md).
 firmware_boards=(
-  "board-mps2-an386 thumbv7em-none-eabihf"
-  "board-mps2-an505 thumbv8m.main-none-eabihf"
+  "board-mps2-an386 thumbv7em-none-eabihf mps2-an386"
+  "board-mps2-an505 thumbv8m.main-none-eabihf mps2-an505"
+  "board-microbit thumbv6m-none-eabi microbit"
+  "board-netduinoplus2 thumbv7em-none-eabihf netduinoplus2"
+  "board-stm32g431 thumbv7em-none-eabihf -"
 )
 
 step "clippy (firmware core and every board, on its target)"
 for board in "${firmware_boards[@]}"; do
-  read -r crate target <<<"$board"
+  read -r crate target _ <<<"$board"
   cargo clippy -p "$crate" --profile firmware --target "$target" --locked -- -D warnings
 done
 cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --features fast-tanh -- -D warnings
@@ -84,7 +87,7 @@ llvm_size="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: /
 llvm_nm="$(dirname "$llvm_size")/llvm-nm"
 size_rows=()
 for board in "${firmware_boards[@]}"; do
-  read -r crate target <<<"$board"
+  read -r crate target _ <<<"$board"
   for features in semihosting "semihosting fast-tanh" ""; do
     CARGO_TARGET_DIR="$hil_target_dir" cargo build -q -p "$crate" --profile firmware --target "$target" --locked \
       --no-default-features --features "$features"
@@ -106,22 +109,28 @@ step "firmware sizes (flash = vector table + text + rodata + data; RAM = data + 
 printf '%-15s %-26s %-22s %7s %6s\n' board target features flash_B ram_B
 printf '%s\n' "${size_rows[@]}"
 
-step "firmware self-test under QEMU (erased blob region; exit code 0 expected)"
-timeout 60 qemu-system-arm -machine mps2-an386 -cpu cortex-m4 -display none -monitor none -serial null -icount shift=3 \
-  -semihosting-config enable=on,target=native,arg=firmware-example,arg=self-test \
-  -kernel "$hil_target_dir/thumbv7em-none-eabihf/firmware/board-mps2-an386"
-timeout 60 qemu-system-arm -machine mps2-an505 -display none -monitor none -serial null -icount shift=3 \
-  -semihosting-config enable=on,target=native,arg=firmware-example,arg=self-test \
-  -kernel "$hil_target_dir/thumbv8m.main-none-eabihf/firmware/board-mps2-an505"
+step "firmware self-test under QEMU, every QEMU board (erased blob region; exit code 0 expected)"
+for board in "${firmware_boards[@]}"; do
+  read -r crate target machine <<<"$board"
+  [ "$machine" = - ] && continue
+  CARGO_TARGET_DIR="$hil_target_dir" cargo build -q -p "$crate" --profile firmware --target "$target" --locked
+  echo "--- $machine"
+  timeout 60 qemu-system-arm -machine "$machine" -display none -monitor none -serial null -icount shift=3 \
+    -semihosting-config enable=on,target=native,arg=firmware-example,arg=self-test \
+    -kernel "$hil_target_dir/$target/firmware/$crate"
+done
 
 step "cargo test --workspace (includes the hil tests: the mps2-an386 firmware under QEMU)"
 cargo test --workspace --locked
 
-step "HIL suite on the other QEMU boards (estimates, filter, malformed frames, updates where QEMU models flash)"
-for board in mps2-an505; do
+step "HIL suite on the other QEMU boards (estimates bit for bit, filter, malformed frames; updates where QEMU models flash)"
+for board in mps2-an505 microbit; do
   echo "--- $board"
   INSIDEOUT_HIL_BOARD="$board" cargo test -p insideout-tests --test hil --test hil_update --locked
 done
+# netduinoplus2: QEMU models neither its flash controller nor CPU writes to flash (ROM), so no update test runs.
+echo "--- netduinoplus2"
+INSIDEOUT_HIL_BOARD=netduinoplus2 cargo test -p insideout-tests --test hil --locked
 
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
 cargo test -p insideout-tests --test hil --test hil_closed_loop --locked --features estimator/fast-tanh

@@ -15,6 +15,7 @@
 //! boots the old slot, and a cut after it boots the new one. A slot that starts with a bare blob (flashed by
 //! `-device loader` or a probe, as before slots existed) is valid with sequence 0.
 
+use embedded_storage::nor_flash::NorFlash;
 use estimator::blob::MAGIC as BLOB_MAGIC;
 use estimator::{Model, SensorySet};
 
@@ -142,6 +143,17 @@ pub fn decode_slot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
         SlotContent::Bare => decode_region_into(slot, expected, model).map(|()| 0),
         SlotContent::Invalid(fault) => Err(fault),
     }
+}
+
+/// NOR flash holding the [`SLOT_COUNT`] weight-blob slots (`crate::slots`), which the CPU can also read in place
+/// (memory-mapped, as on every Cortex-M): offsets of the [`NorFlash`] methods count from slot A's first byte.
+pub trait SlotFlash: NorFlash {
+    /// Bytes from slot A's start to slot B's: [`SLOT_LEN`] unless the flash erases in larger
+    /// sectors, then a whole number of them (each slot must be erasable alone).
+    const SLOT_STRIDE: u32 = SLOT_LEN as u32;
+
+    /// The bytes of slot `index` (0 = A, 1 = B) as the CPU reads them ([`SLOT_LEN`] of them).
+    fn slot(&self, index: usize) -> &[u8];
 }
 
 /// Which slot a boot uses.

@@ -107,19 +107,37 @@ pub struct Arrived {
 }
 
 /// The update state machine (one transfer at a time).
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct Updater {
     transfer: Option<Transfer>,
+    /// Bytes from one slot's start to the next's: [`SLOT_LEN`], or a whole erase sector where sectors are larger
+    /// (an STM32F4's 16 KiB).
+    slot_stride: u32,
 }
 
-fn slot_offset(slot: usize) -> u32 {
-    (slot * SLOT_LEN) as u32
+impl Default for Updater {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl Updater {
-    /// No transfer in progress.
+    /// No transfer in progress; slots [`SLOT_LEN`] bytes apart.
     pub const fn new() -> Self {
-        Updater { transfer: None }
+        Self::with_slot_stride(SLOT_LEN as u32)
+    }
+
+    /// No transfer in progress; slot k starts `k * slot_stride` bytes into the flash, and `UpdateBegin` erases
+    /// `slot_stride` bytes from there (a multiple of the flash's erase size, at least [`SLOT_LEN`]).
+    pub const fn with_slot_stride(slot_stride: u32) -> Self {
+        Updater {
+            transfer: None,
+            slot_stride,
+        }
+    }
+
+    fn slot_offset(&self, slot: usize) -> u32 {
+        slot as u32 * self.slot_stride
     }
 
     /// Whether a transfer is in progress.
@@ -140,9 +158,9 @@ impl Updater {
         if length == 0 || length > MAX_BLOB_LEN {
             return Err(UpdateError::BadLength { max: MAX_BLOB_LEN });
         }
-        let start = slot_offset(slot);
+        let start = self.slot_offset(slot);
         flash
-            .erase(start, start + SLOT_LEN as u32)
+            .erase(start, start + self.slot_stride)
             .map_err(|_| UpdateError::Flash)?;
         self.transfer = Some(Transfer {
             slot,
@@ -180,7 +198,7 @@ impl Updater {
         let mut buffer = [0xFF_u8; CHUNK_LEN + 16];
         buffer[..data.len()].copy_from_slice(data);
         let padded = data.len().div_ceil(F::WRITE_SIZE) * F::WRITE_SIZE;
-        let at = slot_offset(t.slot) + SLOT_HEADER_LEN as u32 + offset;
+        let at = t.slot as u32 * self.slot_stride + SLOT_HEADER_LEN as u32 + offset;
         flash
             .write(at, &buffer[..padded])
             .map_err(|_| UpdateError::Flash)?;
@@ -215,12 +233,13 @@ impl Updater {
 
     /// Makes the slot of an arrived (and decoded) blob valid: writes its header with `sequence`, the CRC word last.
     pub fn write_header<F: NorFlash>(
+        &self,
         flash: &mut F,
         slot: usize,
         header: &SlotHeader,
     ) -> Result<(), UpdateError> {
         let bytes = header.to_bytes();
-        let start = slot_offset(slot);
+        let start = self.slot_offset(slot);
         // Word by word in order, so that a cut leaves the CRC word erased and the header invalid.
         for (k, word) in bytes.chunks(F::WRITE_SIZE.max(4)).enumerate() {
             flash
@@ -281,6 +300,13 @@ impl<const N: usize> embedded_storage::nor_flash::ReadNorFlash for RamNorFlash<N
     }
 }
 
+impl<const N: usize> crate::slots::SlotFlash for RamNorFlash<N> {
+    fn slot(&self, index: usize) -> &[u8] {
+        let start = (index * SLOT_LEN).min(N);
+        &self.bytes[start..(start + SLOT_LEN).min(N)]
+    }
+}
+
 impl<const N: usize> NorFlash for RamNorFlash<N> {
     const WRITE_SIZE: usize = 4;
     const ERASE_SIZE: usize = 4096;
@@ -338,7 +364,7 @@ mod tests {
         estimator::blob::decode_into(written, None, &mut spare)
             .map_err(|e| UpdateError::Invalid(e.into()))?;
         let header = SlotHeader::for_blob(sequence, written);
-        Updater::write_header(flash, slot, &header)
+        updater.write_header(flash, slot, &header)
     }
 
     #[test]
@@ -419,7 +445,7 @@ mod tests {
         let arrived = updater.finish()?;
         let start = SLOT_LEN + SLOT_HEADER_LEN;
         let header = SlotHeader::for_blob(1, &flash.inner.bytes[start..start + arrived.length as usize]);
-        Updater::write_header(flash, 1, &header)
+        updater.write_header(flash, 1, &header)
     }
 
     /// A flash that loses power after `budget` operations (an erase, or one 4-byte word of a write).

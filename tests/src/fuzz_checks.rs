@@ -193,7 +193,8 @@ pub fn update(data: &[u8]) {
                     let mut spare = Model::empty();
                     if estimator::blob::decode_into(&blob, None, &mut spare).is_ok() {
                         let header = SlotHeader::for_blob(live.sequence.wrapping_add(1), &blob);
-                        Updater::write_header(&mut flash, arrived.slot, &header)
+                        updater
+                            .write_header(&mut flash, arrived.slot, &header)
                             .expect("the header is written");
                         known.push(spare);
                     }

@@ -253,15 +253,6 @@ impl HilBoard {
         }
     }
 
-    /// Slot A's address in QEMU's system address space, for the monitor's `pmemsave` (mps2-an505: the
-    /// non-secure alias 0x0000_8000 of the SSRAM the firmware sees at 0x1000_8000).
-    pub fn monitor_blob_address(self) -> u32 {
-        match self {
-            HilBoard::Mps2An505 => 0x0000_8000,
-            other => other.blob_address(),
-        }
-    }
-
     /// Where slot B starts (memory.x `BLOB_B`).
     pub fn blob_b_address(self) -> u32 {
         match self {
@@ -611,14 +602,16 @@ impl QemuMonitor {
         self.command("stop").map(|_| ())
     }
 
-    /// Saves `len` bytes of guest memory from `address` to `file` (`pmemsave`), waiting until the file is whole.
+    /// Saves `len` bytes of guest memory from `address`, as the CPU sees it, to `file` (`memsave`: through the CPU's
+    /// address space, which also reaches the nRF51's flash and mps2-an505's secure aliases), waiting until the file
+    /// is whole.
     pub fn save_memory(&mut self, address: u32, len: u32, file: &Path) -> Result<(), HarnessError> {
-        self.command(&format!("pmemsave {address:#x} {len} \"{}\"", file.display()))?;
+        self.command(&format!("memsave {address:#x} {len} \"{}\"", file.display()))?;
         let deadline = Instant::now() + Duration::from_secs(5);
         while std::fs::metadata(file).map_or(true, |m| m.len() < u64::from(len)) {
             if Instant::now() > deadline {
                 return Err(HarnessError::Timeout {
-                    waiting_for: "pmemsave to write the memory image",
+                    waiting_for: "memsave to write the memory image",
                 });
             }
             thread::sleep(Duration::from_millis(2));
@@ -1036,6 +1029,53 @@ fn accept_until(
                 thread::sleep(Duration::from_millis(5));
             }
             Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_variant_has_its_own_elf_name_features_and_expected_build() {
+        let base = FirmwareSpec {
+            board: HilBoard::Microbit,
+            fast_tanh: false,
+            sensory_set: estimator::SensorySet::BioInspired,
+        };
+        let fast = FirmwareSpec {
+            fast_tanh: true,
+            ..base
+        };
+        let motor = base.with_set(estimator::SensorySet::MotorPosVel);
+        let labels = [base.label(), fast.label(), motor.label()];
+        assert_eq!(
+            labels,
+            [
+                "microbit-libm-bio",
+                "microbit-fast-tanh-bio",
+                "microbit-libm-motor-pos-vel"
+            ]
+        );
+        assert_eq!(fast.features(), ["semihosting", "fast-tanh"]);
+        assert_eq!(motor.features(), ["semihosting", "set-motor-pos-vel"]);
+        assert_eq!(fast.expected_build().tanh, firmware_example::TanhKernel::Rational);
+        assert_eq!(
+            motor.expected_build().sensory_set,
+            estimator::SensorySet::MotorPosVel.code()
+        );
+        assert_eq!(base.expected_build().board, firmware_example::Board::Microbit);
+        for board in HilBoard::ALL {
+            assert_eq!(board.crate_name(), format!("board-{}", board.name()));
+            assert!(
+                workspace_root()
+                    .join("firmware-example/boards")
+                    .join(board.name())
+                    .join("Cargo.toml")
+                    .is_file(),
+                "{board:?} has no crate"
+            );
         }
     }
 }

@@ -673,3 +673,37 @@ fn a_filtered_network_is_filtered_by_the_firmware_bit_for_bit_and_restarts_on_re
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(angles(&again), host);
 }
+
+#[test]
+fn a_firmware_of_another_build_is_refused_before_any_comparison() {
+    let s = setup();
+    // The right ELF, claimed to be the other tanh kernel's and another set's build: what a harness that took the
+    // first ELF it found would have compared.
+    let swapped = Firmware::from_elf(
+        s.firmware.elf.clone(),
+        insideout_tests::FirmwareSpec {
+            fast_tanh: !s.firmware.spec.fast_tanh,
+            ..s.firmware.spec
+        },
+    );
+    let refused = QemuSession::start(&swapped, Some(&s.blob_path), SESSION_TIMEOUT).expect_err("refused");
+    let HarnessError::WrongFirmware { expected, found, .. } = &refused else {
+        panic!("{refused}")
+    };
+    assert_eq!(found, &s.firmware.spec.expected_build());
+    assert_eq!(**expected, swapped.spec);
+    let message = refused.to_string();
+    assert!(
+        message.contains(swapped.spec.expected_build().tanh.name()),
+        "{message}"
+    );
+    assert!(message.contains("cargo build -p board-"), "{message}");
+    let other_set = Firmware::from_elf(
+        s.firmware.elf.clone(),
+        s.firmware.spec.with_set(SensorySet::MotorPosVel),
+    );
+    assert!(matches!(
+        QemuSession::start(&other_set, None, SESSION_TIMEOUT),
+        Err(HarnessError::WrongFirmware { .. })
+    ));
+}

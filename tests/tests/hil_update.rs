@@ -1,7 +1,7 @@
 //! Weight updates over the link (A/B slots, `firmware_example::update`) on the firmware under QEMU: an update
 //! switches the model without a reboot and survives one; the old model serves during the transfer; corrupt or
 //! invalid transfers are refused; and a power cut at random points of an update (QEMU stopped between two
-//! instructions through its monitor, the flash saved with `pmemsave` and booted in a fresh QEMU) always boots the
+//! instructions through its monitor, the flash saved with `memsave` and booted in a fresh QEMU) always boots the
 //! old or the new model, never none and never a mix.
 //!
 //! `INSIDEOUT_POWER_CUTS=N` sets the number of cut points (default 24; the README's figure is from 120).
@@ -37,10 +37,18 @@ struct Blobs {
     row: Vec<f32>,
 }
 
-/// The firmware and two blobs; `tag` names this test's files (the tests run in parallel).
-fn blobs(tag: &str) -> Blobs {
+/// The firmware and two blobs; `tag` names this test's files (the tests run in parallel). `None`, said on stderr,
+/// on a board whose flash writes QEMU does not model.
+fn blobs(tag: &str) -> Option<Blobs> {
     assert!(insideout_tests::qemu_available(), "{}", HarnessError::QemuMissing);
     let firmware = Firmware::locate().unwrap_or_else(|e| panic!("{e}"));
+    if !firmware.spec.board.updates_in_qemu() {
+        eprintln!(
+            "{}: QEMU does not model this board's flash writes; no update test runs on it",
+            firmware.spec.board.name()
+        );
+        return None;
+    }
     let babbling = fixtures::babbling(1.0, 17);
     let old = fixtures::seeded_blob(SensorySet::BioInspired, 4, &babbling, 1);
     let new = fixtures::seeded_blob(SensorySet::BioInspired, 15, &babbling, 2);
@@ -51,13 +59,13 @@ fn blobs(tag: &str) -> Blobs {
         .iter()
         .map(|&s| babbling.signal(s)[500] as f32)
         .collect();
-    Blobs {
+    Some(Blobs {
         firmware,
         old,
         new,
         old_path,
         row,
-    }
+    })
 }
 
 fn host_estimate(blob: &[u8], row: &[f32]) -> u32 {
@@ -79,12 +87,11 @@ fn hidden_of(status: Option<ModelStatus>) -> Option<u8> {
     }
 }
 
-/// Where the board under test keeps slot A (slot B follows it; both are saved and restored together), in QEMU's
-/// system address space (the monitor's `pmemsave`).
-fn monitor_blob_address() -> u32 {
+/// Where the board under test keeps slot A (slot B follows it; both are saved and restored together).
+fn blob_address() -> u32 {
     insideout_tests::HilBoard::from_env()
         .unwrap_or_else(|e| panic!("{e}"))
-        .monitor_blob_address()
+        .blob_address()
 }
 
 fn options(firmware: &Firmware, image: &Path, monitor: Option<PathBuf>) -> QemuOptions {
@@ -100,7 +107,7 @@ fn save_flash(monitor: &mut QemuMonitor, image: &Path) {
     let _ = std::fs::remove_file(image);
     monitor.stop_machine().unwrap();
     monitor
-        .save_memory(monitor_blob_address(), FLASH_IMAGE_LEN, image)
+        .save_memory(blob_address(), FLASH_IMAGE_LEN, image)
         .unwrap();
 }
 
@@ -115,7 +122,9 @@ fn reboot_from_flash(b: &Blobs, qemu: QemuSession, socket: &Path, name: &str) ->
 
 #[test]
 fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot() {
-    let b = blobs("switch");
+    let Some(b) = blobs("switch") else {
+        return;
+    };
     let (old_bits, new_bits) = (host_estimate(&b.old, &b.row), host_estimate(&b.new, &b.row));
     assert_ne!(old_bits, new_bits);
     let socket = tmp("monitor-update.sock");
@@ -186,7 +195,9 @@ fn an_update_switches_the_model_while_the_old_one_serves_and_survives_a_reboot()
 
 #[test]
 fn corrupt_and_invalid_transfers_are_refused_and_the_old_model_stays() {
-    let b = blobs("refusals");
+    let Some(b) = blobs("refusals") else {
+        return;
+    };
     let old_bits = host_estimate(&b.old, &b.row);
     let mut qemu = QemuSession::start_with(&options(&b.firmware, &b.old_path, None)).unwrap();
     // A byte flipped in transit: every chunk is accepted, the commit refuses the CRC.
@@ -285,7 +296,9 @@ fn cut_once(b: &Blobs, requests_before: usize, delay: Duration, index: usize) ->
 
 #[test]
 fn a_power_cut_anywhere_in_an_update_boots_the_old_or_the_new_model() {
-    let b = blobs("cuts");
+    let Some(b) = blobs("cuts") else {
+        return;
+    };
     let (old_bits, new_bits) = (host_estimate(&b.old, &b.row), host_estimate(&b.new, &b.row));
     let cuts: usize = std::env::var("INSIDEOUT_POWER_CUTS")
         .ok()
@@ -324,7 +337,9 @@ fn a_power_cut_anywhere_in_an_update_boots_the_old_or_the_new_model() {
 /// and a file that is no blob is refused before anything is sent, naming the file.
 #[test]
 fn the_flash_update_command_updates_the_firmware_and_refuses_a_bad_file() {
-    let b = blobs("cli");
+    let Some(b) = blobs("cli") else {
+        return;
+    };
     let new_bits = host_estimate(&b.new, &b.row);
     let socket = tmp("monitor-cli.sock");
     let _ = std::fs::remove_file(&socket);
@@ -336,11 +351,17 @@ fn the_flash_update_command_updates_the_firmware_and_refuses_a_bad_file() {
         reader,
         &mut writer,
         &b.new,
+        Path::new("new.postcard"),
         Duration::from_secs(5),
         &mut |_, _| steps += 1,
     )
     .unwrap();
     assert_eq!((outcome.slot, outcome.sequence, outcome.lost_replies), (1, 1, 0));
+    assert_eq!(outcome.build, b.firmware.spec.expected_build());
+    assert_eq!(hidden_of(Some(outcome.before)), Some(4));
+    assert_eq!(hidden_of(outcome.after), Some(15));
+    let described = insideout_cli::flash_update::describe_model(&outcome.after.unwrap());
+    assert_eq!(described, "bio set, 6-15-1, no input filter");
     assert_eq!(steps, requests(&b.new, 0).count());
     println!(
         "flash-update client: {} bytes in {} requests, {:.3} s",
@@ -352,6 +373,24 @@ fn the_flash_update_command_updates_the_firmware_and_refuses_a_bad_file() {
     let mut rebooted = reboot_from_flash(&b, qemu, &socket, "after-cli.img");
     assert_eq!(hidden_of(rebooted.boot_status()), Some(15));
     assert_eq!(firmware_estimate(&mut rebooted, 9, &b.row), new_bits);
+    // A network for another sensory set than the firmware reads: refused before anything is written.
+    let motor_only = fixtures::seeded_blob(SensorySet::MotorPosVel, 4, &fixtures::babbling(1.0, 17), 3);
+    let refused = insideout_cli::flash_update::update_over(
+        rebooted.link().unwrap(),
+        &mut rebooted.link().unwrap(),
+        &motor_only,
+        Path::new("motor-only.postcard"),
+        Duration::from_secs(5),
+        &mut |_, _| panic!("no update request may be sent"),
+    )
+    .expect_err("another set");
+    let message = refused.to_string();
+    assert!(
+        message.contains("motor-only.postcard")
+            && message.contains("reads the bio set")
+            && message.contains("motor-pos-vel"),
+        "{message}"
+    );
     rebooted.stop();
     let not_a_blob = tmp("not-a-blob.postcard");
     std::fs::write(&not_a_blob, b"hello").unwrap();

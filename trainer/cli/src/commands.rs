@@ -247,6 +247,7 @@ pub fn run_flash_update(args: &crate::args::FlashUpdateArgs, quiet: bool) -> Res
     )?;
     bar.finish_and_clear();
     if !quiet {
+        use insideout_cli::flash_update::describe_model;
         println!(
             "{} is the firmware's model now: slot {} (sequence {}), {} requests sent ({} replies lost and resent), \
              {:.2} s",
@@ -257,6 +258,20 @@ pub fn run_flash_update(args: &crate::args::FlashUpdateArgs, quiet: bool) -> Res
             outcome.lost_replies,
             outcome.seconds
         );
+        let build = &outcome.build;
+        println!(
+            "firmware: {} board, tanh {}, protocol {}",
+            build.board.name(),
+            build.tanh.name(),
+            build.protocol_version
+        );
+        println!("old model: {}", describe_model(&outcome.before));
+        match &outcome.after {
+            Some(after) => println!("new model: {}", describe_model(after)),
+            None => println!(
+                "new model: (the status after the commit went unanswered; ask with a status request)"
+            ),
+        }
     }
     Ok(())
 }

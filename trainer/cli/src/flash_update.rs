@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 use firmware_example::client::{check_reply, requests, Step};
 use firmware_example::protocol::{self, MAX_FRAME_LEN};
 use firmware_example::update::MAX_BLOB_LEN;
-use firmware_example::{FrameError, Request};
+use firmware_example::{FirmwareBuild, FrameError, ModelStatus, Reply, Request};
 
 /// Lost replies tolerated per request before giving up (a chunk or a begin is safe to send again).
 const RETRIES: usize = 3;
@@ -64,6 +64,13 @@ pub enum FlashUpdateError {
     },
     /// The commit's reply was lost: the firmware may run the new model or the old one (ask it with a status).
     CommitUnconfirmed,
+    /// The firmware is built for another network than the blob's (checked before anything is written).
+    WrongFirmware {
+        /// The file.
+        path: PathBuf,
+        /// What does not fit.
+        reason: String,
+    },
 }
 
 impl fmt::Display for FlashUpdateError {
@@ -82,6 +89,11 @@ impl fmt::Display for FlashUpdateError {
             FlashUpdateError::Refused { request, error } => write!(
                 f,
                 "the firmware refused {request}: {error}; it keeps its old model"
+            ),
+            FlashUpdateError::WrongFirmware { path, reason } => write!(
+                f,
+                "{} does not fit this firmware: {reason}; nothing was written, the firmware keeps its model",
+                path.display()
             ),
             FlashUpdateError::CommitUnconfirmed => f.write_str(
                 "the commit's reply was lost: the firmware runs either the new or the old model (both are whole); \
@@ -106,6 +118,64 @@ pub struct UpdateOutcome {
     pub lost_replies: usize,
     /// Wall time (s).
     pub seconds: f64,
+    /// What the firmware is built as (its status before the update).
+    pub build: FirmwareBuild,
+    /// The model it ran before.
+    pub before: ModelStatus,
+    /// The model it runs now (its status after the commit), `None` if that status request went unanswered.
+    pub after: Option<ModelStatus>,
+}
+
+/// A model status in words: `bio-inspired set, 6-15-1, input low-pass τ 2 ms at 1 ms`.
+pub fn describe_model(status: &ModelStatus) -> String {
+    match status {
+        ModelStatus::Ready {
+            sensory_set,
+            inputs,
+            hidden,
+            input_lowpass,
+        } => {
+            let set = estimator::SensorySet::from_code(*sensory_set).map_or_else(
+                || format!("set code {sensory_set}"),
+                |s| format!("{} set", s.cli_name()),
+            );
+            let filter = match input_lowpass {
+                Some(lp) => format!(
+                    "input low-pass τ {} ms at {} ms",
+                    lp.time_constant_s * 1e3,
+                    lp.sample_period_s * 1e3
+                ),
+                None => "no input filter".to_string(),
+            };
+            format!("{set}, {inputs}-{hidden}-1, {filter}")
+        }
+        ModelStatus::Invalid { error } => format!("no valid model ({error})"),
+    }
+}
+
+/// Whether the firmware built as `build` can take the network of `blob` (its sensory set and size).
+fn fits(build: &FirmwareBuild, blob: &[u8]) -> Result<(), String> {
+    let header = estimator::inspect(blob).map_err(|e| e.to_string())?;
+    let set = header.sensory_set;
+    if set.code() != build.sensory_set {
+        let reads = estimator::SensorySet::from_code(build.sensory_set).map_or_else(
+            || format!("set code {}", build.sensory_set),
+            |s| s.cli_name().to_string(),
+        );
+        return Err(format!(
+            "the firmware ({} board) reads the {reads} set, the network was trained on the {} set; train for \
+             the firmware's set or build the firmware with its `set-…` feature",
+            build.board.name(),
+            set.cli_name()
+        ));
+    }
+    if header.hidden > usize::from(build.max_hidden) {
+        return Err(format!(
+            "{} hidden units, the firmware holds at most {}",
+            header.hidden, build.max_hidden
+        ));
+    }
+    Ok(())
 }
 
 /// Reads and checks a blob file for an update.
@@ -135,12 +205,53 @@ fn describe(request: &Request) -> String {
     }
 }
 
+/// Asks for the firmware's status (up to [`RETRIES`] more times if a reply is lost).
+fn status(
+    replies: &mpsc::Receiver<Result<Reply, FrameError>>,
+    writer: &mut impl Write,
+    seq: u32,
+    timeout: Duration,
+) -> Result<(ModelStatus, FirmwareBuild), FlashUpdateError> {
+    let mut frame = [0u8; MAX_FRAME_LEN];
+    let bytes =
+        protocol::encode_frame(&Request::Status { seq }, &mut frame).expect("a status request fits a frame");
+    for _ in 0..=RETRIES {
+        writer.write_all(bytes).map_err(FlashUpdateError::Link)?;
+        writer.flush().map_err(FlashUpdateError::Link)?;
+        let deadline = Instant::now() + timeout;
+        loop {
+            match replies.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+                Ok(Ok(Reply::Status {
+                    seq: Some(s),
+                    model,
+                    build,
+                })) if s == seq => return Ok((model, build)),
+                Ok(_) => continue,
+                Err(mpsc::RecvTimeoutError::Timeout) => break,
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(FlashUpdateError::Link(std::io::Error::new(
+                        std::io::ErrorKind::UnexpectedEof,
+                        "the link closed",
+                    )))
+                }
+            }
+        }
+    }
+    Err(FlashUpdateError::NoReply {
+        request: "a status request".to_string(),
+        attempts: RETRIES + 1,
+    })
+}
+
 /// Runs an update of `blob` over a link: replies are read from `reader` (on a thread of its own), requests written
-/// to `writer`; `timeout` per reply; `on_step(done, total)` after each accepted request.
+/// to `writer`; `timeout` per reply; `on_step(done, total)` after each accepted request. The firmware's status is
+/// asked first (a blob for another sensory set than it reads, or larger than it holds, is refused before anything is
+/// written) and again after the commit. `path` names the blob in errors.
 pub fn update_over(
     reader: impl Read + Send + 'static,
     writer: &mut impl Write,
     blob: &[u8],
+    path: &Path,
     timeout: Duration,
     on_step: &mut dyn FnMut(usize, usize),
 ) -> Result<UpdateOutcome, FlashUpdateError> {
@@ -148,6 +259,11 @@ pub fn update_over(
     let replies = crate::firmware_link::spawn_replies(reader);
     // A random first sequence number, so that replies to an earlier session's requests are never mistaken for ours.
     let first_seq = (started.elapsed().as_nanos() as u32) ^ std::process::id().rotate_left(16) ^ 0x5eed_0000;
+    let (before, build) = status(&replies, writer, first_seq.wrapping_sub(1), timeout)?;
+    fits(&build, blob).map_err(|reason| FlashUpdateError::WrongFirmware {
+        path: path.to_path_buf(),
+        reason,
+    })?;
     let total = requests(blob, first_seq).count();
     let (mut sent, mut lost) = (0, 0);
     for (k, request) in requests(blob, first_seq).enumerate() {
@@ -194,12 +310,19 @@ pub fn update_over(
             Step::Accepted => on_step(k + 1, total),
             Step::Committed { slot, sequence } => {
                 on_step(k + 1, total);
+                let after_seq = first_seq.wrapping_add(total as u32);
+                let after = status(&replies, writer, after_seq, timeout)
+                    .ok()
+                    .map(|(model, _)| model);
                 return Ok(UpdateOutcome {
                     slot,
                     sequence,
                     requests_sent: sent,
                     lost_replies: lost,
                     seconds: started.elapsed().as_secs_f64(),
+                    build,
+                    before,
+                    after,
                 });
             }
             Step::Refused(error) => {
@@ -227,5 +350,5 @@ pub fn flash_update(
         source,
     };
     let (reader, mut writer) = crate::firmware_link::open_link(port).map_err(open_error)?;
-    update_over(reader, &mut writer, &blob, timeout, on_step)
+    update_over(reader, &mut writer, &blob, file, timeout, on_step)
 }
