@@ -91,22 +91,26 @@ for board in "${firmware_boards[@]}"; do
   for features in semihosting "semihosting fast-tanh" ""; do
     CARGO_TARGET_DIR="$hil_target_dir" cargo build -q -p "$crate" --profile firmware --target "$target" --locked \
       --no-default-features --features "$features"
-    elf="$hil_target_dir/$target/firmware/$crate"
-    # No formatting machinery in any image (panic messages and Display impls would pull in 2+ KiB of it).
-    if "$llvm_nm" -C "$elf" | grep 'core::fmt'; then
-      echo "$crate (features: ${features:-none}): core::fmt is linked" >&2
-      exit 1
-    fi
-    read -r flash ram < <("$llvm_size" -A "$elf" | awk '
-      /^\.(vector_table|text|rodata|data) / { flash += $2 }
-      /^\.(data|bss|uninit) / { ram += $2 }
-      END { print flash, ram }')
-    size_rows+=("$(printf '%-15s %-26s %-22s %7s %6s' "${crate#board-}" "$target" "${features:-(none)}" "$flash" "$ram")")
+    # Every binary of the board crate (board-mps2-an386 has the one-loop firmware and the RTIC control firmware).
+    for elf in "$hil_target_dir/$target/firmware/$crate" "$hil_target_dir/$target/firmware/$crate"-*; do
+      [ -f "$elf" ] && [ -x "$elf" ] || continue
+      # No formatting machinery in any image (panic messages and Display impls would pull in 2+ KiB of it).
+      if "$llvm_nm" -C "$elf" | grep 'core::fmt'; then
+        echo "$(basename "$elf") (features: ${features:-none}): core::fmt is linked" >&2
+        exit 1
+      fi
+      read -r flash ram < <("$llvm_size" -A "$elf" | awk '
+        /^\.(vector_table|text|rodata|data) / { flash += $2 }
+        /^\.(data|bss|uninit) / { ram += $2 }
+        END { print flash, ram }')
+      name=$(basename "$elf")
+      size_rows+=("$(printf '%-23s %-26s %-22s %7s %6s' "${name#board-}" "$target" "${features:-(none)}" "$flash" "$ram")")
+    done
   done
 done
 
 step "firmware sizes (flash = vector table + text + rodata + data; RAM = data + bss, the stack comes on top)"
-printf '%-15s %-26s %-22s %7s %6s\n' board target features flash_B ram_B
+printf '%-23s %-26s %-22s %7s %6s\n' firmware target features flash_B ram_B
 printf '%s\n' "${size_rows[@]}"
 
 step "firmware self-test under QEMU, every QEMU board (erased blob region; exit code 0 expected)"
@@ -131,6 +135,9 @@ done
 # netduinoplus2: QEMU models neither its flash controller nor CPU writes to flash (ROM), so no update test runs.
 echo "--- netduinoplus2"
 INSIDEOUT_HIL_BOARD=netduinoplus2 cargo test -p insideout-tests --test hil --locked
+
+step "HIL suite on the RTIC control firmware (mps2-an386: the 1 kHz control task estimates, the link at a lower priority)"
+INSIDEOUT_HIL_CONTROL=1 cargo test -p insideout-tests --test hil --test hil_update --test hil_faults --locked
 
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
 cargo test -p insideout-tests --test hil --test hil_closed_loop --locked --features estimator/fast-tanh

@@ -101,6 +101,8 @@ pub struct FirmwareBuild {
     pub sensory_set: u8,
     /// The most hidden units its model storage holds.
     pub max_hidden: u8,
+    /// The rate of its fixed-rate control task (Hz), 0 for a firmware that estimates in its link loop.
+    pub control_rate_hz: u16,
 }
 
 impl FirmwareBuild {
@@ -112,6 +114,15 @@ impl FirmwareBuild {
             tanh: TanhKernel::BUILT,
             sensory_set: SENSORY_SET.code(),
             max_hidden: crate::MAX_HIDDEN as u8,
+            control_rate_hz: 0,
+        }
+    }
+
+    /// The same build with a control task at `rate_hz`.
+    pub const fn with_control_task(self, rate_hz: u16) -> FirmwareBuild {
+        FirmwareBuild {
+            control_rate_hz: rate_hz,
+            ..self
         }
     }
 }

@@ -90,6 +90,12 @@ pub enum Request {
         /// Echoed in the reply.
         seq: u32,
     },
+    /// Ask for the fixed-rate control task's statistics (its worst-case duration): [`Reply::TaskStats`], or
+    /// [`FrameError::NoControlTask`] from a firmware that estimates in its link loop.
+    TaskStats {
+        /// Echoed in the reply.
+        seq: u32,
+    },
 }
 
 /// A failure the host can trigger with [`Request::Fault`].
@@ -139,6 +145,41 @@ pub enum Reply {
         /// Where the update stands.
         progress: UpdateProgress,
     },
+    /// The answer to [`Request::TaskStats`].
+    TaskStats(TaskStats),
+}
+
+/// What the fixed-rate control task has done since boot ([`Reply::TaskStats`]). Its durations are SysTick ticks
+/// from the task's first instruction to its last (the interrupt's entry and exit, 12 + 10 cycles on a Cortex-M4,
+/// come on top), converted to instructions with the calibration under QEMU `-icount`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct TaskStats {
+    /// The request's sequence number.
+    pub seq: u32,
+    /// The task's period (µs).
+    pub period_us: u32,
+    /// How many times it ran.
+    pub runs: u32,
+    /// How many of those runs took a sensor frame (filter, estimate, reply).
+    pub frames: u32,
+    /// Sensor frames refused because the task's queue was full.
+    pub dropped_frames: u32,
+    /// The longest run, in SysTick ticks.
+    pub worst_ticks: u32,
+    /// The longest run that took no frame (the task's floor), in SysTick ticks.
+    pub idle_worst_ticks: u32,
+    /// SysTick ticks over the calibration loop.
+    pub calibration_ticks: u32,
+    /// Instructions in the calibration loop.
+    pub calibration_instructions: u32,
+}
+
+impl TaskStats {
+    /// The longest run in instructions (QEMU `-icount`: ticks are proportional to instructions).
+    pub fn worst_instructions(&self) -> f64 {
+        f64::from(self.worst_ticks) * f64::from(self.calibration_instructions)
+            / f64::from(self.calibration_ticks.max(1))
+    }
 }
 
 /// Where an update stands ([`Reply::Update`]).
@@ -259,6 +300,10 @@ pub enum FrameError {
         /// The most repetitions of this estimate that fit (about half the counter's range).
         max_repetitions: u16,
     },
+    /// A [`Request::TaskStats`] to a firmware without a control task (it estimates in its link loop).
+    NoControlTask,
+    /// The control task's queue of sensor frames is full (frames arrive faster than its rate): this one is dropped.
+    ControlQueueFull,
 }
 
 impl core::fmt::Display for FrameError {
@@ -273,6 +318,12 @@ impl core::fmt::Display for FrameError {
             FrameError::NonFinite { index } => write!(f, "sensor value {index} is not finite"),
             FrameError::NoModel => f.write_str("no valid model in flash; the estimator is off"),
             FrameError::BadRepetitions => f.write_str("a profile needs at least one repetition"),
+            FrameError::NoControlTask => {
+                f.write_str("this firmware has no control task (it estimates in its link loop)")
+            }
+            FrameError::ControlQueueFull => f.write_str(
+                "the control task's frame queue is full: sensor frames arrive faster than its rate",
+            ),
             FrameError::ProfileTooLong { max_repetitions } => write!(
                 f,
                 "the repetitions overflow the firmware's tick counter: ask for at most {max_repetitions}"
@@ -502,6 +553,7 @@ mod tests {
                     tanh: crate::TanhKernel::Rational,
                     sensory_set: u8::MAX,
                     max_hidden: u8::MAX,
+                    control_rate_hz: u16::MAX,
                 },
             },
             Reply::Profile(ProfileReport {

@@ -2,6 +2,12 @@
 //! input filter, the profile, and the link loop over `embedded-io`. A board supplies the link
 //! ([`embedded_io::Read`] + [`embedded_io::Write`]), the flash ([`SlotFlash`]), a [`Profiler`] and two model
 //! buffers; the unit tests supply RAM for all of them.
+//!
+//! The state is split in two, so that a control task can own what an estimate needs while the link is served at a
+//! lower priority: [`Live`] (the live model, its boot slot and the input filter's stream) and [`Service`] (the
+//! flash, the update in progress and the spare model an update decodes into). The link side reaches the live model
+//! only through [`LiveAccess::lock`], for as long as one step takes: a status, a filter restart, the swap of the
+//! spare model in at a commit (two pointers), or a profile. In a single loop the [`Live`] is its own lock.
 
 use core::hint::black_box;
 
@@ -49,48 +55,18 @@ pub enum Handled {
     Fault(FaultKind),
 }
 
-/// The live model, the spare one an update decodes into, the slot flash, the update in progress and the input
-/// filter's state.
-pub struct Service<'m, F: SlotFlash> {
-    models: [&'m mut Model; 2],
-    live: usize,
+/// The live model, the slot it came from, and its input filter's stream: everything an estimate needs.
+pub struct Live<'m> {
+    model: &'m mut Model,
     state: Result<BootChoice, BlobFault>,
-    flash: F,
-    updater: Updater,
     filter: InputFilterState,
-    build: FirmwareBuild,
-    boot_stack_bytes: u32,
 }
 
-impl<'m, F: SlotFlash> Service<'m, F> {
-    /// Boots: decodes the newest valid slot of `flash` that holds a network of this build's sensory set
-    /// ([`SENSORY_SET`]) into the first of `models`, in place.
-    pub fn boot(flash: F, models: [&'m mut Model; 2], build: FirmwareBuild) -> Self {
-        let [first, second] = models;
-        let state = slots::boot_into([flash.slot(0), flash.slot(1)], Some(SENSORY_SET), first);
-        let mut service = Service {
-            models: [first, second],
-            live: 0,
-            state,
-            flash,
-            updater: Updater::with_slot_stride(F::SLOT_STRIDE),
-            filter: InputFilterState::new(None),
-            build,
-            boot_stack_bytes: 0,
-        };
-        service.restart_filter();
-        service
-    }
-
-    /// Records the deepest stack of the boot (a profile reports the larger of it and the stack since).
-    pub fn set_boot_stack_bytes(&mut self, bytes: u32) {
-        self.boot_stack_bytes = bytes;
-    }
-
+impl<'m> Live<'m> {
     /// The live model, or why there is none.
     pub fn model(&self) -> Result<&Model, BlobFault> {
         match self.state {
-            Ok(_) => Ok(&*self.models[self.live]),
+            Ok(_) => Ok(&*self.model),
             Err(fault) => Err(fault),
         }
     }
@@ -98,11 +74,6 @@ impl<'m, F: SlotFlash> Service<'m, F> {
     /// The slot and sequence number the live model came from.
     pub fn boot_choice(&self) -> Result<BootChoice, BlobFault> {
         self.state
-    }
-
-    /// What the firmware was built as.
-    pub fn build(&self) -> FirmwareBuild {
-        self.build
     }
 
     /// The live model's state, as [`Reply::Status`] reports it.
@@ -121,69 +92,156 @@ impl<'m, F: SlotFlash> Service<'m, F> {
         }
     }
 
-    /// The status report (`seq: None` for the one sent at boot).
-    pub fn status(&self, seq: Option<u32>) -> Reply {
-        Reply::Status {
-            seq,
-            model: self.model_status(),
-            build: self.build,
-        }
-    }
-
-    fn restart_filter(&mut self) {
+    /// Starts a new stream for the model's input filter (pass-through without a model or a filter).
+    pub fn restart_filter(&mut self) {
         self.filter = match self.model() {
             Ok(model) => model.input_filter_state(),
             Err(_) => InputFilterState::new(None),
         };
     }
 
-    /// Answers one decoded request.
-    pub fn handle<P: Profiler>(&mut self, request: &mut Request, profiler: &mut P) -> Handled {
-        let reply = match request {
-            Request::Estimate { seq, sensors } => match self.filtered_estimate(sensors) {
-                Ok(estimate) => Reply::Estimate {
-                    seq: *seq,
-                    joint_angle_rad: estimate.joint_angle_rad,
-                    extrapolating: estimate.extrapolating,
-                },
-                Err(error) => error_reply(*seq, error),
+    /// Validates one sample of the model's sensory set, passes it (in place) through the input filter, the next
+    /// sample of its stream, and estimates: the control task's work.
+    pub fn estimate(&mut self, sensors: &mut [f32]) -> Result<estimator::Estimate, FrameError> {
+        let model = match self.state {
+            Ok(_) => &*self.model,
+            Err(_) => return Err(FrameError::NoModel),
+        };
+        protocol::validate_sensors(sensors, model.network.inputs())?;
+        self.filter.apply(sensors);
+        estimate_once(model, sensors).map_err(|_| FrameError::EstimateOverflow)
+    }
+
+    /// The reply to an estimate request for `sensors`.
+    pub fn estimate_reply(&mut self, seq: u32, sensors: &mut [f32]) -> Reply {
+        match self.estimate(sensors) {
+            Ok(estimate) => Reply::Estimate {
+                seq,
+                joint_angle_rad: estimate.joint_angle_rad,
+                extrapolating: estimate.extrapolating,
             },
-            Request::Status { seq } => self.status(Some(*seq)),
+            Err(error) => error_reply(seq, error),
+        }
+    }
+}
+
+/// How the link side reaches the [`Live`] state: directly in a single loop, through a lock where a control task at
+/// a higher priority holds it (an RTIC shared resource, say).
+pub trait LiveAccess<'m> {
+    /// Runs `f` on the live state (with the control task held off for as long as `f` takes).
+    fn lock<R>(&mut self, f: impl FnOnce(&mut Live<'m>) -> R) -> R;
+}
+
+impl<'m> LiveAccess<'m> for Live<'m> {
+    fn lock<R>(&mut self, f: impl FnOnce(&mut Live<'m>) -> R) -> R {
+        f(self)
+    }
+}
+
+/// The link side: the slot flash, the update in progress, and the spare model an update decodes into.
+pub struct Service<'m, F: SlotFlash> {
+    spare: &'m mut Model,
+    flash: F,
+    updater: Updater,
+    build: FirmwareBuild,
+    boot_stack_bytes: u32,
+}
+
+impl<'m, F: SlotFlash> Service<'m, F> {
+    /// Boots: decodes the newest valid slot of `flash` that holds a network of this build's sensory set
+    /// ([`SENSORY_SET`]) into the first of `models`, in place; the second becomes the spare.
+    pub fn boot(flash: F, models: [&'m mut Model; 2], build: FirmwareBuild) -> (Self, Live<'m>) {
+        let [first, second] = models;
+        let state = slots::boot_into([flash.slot(0), flash.slot(1)], Some(SENSORY_SET), first);
+        let mut live = Live {
+            model: first,
+            state,
+            filter: InputFilterState::new(None),
+        };
+        live.restart_filter();
+        let service = Service {
+            spare: second,
+            flash,
+            updater: Updater::with_slot_stride(F::SLOT_STRIDE),
+            build,
+            boot_stack_bytes: 0,
+        };
+        (service, live)
+    }
+
+    /// Records the deepest stack of the boot (a profile reports the larger of it and the stack since).
+    pub fn set_boot_stack_bytes(&mut self, bytes: u32) {
+        self.boot_stack_bytes = bytes;
+    }
+
+    /// What the firmware was built as.
+    pub fn build(&self) -> FirmwareBuild {
+        self.build
+    }
+
+    /// The status report (`seq: None` for the one sent at boot).
+    pub fn status<'l>(&self, live: &mut impl LiveAccess<'l>, seq: Option<u32>) -> Reply {
+        Reply::Status {
+            seq,
+            model: live.lock(|live| live.model_status()),
+            build: self.build,
+        }
+    }
+
+    /// Answers one decoded request. An `Estimate` is served here too (through the lock); a firmware whose control
+    /// task estimates hands those to it instead and calls this for the rest.
+    pub fn handle<P: Profiler>(
+        &mut self,
+        request: &mut Request,
+        live: &mut impl LiveAccess<'m>,
+        profiler: &mut P,
+    ) -> Handled {
+        let reply = match request {
+            Request::Estimate { seq, sensors } => live.lock(|live| live.estimate_reply(*seq, sensors)),
+            Request::Status { seq } => self.status(live, Some(*seq)),
             Request::Profile {
                 seq,
                 sensors,
                 repetitions,
-            } => match self.profile(sensors, *repetitions, profiler) {
-                Ok(report) => Reply::Profile(ProfileReport { seq: *seq, ..report }),
-                Err(error) => error_reply(*seq, error),
-            },
+            } => {
+                let boot_stack_bytes = self.boot_stack_bytes;
+                let result = live
+                    .lock(|live| profile(live.model(), sensors, *repetitions, boot_stack_bytes, profiler));
+                match result {
+                    Ok(report) => Reply::Profile(ProfileReport { seq: *seq, ..report }),
+                    Err(error) => error_reply(*seq, error),
+                }
+            }
             Request::Fault { kind, .. } => return Handled::Fault(*kind),
             Request::UpdateBegin { seq, length, crc32 } => {
-                let result = self.update_begin(*length, *crc32);
+                let result = self.update_begin(live, *length, *crc32);
                 update_reply(*seq, result)
             }
             Request::UpdateChunk { seq, offset, data } => {
                 let result = self.update_chunk(*offset, data);
                 update_reply(*seq, result)
             }
+            // Only a model that changed starts a new stream: a refused commit leaves the filter as it was.
             Request::UpdateCommit { seq } => {
-                let result = self.update_commit();
-                // Only a model that changed starts a new stream: a refused commit leaves the filter as it was.
-                if result.is_ok() {
-                    self.restart_filter();
-                }
+                let result = self.update_commit(live);
                 update_reply(*seq, result)
             }
             Request::ResetInputFilter { seq } => {
-                self.restart_filter();
-                self.status(Some(*seq))
+                live.lock(Live::restart_filter);
+                self.status(live, Some(*seq))
             }
+            Request::TaskStats { seq } => error_reply(*seq, FrameError::NoControlTask),
         };
         Handled::Reply(reply)
     }
 
     /// Answers what the link's frame accumulator found (`None` while a frame is incomplete).
-    pub fn handle_pushed<P: Profiler>(&mut self, pushed: Pushed<'_>, profiler: &mut P) -> Option<Handled> {
+    pub fn handle_pushed<P: Profiler>(
+        &mut self,
+        pushed: Pushed<'_>,
+        live: &mut impl LiveAccess<'m>,
+        profiler: &mut P,
+    ) -> Option<Handled> {
         match pushed {
             Pushed::Pending => None,
             Pushed::Overflow => Some(Handled::Reply(Reply::Error {
@@ -191,7 +249,7 @@ impl<'m, F: SlotFlash> Service<'m, F> {
                 error: FrameError::TooLong,
             })),
             Pushed::Frame(frame) => Some(match protocol::decode_frame::<Request>(frame) {
-                Ok(mut request) => self.handle(&mut request, profiler),
+                Ok(mut request) => self.handle(&mut request, live, profiler),
                 Err(error) => Handled::Reply(Reply::Error { seq: None, error }),
             }),
         }
@@ -203,6 +261,7 @@ impl<'m, F: SlotFlash> Service<'m, F> {
     pub fn serve<L: Read + Write, P: Profiler>(
         &mut self,
         link: &mut L,
+        live: &mut impl LiveAccess<'m>,
         profiler: &mut P,
     ) -> Result<FaultKind, L::Error> {
         let mut frames = LinkAccumulator::new();
@@ -211,7 +270,7 @@ impl<'m, F: SlotFlash> Service<'m, F> {
             if link.read(&mut byte)? == 0 {
                 continue;
             }
-            match self.handle_pushed(frames.push(byte[0]), profiler) {
+            match self.handle_pushed(frames.push(byte[0]), live, profiler) {
                 None => {}
                 Some(Handled::Reply(reply)) => send(link, &reply)?,
                 Some(Handled::Fault(kind)) => return Ok(kind),
@@ -219,79 +278,14 @@ impl<'m, F: SlotFlash> Service<'m, F> {
         }
     }
 
-    /// Validates the inputs, passes them (in place) through the model's input filter, the next sample of its
-    /// stream, and runs the estimator.
-    fn filtered_estimate(&mut self, sensors: &mut [f32]) -> Result<estimator::Estimate, FrameError> {
-        let model = self.model().map_err(|_| FrameError::NoModel)?;
-        protocol::validate_sensors(sensors, model.network.inputs())?;
-        self.filter.apply(sensors);
-        let model = self.model().map_err(|_| FrameError::NoModel)?;
-        model.estimate(sensors).map_err(|_| FrameError::EstimateOverflow)
-    }
-
-    /// Measures `repetitions` estimates on `sensors` as they are (no input filter: a profile measures the network
-    /// alone).
-    fn profile<P: Profiler>(
-        &self,
-        sensors: &[f32],
-        repetitions: u16,
-        profiler: &mut P,
-    ) -> Result<ProfileReport, FrameError> {
-        if repetitions == 0 {
-            return Err(FrameError::BadRepetitions);
-        }
-        let model = self.model().map_err(|_| FrameError::NoModel)?;
-        protocol::validate_sensors(sensors, model.network.inputs())?;
-        let first = model
-            .estimate(sensors)
-            .map_err(|_| FrameError::EstimateOverflow)?;
-        // One estimate first, to refuse a count the counter cannot hold before spending it.
-        let too_long = |one: u32| FrameError::ProfileTooLong {
-            max_repetitions: (PROFILE_TICK_BUDGET / one.max(1)).clamp(1, u32::from(u16::MAX)) as u16,
-        };
-        let one = profiler
-            .ticks(|| {
-                let _ = black_box(estimate_once(model, black_box(sensors)));
-            })
-            .ok_or(too_long(PROFILE_TICK_BUDGET))?;
-        if u64::from(one) * u64::from(repetitions) > u64::from(PROFILE_TICK_BUDGET) {
-            return Err(too_long(one));
-        }
-        let estimate_ticks = profiler
-            .ticks(|| {
-                for _ in 0..repetitions {
-                    let _ = black_box(estimate_once(model, black_box(sensors)));
-                }
-            })
-            .ok_or(too_long(one))?;
-        let empty_loop_ticks = profiler
-            .ticks(|| {
-                for _ in 0..repetitions {
-                    let _ = black_box(black_box(sensors).len());
-                }
-            })
-            .ok_or(too_long(one))?;
-        let calibration_ticks = profiler.calibration_ticks();
-        let peak_stack_bytes = profiler.stack_peak_bytes().max(self.boot_stack_bytes);
-        let estimate_stack_bytes = profiler.stack_bytes_used(|| {
-            let _ = black_box(estimate_once(model, black_box(sensors)));
-        });
-        Ok(ProfileReport {
-            seq: 0,
-            joint_angle_rad: first.joint_angle_rad,
-            repetitions,
-            estimate_ticks,
-            empty_loop_ticks,
-            calibration_ticks,
-            calibration_instructions: P::CALIBRATION_INSTRUCTIONS,
-            estimate_stack_bytes,
-            peak_stack_bytes,
-        })
-    }
-
     /// `UpdateBegin`: erase the slot the live model did not come from.
-    fn update_begin(&mut self, length: u32, crc32: u32) -> Result<UpdateProgress, UpdateError> {
-        let target = match self.state {
+    fn update_begin(
+        &mut self,
+        live: &mut impl LiveAccess<'m>,
+        length: u32,
+        crc32: u32,
+    ) -> Result<UpdateProgress, UpdateError> {
+        let target = match live.lock(|live| live.state) {
             Ok(choice) => SLOT_COUNT - 1 - choice.slot,
             Err(_) => 1,
         };
@@ -306,30 +300,95 @@ impl<'m, F: SlotFlash> Service<'m, F> {
     }
 
     /// `UpdateCommit`: check the transfer, decode it into the spare model (refusing a network for another sensory
-    /// set than this build reads), write the slot header, switch.
-    fn update_commit(&mut self) -> Result<UpdateProgress, UpdateError> {
+    /// set than this build reads), write the slot header, then swap the spare in and restart the filter (the only
+    /// step under the lock: two pointers and the filter's state).
+    fn update_commit(&mut self, live: &mut impl LiveAccess<'m>) -> Result<UpdateProgress, UpdateError> {
         let arrived = self.updater.finish()?;
         let slot_bytes = self.flash.slot(arrived.slot);
         let blob = slot_bytes
             .get(SLOT_HEADER_LEN..SLOT_HEADER_LEN + arrived.length as usize)
             .ok_or(UpdateError::Flash)?;
-        let spare = 1 - self.live;
-        estimator::blob::decode_into(blob, Some(SENSORY_SET), self.models[spare])
+        estimator::blob::decode_into(blob, Some(SENSORY_SET), self.spare)
             .map_err(|e| UpdateError::Invalid(BlobFault::from(e)))?;
-        let sequence = self.state.map_or(1, |choice| choice.sequence.wrapping_add(1));
+        let previous = live.lock(|live| live.state);
+        let sequence = previous.map_or(1, |choice| choice.sequence.wrapping_add(1));
         let header = SlotHeader::for_blob(sequence, blob);
         self.updater
             .write_header(&mut self.flash, arrived.slot, &header)?;
-        self.live = spare;
-        self.state = Ok(BootChoice {
+        let choice = BootChoice {
             slot: arrived.slot,
             sequence,
+        };
+        let spare = &mut self.spare;
+        live.lock(|live| {
+            core::mem::swap(&mut live.model, spare);
+            live.state = Ok(choice);
+            live.restart_filter();
         });
         Ok(UpdateProgress::Committed {
             slot: arrived.slot as u8,
             sequence,
         })
     }
+}
+
+/// Measures `repetitions` estimates on `sensors` as they are (no input filter: a profile measures the network
+/// alone).
+fn profile<P: Profiler>(
+    model: Result<&Model, BlobFault>,
+    sensors: &[f32],
+    repetitions: u16,
+    boot_stack_bytes: u32,
+    profiler: &mut P,
+) -> Result<ProfileReport, FrameError> {
+    if repetitions == 0 {
+        return Err(FrameError::BadRepetitions);
+    }
+    let model = model.map_err(|_| FrameError::NoModel)?;
+    protocol::validate_sensors(sensors, model.network.inputs())?;
+    let first = estimate_once(model, sensors).map_err(|_| FrameError::EstimateOverflow)?;
+    // One estimate first, to refuse a count the counter cannot hold before spending it.
+    let too_long = |one: u32| FrameError::ProfileTooLong {
+        max_repetitions: (PROFILE_TICK_BUDGET / one.max(1)).clamp(1, u32::from(u16::MAX)) as u16,
+    };
+    let one = profiler
+        .ticks(|| {
+            let _ = black_box(estimate_once(model, black_box(sensors)));
+        })
+        .ok_or(too_long(PROFILE_TICK_BUDGET))?;
+    if u64::from(one) * u64::from(repetitions) > u64::from(PROFILE_TICK_BUDGET) {
+        return Err(too_long(one));
+    }
+    let estimate_ticks = profiler
+        .ticks(|| {
+            for _ in 0..repetitions {
+                let _ = black_box(estimate_once(model, black_box(sensors)));
+            }
+        })
+        .ok_or(too_long(one))?;
+    let empty_loop_ticks = profiler
+        .ticks(|| {
+            for _ in 0..repetitions {
+                let _ = black_box(black_box(sensors).len());
+            }
+        })
+        .ok_or(too_long(one))?;
+    let calibration_ticks = profiler.calibration_ticks();
+    let peak_stack_bytes = profiler.stack_peak_bytes().max(boot_stack_bytes);
+    let estimate_stack_bytes = profiler.stack_bytes_used(|| {
+        let _ = black_box(estimate_once(model, black_box(sensors)));
+    });
+    Ok(ProfileReport {
+        seq: 0,
+        joint_angle_rad: first.joint_angle_rad,
+        repetitions,
+        estimate_ticks,
+        empty_loop_ticks,
+        calibration_ticks,
+        calibration_instructions: P::CALIBRATION_INSTRUCTIONS,
+        estimate_stack_bytes,
+        peak_stack_bytes,
+    })
 }
 
 /// The most ticks a profile may span: half of SysTick's 24-bit range, so one estimate's spread cannot wrap it.
@@ -413,8 +472,15 @@ mod tests {
         ]
     }
 
-    fn boot(flash: Flash) -> Service<'static, Flash> {
-        Service::boot(flash, models(), FirmwareBuild::for_board(crate::Board::Host))
+    /// A booted firmware's two halves.
+    struct Fw {
+        service: Service<'static, Flash>,
+        live: Live<'static>,
+    }
+
+    fn boot(flash: Flash) -> Fw {
+        let (service, live) = Service::boot(flash, models(), FirmwareBuild::for_board(crate::Board::Host));
+        Fw { service, live }
     }
 
     /// Ticks as a stub counter gives them: `per_call` for every measurement, or a wrap.
@@ -449,29 +515,29 @@ mod tests {
         StubProfiler { per_call: Some(100) }
     }
 
-    fn reply(service: &mut Service<'static, Flash>, mut request: Request) -> Reply {
-        match service.handle(&mut request, &mut profiler()) {
+    fn reply(fw: &mut Fw, mut request: Request) -> Reply {
+        match fw.service.handle(&mut request, &mut fw.live, &mut profiler()) {
             Handled::Reply(reply) => reply,
             Handled::Fault(kind) => panic!("fault {kind:?}"),
         }
     }
 
-    fn estimate(service: &mut Service<'static, Flash>, seq: u32, values: &[f32]) -> u32 {
+    fn estimate(fw: &mut Fw, seq: u32, values: &[f32]) -> u32 {
         let request = Request::Estimate {
             seq,
             sensors: heapless::Vec::from_slice(values).unwrap(),
         };
-        match reply(service, request) {
+        match reply(fw, request) {
             Reply::Estimate { joint_angle_rad, .. } => joint_angle_rad.to_bits(),
             other => panic!("{other:?}"),
         }
     }
 
     /// Sends every request of an update of `blob`; the last step's verdict.
-    fn update(service: &mut Service<'static, Flash>, blob: &[u8]) -> Step {
+    fn update(fw: &mut Fw, blob: &[u8]) -> Step {
         let mut last = Step::Other;
         for request in requests(blob, 1000) {
-            let answer = reply(service, request.clone());
+            let answer = reply(fw, request.clone());
             last = check_reply(&request, &answer);
             if !matches!(last, Step::Accepted) {
                 break;
@@ -543,7 +609,10 @@ mod tests {
             found: SensorySet::MotorPosVel.code(),
         };
         let at_boot = boot(flash_with(&motor));
-        assert_eq!(at_boot.model_status(), ModelStatus::Invalid { error: refusal });
+        assert_eq!(
+            at_boot.live.model_status(),
+            ModelStatus::Invalid { error: refusal }
+        );
 
         let bio = blob(SensorySet::BioInspired, 0.2, None);
         let mut service = boot(flash_with(&bio));
@@ -587,7 +656,11 @@ mod tests {
             Reply::Profile(_)
         ));
         let mut slow = StubProfiler { per_call: Some(1000) };
-        let Handled::Reply(answer) = service.handle(&mut profile(u16::MAX), &mut slow) else {
+        let Handled::Reply(answer) =
+            service
+                .service
+                .handle(&mut profile(u16::MAX), &mut service.live, &mut slow)
+        else {
             panic!("a reply")
         };
         assert_eq!(
@@ -599,7 +672,10 @@ mod tests {
                 }
             }
         );
-        let Handled::Reply(answer) = service.handle(&mut profile(8388), &mut slow) else {
+        let Handled::Reply(answer) = service
+            .service
+            .handle(&mut profile(8388), &mut service.live, &mut slow)
+        else {
             panic!("a reply")
         };
         assert!(
@@ -614,7 +690,11 @@ mod tests {
         );
         // A counter that wrapped during the measurement: never reported as a count.
         let mut wrapped = StubProfiler { per_call: None };
-        let Handled::Reply(answer) = service.handle(&mut profile(10), &mut wrapped) else {
+        let Handled::Reply(answer) =
+            service
+                .service
+                .handle(&mut profile(10), &mut service.live, &mut wrapped)
+        else {
             panic!("a reply")
         };
         assert!(
@@ -697,7 +777,9 @@ mod tests {
             output: std::vec::Vec::new(),
         };
         assert_eq!(
-            service.serve(&mut link, &mut profiler()),
+            service
+                .service
+                .serve(&mut link, &mut service.live, &mut profiler()),
             Err(embedded_io::ErrorKind::BrokenPipe)
         );
         let answers = replies(&link.output);
@@ -724,13 +806,13 @@ mod tests {
 
     #[test]
     fn a_fault_request_is_handed_to_the_board() {
-        let mut service = boot(Flash::erased());
+        let mut fw = boot(Flash::erased());
         let mut request = Request::Fault {
             seq: 1,
             kind: FaultKind::HardFault,
         };
         assert_eq!(
-            service.handle(&mut request, &mut profiler()),
+            fw.service.handle(&mut request, &mut fw.live, &mut profiler()),
             Handled::Fault(FaultKind::HardFault)
         );
     }

@@ -1,74 +1,175 @@
-//! Measures the firmware under QEMU: Cortex-M4 instructions per estimate (`-icount` + SysTick, calibrated), the
-//! estimate path's stack depth, the peak stack since boot, and frames per second through the HIL link.
+//! Measures the firmware under QEMU, on every core: instructions per 6-15-1 estimate (`-icount` + SysTick,
+//! calibrated) with libm's tanh and with the rational one, the estimate path's stack, the peak stack since boot,
+//! the control task's worst case (the RTIC firmware), and frames per second through the HIL link. Prints markdown
+//! tables (firmware-example/README.md, Measurements).
 //!
 //! ```sh
-//! cargo fw-build && cargo run --release -p insideout-tests --example hil_measure
-//! INSIDEOUT_FIRMWARE_ELF=path/to/other.elf cargo run --release -p insideout-tests --example hil_measure
+//! cargo run --release -p insideout-tests --example hil_measure
 //! ```
-//! The model is the HIL tests' 6-15-1 bio-inspired fixture (the paper's default size, briefly trained).
+//! The harness builds every firmware it runs (`Firmware::build`). The model is the HIL tests' 6-15-1
+//! bio-inspired fixture (the paper's default size, briefly trained).
 
 use std::time::{Duration, Instant};
 
 use estimator::SensorySet;
 use firmware_example::{Reply, Request};
 use insideout_tests::fixtures;
-use insideout_tests::{Firmware, HarnessError, QemuOptions, QemuSession};
+use insideout_tests::{Firmware, FirmwareSpec, HarnessError, HilBoard, QemuOptions, QemuSession};
 
-/// QEMU `-icount shift=3`: 8 ns of virtual time per instruction, 5 instructions per 25 MHz SysTick tick.
+/// QEMU `-icount shift=3`: 8 ns of virtual time per instruction.
 const ICOUNT_SHIFT: u8 = 3;
-const REPETITIONS: u16 = 1000;
+const REPETITIONS: u16 = 200;
 const STREAM_FRAMES: usize = 2_000;
 
+/// One core to measure: a label, the board whose image it runs, and a machine override.
+struct Core {
+    label: &'static str,
+    board: HilBoard,
+    machine: Option<(&'static str, Option<&'static str>)>,
+}
+
+const CORES: [Core; 5] = [
+    Core {
+        label: "Cortex-M0 (microbit, soft-float)",
+        board: HilBoard::Microbit,
+        machine: None,
+    },
+    Core {
+        label: "Cortex-M4F (mps2-an386)",
+        board: HilBoard::Mps2An386,
+        machine: None,
+    },
+    Core {
+        label: "Cortex-M4F (netduinoplus2, STM32F405)",
+        board: HilBoard::NetduinoPlus2,
+        machine: None,
+    },
+    Core {
+        label: "Cortex-M33 (mps2-an505)",
+        board: HilBoard::Mps2An505,
+        machine: None,
+    },
+    Core {
+        label: "Cortex-M7 (mps2-an500, the mps2-an386 image)",
+        board: HilBoard::Mps2An386,
+        machine: Some(("mps2-an500", Some("cortex-m7"))),
+    },
+];
+
+fn options(
+    firmware: &Firmware,
+    blob: &std::path::Path,
+    machine: Option<(&'static str, Option<&'static str>)>,
+) -> QemuOptions {
+    let mut options = QemuOptions::new(firmware);
+    options.blob = Some(blob.to_path_buf());
+    options.timeout = Duration::from_secs(300);
+    options.icount_shift = Some(ICOUNT_SHIFT);
+    options.machine_override = machine;
+    options
+}
+
 fn main() -> Result<(), HarnessError> {
-    let firmware = Firmware::locate()?;
-    println!("firmware: {}", firmware.elf.display());
     let seed = 2021;
     let (blob, _) = fixtures::trained_blob(SensorySet::BioInspired, 15, 3.0, 100, seed).expect("training");
     let blob_path = blob.write_to(&std::env::temp_dir().join("insideout-hil-measure.blob"))?;
     let windows = fixtures::movement_windows(500, seed);
+    let inputs: Vec<Vec<f32>> = windows
+        .iter()
+        .flat_map(|w| w.sensor_rows(SensorySet::BioInspired).into_iter().step_by(100))
+        .collect();
 
-    let mut options = QemuOptions::new(&firmware);
-    options.blob = Some(blob_path.clone());
-    options.timeout = Duration::from_secs(120);
-    options.icount_shift = Some(ICOUNT_SHIFT);
-    let mut qemu = QemuSession::start_with(&options)?;
-    println!("boot status: {:?}", qemu.boot_status());
-    let mut per_estimate = Vec::new();
-    let (mut stack, mut peak) = (0, 0);
-    for window in &windows {
-        let rows = window.sensor_rows(SensorySet::BioInspired);
-        for row in rows.iter().step_by(100) {
-            let sensors = heapless::Vec::from_slice(row).expect("6 values");
-            match qemu.request(&Request::Profile {
-                seq: 0,
-                sensors,
-                repetitions: REPETITIONS,
-            })? {
-                Reply::Profile(report) => {
-                    per_estimate.push(report.instructions_per_estimate());
-                    stack = stack.max(report.estimate_stack_bytes);
-                    peak = peak.max(report.peak_stack_bytes);
-                    if per_estimate.len() == 1 {
-                        println!("first profile: {report:?}");
+    println!("| core | tanh | instructions per estimate: mean (min–max) over {} inputs | estimate stack (B) | peak stack (B) |", inputs.len());
+    println!("|---|---|---|---|---|");
+    for core in &CORES {
+        for fast_tanh in [false, true] {
+            let spec = FirmwareSpec {
+                board: core.board,
+                control_task: false,
+                fast_tanh,
+                sensory_set: SensorySet::BioInspired,
+            };
+            let firmware = Firmware::build(spec)?;
+            let mut qemu = QemuSession::start_with(&options(&firmware, &blob_path, core.machine))?;
+            let mut per_estimate = Vec::new();
+            let (mut stack, mut peak) = (0, 0);
+            let mut repetitions = REPETITIONS;
+            for row in &inputs {
+                let sensors: heapless::Vec<f32, 12> = heapless::Vec::from_slice(row).expect("6 values");
+                let report = loop {
+                    match qemu.request(&Request::Profile {
+                        seq: 0,
+                        sensors: sensors.clone(),
+                        repetitions,
+                    })? {
+                        Reply::Profile(report) => break report,
+                        // A slow core (soft-float): as many as SysTick's 24 bits can time.
+                        Reply::Error {
+                            error: firmware_example::FrameError::ProfileTooLong { max_repetitions },
+                            ..
+                        } if max_repetitions < repetitions => repetitions = max_repetitions,
+                        other => panic!("{}: unexpected reply {other:?}", core.label),
                     }
-                }
-                other => panic!("unexpected reply {other:?}"),
+                };
+                per_estimate.push(report.instructions_per_estimate());
+                stack = stack.max(report.estimate_stack_bytes);
+                peak = peak.max(report.peak_stack_bytes);
             }
+            qemu.stop();
+            let n = per_estimate.len() as f64;
+            let mean = per_estimate.iter().sum::<f64>() / n;
+            let min = per_estimate.iter().copied().fold(f64::INFINITY, f64::min);
+            let max = per_estimate.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            println!(
+                "| {} | {} | {mean:.0} ({min:.0}–{max:.0}) | {stack} | {peak} |",
+                core.label,
+                if fast_tanh {
+                    "rational (`fast-tanh`)"
+                } else {
+                    "libm"
+                }
+            );
         }
     }
-    qemu.stop();
-    let n = per_estimate.len() as f64;
-    let mean = per_estimate.iter().sum::<f64>() / n;
-    let min = per_estimate.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = per_estimate.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    println!(
-        "instructions per 6-15-1 estimate over {} inputs ({REPETITIONS} repetitions each): mean {mean:.1}, \
-         min {min:.1}, max {max:.1}",
-        per_estimate.len()
-    );
-    println!("stack: estimate path {stack} bytes, peak since boot {peak} bytes");
 
-    // Throughput: no icount (QEMU runs as fast as it can), 8 frames in flight.
+    // The control task (RTIC, 1 kHz) on the M4F: its worst run over a stream of sensor frames.
+    println!();
+    println!("| firmware | tanh | frames | control task, worst run with a frame (instructions) | without a frame |");
+    println!("|---|---|---|---|---|");
+    for fast_tanh in [false, true] {
+        let spec = FirmwareSpec {
+            board: HilBoard::Mps2An386,
+            control_task: true,
+            fast_tanh,
+            sensory_set: SensorySet::BioInspired,
+        };
+        let firmware = Firmware::build(spec)?;
+        let mut qemu = QemuSession::start_with(&options(&firmware, &blob_path, None))?;
+        let rows: Vec<Vec<f32>> = windows
+            .iter()
+            .flat_map(|w| w.sensor_rows(SensorySet::BioInspired))
+            .take(400)
+            .collect();
+        let replies = qemu.estimate_stream(0, &rows, 4)?;
+        assert!(replies.iter().all(|r| matches!(r, Reply::Estimate { .. })));
+        let Reply::TaskStats(stats) = qemu.request(&Request::TaskStats { seq: 1 })? else {
+            panic!("no task stats")
+        };
+        qemu.stop();
+        let idle = f64::from(stats.idle_worst_ticks) * f64::from(stats.calibration_instructions)
+            / f64::from(stats.calibration_ticks.max(1));
+        println!(
+            "| mps2-an386 control (RTIC, {} µs period) | {} | {} | {:.0} | {idle:.0} |",
+            stats.period_us,
+            if fast_tanh { "rational" } else { "libm" },
+            stats.frames,
+            stats.worst_instructions()
+        );
+    }
+
+    // Throughput: no icount (QEMU runs as fast as it can), the default board's one-loop firmware.
+    println!();
+    let firmware = Firmware::locate()?;
     let mut qemu = QemuSession::start(&firmware, Some(&blob_path), Duration::from_secs(120))?;
     let rows: Vec<Vec<f32>> = windows
         .iter()
@@ -82,7 +183,8 @@ fn main() -> Result<(), HarnessError> {
         let seconds = start.elapsed().as_secs_f64();
         assert!(replies.iter().all(|r| matches!(r, Reply::Estimate { .. })));
         println!(
-            "HIL link: {STREAM_FRAMES} estimate frames with {window} in flight in {seconds:.2} s = {:.0} frames/s",
+            "HIL link ({}): {STREAM_FRAMES} estimate frames with {window} in flight in {seconds:.2} s = {:.0} frames/s",
+            firmware.spec.label(),
             STREAM_FRAMES as f64 / seconds
         );
     }

@@ -121,21 +121,25 @@ impl fmt::Display for HarnessError {
                 found,
             } => write!(
                 f,
-                "{} is the wrong firmware: it reports board {}, tanh {}, sensory set {}, protocol {}; the test \
-                 compares against {} (board {}, tanh {}, set {}, protocol {}). Unset {FIRMWARE_ELF_ENV} to let \
-                 the harness build the right one, or build it with `cargo build -p {} --profile firmware \
-                 --target {} --features {}`",
+                "{} is the wrong firmware: it reports board {}, tanh {}, sensory set {}, control task {} Hz, \
+                 protocol {}; the test compares against {} (board {}, tanh {}, set {}, control task {} Hz, protocol \
+                 {}). Unset {FIRMWARE_ELF_ENV} to let \
+                 the harness build the right one, or build it with `cargo build -p {} --bin {} --profile \
+                 firmware --target {} --features {}`",
                 elf.display(),
                 found.board.name(),
                 found.tanh.name(),
                 found.sensory_set,
+                found.control_rate_hz,
                 found.protocol_version,
                 expected.label(),
                 expected.board.name(),
                 expected.expected_build().tanh.name(),
                 expected.sensory_set.code(),
+                expected.expected_build().control_rate_hz,
                 firmware_example::identity::PROTOCOL_VERSION,
                 expected.board.crate_name(),
+                expected.binary(),
                 expected.board.target(),
                 expected.features().join(",")
             ),
@@ -261,6 +265,11 @@ impl HilBoard {
         }
     }
 
+    /// Whether the board has an RTIC firmware with a control task (`board-…-control`).
+    pub fn has_control_task(self) -> bool {
+        matches!(self, HilBoard::Mps2An386)
+    }
+
     /// Whether QEMU models the board's flash writes, so that weight updates can be tested (netduinoplus2: its
     /// flash is ROM to the CPU and its flash controller is not modelled).
     pub fn updates_in_qemu(self) -> bool {
@@ -268,26 +277,51 @@ impl HilBoard {
     }
 }
 
-/// One firmware variant: a board, the estimator's tanh kernel and the sensory set it reads.
+/// One firmware variant: a board, its application, the estimator's tanh kernel and the sensory set it reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct FirmwareSpec {
     /// The board.
     pub board: HilBoard,
+    /// The RTIC firmware with the 1 kHz control task (`board-…-control`) rather than the one-loop firmware.
+    pub control_task: bool,
     /// The rational tanh (`fast-tanh`) rather than libm's.
     pub fast_tanh: bool,
     /// The sensory set it is built to read.
     pub sensory_set: estimator::SensorySet,
 }
 
+/// The environment variable that picks the control-task firmware for the HIL tests (`1`) where the board has one.
+pub const HIL_CONTROL_ENV: &str = "INSIDEOUT_HIL_CONTROL";
+
 impl FirmwareSpec {
     /// The variant this test build compares against: the host estimator's tanh kernel, the bio-inspired set, the
     /// board of [`HilBoard::from_env`].
     pub fn for_host() -> Result<FirmwareSpec, HarnessError> {
+        let board = HilBoard::from_env()?;
+        let control_task = std::env::var(HIL_CONTROL_ENV).is_ok_and(|v| v == "1");
+        if control_task && !board.has_control_task() {
+            return Err(HarnessError::FirmwareUnavailable {
+                message: format!(
+                    "{HIL_CONTROL_ENV}=1: the {} board has no control-task firmware",
+                    board.name()
+                ),
+            });
+        }
         Ok(FirmwareSpec {
-            board: HilBoard::from_env()?,
+            board,
+            control_task,
             fast_tanh: estimator::math::TANH_IS_RATIONAL,
             sensory_set: estimator::SensorySet::BioInspired,
         })
+    }
+
+    /// The binary of the board crate.
+    pub fn binary(&self) -> String {
+        if self.control_task {
+            format!("{}-control", self.board.crate_name())
+        } else {
+            self.board.crate_name()
+        }
     }
 
     /// The same variant reading `set`.
@@ -315,11 +349,12 @@ impl FirmwareSpec {
         features
     }
 
-    /// A name for this variant's ELF (`mps2-an386-libm-bio`).
+    /// A name for this variant's ELF (`mps2-an386-libm-bio`, `mps2-an386-control-libm-bio`).
     pub fn label(&self) -> String {
         format!(
-            "{}-{}-{}",
+            "{}{}-{}-{}",
             self.board.name(),
+            if self.control_task { "-control" } else { "" },
             if self.fast_tanh { "fast-tanh" } else { "libm" },
             self.sensory_set.cli_name()
         )
@@ -334,6 +369,7 @@ impl FirmwareSpec {
                 firmware_example::TanhKernel::Libm
             },
             sensory_set: self.sensory_set.code(),
+            control_rate_hz: if self.control_task { 1000 } else { 0 },
             ..firmware_example::FirmwareBuild::for_board(self.board.id())
         }
     }
@@ -415,14 +451,15 @@ impl Firmware {
         let built = target_dir
             .join(board.target())
             .join("firmware")
-            .join(board.crate_name());
+            .join(spec.binary());
         let failure = |what: String| HarnessError::FirmwareUnavailable {
             message: format!(
                 "building the {} firmware failed ({what}): `rustup target add {}` (./ci.sh does), then \
-                 `cargo build -p {} --profile firmware --target {} --features {features}`",
+                 `cargo build -p {} --bin {} --profile firmware --target {} --features {features}`",
                 spec.label(),
                 board.target(),
                 board.crate_name(),
+                spec.binary(),
                 board.target()
             ),
         };
@@ -485,6 +522,9 @@ pub struct QemuOptions {
     /// A QEMU monitor on this Unix socket (`-monitor unix:PATH,server=on,wait=off`) instead of none, to stop the
     /// machine and save memory from outside ([`QemuMonitor`]).
     pub monitor: Option<PathBuf>,
+    /// Another QEMU machine and CPU than the board's, for the same image (`("mps2-an500", Some("cortex-m7"))` runs
+    /// the mps2-an386 firmware on a Cortex-M7 with the same memory map).
+    pub machine_override: Option<(&'static str, Option<&'static str>)>,
 }
 
 impl QemuOptions {
@@ -498,6 +538,7 @@ impl QemuOptions {
             firmware_args: Vec::new(),
             expect_boot_report: true,
             monitor: None,
+            machine_override: None,
         }
     }
 
@@ -509,7 +550,7 @@ impl QemuOptions {
             semihosting.push_str(arg);
         }
         let board = self.firmware.spec.board;
-        let (machine, cpu) = board.machine();
+        let (machine, cpu) = self.machine_override.unwrap_or(board.machine());
         let mut args: Vec<String> = vec!["-machine".into(), machine.into()];
         if let Some(cpu) = cpu {
             args.extend(["-cpu".into(), cpu.into()]);
@@ -1041,6 +1082,7 @@ mod tests {
     fn each_variant_has_its_own_elf_name_features_and_expected_build() {
         let base = FirmwareSpec {
             board: HilBoard::Microbit,
+            control_task: false,
             fast_tanh: false,
             sensory_set: estimator::SensorySet::BioInspired,
         };

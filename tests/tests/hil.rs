@@ -535,6 +535,10 @@ fn hard_fault_ends_the_qemu_run_with_a_failure_code() {
 #[test]
 fn self_test_boot_mode_passes_and_exits_zero() {
     let s = setup();
+    if s.firmware.spec.control_task {
+        eprintln!("the control-task firmware has no self-test boot mode (the one-loop firmware's)");
+        return;
+    }
     let mut options = QemuOptions::new(&s.firmware);
     options.blob = Some(s.blob_path.clone());
     options.timeout = SESSION_TIMEOUT;
@@ -706,4 +710,45 @@ fn a_firmware_of_another_build_is_refused_before_any_comparison() {
         QemuSession::start(&other_set, None, SESSION_TIMEOUT),
         Err(HarnessError::WrongFirmware { .. })
     ));
+}
+
+#[test]
+fn the_control_task_answers_every_frame_at_its_rate_and_reports_its_worst_case() {
+    let s = setup();
+    let mut qemu = start(Some(&s.blob_path));
+    let stats = |qemu: &mut QemuSession, seq| qemu.request(&Request::TaskStats { seq }).expect("link works");
+    if !s.firmware.spec.control_task {
+        assert_eq!(
+            stats(&mut qemu, 1),
+            Reply::Error {
+                seq: Some(1),
+                error: FrameError::NoControlTask
+            }
+        );
+        return;
+    }
+    let rows = s.windows[0].sensor_rows(SensorySet::BioInspired);
+    let rows = &rows[..200];
+    let replies = qemu.estimate_stream(10, rows, 4).expect("stream");
+    let host = s.blob.model.clone();
+    for (row, reply) in rows.iter().zip(&replies) {
+        let Reply::Estimate { joint_angle_rad, .. } = reply else {
+            panic!("{reply:?}")
+        };
+        let expected = host.estimate(row).expect("host estimate").joint_angle_rad;
+        assert_eq!(joint_angle_rad.to_bits(), expected.to_bits());
+    }
+    let Reply::TaskStats(report) = stats(&mut qemu, 2) else {
+        panic!("task stats")
+    };
+    assert_eq!(report.seq, 2);
+    assert_eq!(report.period_us, 1000);
+    assert_eq!((report.frames, report.dropped_frames), (200, 0), "{report:?}");
+    assert!(report.runs >= report.frames, "{report:?}");
+    // Durations mean instructions only under `-icount` (the `hil_measure` example takes them); here, that they
+    // were taken.
+    assert!(
+        report.worst_ticks > 0 && report.calibration_ticks > 0,
+        "{report:?}"
+    );
 }

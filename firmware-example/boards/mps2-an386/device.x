@@ -1,2 +1,4 @@
-/* cortex-m-rt's `device` feature INCLUDEs this file. The MPS2 boards have no PAC: their vector table,
- * firmware_example::rt::cmsdk_uart::__INTERRUPTS, sends every external interrupt to DefaultHandler itself. */
+/* cortex-m-rt's `device` feature INCLUDEs this file: the interrupt handlers the vector table names
+ * (src/lib.rs, __INTERRUPTS), DefaultHandler unless a firmware defines one (the control firmware binds both). */
+PROVIDE(UART0RX = DefaultHandler);
+PROVIDE(TIMER0 = DefaultHandler);

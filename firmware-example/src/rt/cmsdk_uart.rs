@@ -1,6 +1,6 @@
-//! A polling driver for Arm's CMSDK APB UART, the UART of the MPS2 boards (mps2-an386's UART0 at 0x4000_4000,
-//! mps2-an505's at 0x5020_0000 secure), as `embedded-io` Read and Write; and the small vector table those boards
-//! need (cortex-m-rt's `device` feature), since no PAC provides one.
+//! A driver for Arm's CMSDK APB UART, the UART of the MPS2 boards (mps2-an386's UART0 at 0x4000_4000, mps2-an505's
+//! at 0x5020_0000 secure), as `embedded-io` Read and Write: polled, sleeping in WFI until a byte arrives (one loop),
+//! or split into a receiver for an RX interrupt handler and a transmitter (a control-task firmware).
 
 use core::ptr::{read_volatile, write_volatile};
 
@@ -28,22 +28,6 @@ unsafe impl cortex_m::interrupt::InterruptNumber for RxIrq {
     }
 }
 
-/// External interrupts in the MPS2 boards' vector table (mps2-an386: 32 lines; mps2-an505: 48 lines on the
-/// IoT Kit, UART0 RX at 32).
-pub const VECTOR_COUNT: usize = 48;
-
-/// The device part of the vector table (cortex-m-rt's `device` feature): every external interrupt goes to
-/// `DefaultHandler` (none is enabled with a handler: the UART's only wakes the core from WFI).
-#[link_section = ".vector_table.interrupts"]
-#[no_mangle]
-#[used]
-pub static __INTERRUPTS: [unsafe extern "C" fn(); VECTOR_COUNT] = [DefaultHandler; VECTOR_COUNT];
-
-extern "C" {
-    /// cortex-m-rt's default exception handler.
-    fn DefaultHandler();
-}
-
 /// The smallest baud divider the CMSDK UART accepts (QEMU ignores the rate itself).
 const MIN_BAUDDIV: u32 = 16;
 
@@ -59,17 +43,44 @@ impl Uart {
     /// # Safety
     /// `base` must be the address of a CMSDK APB UART that nothing else drives, `rx_irq` its RX interrupt line.
     pub unsafe fn new(base: usize, rx_irq: u16) -> Self {
+        // SAFETY: the caller's.
+        let uart = unsafe { Self::enable(base, rx_irq) };
+        // The RX interrupt only wakes the core from WFI (interrupts stay masked by PRIMASK; no handler runs), so
+        // waiting for a byte does not spin on the UART's registers.
+        cortex_m::interrupt::disable();
+        // SAFETY: interrupts are masked: unmasking the line cannot run a handler.
+        unsafe { cortex_m::peripheral::NVIC::unmask(uart.rx_irq) };
+        uart
+    }
+
+    /// Enables the UART at `base` with its receive interrupt raised for every byte, touching neither PRIMASK nor
+    /// the NVIC (for a firmware that handles the interrupt: an RTIC task bound to it, say).
+    ///
+    /// # Safety
+    /// As for [`Uart::new`].
+    pub unsafe fn enable(base: usize, rx_irq: u16) -> Self {
         let uart = Uart {
             base,
             rx_irq: RxIrq(rx_irq),
         };
         uart.write_reg(BAUDDIV, MIN_BAUDDIV);
-        // The RX interrupt only wakes the core from WFI (interrupts stay masked by PRIMASK; no handler runs), so
-        // waiting for a byte does not spin on the UART's registers.
         uart.write_reg(CTRL, CTRL_TX_ENABLE | CTRL_RX_ENABLE | CTRL_RX_INTERRUPT_ENABLE);
-        cortex_m::interrupt::disable();
-        cortex_m::peripheral::NVIC::unmask(uart.rx_irq);
         uart
+    }
+
+    /// The byte received, if one is there; clears the receive interrupt (call from its handler until `None`).
+    pub fn try_read_byte(&self) -> Option<u8> {
+        self.write_reg(INTCLEAR, INT_RX);
+        if self.read_reg(STATE) & STATE_RX_FULL != 0 {
+            Some((self.read_reg(DATA) & 0xFF) as u8)
+        } else {
+            None
+        }
+    }
+
+    /// The receiver and the transmitter apart (their registers do not overlap), for two tasks.
+    pub fn split(self) -> (UartRx, UartTx) {
+        (UartRx(Uart { ..self }), UartTx(self))
     }
 
     fn read_reg(&self, offset: usize) -> u32 {
@@ -83,7 +94,7 @@ impl Uart {
     }
 
     /// Sends one byte, waiting while the transmit buffer is full.
-    fn write_byte(&self, byte: u8) {
+    pub fn write_byte(&self, byte: u8) {
         while self.read_reg(STATE) & STATE_TX_FULL != 0 {}
         self.write_reg(DATA, u32::from(byte));
     }
@@ -102,6 +113,36 @@ impl Uart {
                 cortex_m::asm::wfi();
             }
         }
+    }
+}
+
+/// The receiving half of a [`Uart`] ([`Uart::split`]).
+pub struct UartRx(Uart);
+
+impl UartRx {
+    /// As [`Uart::try_read_byte`].
+    pub fn try_read_byte(&self) -> Option<u8> {
+        self.0.try_read_byte()
+    }
+}
+
+/// The transmitting half of a [`Uart`] ([`Uart::split`]).
+pub struct UartTx(Uart);
+
+impl embedded_io::ErrorType for UartTx {
+    type Error = core::convert::Infallible;
+}
+
+impl embedded_io::Write for UartTx {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        for &byte in buf {
+            self.0.write_byte(byte);
+        }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        Ok(())
     }
 }
 

@@ -16,37 +16,81 @@ use embedded_io::{Read, Write};
 
 use crate::identity::{Board, FirmwareBuild};
 use crate::protocol::{self, FaultKind, FrameError, ModelStatus, Reply, Request, MAX_FRAME_LEN};
-use crate::service::{Model, Profiler, Service, SlotFlash};
+use crate::service::{Live, Model, Profiler, Service, SlotFlash};
 use profiler::SysTickProfiler;
 
 /// The two model buffers, in .bss (a `Model::empty()` initialiser would put 2 KiB of initial values in flash per
 /// model): the live one serves, the spare one takes an update's decode, then they swap.
 static mut MODELS: [MaybeUninit<Model>; 2] = [MaybeUninit::uninit(), MaybeUninit::uninit()];
 
-/// Boots and serves the link forever: paints the stack, starts SysTick, decodes the newest valid slot of `flash`,
-/// reports it (semihosting console and an unsolicited `Status` frame), runs the self-test if QEMU asked for it, then
-/// answers every frame. Call once, from `main`, before anything deep has run.
-pub fn run<L: Read + Write, F: SlotFlash>(board: Board, mut link: L, flash: F, syst: SYST) -> ! {
+/// A booted firmware: the link side, the live model, and the profiler ([`boot`]).
+pub struct Booted<F: SlotFlash> {
+    /// The link side (flash, update, spare model).
+    pub service: Service<'static, F>,
+    /// The live model and its filter.
+    pub live: Live<'static>,
+    /// SysTick and the stack.
+    pub profiler: SysTickProfiler,
+}
+
+/// Boots: paints the stack, starts SysTick, decodes the newest valid slot of `flash` into the static model buffers
+/// and reports it on the semihosting console; the firmware reports itself as `build`. `None` if called a second
+/// time (the buffers are handed out once).
+pub fn boot<F: SlotFlash>(build: FirmwareBuild, flash: F, syst: SYST) -> Option<Booted<F>> {
+    static TAKEN: core::sync::atomic::AtomicBool = core::sync::atomic::AtomicBool::new(false);
+    let taken = cortex_m::interrupt::free(|_| {
+        let taken = TAKEN.load(core::sync::atomic::Ordering::Relaxed);
+        TAKEN.store(true, core::sync::atomic::Ordering::Relaxed);
+        taken
+    });
+    if taken {
+        return None;
+    }
     profiler::paint_free_stack();
-    let mut profiler = SysTickProfiler::start(syst);
-    // SAFETY: `run` is called once (it never returns), so this is the only reference to MODELS ever made.
+    let profiler = SysTickProfiler::start(syst);
+    // SAFETY: TAKEN makes this the only reference to MODELS ever made.
     let [a, b] = unsafe { &mut *core::ptr::addr_of_mut!(MODELS) };
     let models = [empty_model(a), empty_model(b)];
-    let mut service = Service::boot(flash, models, FirmwareBuild::for_board(board));
-    report_boot(&service.model_status());
-    if crate::service::send(&mut link, &service.status(None)).is_err() {
-        console::exit_failure();
-    }
+    let (mut service, live) = Service::boot(flash, models, build);
+    report_boot(&live.model_status());
     // Before any profile repaints part of the stack: the boot path (blob decoding) is the deepest one.
     service.set_boot_stack_bytes(profiler::stack_peak_bytes());
-    if self_test_requested() {
-        self_test(&mut service, &mut profiler);
+    Some(Booted {
+        service,
+        live,
+        profiler,
+    })
+}
+
+/// Boots ([`boot`]) and serves the link forever in one loop: sends the boot status, runs the self-test if QEMU asked
+/// for it, then answers every frame. Call once, from `main`, before anything deep has run.
+pub fn run<L: Read + Write, F: SlotFlash>(board: Board, mut link: L, flash: F, syst: SYST) -> ! {
+    let Some(Booted {
+        mut service,
+        mut live,
+        mut profiler,
+    }) = boot(FirmwareBuild::for_board(board), flash, syst)
+    else {
+        console::exit_failure()
+    };
+    if crate::service::send(&mut link, &service.status(&mut live, None)).is_err() {
+        console::exit_failure();
     }
-    match service.serve(&mut link, &mut profiler) {
-        Ok(FaultKind::Panic) => panic!("fault injected by the host"),
-        Ok(FaultKind::HardFault) => cortex_m::asm::udf(),
+    if self_test_requested() {
+        self_test(&mut service, &mut live, &mut profiler);
+    }
+    match service.serve(&mut link, &mut live, &mut profiler) {
+        Ok(kind) => commit_fault(kind),
         // The board's link does not fail; if it did, start over.
         Err(_) => console::exit_failure(),
+    }
+}
+
+/// Fails as [`crate::Request::Fault`] asked (the HIL tests check that a firmware never hangs on either).
+pub fn commit_fault(kind: FaultKind) -> ! {
+    match kind {
+        FaultKind::Panic => panic!("fault injected by the host"),
+        FaultKind::HardFault => cortex_m::asm::udf(),
     }
 }
 
@@ -106,7 +150,11 @@ fn self_test_requested() -> bool {
 
 /// The `self-test` boot mode (QEMU smoke run): checks the codec and, with a valid model, a profile of 10 estimates,
 /// prints the results on the semihosting console and exits 0; any failed check exits 1.
-fn self_test<F: SlotFlash>(service: &mut Service<'_, F>, profiler: &mut SysTickProfiler) -> ! {
+fn self_test<'m, F: SlotFlash>(
+    service: &mut Service<'m, F>,
+    live: &mut Live<'m>,
+    profiler: &mut SysTickProfiler,
+) -> ! {
     // A hand-encoded request (COBS of postcard `Status { seq: 0x1234 }` and its CRC-32) decodes; malformed frames are
     // refused.
     let mut status_frame = [0x08, 0x01, 0xB4, 0x24, 0x48, 0x3C, 0x29, 0x42];
@@ -139,18 +187,18 @@ fn self_test<F: SlotFlash>(service: &mut Service<'_, F>, profiler: &mut SysTickP
     console::print(" instructions; peak stack ");
     console::print_u32(profiler.stack_peak_bytes());
     console::print(" bytes\n");
-    if let Ok(model) = service.model() {
+    if let Ok(inputs) = live.model().map(|model| model.network.inputs()) {
         let mut request = Request::Profile {
             seq: 0,
             sensors: heapless::Vec::new(),
             repetitions: 10,
         };
         if let Request::Profile { sensors, .. } = &mut request {
-            for _ in 0..model.network.inputs() {
+            for _ in 0..inputs {
                 let _ = sensors.push(0.0);
             }
         }
-        match service.handle(&mut request, profiler) {
+        match service.handle(&mut request, live, profiler) {
             crate::service::Handled::Reply(Reply::Profile(report)) => {
                 console::print("self-test: estimate ok; ");
                 console::print_u32(report.estimate_ticks);

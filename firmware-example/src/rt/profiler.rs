@@ -44,6 +44,19 @@ impl SysTickProfiler {
     }
 }
 
+impl SysTickProfiler {
+    /// SysTick's counter now (it counts down), to time a stretch with [`SysTickProfiler::since`] where the profiler
+    /// itself is not at hand (an interrupt handler).
+    pub fn now() -> u32 {
+        SYST::get_current()
+    }
+
+    /// Ticks since [`SysTickProfiler::now`] returned `start` (right if less than 2^24 ticks have passed).
+    pub fn since(start: u32) -> u32 {
+        start.wrapping_sub(SYST::get_current()) & SYSTICK_MASK
+    }
+}
+
 impl Profiler for SysTickProfiler {
     const CALIBRATION_INSTRUCTIONS: u32 = CALIBRATION_INSTRUCTIONS;
 

@@ -28,6 +28,10 @@ pub struct MappedRamNor {
     base: *mut u8,
 }
 
+// SAFETY: the pointer is the slots' fixed address; `new`'s contract makes this the only handle on them, so moving
+// it to another task (an RTIC resource) shares nothing.
+unsafe impl Send for MappedRamNor {}
+
 impl MappedRamNor {
     /// The two slots from `__weight_blob_start` on (memory.x places slot B right after slot A).
     ///

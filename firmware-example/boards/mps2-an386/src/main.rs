@@ -4,6 +4,10 @@
 //! `cargo fw-build` / `cargo fw-run` (the crate README). On the host this binary is only a stub.
 #![cfg_attr(target_os = "none", no_std, no_main)]
 
+// The device vector table.
+#[cfg(target_os = "none")]
+use board_mps2_an386 as _;
+
 #[cfg(target_os = "none")]
 #[cortex_m_rt::entry]
 fn main() -> ! {

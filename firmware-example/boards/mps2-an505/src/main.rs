@@ -4,6 +4,10 @@
 //! (`firmware_example::rt::run`).
 #![cfg_attr(target_os = "none", no_std, no_main)]
 
+// The device vector table.
+#[cfg(target_os = "none")]
+use board_mps2_an505 as _;
+
 #[cfg(target_os = "none")]
 #[cortex_m_rt::entry]
 fn main() -> ! {
