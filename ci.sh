@@ -88,7 +88,7 @@ llvm_nm="$(dirname "$llvm_size")/llvm-nm"
 size_rows=()
 for board in "${firmware_boards[@]}"; do
   read -r crate target _ <<<"$board"
-  for features in semihosting "semihosting fast-tanh" ""; do
+  for features in semihosting "semihosting fast-tanh" "" fast-tanh; do
     CARGO_TARGET_DIR="$hil_target_dir" cargo build -q -p "$crate" --profile firmware --target "$target" --locked \
       --no-default-features --features "$features"
     # Every binary of the board crate (board-mps2-an386 has the one-loop firmware and the RTIC control firmware).
@@ -104,6 +104,19 @@ for board in "${firmware_boards[@]}"; do
         /^\.(data|bss|uninit) / { ram += $2 }
         END { print flash, ram }')
       name=$(basename "$elf")
+      # The budgets of a real board's build (no semihosting): the M4F firmware with its control task in 16 KiB,
+      # the M0's in 24 KiB.
+      if ! grep -q semihosting <<<"$features"; then
+        budget=0
+        case "$name" in
+          board-mps2-an386*) budget=16384 ;;
+          board-microbit) budget=24576 ;;
+        esac
+        if [ "$budget" -gt 0 ] && [ "$flash" -gt "$budget" ]; then
+          echo "$name (features: ${features:-none}): $flash B of flash, over its $budget B budget" >&2
+          exit 1
+        fi
+      fi
       size_rows+=("$(printf '%-23s %-26s %-22s %7s %6s' "${name#board-}" "$target" "${features:-(none)}" "$flash" "$ram")")
     done
   done
@@ -141,6 +154,11 @@ INSIDEOUT_HIL_CONTROL=1 cargo test -p insideout-tests --test hil --test hil_upda
 
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
 cargo test -p insideout-tests --test hil --test hil_closed_loop --locked --features estimator/fast-tanh
+# The same kernel on the M33 (hard-float Armv8-M) and the portable rational tanh in soft-float on the M0.
+for board in mps2-an505 microbit; do
+  echo "--- $board, fast-tanh"
+  INSIDEOUT_HIL_BOARD="$board" cargo test -p insideout-tests --test hil --locked --features estimator/fast-tanh
+done
 
 step "C export: the generated C99 estimator (host cc) against the Rust fast-tanh estimator, bit for bit"
 cargo test -p insideout-tests --test c_export --locked --features estimator/fast-tanh -- --nocapture

@@ -85,6 +85,28 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HID
     }
 }
 
+/// A model that holds any network a firmware serves: every sensory set (up to [`SensorySet::MAX_INPUTS`] inputs),
+/// up to 32 hidden units.
+pub type FullModel = Model<{ SensorySet::MAX_INPUTS }, 32>;
+
+/// The storages a firmware sizes for its sensory set (4, 6 or 12 inputs, up to 32 hidden units) get the estimate of
+/// a network of exactly that many inputs ([`Network::estimate_exact`]) compiled in this crate rather than in the
+/// caller's: a firmware built for size (`opt-level = "z"`) still runs the estimate as this crate's profile compiles
+/// it (`opt-level = 3` in the workspace's firmware profile), with the same bits as [`Model::estimate`].
+macro_rules! estimate_compiled_here {
+    ($($inputs:literal),*) => {$(
+        impl Model<$inputs, 32> {
+            #[doc = concat!("[`Network::estimate_exact`] for ", stringify!($inputs), " inputs, compiled in the estimator's crate (the same bits as [`Model::estimate`]).")]
+            #[inline(never)]
+            pub fn estimate_compiled_here(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
+                self.network.estimate_exact::<$inputs>(inputs)
+            }
+        }
+    )*};
+}
+
+estimate_compiled_here!(4, 6, 12);
+
 #[cfg(test)]
 mod tests {
     use super::*;

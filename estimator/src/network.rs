@@ -489,6 +489,39 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         self.estimate_with_tanh(inputs, math::tanh)
     }
 
+    /// [`Network::estimate`] for a network of exactly `R` inputs, with the choice among the input counts' loops made
+    /// at compile time: what a firmware built for one sensory set runs, without the code for the others. The same
+    /// bits as [`Network::estimate`]; [`EstimateError::WrongInputCount`] unless the network and `inputs` both have
+    /// `R` inputs.
+    #[inline]
+    pub fn estimate_exact<const R: usize>(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
+        let Some(exact) = inputs
+            .first_chunk::<R>()
+            .filter(|_| inputs.len() == R && self.inputs == R)
+        else {
+            return Err(EstimateError::WrongInputCount {
+                expected: self.inputs,
+                found: inputs.len(),
+            });
+        };
+        #[cfg(m4_kernel)]
+        if let (6, Some(inputs)) = (R, exact.first_chunk::<6>()) {
+            let mut scaled = [0.0_f32; 6];
+            let extrapolating = self.scale_into(inputs, &mut scaled)?;
+            if let Some(out) =
+                crate::m4::hidden_and_output(&self.w1.0, &self.b1, &self.w2, self.hidden, &scaled, self.b2)
+            {
+                return self.finish(out, extrapolating);
+            }
+        }
+        let (out, extrapolating) = if W1::<MAX_INPUTS, MAX_HIDDEN>::UNIT_MAJOR {
+            self.forward_fixed::<R>(exact, &math::tanh)?
+        } else {
+            self.forward_vectorised(exact, &math::tanh)?
+        };
+        self.finish(out, extrapolating)
+    }
+
     /// [`Network::estimate`] with a caller-chosen tanh (e.g. [`crate::math::tanh_rational`] in a build without
     /// `fast-tanh`), for benchmarks and accuracy studies. Same evaluation order.
     #[inline]

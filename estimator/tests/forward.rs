@@ -265,3 +265,31 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #[test]
+    fn the_exact_input_count_estimate_gives_the_estimates_bits(
+        hidden in 1usize..=32,
+        values in proptest::collection::vec(-3.0f32..3.0, 6 * 32 + 2 * 32 + 1),
+        fractions in proptest::collection::vec(-0.5f32..1.5, 6),
+    ) {
+        let r = 6;
+        let g = golden_weights();
+        let w1 = &values[..r * hidden];
+        let b1 = &values[r * hidden..r * hidden + hidden];
+        let w2 = &values[r * hidden + hidden..r * hidden + 2 * hidden];
+        let weights = NetworkWeights { hidden, w1, b1, w2, b2: values[values.len() - 1], ..g.view() };
+        let x: Vec<f32> = (0..r).map(|i| g.input_min[i] + (g.input_max[i] - g.input_min[i]) * fractions[i]).collect();
+        let full: Network<12, 32> = Network::from_weights(&weights).unwrap();
+        let sized: Network<6, 32> = Network::from_weights(&weights).unwrap();
+        let reference = full.estimate(&x).unwrap();
+        for exact in [full.estimate_exact::<6>(&x).unwrap(), sized.estimate_exact::<6>(&x).unwrap(), sized.estimate(&x).unwrap()] {
+            prop_assert_eq!(exact.joint_angle_rad.to_bits(), reference.joint_angle_rad.to_bits());
+            prop_assert_eq!(exact.extrapolating, reference.extrapolating);
+        }
+        // Another count than the network's, or than the call's: refused.
+        let other_count = matches!(full.estimate_exact::<4>(&x[..4]), Err(EstimateError::WrongInputCount { expected: 6, found: 4 }));
+        let short_call = matches!(full.estimate_exact::<6>(&x[..5]), Err(EstimateError::WrongInputCount { expected: 6, found: 5 }));
+        prop_assert!(other_count && short_call);
+    }
+}

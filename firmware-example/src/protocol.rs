@@ -175,6 +175,32 @@ pub struct TaskStats {
 }
 
 impl TaskStats {
+    /// No run yet, for a task of period `period_us` and the profiler's calibration.
+    pub const fn new(period_us: u32, calibration_ticks: u32, calibration_instructions: u32) -> TaskStats {
+        TaskStats {
+            seq: 0,
+            period_us,
+            runs: 0,
+            frames: 0,
+            dropped_frames: 0,
+            worst_ticks: 0,
+            idle_worst_ticks: 0,
+            calibration_ticks,
+            calibration_instructions,
+        }
+    }
+
+    /// Counts one run of `ticks`, with a sensor frame or without.
+    pub fn record(&mut self, took_frame: bool, ticks: u32) {
+        self.runs = self.runs.wrapping_add(1);
+        if took_frame {
+            self.frames = self.frames.wrapping_add(1);
+            self.worst_ticks = self.worst_ticks.max(ticks);
+        } else {
+            self.idle_worst_ticks = self.idle_worst_ticks.max(ticks);
+        }
+    }
+
     /// The longest run in instructions (QEMU `-icount`: ticks are proportional to instructions).
     pub fn worst_instructions(&self) -> f64 {
         f64::from(self.worst_ticks) * f64::from(self.calibration_instructions)

@@ -25,8 +25,14 @@ use crate::slots::{self, BootChoice, SlotHeader, SLOT_COUNT, SLOT_HEADER_LEN};
 use crate::update::{UpdateError, Updater};
 use crate::MAX_HIDDEN;
 
-/// The firmware's model: up to [`MAX_INPUTS`] inputs, up to [`MAX_HIDDEN`] hidden units.
-pub type Model = estimator::Model<MAX_INPUTS, MAX_HIDDEN>;
+/// The firmware's model: as many inputs as its sensory set has ([`SENSORY_SET`]: 6 for the bio-inspired set, so
+/// two models take 2 × 1.2 KiB of RAM, not 2 × 2 KiB), up to [`MAX_HIDDEN`] hidden units.
+pub type Model = estimator::Model<{ SENSORY_SET.input_count() }, MAX_HIDDEN>;
+
+const _: () = assert!(
+    MAX_HIDDEN == 32,
+    "the estimator compiles the estimate for 32 hidden units"
+);
 
 /// How a firmware measures itself ([`Request::Profile`]): a tick counter and the stack.
 pub trait Profiler {
@@ -53,6 +59,15 @@ pub enum Handled {
     Reply(Reply),
     /// Fail on purpose ([`Request::Fault`]); nothing is sent.
     Fault(FaultKind),
+}
+
+/// One sensor sample on its way to a control task ([`Service::handle_link_frame`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// The request's sequence number, for the reply.
+    pub seq: u32,
+    /// One value per signal of the model's sensory set.
+    pub sensors: heapless::Vec<f32, MAX_INPUTS>,
 }
 
 /// The live model, the slot it came from, and its input filter's stream: everything an estimate needs.
@@ -255,6 +270,32 @@ impl<'m, F: SlotFlash> Service<'m, F> {
         }
     }
 
+    /// What a firmware with a control task does with one frame from the link: a sensor sample (`Estimate`) goes to
+    /// `to_control` (which answers whether its queue took it; if not the host is told
+    /// [`FrameError::ControlQueueFull`]) and is answered by the control task; `TaskStats` is answered from `stats`;
+    /// every other request is handled here ([`Service::handle`]). `None` when the reply is the control task's.
+    pub fn handle_link_frame<P: Profiler>(
+        &mut self,
+        frame: &mut [u8],
+        live: &mut impl LiveAccess<'m>,
+        profiler: &mut P,
+        to_control: impl FnOnce(Frame) -> bool,
+        stats: impl FnOnce(u32) -> crate::protocol::TaskStats,
+    ) -> Option<Handled> {
+        let reply = match protocol::decode_frame::<Request>(frame) {
+            Ok(Request::Estimate { seq, sensors }) => {
+                if to_control(Frame { seq, sensors }) {
+                    return None;
+                }
+                error_reply(seq, FrameError::ControlQueueFull)
+            }
+            Ok(Request::TaskStats { seq }) => Reply::TaskStats(stats(seq)),
+            Ok(mut request) => return Some(self.handle(&mut request, live, profiler)),
+            Err(error) => Reply::Error { seq: None, error },
+        };
+        Some(Handled::Reply(reply))
+    }
+
     /// Serves the link: answers every frame with one reply, until a request asks for a fault (returned, for the
     /// caller to commit) or the link fails. (The boot status, [`Service::status`] with `seq: None`, is the caller's
     /// to send first.)
@@ -347,9 +388,10 @@ fn profile<P: Profiler>(
     let model = model.map_err(|_| FrameError::NoModel)?;
     protocol::validate_sensors(sensors, model.network.inputs())?;
     let first = estimate_once(model, sensors).map_err(|_| FrameError::EstimateOverflow)?;
-    // One estimate first, to refuse a count the counter cannot hold before spending it.
+    // One estimate first, to refuse a count the counter cannot hold before spending it. The count offered back
+    // leaves a quarter for the spread of one estimate between inputs and runs, so that asking for it succeeds.
     let too_long = |one: u32| FrameError::ProfileTooLong {
-        max_repetitions: (PROFILE_TICK_BUDGET / one.max(1)).clamp(1, u32::from(u16::MAX)) as u16,
+        max_repetitions: (PROFILE_TICK_BUDGET / one.max(1) * 3 / 4).clamp(1, u32::from(u16::MAX)) as u16,
     };
     let one = profiler
         .ticks(|| {
@@ -408,10 +450,11 @@ fn update_reply(seq: u32, result: Result<UpdateProgress, UpdateError>) -> Reply 
     }
 }
 
-/// One estimate behind a call boundary, so its frame is measured as a real call would be.
+/// One estimate behind a call boundary, so its frame is measured as a real call would be; compiled in the
+/// estimator's crate, at its optimisation level (`FullModel::estimate_compiled_here`).
 #[inline(never)]
 fn estimate_once(model: &Model, sensors: &[f32]) -> Result<estimator::Estimate, estimator::EstimateError> {
-    model.estimate(sensors)
+    model.estimate_compiled_here(sensors)
 }
 
 /// Sends one reply frame. Every reply fits a frame (a unit test of the protocol checks the largest).
@@ -668,13 +711,13 @@ mod tests {
             Reply::Error {
                 seq: Some(3),
                 error: FrameError::ProfileTooLong {
-                    max_repetitions: 8388
+                    max_repetitions: 6291
                 }
             }
         );
         let Handled::Reply(answer) = service
             .service
-            .handle(&mut profile(8388), &mut service.live, &mut slow)
+            .handle(&mut profile(6291), &mut service.live, &mut slow)
         else {
             panic!("a reply")
         };
@@ -682,7 +725,7 @@ mod tests {
             matches!(
                 answer,
                 Reply::Profile(ProfileReport {
-                    repetitions: 8388,
+                    repetitions: 6291,
                     ..
                 })
             ),

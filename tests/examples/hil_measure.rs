@@ -81,7 +81,12 @@ fn main() -> Result<(), HarnessError> {
 
     println!("| core | tanh | instructions per estimate: mean (min–max) over {} inputs | estimate stack (B) | peak stack (B) |", inputs.len());
     println!("|---|---|---|---|---|");
-    for core in &CORES {
+    // `INSIDEOUT_MEASURE_CORES=M4F` measures only the cores whose label contains it.
+    let only = std::env::var("INSIDEOUT_MEASURE_CORES").ok();
+    for core in CORES
+        .iter()
+        .filter(|c| only.as_deref().is_none_or(|o| c.label.contains(o)))
+    {
         for fast_tanh in [false, true] {
             let spec = FirmwareSpec {
                 board: core.board,
@@ -132,13 +137,18 @@ fn main() -> Result<(), HarnessError> {
         }
     }
 
+    if only.is_some() {
+        return Ok(());
+    }
     // The control task (RTIC, 1 kHz) on the M4F: its worst run over a stream of sensor frames.
     println!();
-    println!("| firmware | tanh | frames | control task, worst run with a frame (instructions) | without a frame |");
-    println!("|---|---|---|---|---|");
-    for fast_tanh in [false, true] {
+    println!(
+        "| firmware | tanh | frames | control task, worst run with a frame (instructions) | without a frame | peak stack (B) |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for (board, fast_tanh) in [(HilBoard::Mps2An386, false), (HilBoard::Mps2An386, true)] {
         let spec = FirmwareSpec {
-            board: HilBoard::Mps2An386,
+            board,
             control_task: true,
             fast_tanh,
             sensory_set: SensorySet::BioInspired,
@@ -155,11 +165,21 @@ fn main() -> Result<(), HarnessError> {
         let Reply::TaskStats(stats) = qemu.request(&Request::TaskStats { seq: 1 })? else {
             panic!("no task stats")
         };
+        // The deepest stack since boot, the control and receive interrupts included.
+        let peak = match qemu.request(&Request::Profile {
+            seq: 2,
+            sensors: heapless::Vec::from_slice(&rows[0]).expect("6 values"),
+            repetitions: 1,
+        })? {
+            Reply::Profile(report) => report.peak_stack_bytes,
+            other => panic!("unexpected reply {other:?}"),
+        };
         qemu.stop();
         let idle = f64::from(stats.idle_worst_ticks) * f64::from(stats.calibration_instructions)
             / f64::from(stats.calibration_ticks.max(1));
         println!(
-            "| mps2-an386 control (RTIC, {} µs period) | {} | {} | {:.0} | {idle:.0} |",
+            "| {} control (RTIC, {} µs period) | {} | {} | {:.0} | {idle:.0} | {peak} |",
+            board.name(),
             stats.period_us,
             if fast_tanh { "rational" } else { "libm" },
             stats.frames,

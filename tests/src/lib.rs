@@ -265,7 +265,10 @@ impl HilBoard {
         }
     }
 
-    /// Whether the board has an RTIC firmware with a control task (`board-…-control`).
+    /// Whether the board's RTIC firmware with a control task (`board-…-control`) runs under QEMU: mps2-an386's.
+    /// netduinoplus2 has one too, built for the real chip's TIM2; QEMU 7.2's STM32F2xx timer model re-arms its
+    /// alarm at the current time plus the absolute time of the next hit (`stm32f2xx_timer_set_alarm`), so it never
+    /// raises a periodic update interrupt, and that firmware is built and sized, not run.
     pub fn has_control_task(self) -> bool {
         matches!(self, HilBoard::Mps2An386)
     }

@@ -60,12 +60,17 @@ impl SysTickProfiler {
 impl Profiler for SysTickProfiler {
     const CALIBRATION_INSTRUCTIONS: u32 = CALIBRATION_INSTRUCTIONS;
 
-    /// SysTick ticks spent in `work`; `None` if the counter passed zero during it (COUNTFLAG), so that a count of
-    /// more than 2^24 ticks is never reported as its remainder.
+    /// SysTick ticks spent in `work`; `None` if it took 2^24 − 1 ticks or more, which the 24-bit counter cannot
+    /// hold. The counter is restarted from its reload value first, so that it passes zero (COUNTFLAG) exactly when
+    /// the measurement would be wrong, never because it started near zero.
     fn ticks<F: FnOnce()>(&mut self, work: F) -> Option<u32> {
-        // Reading COUNTFLAG clears it.
+        // Writing the current value clears it and COUNTFLAG; the next tick reloads it.
+        self.syst.clear_current();
         let _ = self.syst.has_wrapped();
-        let start = SYST::get_current();
+        let mut start = SYST::get_current();
+        while start == 0 {
+            start = SYST::get_current();
+        }
         work();
         let end = SYST::get_current();
         if self.syst.has_wrapped() {

@@ -12,13 +12,12 @@
 #[rtic::app(device = board_mps2_an386::pac, peripherals = false)]
 mod app {
     use board_mps2_an386::Timer;
-    use firmware_example::protocol::MAX_INPUTS;
-    use firmware_example::protocol::{self, FrameError, LinkAccumulator, Pushed, Reply, Request, TaskStats};
+    use firmware_example::protocol::{FrameError, LinkAccumulator, Pushed, Reply, TaskStats};
     use firmware_example::rt::cmsdk_uart::{Uart, UartRx, UartTx};
     use firmware_example::rt::profiler::SysTickProfiler;
     use firmware_example::rt::ram_flash::MappedRamNor;
     use firmware_example::rt::{self, console};
-    use firmware_example::service::{self, Handled, Live, LiveAccess, Profiler, Service};
+    use firmware_example::service::{self, Frame, Handled, Live, LiveAccess, Profiler, Service};
     use firmware_example::{Board, FirmwareBuild};
     use heapless::spsc::{Consumer, Producer, Queue};
 
@@ -30,12 +29,6 @@ mod app {
     const REPLY_QUEUE: usize = 8;
     /// Received bytes waiting for the link task (four frames).
     const RX_QUEUE: usize = 256;
-
-    /// One sensor sample for the control task.
-    pub struct Frame {
-        seq: u32,
-        sensors: heapless::Vec<f32, MAX_INPUTS>,
-    }
 
     #[shared]
     struct Shared {
@@ -84,17 +77,11 @@ mod app {
         let (bytes_in, bytes_out) = cx.local.bytes.split();
         let (frames_in, frames_out) = cx.local.frames.split();
         let (replies_in, replies_out) = cx.local.replies.split();
-        let stats = TaskStats {
-            seq: 0,
-            period_us: 1_000_000 / CONTROL_RATE_HZ,
-            runs: 0,
-            frames: 0,
-            dropped_frames: 0,
-            worst_ticks: 0,
-            idle_worst_ticks: 0,
+        let stats = TaskStats::new(
+            1_000_000 / CONTROL_RATE_HZ,
             calibration_ticks,
-            calibration_instructions: SysTickProfiler::CALIBRATION_INSTRUCTIONS,
-        };
+            SysTickProfiler::CALIBRATION_INSTRUCTIONS,
+        );
         (
             Shared { live, stats },
             Local {
@@ -133,15 +120,7 @@ mod app {
             None => false,
         };
         let ticks = SysTickProfiler::since(start);
-        cx.shared.stats.lock(|stats| {
-            stats.runs = stats.runs.wrapping_add(1);
-            if took_frame {
-                stats.frames = stats.frames.wrapping_add(1);
-                stats.worst_ticks = stats.worst_ticks.max(ticks);
-            } else {
-                stats.idle_worst_ticks = stats.idle_worst_ticks.max(ticks);
-            }
-        });
+        cx.shared.stats.lock(|stats| stats.record(took_frame, ticks));
     }
 
     /// UART0's receive interrupt: the bytes into the link task's queue.
@@ -181,32 +160,17 @@ mod app {
                         seq: None,
                         error: FrameError::TooLong,
                     })),
-                    Pushed::Frame(frame) => match protocol::decode_frame::<Request>(frame) {
-                        Ok(Request::Estimate { seq, sensors }) => {
-                            match cx.local.frames_in.enqueue(Frame { seq, sensors }) {
-                                Ok(()) => None,
-                                Err(_) => {
-                                    cx.shared
-                                        .stats
-                                        .lock(|s| s.dropped_frames = s.dropped_frames.wrapping_add(1));
-                                    Some(Handled::Reply(Reply::Error {
-                                        seq: Some(seq),
-                                        error: FrameError::ControlQueueFull,
-                                    }))
-                                }
-                            }
-                        }
-                        Ok(Request::TaskStats { seq }) => {
-                            let stats = cx.shared.stats.lock(|s| *s);
-                            Some(Handled::Reply(Reply::TaskStats(TaskStats { seq, ..stats })))
-                        }
-                        Ok(mut request) => Some(cx.local.service.handle(
-                            &mut request,
+                    Pushed::Frame(frame) => {
+                        let frames_in = &mut *cx.local.frames_in;
+                        let stats = &mut cx.shared.stats;
+                        cx.local.service.handle_link_frame(
+                            frame,
                             &mut Locked(&mut cx.shared.live),
                             cx.local.profiler,
-                        )),
-                        Err(error) => Some(Handled::Reply(Reply::Error { seq: None, error })),
-                    },
+                            |sample| frames_in.enqueue(sample).is_ok(),
+                            |seq| stats.lock(|s| TaskStats { seq, ..*s }),
+                        )
+                    }
                 };
                 match handled {
                     None => {}

@@ -9,9 +9,6 @@
 #![cfg_attr(target_os = "none", no_std, no_main)]
 
 #[cfg(target_os = "none")]
-mod stm32f405;
-
-#[cfg(target_os = "none")]
 #[cortex_m_rt::entry]
 fn main() -> ! {
     use firmware_example::rt::console;
@@ -20,8 +17,8 @@ fn main() -> ! {
     };
     // SAFETY: the reset handler runs `main` once, and nothing else takes the device peripherals.
     let device = unsafe { stm32f4::stm32f405::Peripherals::steal() };
-    let link = stm32f405::Usart1::new(device.USART1, &device.RCC, &device.GPIOA);
-    let flash = stm32f405::SectorFlash::new(device.FLASH);
+    let link = board_netduinoplus2::Usart1::new(device.USART1, &device.RCC, &device.GPIOA);
+    let flash = board_netduinoplus2::SectorFlash::new(device.FLASH);
     firmware_example::rt::run(firmware_example::Board::NetduinoPlus2, link, flash, core.SYST)
 }
 

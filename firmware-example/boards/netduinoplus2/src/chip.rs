@@ -1,10 +1,11 @@
-//! The STM32F405's USART1 (polled; its RXNE interrupt wakes the core from WFI) and its flash sectors 2 and 3
-//! behind the flash controller, as `embedded-io` and `embedded-storage` (`SlotFlash`) for the portable core.
+//! The STM32F405's USART1 (polled, its RXNE interrupt waking the core from WFI; or split for an RX interrupt task),
+//! its flash sectors 2 and 3 behind the flash controller, as `embedded-io` and `embedded-storage` (`SlotFlash`) for
+//! the portable core, and TIM2 as the control task's clock.
 
 use embedded_storage::nor_flash::{ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash};
 use firmware_example::service::SlotFlash;
 use firmware_example::slots::{SLOT_COUNT, SLOT_LEN};
-use stm32f4::stm32f405::{Interrupt, FLASH, GPIOA, RCC, USART1};
+use stm32f4::stm32f405::{Interrupt, FLASH, GPIOA, RCC, TIM2, USART1};
 
 /// USARTDIV for 115 200 baud from the 16 MHz reset clock (HSI): 8.6875, mantissa 8, fraction 11/16 (RM0090).
 const BRR_115200_AT_16_MHZ: u16 = 0x8B;
@@ -18,6 +19,16 @@ impl Usart1 {
     /// Clocks GPIOA and USART1, puts PA9/PA10 on alternate function 7, and enables the USART with its RX interrupt
     /// (interrupts stay masked by PRIMASK: the line only wakes WFI).
     pub fn new(usart: USART1, rcc: &RCC, gpioa: &GPIOA) -> Usart1 {
+        let usart = Self::enable(usart, rcc, gpioa);
+        cortex_m::interrupt::disable();
+        // SAFETY: interrupts are masked (PRIMASK); the line only wakes WFI.
+        unsafe { cortex_m::peripheral::NVIC::unmask(Interrupt::USART1) };
+        usart
+    }
+
+    /// The same set-up without touching PRIMASK or the NVIC (for a firmware that handles the RX interrupt: an RTIC
+    /// task bound to USART1).
+    pub fn enable(usart: USART1, rcc: &RCC, gpioa: &GPIOA) -> Usart1 {
         rcc.ahb1enr().modify(|_, w| w.gpioaen().enabled());
         rcc.apb2enr().modify(|_, w| w.usart1en().enabled());
         gpioa
@@ -29,10 +40,22 @@ impl Usart1 {
         usart
             .cr1()
             .write(|w| w.ue().enabled().te().enabled().re().enabled().rxneie().enabled());
-        cortex_m::interrupt::disable();
-        // SAFETY: interrupts are masked (PRIMASK); the line only wakes WFI.
-        unsafe { cortex_m::peripheral::NVIC::unmask(Interrupt::USART1) };
         Usart1 { usart }
+    }
+
+    /// The byte received, if one is there (reading it clears the RX interrupt).
+    pub fn try_read_byte(&self) -> Option<u8> {
+        self.byte_ready().then(|| self.take_byte())
+    }
+
+    /// The receiver and the transmitter apart, for two tasks.
+    pub fn split(self) -> (Usart1, Usart1Tx) {
+        // SAFETY: the transmitter only writes DR (the transmit data register behind it) and reads TXE/TC, the
+        // receiver only reads DR (the receive data register) and RXNE: no register field is shared.
+        let tx = Usart1Tx(Usart1 {
+            usart: unsafe { USART1::steal() },
+        });
+        (self, tx)
     }
 
     fn byte_ready(&self) -> bool {
@@ -87,6 +110,53 @@ impl embedded_io::Write for Usart1 {
     fn flush(&mut self) -> Result<(), Self::Error> {
         while self.usart.sr().read().tc().bit_is_clear() {}
         Ok(())
+    }
+}
+
+/// The transmitting half of [`Usart1`] ([`Usart1::split`]).
+pub struct Usart1Tx(Usart1);
+
+impl embedded_io::ErrorType for Usart1Tx {
+    type Error = core::convert::Infallible;
+}
+
+impl embedded_io::Write for Usart1Tx {
+    fn write(&mut self, buf: &[u8]) -> Result<usize, Self::Error> {
+        embedded_io::Write::write(&mut self.0, buf)
+    }
+
+    fn flush(&mut self) -> Result<(), Self::Error> {
+        embedded_io::Write::flush(&mut self.0)
+    }
+}
+
+/// The clock of TIM2 (Hz): the APB1 timer clock, 16 MHz at reset (HSI, no prescaler); set it to the clock tree's
+/// (84 MHz on an F405 at 168 MHz). QEMU 7.2's model of this timer never raises a periodic update interrupt (it
+/// re-arms at the current time plus the absolute time of the next hit), so the control firmware is not run there.
+pub const TIM2_CLOCK_HZ: u32 = 16_000_000;
+
+/// TIM2 counting at 1 MHz and overflowing at the control task's rate (its update interrupt, TIM2 line 28).
+pub struct Tim2 {
+    timer: TIM2,
+}
+
+impl Tim2 {
+    /// Clocks TIM2 and starts it, raising its update interrupt `rate_hz` times a second.
+    pub fn start(timer: TIM2, rcc: &RCC, rate_hz: u32) -> Tim2 {
+        rcc.apb1enr().modify(|_, w| w.tim2en().enabled());
+        // SAFETY (the `bits` below): a 1 MHz count (a 16-bit prescaler) and a 32-bit period.
+        timer
+            .psc()
+            .write(|w| unsafe { w.bits(TIM2_CLOCK_HZ / 1_000_000 - 1) });
+        timer.arr().write(|w| unsafe { w.bits(1_000_000 / rate_hz - 1) });
+        timer.dier().write(|w| w.uie().enabled());
+        timer.cr1().write(|w| w.cen().enabled());
+        Tim2 { timer }
+    }
+
+    /// Clears the update interrupt (first thing in its handler).
+    pub fn clear_interrupt(&mut self) {
+        self.timer.sr().modify(|_, w| w.uif().clear_bit());
     }
 }
 
