@@ -98,21 +98,21 @@ impl Uart {
         while self.read_reg(STATE) & STATE_TX_FULL != 0 {}
         self.write_reg(DATA, u32::from(byte));
     }
+}
 
-    /// Waits for one received byte, sleeping (WFI) while none is there.
-    fn read_byte(&self) -> u8 {
-        loop {
-            if self.read_reg(STATE) & STATE_RX_FULL != 0 {
-                return (self.read_reg(DATA) & 0xFF) as u8;
-            }
-            // Clear the latched RX interrupt, then sleep until the next one. A byte arriving after the check
-            // leaves the interrupt pending, and WFI returns at once.
-            self.write_reg(INTCLEAR, INT_RX);
-            cortex_m::peripheral::NVIC::unpend(self.rx_irq);
-            if self.read_reg(STATE) & STATE_RX_FULL == 0 {
-                cortex_m::asm::wfi();
-            }
-        }
+impl super::drivers::PolledRx for Uart {
+    fn byte_ready(&self) -> bool {
+        self.read_reg(STATE) & STATE_RX_FULL != 0
+    }
+
+    fn take_byte(&self) -> u8 {
+        (self.read_reg(DATA) & 0xFF) as u8
+    }
+
+    fn clear_pending(&self) {
+        // The latched RX interrupt, in the UART and in the NVIC.
+        self.write_reg(INTCLEAR, INT_RX);
+        cortex_m::peripheral::NVIC::unpend(self.rx_irq);
     }
 }
 
@@ -151,21 +151,9 @@ impl embedded_io::ErrorType for Uart {
 }
 
 impl embedded_io::Read for Uart {
-    /// Waits for the first byte, then takes what else has arrived, up to `buf.len()`.
+    /// Sleeps until the first byte, then takes what else has arrived, up to `buf.len()`.
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
-        let Some((first, rest)) = buf.split_first_mut() else {
-            return Ok(0);
-        };
-        *first = self.read_byte();
-        let mut n = 1;
-        for slot in rest {
-            if self.read_reg(STATE) & STATE_RX_FULL == 0 {
-                break;
-            }
-            *slot = (self.read_reg(DATA) & 0xFF) as u8;
-            n += 1;
-        }
-        Ok(n)
+        Ok(super::drivers::read_polled(self, buf))
     }
 }
 

@@ -6,6 +6,8 @@
 #[cfg(feature = "mps2")]
 pub mod cmsdk_uart;
 pub mod console;
+pub mod control;
+pub mod drivers;
 pub mod profiler;
 pub mod ram_flash;
 

@@ -44,15 +44,7 @@ impl MappedRamNor {
     }
 
     fn check(&self, offset: u32, len: usize, align: usize) -> Result<usize, FlashError> {
-        let start = offset as usize;
-        let in_range = start
-            .checked_add(len)
-            .is_some_and(|end| end <= SLOT_COUNT * SLOT_LEN);
-        if in_range && start % align == 0 && len % align == 0 {
-            Ok(start)
-        } else {
-            Err(FlashError)
-        }
+        super::drivers::checked_range(offset, len, align, SLOT_COUNT * SLOT_LEN).ok_or(FlashError)
     }
 }
 
@@ -73,10 +65,8 @@ impl ReadNorFlash for MappedRamNor {
 
     fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), FlashError> {
         let start = self.check(offset, bytes.len(), 1)?;
-        for (k, b) in bytes.iter_mut().enumerate() {
-            // SAFETY: in range (checked above).
-            *b = unsafe { core::ptr::read_volatile(self.base.add(start + k)) };
-        }
+        // SAFETY: in range (checked above); the slots are reserved for this driver.
+        unsafe { super::drivers::read_mapped(self.base, start, bytes) };
         Ok(())
     }
 

@@ -35,11 +35,11 @@ impl Uart {
         Uart { uart }
     }
 
-    fn byte_ready(&self) -> bool {
+    fn rx_event(&self) -> bool {
         self.uart.events_rxdrdy.read().bits() != 0
     }
 
-    fn take_byte(&self) -> u8 {
+    fn rx_byte(&self) -> u8 {
         // Clear the event before reading RXD, so that a byte behind it in the FIFO raises it again.
         self.uart.events_rxdrdy.write(|w| unsafe { w.bits(0) });
         self.uart.rxd.read().rxd().bits()
@@ -51,27 +51,23 @@ impl embedded_io::ErrorType for Uart {
 }
 
 impl embedded_io::Read for Uart {
-    /// Waits (WFI) for the first byte, then takes what else has arrived, up to `buf.len()`.
+    /// Sleeps (WFI) until the first byte, then takes what else has arrived, up to `buf.len()`.
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
-        let Some((first, rest)) = buf.split_first_mut() else {
-            return Ok(0);
-        };
-        while !self.byte_ready() {
-            cortex_m::peripheral::NVIC::unpend(Interrupt::UART0);
-            if !self.byte_ready() {
-                cortex_m::asm::wfi();
-            }
-        }
-        *first = self.take_byte();
-        let mut n = 1;
-        for slot in rest {
-            if !self.byte_ready() {
-                break;
-            }
-            *slot = self.take_byte();
-            n += 1;
-        }
-        Ok(n)
+        Ok(firmware_example::rt::drivers::read_polled(self, buf))
+    }
+}
+
+impl firmware_example::rt::drivers::PolledRx for Uart {
+    fn byte_ready(&self) -> bool {
+        self.rx_event()
+    }
+
+    fn take_byte(&self) -> u8 {
+        self.rx_byte()
+    }
+
+    fn clear_pending(&self) {
+        cortex_m::peripheral::NVIC::unpend(Interrupt::UART0);
     }
 }
 
@@ -124,15 +120,8 @@ impl NvmcFlash {
     }
 
     fn check(offset: u32, len: usize, align: usize) -> Result<usize, FlashError> {
-        let start = offset as usize;
-        let in_range = start
-            .checked_add(len)
-            .is_some_and(|end| end <= SLOT_COUNT * SLOT_LEN);
-        if in_range && start % align == 0 && len % align == 0 {
-            Ok(start)
-        } else {
-            Err(FlashError)
-        }
+        firmware_example::rt::drivers::checked_range(offset, len, align, SLOT_COUNT * SLOT_LEN)
+            .ok_or(FlashError)
     }
 
     fn wait_ready(&self) {
@@ -157,10 +146,8 @@ impl ReadNorFlash for NvmcFlash {
 
     fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), FlashError> {
         let start = Self::check(offset, bytes.len(), 1)?;
-        for (k, b) in bytes.iter_mut().enumerate() {
-            // SAFETY: in range (checked above).
-            *b = unsafe { core::ptr::read_volatile(self.base.add(start + k)) };
-        }
+        // SAFETY: in range (checked above); the slots are reserved for this driver.
+        unsafe { firmware_example::rt::drivers::read_mapped(self.base, start, bytes) };
         Ok(())
     }
 

@@ -1,8 +1,10 @@
 //! The insideout control firmware on the STM32F405 (Cortex-M4F), an RTIC 2 application on the stm32-rs PAC, for the
 //! real chip (QEMU 7.2's `netduinoplus2` does not raise TIM2's periodic interrupt, so it is built and sized there,
-//! not run; the same application runs under QEMU on mps2-an386, `boards/mps2-an386/src/control.rs`): TIM2 at 1 kHz runs the control task — the newest sensor frame through the input filter and the estimator — at the
+//! not run; the same application runs under QEMU on mps2-an386, `boards/mps2-an386/src/control.rs`): TIM2 at
+//! 1 kHz runs the control task — the oldest queued sensor frame through the input filter and the estimator — at the
 //! highest priority; the link (USART1) is served at lower priorities and never delays it, except for a `Profile`
-//! request, a measurement that holds the model while it runs.
+//! request, a measurement that holds the model while it runs. The tasks' work is the core's
+//! (`firmware_example::rt::control`); this file binds it to the board's interrupts.
 //!
 //! Under hardware in the loop the sensor frames come over the link (`Request::Estimate`, queued for the control
 //! task, answered by it at its next tick); on a robot the task reads its encoders and load cells itself (README,
@@ -13,21 +15,16 @@
 #[rtic::app(device = stm32f4::stm32f405, peripherals = true)]
 mod app {
     use board_netduinoplus2::{SectorFlash, Tim2, Usart1, Usart1Tx};
-    use firmware_example::protocol::{FrameError, LinkAccumulator, Pushed, Reply, TaskStats};
+    use firmware_example::protocol::{Reply, TaskStats};
+    use firmware_example::rt::control::{control_run, LinkTask, FRAME_QUEUE, REPLY_QUEUE, RX_QUEUE};
     use firmware_example::rt::profiler::SysTickProfiler;
     use firmware_example::rt::{self, console};
-    use firmware_example::service::{self, Frame, Handled, Live, LiveAccess, Profiler, Service};
+    use firmware_example::service::{self, Frame, Live, LiveAccess, Profiler};
     use firmware_example::{Board, FirmwareBuild};
     use heapless::spsc::{Consumer, Producer, Queue};
 
     /// The control task's rate (Hz).
     const CONTROL_RATE_HZ: u32 = 1_000;
-    /// Sensor frames waiting for the control task (one a tick; the link's rate is about the same).
-    const FRAME_QUEUE: usize = 8;
-    /// Replies waiting for the link.
-    const REPLY_QUEUE: usize = 8;
-    /// Received bytes waiting for the link task (four frames).
-    const RX_QUEUE: usize = 256;
 
     #[shared]
     struct Shared {
@@ -37,17 +34,12 @@ mod app {
 
     #[local]
     struct Local {
-        service: Service<'static, SectorFlash>,
-        profiler: SysTickProfiler,
-        tx: Usart1Tx,
+        link: LinkTask<'static, 'static, SectorFlash, Usart1Tx>,
         rx: Usart1,
         timer: Tim2,
         bytes_in: Producer<'static, u8, RX_QUEUE>,
-        bytes_out: Consumer<'static, u8, RX_QUEUE>,
-        frames_in: Producer<'static, Frame, FRAME_QUEUE>,
         frames_out: Consumer<'static, Frame, FRAME_QUEUE>,
         replies_in: Producer<'static, Reply, REPLY_QUEUE>,
-        replies_out: Consumer<'static, Reply, REPLY_QUEUE>,
     }
 
     #[init(local = [
@@ -59,64 +51,48 @@ mod app {
         let device = cx.device;
         let flash = SectorFlash::new(device.FLASH);
         let build = FirmwareBuild::for_board(Board::NetduinoPlus2).with_control_task(CONTROL_RATE_HZ as u16);
-        let Some(booted) = rt::boot(build, flash, cx.core.SYST) else {
-            console::exit_failure()
-        };
-        let rt::Booted {
+        let Some(rt::Booted {
             service,
             mut live,
             mut profiler,
-        } = booted;
+        }) = rt::boot(build, flash, cx.core.SYST)
+        else {
+            console::exit_failure()
+        };
         let (rx, mut tx) = Usart1::enable(device.USART1, &device.RCC, &device.GPIOA).split();
         let _ = service::send(&mut tx, &service.status(&mut live, None));
-        let calibration_ticks = profiler.calibration_ticks();
+        let stats = TaskStats::new(
+            1_000_000 / CONTROL_RATE_HZ,
+            profiler.calibration_ticks(),
+            SysTickProfiler::CALIBRATION_INSTRUCTIONS,
+        );
         let timer = Tim2::start(device.TIM2, &device.RCC, CONTROL_RATE_HZ);
         let (bytes_in, bytes_out) = cx.local.bytes.split();
         let (frames_in, frames_out) = cx.local.frames.split();
         let (replies_in, replies_out) = cx.local.replies.split();
-        let stats = TaskStats::new(
-            1_000_000 / CONTROL_RATE_HZ,
-            calibration_ticks,
-            SysTickProfiler::CALIBRATION_INSTRUCTIONS,
-        );
+        let link = LinkTask::new(service, profiler, tx, bytes_out, frames_in, replies_out);
         (
             Shared { live, stats },
             Local {
-                service,
-                profiler,
-                tx,
+                link,
                 rx,
                 timer,
                 bytes_in,
-                bytes_out,
-                frames_in,
                 frames_out,
                 replies_in,
-                replies_out,
             },
         )
     }
 
-    /// The control task: at every timer tick, the oldest waiting sensor frame through the filter and the
-    /// estimator; its reply queued for the link.
+    /// The control task, at every timer tick.
     #[task(binds = TIM2, priority = 2, shared = [live, stats], local = [timer, frames_out, replies_in])]
     fn control(mut cx: control::Context) {
-        let start = SysTickProfiler::now();
         cx.local.timer.clear_interrupt();
-        let took_frame = match cx.local.frames_out.dequeue() {
-            Some(mut frame) => {
-                let reply = cx
-                    .shared
-                    .live
-                    .lock(|live| live.estimate_reply(frame.seq, &mut frame.sensors));
-                // The link drains the replies faster than frames arrive; a full queue would lose this reply,
-                // which the host counts as lost and asks again.
-                let _ = cx.local.replies_in.enqueue(reply);
-                true
-            }
-            None => false,
-        };
-        let ticks = SysTickProfiler::since(start);
+        let (took_frame, ticks) = control_run(
+            &mut Locked(&mut cx.shared.live),
+            cx.local.frames_out,
+            cx.local.replies_in,
+        );
         cx.shared.stats.lock(|stats| stats.record(took_frame, ticks));
     }
 
@@ -129,6 +105,24 @@ mod app {
         }
     }
 
+    /// The link, at the lowest priority; sleeps when there is nothing to do (a byte or a tick wakes it).
+    #[idle(shared = [live, stats], local = [link])]
+    fn idle(mut cx: idle::Context) -> ! {
+        loop {
+            let stats = &mut cx.shared.stats;
+            match cx
+                .local
+                .link
+                .pass(&mut Locked(&mut cx.shared.live), || stats.lock(|s| *s))
+            {
+                Ok(true) => {}
+                // An interrupt between the queue checks and here leaves its event pending: WFI returns at once.
+                Ok(false) => cortex_m::asm::wfi(),
+                Err(kind) => rt::commit_fault(kind),
+            }
+        }
+    }
+
     /// The live state behind RTIC's lock, for the link side.
     struct Locked<'a, M>(&'a mut M);
 
@@ -137,59 +131,10 @@ mod app {
             self.0.lock(f)
         }
     }
-
-    /// The link, at the lowest priority: frames from the received bytes; sensor frames to the control task, every
-    /// other request to the service; replies out. Sleeps when there is nothing to do (a byte or a tick wakes it).
-    #[idle(shared = [live, stats], local = [service, profiler, tx, bytes_out, frames_in, replies_out])]
-    fn idle(mut cx: idle::Context) -> ! {
-        let mut frames = LinkAccumulator::new();
-        loop {
-            let mut busy = false;
-            while let Some(reply) = cx.local.replies_out.dequeue() {
-                let _ = service::send(cx.local.tx, &reply);
-                busy = true;
-            }
-            if let Some(byte) = cx.local.bytes_out.dequeue() {
-                busy = true;
-                let handled = match frames.push(byte) {
-                    Pushed::Pending => None,
-                    Pushed::Overflow => Some(Handled::Reply(Reply::Error {
-                        seq: None,
-                        error: FrameError::TooLong,
-                    })),
-                    Pushed::Frame(frame) => {
-                        let frames_in = &mut *cx.local.frames_in;
-                        let stats = &mut cx.shared.stats;
-                        cx.local.service.handle_link_frame(
-                            frame,
-                            &mut Locked(&mut cx.shared.live),
-                            cx.local.profiler,
-                            |sample| frames_in.enqueue(sample).is_ok(),
-                            |seq| stats.lock(|s| TaskStats { seq, ..*s }),
-                        )
-                    }
-                };
-                match handled {
-                    None => {}
-                    Some(Handled::Reply(reply)) => {
-                        let _ = service::send(cx.local.tx, &reply);
-                    }
-                    Some(Handled::Fault(kind)) => rt::commit_fault(kind),
-                }
-            }
-            if !busy {
-                // A byte (USART1) or a tick (TIM2) wakes the core; an interrupt between the checks above and
-                // here leaves its event pending, and WFI returns at once.
-                cortex_m::asm::wfi();
-            }
-        }
-    }
 }
 
 #[cfg(not(target_os = "none"))]
 fn main() {
-    eprintln!(
-        "board-netduinoplus2-control is firmware for thumbv7em-none-eabihf (STM32F405; QEMU netduinoplus2)"
-    );
+    eprintln!("board-netduinoplus2-control is firmware for thumbv7em-none-eabihf (STM32F405)");
     std::process::exit(2);
 }

@@ -37,11 +37,11 @@ impl Usart2 {
         Usart2 { usart }
     }
 
-    fn byte_ready(&self) -> bool {
+    fn rx_ready(&self) -> bool {
         self.usart.isr().read().rxne().bit_is_set()
     }
 
-    fn take_byte(&self) -> u8 {
+    fn rx_byte(&self) -> u8 {
         // Reading RDR clears RXNE (and lowers the interrupt line).
         (self.usart.rdr().read().bits() & 0xFF) as u8
     }
@@ -52,27 +52,23 @@ impl embedded_io::ErrorType for Usart2 {
 }
 
 impl embedded_io::Read for Usart2 {
-    /// Waits (WFI) for the first byte, then takes what else has arrived, up to `buf.len()`.
+    /// Sleeps (WFI) until the first byte, then takes what else has arrived, up to `buf.len()`.
     fn read(&mut self, buf: &mut [u8]) -> Result<usize, Self::Error> {
-        let Some((first, rest)) = buf.split_first_mut() else {
-            return Ok(0);
-        };
-        while !self.byte_ready() {
-            cortex_m::peripheral::NVIC::unpend(Interrupt::USART2);
-            if !self.byte_ready() {
-                cortex_m::asm::wfi();
-            }
-        }
-        *first = self.take_byte();
-        let mut n = 1;
-        for slot in rest {
-            if !self.byte_ready() {
-                break;
-            }
-            *slot = self.take_byte();
-            n += 1;
-        }
-        Ok(n)
+        Ok(firmware_example::rt::drivers::read_polled(self, buf))
+    }
+}
+
+impl firmware_example::rt::drivers::PolledRx for Usart2 {
+    fn byte_ready(&self) -> bool {
+        Usart2::rx_ready(self)
+    }
+
+    fn take_byte(&self) -> u8 {
+        Usart2::rx_byte(self)
+    }
+
+    fn clear_pending(&self) {
+        cortex_m::peripheral::NVIC::unpend(Interrupt::USART2);
     }
 }
 
@@ -139,15 +135,8 @@ impl PageFlash {
     }
 
     fn check(offset: u32, len: usize, align: usize) -> Result<usize, FlashError> {
-        let start = offset as usize;
-        let in_range = start
-            .checked_add(len)
-            .is_some_and(|end| end <= SLOT_COUNT * SLOT_LEN);
-        if in_range && start % align == 0 && len % align == 0 {
-            Ok(start)
-        } else {
-            Err(FlashError::OutOfBounds)
-        }
+        firmware_example::rt::drivers::checked_range(offset, len, align, SLOT_COUNT * SLOT_LEN)
+            .ok_or(FlashError::OutOfBounds)
     }
 
     fn unlock(&self) {
@@ -201,10 +190,8 @@ impl ReadNorFlash for PageFlash {
 
     fn read(&mut self, offset: u32, bytes: &mut [u8]) -> Result<(), FlashError> {
         let start = Self::check(offset, bytes.len(), 1)?;
-        for (k, b) in bytes.iter_mut().enumerate() {
-            // SAFETY: in range (checked above).
-            *b = unsafe { core::ptr::read_volatile(self.base.add(start + k)) };
-        }
+        // SAFETY: in range (checked above); the slots are reserved for this driver.
+        unsafe { firmware_example::rt::drivers::read_mapped(self.base, start, bytes) };
         Ok(())
     }
 
