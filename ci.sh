@@ -160,7 +160,7 @@ for board in mps2-an505 microbit; do
   INSIDEOUT_HIL_BOARD="$board" cargo test -p insideout-tests --test hil --locked --features estimator/fast-tanh
 done
 
-step "C export: the generated C99 estimator (host cc) against the Rust fast-tanh estimator, bit for bit"
+step "C export: the generated C99 estimator (host cc; and arm-none-eabi-gcc on the M4F, M0, M33 and M7 under QEMU) against the Rust fast-tanh estimator, bit for bit"
 cargo test -p insideout-tests --test c_export --locked --features estimator/fast-tanh -- --nocapture
 
 step "C export: the golden 6-15-1 network's C estimator for Cortex-M4F (arm-none-eabi-gcc, warnings are errors)"

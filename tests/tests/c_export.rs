@@ -516,7 +516,7 @@ static void put_hex(uint32_t v)
 
 static uint32_t ticks_since(uint32_t start) { return (start - SYST_CVR) & 0xFFFFFFu; }
 
-static void spin(uint32_t n) { __asm__ volatile("1: subs %0, %0, #1\n bne 1b" : "+r"(n) : : "cc"); }
+static void spin(uint32_t n) { __asm__ volatile(".syntax unified\n1: subs %0, %0, #1\n bne 1b" : "+l"(n) : : "cc"); }
 
 __attribute__((noinline)) static int empty_estimate(const float *x, float *y, int *e)
 {
@@ -574,33 +574,81 @@ int main(void)
 
 void reset_handler(void)
 {
+#ifdef __ARM_FP
     CPACR |= 0xFu << 20;
     __asm__ volatile("dsb\n isb" : : : "memory");
+#endif
     exit_with((uint32_t)main());
 }
 "#;
 
-const M4_LINK: &str = "MEMORY { FLASH (rx) : ORIGIN = 0x00000000, LENGTH = 4M\n RAM (rwx) : ORIGIN = 0x20000000, LENGTH = 64K }\n\
-ENTRY(reset_handler)\n\
-SECTIONS {\n .vectors : { KEEP(*(.vectors)) } > FLASH\n .text : { *(.text*) *(.rodata*) } > FLASH\n\
- .data : { *(.data*) } > RAM AT > FLASH\n .bss (NOLOAD) : { *(.bss*) *(COMMON) } > RAM\n\
- __stack_top = ORIGIN(RAM) + LENGTH(RAM);\n}\n";
+/// The probe's linker script for code at `flash` and RAM at `ram` (64 KiB, or the core's QEMU board's).
+fn link_script(flash: u32, ram: u32, ram_len_kib: u32) -> String {
+    format!(
+        "MEMORY {{ FLASH (rx) : ORIGIN = {flash:#x}, LENGTH = 256K\n RAM (rwx) : ORIGIN = {ram:#x}, LENGTH = \
+         {ram_len_kib}K }}\nENTRY(reset_handler)\nSECTIONS {{\n .vectors : {{ KEEP(*(.vectors)) }} > FLASH\n \
+         .text : {{ *(.text*) *(.rodata*) }} > FLASH\n .data : {{ *(.data*) }} > RAM AT > FLASH\n .bss (NOLOAD) : \
+         {{ *(.bss*) *(COMMON) }} > RAM\n __stack_top = ORIGIN(RAM) + LENGTH(RAM);\n}}\n"
+    )
+}
 
-/// Flags of the Cortex-M4F build (the generated header's documented flags, the FPU, no C library).
-const M4_FLAGS: &[&str] = &[
+/// The generated header's documented flags and no C library, for every core.
+const COMMON_FLAGS: &[&str] = &[
     "-std=c99",
     "-Wall",
     "-Wextra",
     "-Werror",
     "-O2",
-    "-mcpu=cortex-m4",
     "-mthumb",
-    "-mfloat-abi=hard",
-    "-mfpu=fpv4-sp-d16",
     "-ffp-contract=off",
     "-ffreestanding",
     "-nostdlib",
     "-nostartfiles",
+];
+
+/// A core the C estimator is run on: its compiler flags, its QEMU machine, the probe's memory.
+struct CCore {
+    name: &'static str,
+    flags: &'static [&'static str],
+    machine: &'static [&'static str],
+    flash: u32,
+    ram: u32,
+    ram_len_kib: u32,
+}
+
+const C_CORES: [CCore; 4] = [
+    CCore {
+        name: "Cortex-M4F",
+        flags: &["-mcpu=cortex-m4", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16"],
+        machine: &["-machine", "mps2-an386", "-cpu", "cortex-m4"],
+        flash: 0x0,
+        ram: 0x2000_0000,
+        ram_len_kib: 64,
+    },
+    CCore {
+        name: "Cortex-M0 (soft-float)",
+        flags: &["-mcpu=cortex-m0", "-mfloat-abi=soft"],
+        machine: &["-machine", "microbit"],
+        flash: 0x0,
+        ram: 0x2000_0000,
+        ram_len_kib: 16,
+    },
+    CCore {
+        name: "Cortex-M33",
+        flags: &["-mcpu=cortex-m33", "-mfloat-abi=hard", "-mfpu=fpv5-sp-d16"],
+        machine: &["-machine", "mps2-an505"],
+        flash: 0x1000_0000,
+        ram: 0x3800_0000,
+        ram_len_kib: 64,
+    },
+    CCore {
+        name: "Cortex-M7",
+        flags: &["-mcpu=cortex-m7", "-mfloat-abi=hard", "-mfpu=fpv5-sp-d16"],
+        machine: &["-machine", "mps2-an500", "-cpu", "cortex-m7"],
+        flash: 0x0,
+        ram: 0x2000_0000,
+        ram_len_kib: 64,
+    },
 ];
 
 fn tool_runs(tool: &str) -> bool {
@@ -610,11 +658,12 @@ fn tool_runs(tool: &str) -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
-/// The C estimator compiled by arm-none-eabi-gcc and run on a Cortex-M4 under QEMU (`mps2-an386`, `-icount`):
-/// its estimates are the Rust fast-tanh estimator's bit for bit there too (the M4's single-precision FPU, no FMA),
-/// and it prints the instructions per estimate.
+/// The C estimator compiled by arm-none-eabi-gcc and run under QEMU (`-icount`) on a Cortex-M4F (`mps2-an386`), a
+/// Cortex-M0 in soft-float (`microbit`), a Cortex-M33 (`mps2-an505`) and a Cortex-M7 (`mps2-an500`): its estimates
+/// are the Rust fast-tanh estimator's bit for bit on each (single-precision FPUs, no FMA; or the soft-float
+/// routines), and it prints the instructions per estimate.
 #[test]
-fn c_estimator_on_a_cortex_m4_under_qemu_matches_rust_and_counts_its_instructions() {
+fn c_estimator_on_four_cortex_m_cores_under_qemu_matches_rust_and_counts_its_instructions() {
     if !fast_tanh() {
         println!("note: built without feature `fast-tanh`; the Cortex-M4 comparison needs it (see the module docs)");
         return;
@@ -683,21 +732,48 @@ fn c_estimator_on_a_cortex_m4_under_qemu_matches_rust_and_counts_its_instruction
         }
     }
     std::fs::write(&rows_header, format!("{defs}{table}")).expect("write the rows");
-    let (source, link, elf) = (tmp("m4-probe.c"), tmp("m4-probe.ld"), tmp("m4-probe.elf"));
+    let source = tmp("m4-probe.c");
     std::fs::write(&source, M4_PROBE).expect("write the probe");
-    std::fs::write(&link, M4_LINK).expect("write the linker script");
+    for (k, core) in C_CORES.iter().enumerate() {
+        run_on_core(core, k, &source, &header, &rows_header, &trained, &rows);
+    }
+}
+
+/// Builds the probe for `core`, runs it under QEMU, checks its answers against the Rust estimator and prints its
+/// instructions per estimate.
+fn run_on_core(
+    core: &CCore,
+    index: usize,
+    source: &Path,
+    header: &Path,
+    rows_header: &Path,
+    trained: &BlobFixture,
+    rows: &[Vec<f32>],
+) {
+    let (link, elf) = (
+        tmp(&format!("probe-{index}.ld")),
+        tmp(&format!("probe-{index}.elf")),
+    );
+    std::fs::write(&link, link_script(core.flash, core.ram, core.ram_len_kib))
+        .expect("write the linker script");
     const TIMED_ROWS: usize = 20;
-    const REPS: u32 = 200;
+    // Soft-float: about 100 times the instructions; fewer repetitions keep SysTick's 24 bits enough.
+    let reps: u32 = if core.flags.contains(&"-mfloat-abi=soft") {
+        10
+    } else {
+        200
+    };
     let output = Command::new("arm-none-eabi-gcc")
-        .args(M4_FLAGS)
+        .args(COMMON_FLAGS)
+        .args(core.flags)
         .arg(format!("-DPROBE_HEADER=\"{}\"", header.display()))
         .arg(format!("-DPROBE_ROWS=\"{}\"", rows_header.display()))
         .arg("-DPROBE_ESTIMATE=insideout_estimate")
         .arg(format!("-DPROBE_TIMED_ROWS={TIMED_ROWS}u"))
-        .arg(format!("-DPROBE_REPS={REPS}u"))
+        .arg(format!("-DPROBE_REPS={reps}u"))
         .arg("-T")
         .arg(&link)
-        .arg(&source)
+        .arg(source)
         .arg("-o")
         .arg(&elf)
         .arg("-lgcc")
@@ -705,20 +781,14 @@ fn c_estimator_on_a_cortex_m4_under_qemu_matches_rust_and_counts_its_instruction
         .expect("run arm-none-eabi-gcc");
     assert!(
         output.status.success(),
-        "arm-none-eabi-gcc failed:\n{}",
+        "arm-none-eabi-gcc failed for the {}:\n{}",
+        core.name,
         String::from_utf8_lossy(&output.stderr)
     );
     let run = Command::new("timeout")
-        .args([
-            "120",
-            "qemu-system-arm",
-            "-machine",
-            "mps2-an386",
-            "-cpu",
-            "cortex-m4",
-            "-display",
-            "none",
-        ])
+        .args(["120", "qemu-system-arm"])
+        .args(core.machine)
+        .args(["-display", "none"])
         .args(["-monitor", "none", "-serial", "null", "-icount", "shift=3"])
         .args(["-semihosting-config", "enable=on,target=native", "-kernel"])
         .arg(&elf)
@@ -732,7 +802,8 @@ fn c_estimator_on_a_cortex_m4_under_qemu_matches_rust_and_counts_its_instruction
     );
     assert!(
         run.status.success(),
-        "the probe failed under QEMU ({}): {}",
+        "the probe failed under QEMU on the {} ({}): {}",
+        core.name,
         run.status,
         stdout.lines().last().unwrap_or("")
     );
@@ -750,13 +821,13 @@ fn c_estimator_on_a_cortex_m4_under_qemu_matches_rust_and_counts_its_instruction
             ["T", calibration, empty, estimate] => {
                 let instructions_per_tick = 200_000.0 / f64::from(hex(calibration));
                 let ticks = f64::from(hex(estimate)) - f64::from(hex(empty));
-                per_estimate.push(ticks * instructions_per_tick / f64::from(REPS));
+                per_estimate.push(ticks * instructions_per_tick / f64::from(reps));
             }
             _ => panic!("unexpected probe output line {line:?}"),
         }
     }
     assert_eq!(answers.len(), rows.len(), "one answer per row");
-    let counts = assert_same("Cortex-M4 C", &trained, &rows, &answers);
+    let counts = assert_same(&format!("{} C", core.name), trained, rows, &answers);
     assert!(
         counts.extrapolating > 0 && counts.non_finite_input > 0,
         "{counts:?}"
@@ -768,9 +839,9 @@ fn c_estimator_on_a_cortex_m4_under_qemu_matches_rust_and_counts_its_instruction
     let mean = per_estimate.iter().sum::<f64>() / per_estimate.len() as f64;
     assert!(min > 100.0, "a 6-15-1 estimate cannot take {min:.0} instructions");
     println!(
-        "C estimator on Cortex-M4 (QEMU -icount, arm-none-eabi-gcc -O2): {} rows bit for bit; instructions per \
+        "C estimator on the {} (QEMU -icount, arm-none-eabi-gcc -O2): {} rows bit for bit; instructions per \
          6-15-1 estimate (beyond an empty call) over {TIMED_ROWS} movement rows: {min:.0}–{max:.0}, mean {mean:.0}",
-        counts.rows
+        core.name, counts.rows
     );
 }
 
