@@ -39,8 +39,6 @@ cargo fmt --check --manifest-path tests/fuzz/Cargo.toml
 step "clippy (workspace, host)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-step "plots: the main job without pkg-config or installed fonts, its PNGs' text checked"
-trainer/cli/check-no-system-fonts.sh
 
 # The firmware boards: "crate target QEMU-machine" ("-" for a board QEMU has no model of; firmware-example/README.md).
 firmware_boards=(
@@ -137,8 +135,14 @@ for board in "${firmware_boards[@]}"; do
     -kernel "$hil_target_dir/$target/firmware/$crate"
 done
 
-step "cargo test --workspace (includes the hil tests: the mps2-an386 firmware under QEMU)"
-cargo test --workspace --locked
+step "cargo test --workspace (includes the hil tests: the mps2-an386 firmware under QEMU), pkg-config hidden"
+# Nothing in the workspace may need a system library found through pkg-config (the plots embed their font).
+PKG_CONFIG_PATH=/nonexistent PKG_CONFIG_LIBDIR=/nonexistent cargo test --workspace --locked
+
+step "plots: the main job without pkg-config or installed fonts, its PNGs' text checked"
+INSIDEOUT_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/insideout" \
+  PLOT_TEXT_CHECK_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/examples/plot_text_check" \
+  trainer/cli/check-no-system-fonts.sh
 
 step "HIL suite on the other QEMU boards (estimates bit for bit, filter, malformed frames; updates where QEMU models flash)"
 for board in mps2-an505 microbit; do

@@ -25,8 +25,18 @@ no_system_fonts=(env PKG_CONFIG_PATH=/nonexistent PKG_CONFIG_LIBDIR=/nonexistent
 
 # The main job (`train` is the job without a subcommand), shortened to 5 s of babbling and 20 epochs: it writes
 # the training curve and the four movement plots.
-"${no_system_fonts[@]}" cargo run --release --locked -q -p insideout -- train --babble-seconds 5 --epochs 20 \
-  --out "$out" --quiet
+# ./ci.sh passes the binaries its `cargo test --workspace` built (with pkg-config hidden too) as INSIDEOUT_BIN and
+# PLOT_TEXT_CHECK_BIN; run alone, the script builds them.
+if [ -n "${INSIDEOUT_BIN:-}" ]; then
+  main_job=("$INSIDEOUT_BIN")
+else
+  main_job=(cargo run --release --locked -q -p insideout --)
+fi
+"${no_system_fonts[@]}" "${main_job[@]}" train --babble-seconds 5 --epochs 20 --out "$out" --quiet
 [ -f "$out/training_curve.png" ] || { echo "the main job wrote no training_curve.png" >&2; exit 1; }
-cargo run --release --locked -q -p insideout --example plot_text_check -- "$out"/*.png
+if [ -n "${PLOT_TEXT_CHECK_BIN:-}" ]; then
+  "$PLOT_TEXT_CHECK_BIN" "$out"/*.png
+else
+  cargo run --release --locked -q -p insideout --example plot_text_check -- "$out"/*.png
+fi
 echo "plots: text drawn with the embedded font, no system library or font used"
