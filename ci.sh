@@ -55,6 +55,8 @@ for board in "${firmware_boards[@]}"; do
   cargo clippy -p "$crate" --profile firmware --target "$target" --locked -- -D warnings
 done
 cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --features fast-tanh -- -D warnings
+cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --no-default-features \
+  --features defmt -- -D warnings
 
 step "estimator no_std builds"
 cargo build -p estimator --release --locked --target thumbv6m-none-eabi
@@ -118,6 +120,13 @@ for board in "${firmware_boards[@]}"; do
       size_rows+=("$(printf '%-23s %-26s %-22s %7s %6s' "${name#board-}" "$target" "${features:-(none)}" "$flash" "$ram")")
     done
   done
+done
+
+# The defmt logging feature (RTT through a probe) builds on an M4F and the M0 board (QEMU cannot read RTT).
+for board in "board-mps2-an386 thumbv7em-none-eabihf" "board-microbit thumbv6m-none-eabi"; do
+  read -r crate target <<<"$board"
+  CARGO_TARGET_DIR="$hil_target_dir" cargo build -q -p "$crate" --profile firmware --target "$target" --locked \
+    --no-default-features --features defmt
 done
 
 step "firmware sizes (flash = vector table + text + rodata + data; RAM = data + bss, the stack comes on top)"

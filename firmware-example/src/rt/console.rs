@@ -1,5 +1,9 @@
 //! How a run ends: panic and HardFault handlers that end a QEMU run with a failure code (semihosting exit), and the
-//! small semihosting console the firmware prints its diagnostics on.
+//! small semihosting console the firmware prints its diagnostics on; with feature `defmt`, the same reports go to a
+//! debug probe over RTT (`defmt-rtt`).
+
+#[cfg(feature = "defmt")]
+use defmt_rtt as _;
 
 use core::panic::PanicInfo;
 
@@ -69,6 +73,11 @@ pub fn exit_failure() -> ! {
 #[panic_handler]
 fn panic(info: &PanicInfo) -> ! {
     cortex_m::interrupt::disable();
+    #[cfg(feature = "defmt")]
+    match info.location() {
+        Some(location) => defmt::error!("panic at {=str}:{=u32}", location.file(), location.line()),
+        None => defmt::error!("panic"),
+    }
     print("firmware-example: panic");
     if let Some(location) = info.location() {
         print(" at ");
@@ -82,6 +91,8 @@ fn panic(info: &PanicInfo) -> ! {
 
 #[exception]
 unsafe fn HardFault(frame: &ExceptionFrame) -> ! {
+    #[cfg(feature = "defmt")]
+    defmt::error!("HardFault at pc {=u32:#010x}", frame.pc());
     print("firmware-example: HardFault at pc ");
     print_hex(frame.pc());
     print("\n");

@@ -111,6 +111,13 @@ fn report_boot(status: &ModelStatus) {
             hidden,
             ..
         } => {
+            #[cfg(feature = "defmt")]
+            defmt::info!(
+                "model ready: sensory set {=u8}, {=u8}-{=u8}-1 network",
+                *sensory_set,
+                *inputs,
+                *hidden
+            );
             console::print("firmware-example: model ready, sensory set ");
             console::print_u32(u32::from(*sensory_set));
             console::print(", ");
@@ -120,6 +127,8 @@ fn report_boot(status: &ModelStatus) {
             console::print("-1 network\n");
         }
         ModelStatus::Invalid { error } => {
+            #[cfg(feature = "defmt")]
+            defmt::warn!("weight blob rejected ({=str}); estimator off", error.name());
             console::print("firmware-example: weight blob rejected (");
             console::print(error.name());
             console::print("); estimator off\n");
