@@ -28,7 +28,7 @@ pub use error::{BlobError, EstimateError};
 pub use filter::{InputFilterState, InputLowPass, JointModel, JointObserver, JointStatePredictor};
 /// The `heapless` crate this one uses (for [`PlantPresetLabel`] and [`BlobHeader`]), so users need not depend on it.
 pub use heapless;
-pub use model::{FullModel, Model};
+pub use model::Model;
 pub use network::{Estimate, Network, NetworkWeights, DEFAULT_EXTRAPOLATION_MARGIN};
 pub use provenance::{PlantPresetLabel, Provenance, StopReason, UnknownStopReason, PLANT_PRESET_CAPACITY};
 pub use sensory::{SensorySet, Signal, UnknownSensorySet, JOINT_ANGLE_COLUMN};

@@ -85,10 +85,6 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HID
     }
 }
 
-/// A model that holds any network a firmware serves: every sensory set (up to [`SensorySet::MAX_INPUTS`] inputs),
-/// up to 32 hidden units.
-pub type FullModel = Model<{ SensorySet::MAX_INPUTS }, 32>;
-
 /// The storages a firmware sizes for its sensory set (4, 6 or 12 inputs, up to 32 hidden units) get the estimate of
 /// a network of exactly that many inputs ([`Network::estimate_exact`]) compiled in this crate rather than in the
 /// caller's: a firmware built for size (`opt-level = "z"`) still runs the estimate as this crate's profile compiles

@@ -451,7 +451,7 @@ fn update_reply(seq: u32, result: Result<UpdateProgress, UpdateError>) -> Reply 
 }
 
 /// One estimate behind a call boundary, so its frame is measured as a real call would be; compiled in the
-/// estimator's crate, at its optimisation level (`FullModel::estimate_compiled_here`).
+/// estimator's crate, at its optimisation level (`Model::estimate_compiled_here`).
 #[inline(never)]
 fn estimate_once(model: &Model, sensors: &[f32]) -> Result<estimator::Estimate, estimator::EstimateError> {
     model.estimate_compiled_here(sensors)

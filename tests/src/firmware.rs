@@ -99,14 +99,6 @@ impl HilBoard {
         }
     }
 
-    /// Where slot B starts (memory.x `BLOB_B`).
-    pub fn blob_b_address(self) -> u32 {
-        match self {
-            HilBoard::NetduinoPlus2 => 0x0800_C000,
-            other => other.blob_address() + firmware_example::WEIGHT_BLOB_REGION_LEN,
-        }
-    }
-
     /// Whether the board's RTIC firmware with a control task (`board-…-control`) runs under QEMU: mps2-an386's.
     /// netduinoplus2 has one too, built for the real chip's TIM2; QEMU 7.2's STM32F2xx timer model re-arms its
     /// alarm at the current time plus the absolute time of the next hit (`stm32f2xx_timer_set_alarm`), so it never
