@@ -34,12 +34,14 @@ pub mod trajectory;
 
 pub use babbling::{babble, Babbling, BabblingConfig};
 pub use closed_loop::{
-    reads_tensions, simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, ControllerTensions, EarlyEnd,
-    Feedback, JointAngleEstimator, JointStateFilter, LoopEnd, LoopFeedback, MissingLoadCells, TensionRates,
+    reads_tensions, simulate_closed_loop, simulate_with_controller, ClosedLoopConfig, ClosedLoopRun,
+    ControllerTensions, EarlyEnd, Feedback, JointAngleEstimator, JointStateFilter, LoopEnd, LoopFeedback,
+    MissingLoadCells, PortableController, Precision, TensionRates,
 };
 pub use controller::{FblController, FblGains};
 pub use error::{SimError, TableError};
 pub use estimator::{SensorySet, Signal, JOINT_ANGLE_COLUMN};
+pub use insideout_control as control;
 pub use integrate::Integrator;
 pub use movement::{simulate_movement, Movement, MovementConfig, MovementRun, UnknownMovement};
 pub use plant::{MotorDampingPreset, Plant, PlantParams, PlantPreset, State, TendonPreset, UnknownPreset};

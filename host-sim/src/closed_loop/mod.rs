@@ -29,6 +29,12 @@ use crate::movement::MovementConfig;
 use crate::plant::{Plant, State, Tendons};
 use crate::sensors::{SensorModel, SensorStream};
 
+mod portable;
+
+pub use portable::{
+    joint_filter, plant_constants, reference_in, simulate_with_controller, PortableController, Precision,
+};
+
 /// Turns one sample of the twelve sensor signals ([`Signal::ALL`] order) into a joint-angle estimate (rad).
 pub trait JointAngleEstimator {
     /// The estimate, or `None` if the estimator refuses the sample (e.g. a non-finite input).
@@ -38,6 +44,12 @@ pub trait JointAngleEstimator {
     /// them.
     fn extrapolation_counts(&self) -> (usize, usize) {
         (0, 0)
+    }
+
+    /// The estimate and whether it extrapolates (the supervisor of the portable controllers counts those); by
+    /// default [`JointAngleEstimator::estimate_rad`], never extrapolating.
+    fn estimate(&mut self, signals: &[f64; 12]) -> Option<(f64, bool)> {
+        self.estimate_rad(signals).map(|angle| (angle, false))
     }
 }
 
@@ -350,6 +362,8 @@ pub enum LoopEnd {
     EstimatorRefused,
     /// The state became non-finite (the loop diverged).
     Diverged,
+    /// A portable controller's supervisor stopped tracking ([`insideout_control::SafeReason`]).
+    SafeState(insideout_control::SafeReason),
 }
 
 impl fmt::Display for LoopEnd {
@@ -364,6 +378,7 @@ impl fmt::Display for LoopEnd {
             }
             LoopEnd::EstimatorRefused => f.write_str("the estimator refused a sensor sample"),
             LoopEnd::Diverged => f.write_str("the state became non-finite (the loop diverged)"),
+            LoopEnd::SafeState(reason) => write!(f, "the controller went to its safe state: {reason}"),
         }
     }
 }
@@ -422,6 +437,19 @@ impl ClosedLoopRun {
     }
 }
 
+/// The steps a run of `config` takes of a movement of `samples`.
+fn step_count(config: &ClosedLoopConfig, samples: usize, dt: f64) -> Result<usize, SimError> {
+    match config.seconds {
+        Some(s) if s.is_finite() && s > 0.0 => Ok(samples.min((s / dt).round() as usize + 1)),
+        Some(s) => Err(SimError::InvalidParameter {
+            name: "seconds",
+            value: s,
+            reason: "must be positive and finite",
+        }),
+        None => Ok(samples),
+    }
+}
+
 /// Runs `config`'s movement in closed loop with `feedback` (see the module documentation).
 ///
 /// Errors are for settings that cannot run at all (a bad plant, reference or start state); everything that goes
@@ -435,17 +463,7 @@ pub fn simulate_closed_loop(
     let plant = Plant::new(movement.plant)?;
     let controller = FblController::new(plant, movement.gains);
     let dt = movement.plant.dt_s;
-    let steps = match config.seconds {
-        Some(s) if s.is_finite() && s > 0.0 => reference.samples.min((s / dt).round() as usize + 1),
-        Some(s) => {
-            return Err(SimError::InvalidParameter {
-                name: "seconds",
-                value: s,
-                reason: "must be positive and finite",
-            })
-        }
-        None => reference.samples,
-    };
+    let steps = step_count(config, reference.samples, dt)?;
     let start = reference.at(0);
     let mut x = plant.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
     let name = movement.movement.cli_name();
