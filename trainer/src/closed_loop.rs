@@ -7,8 +7,9 @@ use std::fmt;
 use std::time::Instant;
 
 use host_sim::{
-    simulate_closed_loop, ClosedLoopConfig, ClosedLoopRun, ControllerTensions, Feedback, JointAngleEstimator,
-    LoopFeedback, MissingLoadCells, Movement, PlantParams, SensorPreset, SimError,
+    simulate_closed_loop, simulate_with_controller, ClosedLoopConfig, ClosedLoopRun, ControllerTensions,
+    Feedback, JointAngleEstimator, LoopFeedback, MissingLoadCells, Movement, PlantParams, PortableController,
+    SensorPreset, SimError,
 };
 
 use crate::model::HostModel;
@@ -50,6 +51,10 @@ impl<'a> ModelEstimator<'a> {
 
 impl JointAngleEstimator for ModelEstimator<'_> {
     fn estimate_rad(&mut self, signals: &[f64; 12]) -> Option<f64> {
+        self.estimate(signals).map(|(angle, _)| angle)
+    }
+
+    fn estimate(&mut self, signals: &[f64; 12]) -> Option<(f64, bool)> {
         for (input, &c) in self.inputs.iter_mut().zip(&self.columns) {
             *input = signals[c] as f32;
         }
@@ -57,7 +62,7 @@ impl JointAngleEstimator for ModelEstimator<'_> {
         let estimate = self.model.estimate(&self.inputs).ok()?;
         self.estimates += 1;
         self.extrapolating += usize::from(estimate.extrapolating);
-        Some(f64::from(estimate.joint_angle_rad))
+        Some((f64::from(estimate.joint_angle_rad), estimate.extrapolating))
     }
 
     fn extrapolation_counts(&self) -> (usize, usize) {
@@ -82,6 +87,10 @@ pub struct ClosedLoopRequest {
     pub sensors: SensorPreset,
     /// Seed of their noise.
     pub sensor_seed: u64,
+    /// The controller: `None` for the paper's (f64, `host_sim::FblController`, its tensions from `feedback`), or a
+    /// portable controller of `insideout-control` (the firmware's code), fed by `feedback`'s delay and filter and
+    /// reading the load cells unless `feedback.tensions` is [`ControllerTensions::Model`].
+    pub controller: Option<PortableController>,
 }
 
 impl ClosedLoopRequest {
@@ -96,6 +105,7 @@ impl ClosedLoopRequest {
             torque_limit_nm: host_sim::closed_loop::DEFAULT_TORQUE_LIMIT_NM,
             sensors: SensorPreset::Ideal,
             sensor_seed: 0,
+            controller: None,
         }
     }
 }
@@ -105,10 +115,12 @@ impl ClosedLoopRequest {
 pub struct ClosedLoopComparison {
     /// Under estimate feedback.
     pub estimated: ClosedLoopRun,
-    /// The same movement under true-state feedback.
+    /// The same movement under true-state feedback with the paper's controller (the reproduction's baseline,
+    /// noise-free whatever the sensors).
     pub true_state: ClosedLoopRun,
     /// The same movement with the controller of `estimated` (its tensions) fed the true joint angle and velocity;
-    /// `None` when that controller is the paper's (model tensions), whose baseline is `true_state`.
+    /// `None` when that controller is the paper's (model tensions), whose baseline is `true_state`. For a portable
+    /// controller: that controller on the true joint angle and velocity under the request's sensors.
     pub same_controller: Option<ClosedLoopRun>,
     /// Estimates flagged extrapolating, of all made.
     pub extrapolating: (usize, usize),
@@ -173,10 +185,11 @@ pub fn compare_with(
     if !(request.torque_limit_nm.is_finite() && request.torque_limit_nm > 0.0) {
         return Err(ClosedLoopError::TorqueLimit(request.torque_limit_nm));
     }
-    request
-        .feedback
-        .check(model.sensory_set)
-        .map_err(ClosedLoopError::MissingLoadCells)?;
+    match request.controller {
+        None => request.feedback.check(model.sensory_set),
+        Some(_) => request.feedback.check_portable(model.sensory_set),
+    }
+    .map_err(ClosedLoopError::MissingLoadCells)?;
     let config = ClosedLoopConfig {
         movement: crate::pipeline::movement_config(request.movement, plant, request.movement_seed),
         seconds: request.seconds,
@@ -185,28 +198,26 @@ pub fn compare_with(
         sensor_seed: request.sensor_seed,
     };
     let true_state = simulate_closed_loop(&config, Feedback::TrueState).map_err(ClosedLoopError::Sim)?;
-    let same_controller = match request.feedback.tensions {
-        ControllerTensions::Model => None,
-        tensions => Some(
-            simulate_closed_loop(&config, Feedback::TrueJointState { tensions })
-                .map_err(ClosedLoopError::Sim)?,
-        ),
-    };
-    let started = Instant::now();
     let LoopFeedback {
         delay_samples,
         filter,
         tensions,
     } = request.feedback;
-    let estimated = simulate_closed_loop(
-        &config,
-        Feedback::Estimated {
-            estimator: &mut *estimator,
-            delay_samples,
-            filter,
-            tensions,
-        },
-    )
+    let run = |feedback: Feedback<'_>| match &request.controller {
+        None => simulate_closed_loop(&config, feedback),
+        Some(controller) => simulate_with_controller(&config, controller, feedback),
+    };
+    let same_controller = match (request.controller, tensions) {
+        (None, ControllerTensions::Model) => None,
+        _ => Some(run(Feedback::TrueJointState { tensions }).map_err(ClosedLoopError::Sim)?),
+    };
+    let started = Instant::now();
+    let estimated = run(Feedback::Estimated {
+        estimator: &mut *estimator,
+        delay_samples,
+        filter,
+        tensions,
+    })
     .map_err(ClosedLoopError::Sim)?;
     let steps_per_s = estimated.time_s.len() as f64 / started.elapsed().as_secs_f64().max(1e-9);
     Ok(ClosedLoopComparison {

@@ -147,6 +147,29 @@ impl ControlSettings<f64> {
 
     /// These settings in `F`.
     pub fn to<F: Real>(&self) -> ControlSettings<F> {
+        self.convert()
+    }
+}
+
+impl<F: Real> ControlSettings<F> {
+    /// The controller these settings are of.
+    pub fn kind(&self) -> ControllerKind {
+        match self.law {
+            ControlLaw::Fbl { .. } => ControllerKind::Fbl,
+            ControlLaw::CoContraction {
+                law: JointTorqueLaw::Pd { .. },
+                ..
+            } => ControllerKind::Pd,
+            ControlLaw::CoContraction {
+                law: JointTorqueLaw::SlidingMode { .. },
+                ..
+            } => ControllerKind::SlidingMode,
+        }
+    }
+}
+
+impl ControlSettings<f64> {
+    fn convert<F: Real>(&self) -> ControlSettings<F> {
         let law = match self.law {
             ControlLaw::Fbl { gains, rates } => ControlLaw::Fbl {
                 gains: gains.to(),

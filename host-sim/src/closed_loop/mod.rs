@@ -196,6 +196,51 @@ impl LoopFeedback {
         feedbacks
     }
 
+    /// What a portable controller (`insideout-control`, [`PortableController`]) of a network of `set` runs on
+    /// under `sensors`: the joint observer at [`LoopFeedback::portable_observer_bandwidth_hz`] (driven by the load
+    /// cells, or by the tension law at its own angle for a set without them) and the load cells where the set has
+    /// them. The predictor differentiates the estimate's noise: under typical sensors the PD controller on it asks
+    /// for torques beyond the limit within 12 ms (docs/closed-loop.md).
+    pub fn portable(set: SensorySet, sensors: crate::SensorPreset, delay_samples: u16) -> LoopFeedback {
+        LoopFeedback {
+            delay_samples,
+            filter: JointStateFilter::Observer {
+                bandwidth_hz: Self::portable_observer_bandwidth_hz(set, sensors),
+            },
+            tensions: if reads_tensions(set) {
+                ControllerTensions::MeasuredWithRates
+            } else {
+                ControllerTensions::Model
+            },
+        }
+    }
+
+    /// The observer bandwidth of [`LoopFeedback::portable`], Hz: for a set with load cells 40 (the estimate
+    /// followed closely) except under harsh sensors, 5 (their estimate's error, 0.23° MAE, made the loop leave the
+    /// babbled range at 20 Hz and track at 4° at 10 Hz); for a motor-only set 2 (its estimate is off by about 1°:
+    /// under typical sensors PD tracked at 1.7° at 2 Hz, 3.5° at 5 Hz, 4.6° at 10 Hz; docs/closed-loop.md).
+    pub fn portable_observer_bandwidth_hz(set: SensorySet, sensors: crate::SensorPreset) -> f64 {
+        match (reads_tensions(set), sensors) {
+            (false, _) => 2.0,
+            (true, crate::SensorPreset::Harsh) => 5.0,
+            (true, _) => 40.0,
+        }
+    }
+
+    /// Refuses, for a portable controller, a feedback that reads load cells `set` does not have (the observer
+    /// runs on the tension law there, so only measured tensions are refused).
+    pub fn check_portable(&self, set: SensorySet) -> Result<(), MissingLoadCells> {
+        match self.tensions {
+            ControllerTensions::Measured | ControllerTensions::MeasuredWithRates if !reads_tensions(set) => {
+                Err(MissingLoadCells {
+                    what: "measured controller tensions",
+                    set: set.cli_name(),
+                })
+            }
+            _ => Ok(()),
+        }
+    }
+
     /// The controller fed only the estimated angle: the quadratic predictor and the tension law at the estimate.
     pub fn estimate_only(delay_samples: u16) -> LoopFeedback {
         LoopFeedback {

@@ -396,8 +396,9 @@ pub struct ClosedLoopArgs {
     pub delay: u16,
     /// How the controller's angle and velocity are made from the estimates: `predictor` (a parabola through the
     /// last three estimates) or `observer` (the joint's equation of motion driven by the measured tensions,
-    /// corrected by the estimates).
-    #[arg(long, value_enum, default_value = "predictor")]
+    /// corrected by the estimates); `auto`: the predictor for the paper's controller, the observer for a portable
+    /// one (host_sim::LoopFeedback::portable: driven by the tension law where the set has no load cells).
+    #[arg(long, value_enum, default_value = "auto")]
     pub filter: FilterArg,
     /// Where the controller's tendon tensions come from: `measured-rates` (the load cells' readings and their
     /// rates), `measured` (the readings, their rates from the fed-back velocity) or `model` (the tension law at the
@@ -410,6 +411,16 @@ pub struct ClosedLoopArgs {
     /// Seed of the sensors' noise.
     #[arg(long, default_value_t = 0)]
     pub sensor_seed: u64,
+    /// The controller: `paper` (the paper's feedback linearisation in f64, its tensions from --tensions), or one of
+    /// the portable controllers the firmware runs (insideout-control): `fbl` (the paper's on the load cells with
+    /// tracking-filtered tension rates), `pd` (computed-torque PD over a co-contraction split and tension loops),
+    /// `sliding-mode` (the same with a sliding-mode joint law). A portable controller reads the load cells unless
+    /// --tensions model or the network's set has none.
+    #[arg(long, value_enum, default_value = "paper")]
+    pub controller: ControllerArg,
+    /// The float type of a portable controller: f32 as on the MCU, or f64 (the same code's reference run).
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: PrecisionArg,
     /// Take the estimates from a running firmware over its serial link (`HOST:PORT`, e.g. QEMU's
     /// `-serial tcp::PORT,server=on,wait=off,nodelay=on`, or a device path), one request per control step, each
     /// checked against the host's f32 estimator; the firmware must hold the --model blob.
@@ -418,9 +429,10 @@ pub struct ClosedLoopArgs {
     /// Seconds to wait for each firmware reply (with --port); a reply not in time ends the run.
     #[arg(long, default_value_t = 2.0, requires = "port")]
     pub reply_timeout: f64,
-    /// The observer's correction bandwidth, Hz.
-    #[arg(long, default_value_t = host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ)]
-    pub observer_bandwidth: f64,
+    /// The observer's correction bandwidth, Hz (default: 10 for the paper's controller; for a portable one 40, 5
+    /// under harsh sensors, 2 for a set without load cells).
+    #[arg(long)]
+    pub observer_bandwidth: Option<f64>,
     /// |motor torque| beyond this ends the run (N·m).
     #[arg(long, default_value_t = host_sim::closed_loop::DEFAULT_TORQUE_LIMIT_NM)]
     pub torque_limit: f64,
@@ -432,9 +444,46 @@ pub struct ClosedLoopArgs {
     pub out: PathBuf,
 }
 
+/// `--controller` of `closed-loop`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ControllerArg {
+    /// The paper's feedback-linearising controller (f64, host_sim::FblController).
+    Paper,
+    /// The paper's controller on the load cells, tension rates through a 70 Hz tracking filter (portable, f32).
+    Fbl,
+    /// Computed-torque PD with gravity compensation over a co-contraction split (portable, f32).
+    Pd,
+    /// Sliding mode with a boundary layer over the same split (portable, f32).
+    SlidingMode,
+}
+
+impl ControllerArg {
+    /// The portable controller chosen, `None` for the paper's.
+    pub fn kind(self) -> Option<host_sim::control::ControllerKind> {
+        use host_sim::control::ControllerKind;
+        match self {
+            ControllerArg::Paper => None,
+            ControllerArg::Fbl => Some(ControllerKind::Fbl),
+            ControllerArg::Pd => Some(ControllerKind::Pd),
+            ControllerArg::SlidingMode => Some(ControllerKind::SlidingMode),
+        }
+    }
+}
+
+/// `--precision` of `closed-loop`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PrecisionArg {
+    /// f32, as on the MCU.
+    F32,
+    /// f64.
+    F64,
+}
+
 /// `--filter` of `closed-loop`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum FilterArg {
+    /// The predictor for the paper's controller, the observer for a portable one.
+    Auto,
     /// The joint observer (estimator::JointObserver).
     Observer,
     /// The quadratic predictor (estimator::JointStatePredictor).
@@ -455,15 +504,35 @@ pub enum TensionsArg {
 }
 
 impl ClosedLoopArgs {
+    /// The portable controller the flags choose, `None` for the paper's.
+    pub fn portable_controller(&self) -> Option<host_sim::PortableController> {
+        self.controller.kind().map(|kind| host_sim::PortableController {
+            settings: host_sim::control::ControlSettings::recommended(kind),
+            precision: match self.precision {
+                PrecisionArg::F32 => host_sim::Precision::F32,
+                PrecisionArg::F64 => host_sim::Precision::F64,
+            },
+        })
+    }
+
     /// The feedback the flags choose for a network of `set`.
     pub fn feedback(&self, set: estimator::SensorySet) -> host_sim::LoopFeedback {
-        let recommended = host_sim::LoopFeedback::recommended(set, self.delay);
+        let portable = self.controller.kind().is_some();
+        let recommended = match portable {
+            true => host_sim::LoopFeedback::portable(set, self.sensors.0, self.delay),
+            false => host_sim::LoopFeedback::recommended(set, self.delay),
+        };
         let observer = host_sim::JointStateFilter::Observer {
-            bandwidth_hz: self.observer_bandwidth,
+            bandwidth_hz: self.observer_bandwidth.unwrap_or(match portable {
+                true => host_sim::LoopFeedback::portable_observer_bandwidth_hz(set, self.sensors.0),
+                false => host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+            }),
         };
         host_sim::LoopFeedback {
             delay_samples: self.delay,
             filter: match self.filter {
+                FilterArg::Auto if portable => observer,
+                FilterArg::Auto => recommended.filter,
                 FilterArg::Observer => observer,
                 FilterArg::Predictor => host_sim::JointStateFilter::Predictor,
             },

@@ -57,10 +57,11 @@ pub fn run_closed_loop(
     estimator: Option<&mut dyn JointAngleEstimator>,
     out_dir: &Path,
 ) -> Result<ClosedLoopOutcome, ClosedLoopError> {
-    request
-        .feedback
-        .check(model.sensory_set)
-        .map_err(|e| ClosedLoopError::Compare(trainer::closed_loop::ClosedLoopError::MissingLoadCells(e)))?;
+    match request.controller {
+        None => request.feedback.check(model.sensory_set),
+        Some(_) => request.feedback.check_portable(model.sensory_set),
+    }
+    .map_err(|e| ClosedLoopError::Compare(trainer::closed_loop::ClosedLoopError::MissingLoadCells(e)))?;
     prepare_output_dir(out_dir).map_err(ClosedLoopError::Output)?;
     let comparison = match estimator {
         Some(estimator) => compare_with(model, plant, request, estimator),

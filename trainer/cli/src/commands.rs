@@ -526,6 +526,7 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         torque_limit_nm: args.torque_limit,
         sensors: args.sensors.0,
         sensor_seed: args.sensor_seed,
+        controller: args.portable_controller(),
     };
     let mut firmware = match &args.port {
         Some(port) => {
@@ -567,14 +568,28 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         format!("{what}: {} steps, {tracking}{end}", run.time_s.len())
     };
     // The comparison is the command's output: print it even with --quiet.
+    let controller = match &request.controller {
+        None => "the paper's controller (f64)".to_string(),
+        Some(c) => format!(
+            "the {} controller ({})",
+            c.settings.kind().name(),
+            c.precision.name()
+        ),
+    };
     println!(
-        "{movement}, {} network, {}, {} sensors:",
+        "{movement}, {} network, {controller}, {}, {} sensors:",
         model.sensory_set,
         feedback.label(),
         args.sensors.0
     );
     println!("  {}", describe("estimate feedback  ", &comparison.estimated));
-    println!("  {}", describe("true-state feedback", &comparison.true_state));
+    println!(
+        "  {}",
+        describe(
+            "true-state feedback, the paper's controller",
+            &comparison.true_state
+        )
+    );
     if let Some(same) = &comparison.same_controller {
         println!("  {}", describe("true joint state, same controller", same));
     }

@@ -735,7 +735,15 @@ fn sensors_sweep_measures_training_and_test_data_through_each_model() {
 #[test]
 fn closed_loop_sweep_scores_tracking_on_the_estimate_and_reports_it() {
     let mut plan = SweepPlan::published(Experiment::ClosedLoop, 41);
-    assert_eq!(plan.values, vec![SweepValue::ClosedLoop { delay_samples: 1 }]);
+    assert_eq!(
+        plan.values,
+        host_sim::SensorPreset::ALL
+            .map(|sensors| SweepValue::ClosedLoop {
+                delay_samples: 1,
+                sensors
+            })
+            .to_vec()
+    );
     assert_eq!(plan.trials, 10);
     plan.trials = 1;
     plan.settings.epochs = 20;

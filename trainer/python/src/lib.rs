@@ -855,13 +855,16 @@ fn loop_run_dict<'py>(py: Python<'py>, run: &host_sim::ClosedLoopRun) -> PyResul
 /// Controls one test movement on `model`'s estimate, as `insideout closed-loop` does (the blob's plant), beside
 /// true-state feedback and, when the controller reads the load cells, that controller on the true joint state.
 /// `tensions`: "auto" (measured-rates where the set reads the tensions, else model), "measured-rates",
-/// "measured" or "model"; `filter`: "predictor" or "observer". Returns {"feedback", "sensors", "estimate",
-/// "true_state", "same_controller" (None for model tensions), "extrapolating" (flagged, made), "steps_per_s"}.
+/// "measured" or "model"; `filter`: "predictor" or "observer"; `controller`: "paper" (the paper's f64 controller)
+/// or a portable controller the firmware runs, "fbl", "pd" or "sliding-mode", in `precision` "f32" or "f64".
+/// Returns {"feedback", "controller", "sensors", "estimate", "true_state", "same_controller" (None for the paper's
+/// controller on model tensions), "extrapolating" (flagged, made), "steps_per_s"}.
 #[pyfunction]
 #[pyo3(signature = (
     model, movement, *, seconds = None, delay = 1, tensions = "auto", filter = "predictor",
     observer_bandwidth_hz = host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ, sensors = "ideal",
-    sensor_seed = 0, movement_seed = 0, torque_limit_nm = host_sim::closed_loop::DEFAULT_TORQUE_LIMIT_NM
+    sensor_seed = 0, movement_seed = 0, torque_limit_nm = host_sim::closed_loop::DEFAULT_TORQUE_LIMIT_NM,
+    controller = "paper", precision = "f32"
 ))]
 #[allow(clippy::too_many_arguments)]
 fn closed_loop<'py>(
@@ -877,8 +880,31 @@ fn closed_loop<'py>(
     sensor_seed: u64,
     movement_seed: u64,
     torque_limit_nm: f64,
+    controller: &str,
+    precision: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     use host_sim::{ControllerTensions, JointStateFilter, LoopFeedback};
+    let precision = match precision {
+        "f32" => host_sim::Precision::F32,
+        "f64" => host_sim::Precision::F64,
+        other => {
+            return Err(value_error(format!(
+                "precision={other:?} is not one of: f32, f64"
+            )))
+        }
+    };
+    let portable = match controller {
+        "paper" => None,
+        name => Some(host_sim::control::ControllerKind::from_name(name).ok_or_else(|| {
+            value_error(format!(
+                "controller={name:?} is not one of: paper, fbl, pd, sliding-mode"
+            ))
+        })?),
+    }
+    .map(|kind| host_sim::PortableController {
+        settings: host_sim::control::ControlSettings::recommended(kind),
+        precision,
+    });
     let host = &model.model;
     let movement = parse_movement(movement)?;
     let sensors = parse_sensors(sensors)?;
@@ -929,6 +955,7 @@ fn closed_loop<'py>(
         torque_limit_nm,
         sensors,
         sensor_seed,
+        controller: portable,
     };
     let comparison = py
         .detach(|| trainer::closed_loop::compare(host, &plant, &request))
@@ -938,6 +965,7 @@ fn closed_loop<'py>(
         })?;
     let d = PyDict::new(py);
     d.set_item("feedback", feedback.label())?;
+    d.set_item("controller", controller)?;
     d.set_item("sensors", sensors.to_string())?;
     d.set_item("estimate", loop_run_dict(py, &comparison.estimated)?)?;
     d.set_item("true_state", loop_run_dict(py, &comparison.true_state)?)?;

@@ -7,6 +7,7 @@
 //! - [`report`]: tables, claims, comparison and `docs/results.md`; [`plots`]: the per-experiment plots.
 
 pub mod claims;
+pub mod closed_loop_summary;
 pub mod error;
 pub mod paper;
 pub mod plan;

@@ -133,7 +133,14 @@ impl Experiment {
                 );
                 values
             }
-            Experiment::ClosedLoop => vec![SweepValue::ClosedLoop { delay_samples: 1 }],
+            // One sample of delay (real hardware) under each sensor preset, the networks of a non-ideal preset trained
+            // on its babbling behind its recipe low-pass (`insideout train --sensors P`).
+            Experiment::ClosedLoop => SensorPreset::ALL
+                .map(|sensors| SweepValue::ClosedLoop {
+                    delay_samples: 1,
+                    sensors,
+                })
+                .to_vec(),
         }
     }
 
@@ -186,11 +193,19 @@ pub enum SweepValue {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         input_lowpass_ms: Option<f64>,
     },
-    /// Closed-loop control on the estimate (beyond the paper), with this many samples of measurement delay.
+    /// Closed-loop control on the estimate (beyond the paper), with this many samples of measurement delay, the
+    /// robot's sensors a preset (its networks trained on the preset's babbling behind its recipe input low-pass).
     ClosedLoop {
         /// Samples between a measurement and the control step that uses it.
         delay_samples: u16,
+        /// The sensors (ideal in trials from before they were recorded).
+        #[serde(default, skip_serializing_if = "is_ideal")]
+        sensors: SensorPreset,
     },
+}
+
+fn is_ideal(preset: &SensorPreset) -> bool {
+    *preset == SensorPreset::Ideal
 }
 
 impl SweepValue {
@@ -213,7 +228,14 @@ impl SweepValue {
             SweepValue::Sensors {
                 preset, noise_scale, ..
             } => format!("sensors-{preset}-x{noise_scale}"),
-            SweepValue::ClosedLoop { delay_samples } => format!("closed-loop-delay-{delay_samples}"),
+            SweepValue::ClosedLoop {
+                delay_samples,
+                sensors: SensorPreset::Ideal,
+            } => format!("closed-loop-delay-{delay_samples}"),
+            SweepValue::ClosedLoop {
+                delay_samples,
+                sensors,
+            } => format!("closed-loop-{sensors}-delay-{delay_samples}"),
         }
     }
 
@@ -239,6 +261,7 @@ impl SweepValue {
     pub fn input_lowpass_s(&self) -> Option<f64> {
         match *self {
             SweepValue::Sensors { input_lowpass_ms, .. } => input_lowpass_ms.map(|ms| ms * 1e-3),
+            SweepValue::ClosedLoop { sensors, .. } => trainer::pipeline::recommended_input_lowpass_s(sensors),
             _ => None,
         }
     }
@@ -249,6 +272,7 @@ impl SweepValue {
             SweepValue::Sensors {
                 preset, noise_scale, ..
             } => Some(preset.model().scaled(noise_scale)),
+            SweepValue::ClosedLoop { sensors, .. } if sensors != SensorPreset::Ideal => Some(sensors.model()),
             _ => None,
         }
     }
@@ -279,7 +303,14 @@ impl SweepValue {
                 index + if input_lowpass_ms.is_some() { 4.0 } else { 0.0 }
             }
             SweepValue::Sensors { noise_scale, .. } => 10.0 + noise_scale,
-            SweepValue::ClosedLoop { delay_samples } => f64::from(delay_samples),
+            // Sensor presets 0..3 in `SensorPreset::ALL` order, plus 10 per sample of delay.
+            SweepValue::ClosedLoop {
+                delay_samples,
+                sensors,
+            } => {
+                10.0 * f64::from(delay_samples)
+                    + SensorPreset::ALL.iter().position(|&p| p == sensors).unwrap_or(0) as f64
+            }
         }
     }
 
@@ -384,11 +415,28 @@ pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue
                     input_lowpass_ms,
                 })
             }
-            Experiment::ClosedLoop => item
-                .trim_start_matches("delay-")
-                .parse()
-                .map(|delay_samples| SweepValue::ClosedLoop { delay_samples })
-                .map_err(|_| bad(item, "a measurement delay in samples, e.g. 1")),
+            Experiment::ClosedLoop => {
+                // `[preset][-delay-N]`, `delay-N` or `N`: the preset defaults to ideal, the delay to 1.
+                let expected =
+                    "a sensor preset and/or a delay in samples, e.g. typical, typical-delay-1, delay-2";
+                let (name, delay) = match item.split_once("delay-") {
+                    Some((name, delay)) => (name.trim_end_matches('-'), Some(delay)),
+                    None if item.parse::<u16>().is_ok() => ("", Some(item)),
+                    None => (item, None),
+                };
+                let sensors = match name {
+                    "" => SensorPreset::Ideal,
+                    name => name.parse().map_err(|_| bad(item, expected))?,
+                };
+                let delay_samples = match delay {
+                    None => 1,
+                    Some(d) => d.parse().map_err(|_| bad(item, expected))?,
+                };
+                Ok(SweepValue::ClosedLoop {
+                    delay_samples,
+                    sensors,
+                })
+            }
         })
         .collect()
 }

@@ -284,23 +284,39 @@ pub fn run_trial_group(
         _ => plan.settings.hidden,
     };
     // Closed loop (beyond the paper): the movements under true-state feedback, once per task.
-    type LoopSetup = Option<(u16, Vec<ClosedLoopConfig>, Vec<ClosedLoopRun>)>;
+    type LoopSetup = Option<(
+        u16,
+        host_sim::SensorPreset,
+        Vec<ClosedLoopConfig>,
+        Vec<ClosedLoopRun>,
+    )>;
     let closed_loop: Vec<LoopSetup> = tasks
         .iter()
         .map(|task| match task.value {
-            SweepValue::ClosedLoop { delay_samples } => {
+            SweepValue::ClosedLoop {
+                delay_samples,
+                sensors,
+            } => {
+                // The sensors' noise in the loop: a stream of its own, from the trial's seed.
+                let sensor_seed = trainer::seeds::mix64(
+                    trainer::seeds::Seeds::derive(task.trial_seed).sensors ^ 0x636c_6f73_6564,
+                );
                 let configs: Vec<ClosedLoopConfig> =
                     movement_configs(plan.settings.experiment, &task.value, plan.settings.seed)
                         .map_err(|e| TrialError::ClosedLoop(e.to_string()))?
                         .into_iter()
-                        .map(ClosedLoopConfig::new)
+                        .map(|movement| ClosedLoopConfig {
+                            sensors: sensors.model(),
+                            sensor_seed,
+                            ..ClosedLoopConfig::new(movement)
+                        })
                         .collect();
                 let truth = configs
                     .iter()
                     .map(|c| simulate_closed_loop(c, Feedback::TrueState))
                     .collect::<Result<Vec<_>, _>>()
                     .map_err(TrialError::Babbling)?;
-                Ok(Some((delay_samples, configs, truth)))
+                Ok(Some((delay_samples, sensors, configs, truth)))
             }
             _ => Ok(None),
         })
@@ -330,45 +346,10 @@ pub fn run_trial_group(
         for ((per_task, task_movements), loop_setup) in networks.iter_mut().zip(movements).zip(&closed_loop) {
             let scores = evaluate_model(&trained.model, None, task_movements).map_err(network_error)?;
             let mut loop_scores = Vec::new();
-            if let Some((delay_samples, configs, truth)) = loop_setup {
-                for feedback in host_sim::LoopFeedback::studied(set, *delay_samples) {
-                    let same_controller: Vec<Option<f64>> = match feedback.tensions {
-                        host_sim::ControllerTensions::Model => vec![None; configs.len()],
-                        tensions => configs
-                            .iter()
-                            .map(|c| {
-                                simulate_closed_loop(c, Feedback::TrueJointState { tensions })
-                                    .map(|run| run.tracking_error_deg().map(|t| t.0))
-                            })
-                            .collect::<Result<_, _>>()
-                            .map_err(TrialError::Babbling)?,
-                    };
-                    for ((config, true_run), same) in configs.iter().zip(truth).zip(same_controller) {
-                        let mut estimator = trainer::closed_loop::ModelEstimator::new(&trained.model);
-                        let run = simulate_closed_loop(
-                            config,
-                            Feedback::Estimated {
-                                estimator: &mut estimator,
-                                delay_samples: feedback.delay_samples,
-                                filter: feedback.filter,
-                                tensions: feedback.tensions,
-                            },
-                        )
+            if let Some((delay_samples, sensors, configs, truth)) = loop_setup {
+                loop_scores =
+                    closed_loop_scores(&trained.model, set, *sensors, *delay_samples, configs, truth)
                         .map_err(TrialError::Babbling)?;
-                        let tracking = run.tracking_error_deg();
-                        loop_scores.push(ClosedLoopScore {
-                            movement: config.movement.movement,
-                            feedback: feedback.recipe_label(),
-                            rms_deg: tracking.map(|t| t.0),
-                            max_deg: tracking.map(|t| t.1),
-                            true_state_rms_deg: true_run.tracking_error_deg().map(|t| t.0),
-                            same_controller_rms_deg: same,
-                            ended_early: run
-                                .ended_early
-                                .map(|e| format!("{} at {:.3} s", e.reason, e.time_s)),
-                        });
-                    }
-                }
             }
             per_task.push(NetworkResult {
                 set,
@@ -411,6 +392,73 @@ pub fn run_trial_group(
             engine: trainer::lm::ENGINE.to_string(),
         })
         .collect())
+}
+
+/// A network's closed-loop scores on each movement of `configs` (`truth`: their true-state runs): the paper's
+/// controller on each feedback of [`host_sim::LoopFeedback::studied`], then each portable controller
+/// (`insideout-control`, f32) on [`host_sim::LoopFeedback::portable`], each beside itself on the true joint angle
+/// and velocity.
+fn closed_loop_scores(
+    model: &trainer::HostModel,
+    set: estimator::SensorySet,
+    sensors: host_sim::SensorPreset,
+    delay_samples: u16,
+    configs: &[ClosedLoopConfig],
+    truth: &[ClosedLoopRun],
+) -> Result<Vec<ClosedLoopScore>, SimError> {
+    type Controller = Option<host_sim::PortableController>;
+    let mut runs: Vec<(Controller, host_sim::LoopFeedback, String)> =
+        host_sim::LoopFeedback::studied(set, delay_samples)
+            .into_iter()
+            .map(|feedback| (None, feedback, feedback.recipe_label()))
+            .collect();
+    for kind in host_sim::control::ControllerKind::ALL {
+        let feedback = host_sim::LoopFeedback::portable(set, sensors, delay_samples);
+        let controller = host_sim::PortableController {
+            settings: host_sim::control::ControlSettings::recommended(kind),
+            precision: host_sim::Precision::F32,
+        };
+        let label = format!("{} (f32): {}", kind.name(), feedback.recipe_label());
+        runs.push((Some(controller), feedback, label));
+    }
+    let mut scores = Vec::new();
+    for (controller, feedback, label) in runs {
+        let simulate = |config: &ClosedLoopConfig, fed: Feedback<'_>| match &controller {
+            None => simulate_closed_loop(config, fed),
+            Some(c) => host_sim::simulate_with_controller(config, c, fed),
+        };
+        for (config, true_run) in configs.iter().zip(truth) {
+            let same = match (controller, feedback.tensions) {
+                (None, host_sim::ControllerTensions::Model) => None,
+                (_, tensions) => simulate(config, Feedback::TrueJointState { tensions })?
+                    .tracking_error_deg()
+                    .map(|t| t.0),
+            };
+            let mut estimator = trainer::closed_loop::ModelEstimator::new(model);
+            let run = simulate(
+                config,
+                Feedback::Estimated {
+                    estimator: &mut estimator,
+                    delay_samples: feedback.delay_samples,
+                    filter: feedback.filter,
+                    tensions: feedback.tensions,
+                },
+            )?;
+            let tracking = run.tracking_error_deg();
+            scores.push(ClosedLoopScore {
+                movement: config.movement.movement,
+                feedback: label.clone(),
+                rms_deg: tracking.map(|t| t.0),
+                max_deg: tracking.map(|t| t.1),
+                true_state_rms_deg: true_run.tracking_error_deg().map(|t| t.0),
+                same_controller_rms_deg: same,
+                ended_early: run
+                    .ended_early
+                    .map(|e| format!("{} at {:.3} s", e.reason, e.time_s)),
+            });
+        }
+    }
+    Ok(scores)
 }
 
 /// Runs the pending trials of `run.shard`, skipping finished ones; each finished trial is written at once.

@@ -296,70 +296,7 @@ pub fn trials_csv(trials: &[TrialResult]) -> String {
     out
 }
 
-/// The closed-loop table (`sweep closed-loop`): per value, set and movement, the RMS tracking error under estimate
-/// feedback (mean ± population SD over the trials that reached the scored window), under true-state feedback, their
-/// ratio, and how many runs ended early. `None` when no trial has closed-loop scores.
-pub fn closed_loop_markdown(trials: &[super::records::TrialResult]) -> Option<String> {
-    // Sets and movements in their fixed orders.
-    type Key = (String, String, usize, usize);
-    // RMS under estimate feedback, under true state, their ratios, early ends, runs, ratios to the same controller
-    // on the true joint state.
-    type Group = (Vec<f64>, Vec<f64>, Vec<f64>, usize, usize, Vec<f64>);
-    let mut groups: std::collections::BTreeMap<Key, Group> = Default::default();
-    for t in trials {
-        for n in &t.networks {
-            for c in &n.closed_loop {
-                let set = SensorySet::ALL.iter().position(|&x| x == n.set).unwrap_or(0);
-                let movement = Movement::ALL.iter().position(|&x| x == c.movement).unwrap_or(0);
-                let key = (t.value_label.clone(), c.feedback.clone(), set, movement);
-                let g = groups.entry(key).or_default();
-                g.4 += 1;
-                if let Some(truth) = c.true_state_rms_deg {
-                    g.1.push(truth);
-                }
-                if let Some(rms) = c.rms_deg {
-                    g.0.push(rms);
-                    if let Some(truth) = c.true_state_rms_deg.filter(|&v| v > 0.0) {
-                        g.2.push(rms / truth);
-                    }
-                    if let Some(same) = c.same_controller_rms_deg.filter(|&v| v > 0.0) {
-                        g.5.push(rms / same);
-                    }
-                }
-                if c.ended_early.is_some() {
-                    g.3 += 1;
-                }
-            }
-        }
-    }
-    if groups.is_empty() {
-        return None;
-    }
-    let mut out = String::from(
-        "## Beyond the paper: closed loop on the estimate\n\n`insideout sweep closed-loop` (docs/closed-loop.md). RMS of |x1 − x1d| over each movement's scored window, degrees, \
-         mean ± population SD over trials; the ratio is estimate feedback / true-state feedback per trial. `feedback`: the angle and velocity filter, and where the controller's tensions come from (`model`: the tension law at the estimated angle; `measured`: the load cells; `measured-rates`: the load cells' readings and their rates, docs/closed-loop.md); `same controller` is the ratio to that controller fed the true joint angle and velocity (— for the paper's controller, whose baseline is the true state). A run that ended early (slack tendon, torque limit, divergence) is scored up to its end if it reached the scored window at all, and counted under `ended early`.\n\n\
-         | value | feedback | set | movement | runs | RMS, estimate feedback (°) | RMS, true state (°) | ratio | same controller | ended early |\n\
-         |---|---|---|---|---|---|---|---|---|---|\n",
-    );
-    // Degrees in scientific notation, ratios with two decimals.
-    let mean_sd = |v: &[f64], ratio: bool| match (v.is_empty(), MeanSd::of(v)) {
-        (true, _) => "—".to_string(),
-        (false, m) if ratio => format!("{:.2} ± {:.2}", m.mean, m.sd),
-        (false, m) => format!("{:.3e} ± {:.1e}", m.mean, m.sd),
-    };
-    for ((label, feedback, set, movement), (rms, truth, ratio, early, runs, same)) in &groups {
-        let (set, movement) = (SensorySet::ALL[*set], Movement::ALL[*movement]);
-        let _ = writeln!(
-            out,
-            "| {label} | {feedback} | {set} | {movement} | {runs} | {} | {} | {} | {} | {early} |",
-            mean_sd(rms, false),
-            mean_sd(truth, false),
-            mean_sd(ratio, true),
-            mean_sd(same, true)
-        );
-    }
-    Some(out)
-}
+pub use super::closed_loop_summary::closed_loop_markdown;
 
 /// 15 s of babbling of the paper's plant (seed 0), the samples docs/sensors.md derives the static floors over.
 fn floor_babbling() -> Option<host_sim::Recording> {

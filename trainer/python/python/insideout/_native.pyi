@@ -62,6 +62,7 @@ class LoopRun(TypedDict):
 
 class ClosedLoop(TypedDict):
     feedback: str
+    controller: str
     sensors: str
     estimate: LoopRun
     true_state: LoopRun
@@ -166,5 +167,7 @@ def closed_loop(
     sensor_seed: int = 0,
     movement_seed: int = 0,
     torque_limit_nm: float = 100.0,
+    controller: str = "paper",
+    precision: str = "f32",
 ) -> ClosedLoop:
     """Controls ``movement`` on ``model``'s estimate as ``insideout closed-loop`` does, beside true-state feedback."""
