@@ -65,8 +65,9 @@ pub fn split_tensions<F: Real>(
     let mut tensions = [half * (sum + difference), half * (sum - difference)];
     let lowest = tensions[0].min(tensions[1]);
     if lowest < min_tension_n {
+        // The lower one exactly at the floor (`lowest + raise` may round below it), the other raised as much.
         let raise = min_tension_n - lowest;
-        tensions = tensions.map(|t| t + raise);
+        tensions = tensions.map(|t| if t == lowest { min_tension_n } else { t + raise });
     }
     tensions
 }

@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use estimator::SensorySet;
+use insideout_cli::sweep::plan::parse_values;
 use insideout_cli::sweep::records::find_trial_files;
 use insideout_cli::sweep::report::{write_report, write_run_record, RunRecord};
 use insideout_cli::sweep::run::parse_duration;
@@ -671,7 +672,6 @@ fn a_full_or_read_only_disk_fails_cleanly_and_the_rerun_resumes() {
 /// the ideal value reproduces an ideal trial; the values parse from their labels.
 #[test]
 fn sensors_sweep_measures_training_and_test_data_through_each_model() {
-    use insideout_cli::sweep::plan::parse_values;
     let mut plan = SweepPlan::published(Experiment::Sensors, 31);
     assert_eq!(plan.values.len(), 12);
     assert_eq!(plan.trials, 10);
@@ -748,53 +748,86 @@ fn closed_loop_sweep_scores_tracking_on_the_estimate_and_reports_it() {
     plan.trials = 1;
     plan.settings.epochs = 20;
     plan.settings.sets = vec![SensorySet::BioInspired, SensorySet::MotorPosVel];
+    plan.values = parse_values(Experiment::ClosedLoop, "ideal,typical-delay-1").unwrap();
+    let typical = SweepValue::ClosedLoop {
+        delay_samples: 1,
+        sensors: host_sim::SensorPreset::Typical,
+    };
+    assert_eq!(plan.values[1], typical);
+    assert_eq!(typical.label(), "closed-loop-typical-delay-1");
     let dir = tempfile::tempdir().unwrap();
     let outcome = run(&plan, dir.path(), Shard::WHOLE, None);
     assert_eq!(
         (outcome.ran, outcome.failed.len()),
-        (1, 0),
+        (2, 0),
         "{:?}",
         outcome.failed
     );
     let trials = collect_trials(&[dir.path()]).unwrap();
-    for network in &trials[0].networks {
-        // Every network controls on its estimate alone; the bio network's robot also with its load cells, in two
-        // controller forms.
-        let feedbacks: Vec<&str> = network.closed_loop.iter().map(|c| c.feedback.as_str()).collect();
-        let estimate_only = "predictor, model tensions";
-        let load_cells = "observer-10hz, measured tensions";
-        let with_rates = "predictor, measured-rates tensions";
-        if network.set == SensorySet::BioInspired {
-            assert_eq!(
-                feedbacks,
+    assert_eq!(trials.len(), 2);
+    for trial in &trials {
+        let sensors = match trial.value {
+            SweepValue::ClosedLoop { sensors, .. } => sensors,
+            other => panic!("{other:?}"),
+        };
+        for network in &trial.networks {
+            // The paper's controller on its estimate alone, and with the load cells in two forms where the set has
+            // them; then every portable controller on the joint observer (its bandwidth by set and sensors).
+            let feedbacks: Vec<&str> = network.closed_loop.iter().map(|c| c.feedback.as_str()).collect();
+            let estimate_only = "predictor, model tensions";
+            let load_cells = "observer-10hz, measured tensions";
+            let with_rates = "predictor, measured-rates tensions";
+            let portable = |controller: &str| {
+                let feedback = host_sim::LoopFeedback::portable(network.set, sensors, 1);
+                format!("{controller} (f32): {}", feedback.recipe_label())
+            };
+            let portables: Vec<String> = ["fbl", "pd", "sliding-mode"]
+                .iter()
+                .flat_map(|c| vec![portable(c); 4])
+                .collect();
+            let paper: Vec<&str> = if network.set == SensorySet::BioInspired {
                 [[estimate_only; 4], [load_cells; 4], [with_rates; 4]].concat()
-            );
-        } else {
-            assert_eq!(feedbacks, [estimate_only; 4], "four movements");
-        }
-        for c in &network.closed_loop {
-            // The load-cell controllers have their own true-state baseline; the paper's has the true state.
-            assert_eq!(
-                c.same_controller_rms_deg.is_some(),
-                c.feedback != estimate_only,
-                "{c:?}"
-            );
-        }
-        assert_eq!(network.movements.len(), 4, "and the open-loop scores");
-        for c in &network.closed_loop {
-            let truth = c
-                .true_state_rms_deg
-                .expect("true-state feedback tracks every movement");
-            assert!(truth.is_finite() && truth >= 0.0);
-            if c.ended_early.is_none() {
-                assert!(c.rms_deg.is_some_and(|r| r.is_finite()), "{c:?}");
+            } else {
+                [estimate_only; 4].to_vec()
+            };
+            let expected: Vec<&str> = paper
+                .into_iter()
+                .chain(portables.iter().map(String::as_str))
+                .collect();
+            assert_eq!(feedbacks, expected, "{}", network.set);
+            for c in &network.closed_loop {
+                // Every controller has its own true-joint-state baseline but the paper's on model tensions (under
+                // typical sensors the paper's load-cell forms lose even that run before its scored window).
+                if sensors == host_sim::SensorPreset::Ideal || c.feedback == estimate_only {
+                    assert_eq!(
+                        c.same_controller_rms_deg.is_some(),
+                        c.feedback != estimate_only,
+                        "{c:?}"
+                    );
+                }
+                if c.feedback.starts_with("pd ") {
+                    assert!(c.same_controller_rms_deg.is_some(), "{c:?}");
+                }
+                let truth = c
+                    .true_state_rms_deg
+                    .expect("true-state feedback tracks every movement");
+                assert!(truth.is_finite() && truth >= 0.0);
+                if c.ended_early.is_none() {
+                    assert!(c.rms_deg.is_some_and(|r| r.is_finite()), "{c:?}");
+                }
             }
+            assert_eq!(network.movements.len(), 4, "and the open-loop scores");
         }
+        // The same true-state runs for both networks.
+        assert_eq!(
+            trial.networks[0].closed_loop[0].true_state_rms_deg,
+            trial.networks[1].closed_loop[0].true_state_rms_deg
+        );
     }
-    // The same true-state runs for both networks.
-    assert_eq!(
-        trials[0].networks[0].closed_loop[0].true_state_rms_deg,
-        trials[0].networks[1].closed_loop[0].true_state_rms_deg
+    // The typical trial's networks were trained on noisy babbling behind the recipe low-pass: other networks.
+    assert_ne!(
+        trials[0].networks[0].best_val_mse,
+        trials[1].networks[0].best_val_mse
     );
     let report = tempfile::tempdir().unwrap();
     write_report(&[dir.path()], report.path(), None, None).unwrap();
@@ -804,11 +837,11 @@ fn closed_loop_sweep_scores_tracking_on_the_estimate_and_reports_it() {
         "{md}"
     );
     assert!(
-        md.contains(
-            "| closed-loop-delay-1 | predictor, measured-rates tensions | bio | angle_sin_stiff_sin | 1 |"
-        ) && md.contains(
-            "| closed-loop-delay-1 | predictor, model tensions | motor-pos-vel | angle_sin_stiff_sin | 1 |"
-        ),
+        md.contains("| closed-loop-delay-1 | predictor, measured-rates tensions | bio | ")
+            && md.contains(
+                "| closed-loop-typical-delay-1 | pd (f32): observer-40hz, measured-rates tensions | bio | "
+            )
+            && md.contains("| closed-loop-delay-1 | predictor, model tensions | motor-pos-vel | "),
         "{md}"
     );
 }

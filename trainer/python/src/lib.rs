@@ -855,14 +855,16 @@ fn loop_run_dict<'py>(py: Python<'py>, run: &host_sim::ClosedLoopRun) -> PyResul
 /// Controls one test movement on `model`'s estimate, as `insideout closed-loop` does (the blob's plant), beside
 /// true-state feedback and, when the controller reads the load cells, that controller on the true joint state.
 /// `tensions`: "auto" (measured-rates where the set reads the tensions, else model), "measured-rates",
-/// "measured" or "model"; `filter`: "predictor" or "observer"; `controller`: "paper" (the paper's f64 controller)
+/// "measured" or "model"; `filter`: "auto" (the predictor for the paper's controller, the observer for a portable
+/// one), "predictor" or "observer" (`observer_bandwidth_hz` default 10 Hz, or the portable controllers' choice);
+/// `controller`: "paper" (the paper's f64 controller)
 /// or a portable controller the firmware runs, "fbl", "pd" or "sliding-mode", in `precision` "f32" or "f64".
 /// Returns {"feedback", "controller", "sensors", "estimate", "true_state", "same_controller" (None for the paper's
 /// controller on model tensions), "extrapolating" (flagged, made), "steps_per_s"}.
 #[pyfunction]
 #[pyo3(signature = (
-    model, movement, *, seconds = None, delay = 1, tensions = "auto", filter = "predictor",
-    observer_bandwidth_hz = host_sim::JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ, sensors = "ideal",
+    model, movement, *, seconds = None, delay = 1, tensions = "auto", filter = "auto",
+    observer_bandwidth_hz = None, sensors = "ideal",
     sensor_seed = 0, movement_seed = 0, torque_limit_nm = host_sim::closed_loop::DEFAULT_TORQUE_LIMIT_NM,
     controller = "paper", precision = "f32"
 ))]
@@ -875,7 +877,7 @@ fn closed_loop<'py>(
     delay: u16,
     tensions: &str,
     filter: &str,
-    observer_bandwidth_hz: f64,
+    observer_bandwidth_hz: Option<f64>,
     sensors: &str,
     sensor_seed: u64,
     movement_seed: u64,
@@ -925,14 +927,18 @@ fn closed_loop<'py>(
             )))
         }
     };
-    let filter = match filter {
-        "predictor" => JointStateFilter::Predictor,
-        "observer" => JointStateFilter::Observer {
-            bandwidth_hz: observer_bandwidth_hz,
-        },
-        other => {
+    let observer = JointStateFilter::Observer {
+        bandwidth_hz: observer_bandwidth_hz.unwrap_or(match portable {
+            Some(_) => LoopFeedback::portable_observer_bandwidth_hz(host.sensory_set, sensors),
+            None => JointStateFilter::DEFAULT_OBSERVER_BANDWIDTH_HZ,
+        }),
+    };
+    let filter = match (filter, portable) {
+        ("auto", Some(_)) | ("observer", _) => observer,
+        ("auto", None) | ("predictor", _) => JointStateFilter::Predictor,
+        (other, _) => {
             return Err(value_error(format!(
-                "filter={other:?} is not one of: predictor, observer"
+                "filter={other:?} is not one of: auto, predictor, observer"
             )))
         }
     };
