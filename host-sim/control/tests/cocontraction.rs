@@ -49,10 +49,10 @@ proptest! {
             (t[0] - t[1] - difference).abs() <= 1e-12 * scale.max(difference.abs()),
             "fT1 − fT2 = {} vs τ/r_j = {difference} ({t:?})", t[0] - t[1]
         );
-        // The floor, to the rounding of the raise (exactly: `the_floor_holds_exactly`, ignored as a bug).
+        // The floor, exactly.
         let lowest = t[0].min(t[1]);
         prop_assert!(
-            lowest >= min_tension - 1e-13 * scale,
+            lowest >= min_tension,
             "lowest {lowest} < floor {min_tension} ({t:?})"
         );
         // The unconstrained split (both at half the sum ± half the difference) from the stiffness alone.
@@ -214,11 +214,9 @@ fn pd_at_the_reference_is_gravity_damping_and_the_reference_acceleration() {
 
 /// The documented guarantee taken literally: neither tension below the floor. With the paper's plant at the
 /// zero-stretch stiffness (10 N·m/rad: a tension sum of 0), τ_j = −1.998 N·m and a 20 N floor, the free split
-/// is [−19.98, 19.98] N and the raise `min − lowest` = 39.98 rounds so that `lowest + raise` is
-/// 19.999999999999996 N.
+/// is [−19.98, 19.98] N and the raise `min − lowest` = 39.98 rounds so that `lowest + raise` would be
+/// 19.999999999999996 N: the lower tension is set to the floor itself.
 #[test]
-#[ignore = "bug: split_tensions can leave the lower tension 1 ulp below min_tension_n (19.999999999999996 N \
-            for τ_j = −1.998 N·m, S = 10 N·m/rad, floor 20 N): `min − lowest` is rounded, then added back"]
 fn the_floor_holds_exactly() {
     let t = split_tensions(&PAPER_PLANT, -1.998, 10.0, 20.0);
     assert!(t[0].min(t[1]) >= 20.0, "{t:?}");
