@@ -190,6 +190,31 @@ def test_closed_loop_runs_as_the_cli_does(cli, tmp_path, small_model):
     assert paper["same_controller"] is None and paper["feedback"].startswith("predictor, model tensions")
 
 
+def test_closed_loop_runs_the_portable_controllers_as_the_cli_does(cli, tmp_path, small_model):
+    blob = tmp_path / "model.postcard"
+    small_model.save(blob)
+    out = tmp_path / "cl-pd"
+    try:
+        cli("closed-loop", "--model", blob, "--movement", "angle-sin-stiff-sin", "--seconds", 1, "--controller", "pd",
+            "--sensors", "typical", "--out", out, "-q")
+    except AssertionError:
+        pass  # a 30-epoch network may lose the movement: the CLI then exits 1 and keeps the samples
+    expected = read_csv_columns(out / "closed_loop_angle_sin_stiff_sin.csv")
+    got = insideout.closed_loop(small_model, "angle_sin_stiff_sin", seconds=1, controller="pd", sensors="typical")
+    assert got["controller"] == "pd"
+    assert got["feedback"] == "observer-40hz, measured-rates tensions, 1 sample delay"
+    for name in ("time_s", "joint_angle_rad", "motor1_torque_nm", "motor2_torque_nm"):
+        assert np.array_equal(got["estimate"][name], expected[name]), name
+    assert got["same_controller"] is not None
+    f64 = insideout.closed_loop(small_model, "angle_sin_stiff_sin", seconds=1, controller="pd", sensors="typical",
+                                precision="f64")
+    assert not np.array_equal(f64["estimate"]["motor1_torque_nm"], got["estimate"]["motor1_torque_nm"])
+    with pytest.raises(ValueError, match="controller="):
+        insideout.closed_loop(small_model, "angle_sin_stiff_sin", controller="lqr")
+    with pytest.raises(ValueError, match="precision="):
+        insideout.closed_loop(small_model, "angle_sin_stiff_sin", controller="pd", precision="f16")
+
+
 def test_closed_loop_refuses_load_cells_a_motor_only_network_lacks():
     motor_only = insideout.train(set="motor-pos-vel", seed=4, **SMALL)
     with pytest.raises(ValueError, match="motor-pos-vel"):
@@ -202,6 +227,9 @@ def test_closed_loop_refuses_load_cells_a_motor_only_network_lacks():
         insideout.closed_loop(motor_only, "angle_sin_stiff_sin", seconds=-1)
     run = insideout.closed_loop(motor_only, "angle_sin_stiff_sin", seconds=0.3)
     assert run["feedback"].startswith("predictor, model tensions")
+    # A portable controller's observer runs on the tension law where there are no load cells.
+    run = insideout.closed_loop(motor_only, "angle_sin_stiff_sin", seconds=0.3, controller="pd")
+    assert run["feedback"].startswith("observer-2hz, model tensions")
 
 
 # --- estimate -------------------------------------------------------------------------------------------------------
