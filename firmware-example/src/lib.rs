@@ -29,7 +29,7 @@ pub use protocol::{FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Req
 
 /// Where the weight blob lives in flash (the `BLOB` region of `memory.x`), for the QEMU `-device loader` or a
 /// flasher's `--base-address`.
-pub const WEIGHT_BLOB_ADDRESS: u32 = 0x0000_8000;
+pub const WEIGHT_BLOB_ADDRESS: u32 = 0x0001_0000;
 
 /// The size of one weight-blob slot, in bytes (slot A at [`WEIGHT_BLOB_ADDRESS`], slot B right after it;
 /// [`slots`]).

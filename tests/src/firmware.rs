@@ -93,9 +93,9 @@ impl HilBoard {
     pub fn blob_address(self) -> u32 {
         match self {
             HilBoard::Mps2An386 => WEIGHT_BLOB_ADDRESS,
-            HilBoard::Mps2An505 => 0x1000_8000,
-            HilBoard::Microbit => 0x0000_8000,
-            HilBoard::NetduinoPlus2 => 0x0800_8000,
+            HilBoard::Mps2An505 => 0x1001_0000,
+            HilBoard::Microbit => 0x0001_0000,
+            HilBoard::NetduinoPlus2 => 0x0800_C000,
         }
     }
 

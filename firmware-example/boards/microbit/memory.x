@@ -2,10 +2,10 @@
  * at 0x0, 16 KiB of RAM at 0x20000000. FLASH is this firmware's budget, not the chip's size. */
 MEMORY
 {
-  FLASH : ORIGIN = 0x00000000, LENGTH = 32K
+  FLASH : ORIGIN = 0x00000000, LENGTH = 64K
   /* The weight-blob slots (firmware_example::slots), four 1 KiB pages each, written through the NVMC. */
-  BLOB  : ORIGIN = 0x00008000, LENGTH = 4K
-  BLOB_B : ORIGIN = 0x00009000, LENGTH = 4K
+  BLOB  : ORIGIN = 0x00010000, LENGTH = 4K
+  BLOB_B : ORIGIN = 0x00011000, LENGTH = 4K
   RAM   : ORIGIN = 0x20000000, LENGTH = 16K
 }
 

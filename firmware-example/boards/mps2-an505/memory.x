@@ -3,10 +3,10 @@
  * mps2-an386 the lengths are this firmware's budgets, not the memories' sizes (4 MiB and 2 MiB). */
 MEMORY
 {
-  FLASH : ORIGIN = 0x10000000, LENGTH = 32K
+  FLASH : ORIGIN = 0x10000000, LENGTH = 64K
   /* The weight-blob slots (firmware_example::slots): SSRAM, modelled as NOR flash (rt::ram_flash). */
-  BLOB  : ORIGIN = 0x10008000, LENGTH = 4K
-  BLOB_B : ORIGIN = 0x10009000, LENGTH = 4K
+  BLOB  : ORIGIN = 0x10010000, LENGTH = 4K
+  BLOB_B : ORIGIN = 0x10011000, LENGTH = 4K
   RAM   : ORIGIN = 0x38000000, LENGTH = 8K
 }
 

@@ -1,14 +1,14 @@
 /* Memory layout of the firmware on the STM32F405 (1 MiB flash at 0x08000000 in sectors of 4 x 16, 64 and 7 x 128
- * KiB; 128 KiB SRAM at 0x20000000; QEMU netduinoplus2). The firmware takes sectors 0-1, the two weight-blob slots
- * sectors 2 and 3 (16 KiB each: a slot must be erasable alone, and these are the smallest sectors), so flashing
- * the firmware never erases the weights. The lengths are this firmware's budgets. */
+ * KiB; 128 KiB SRAM at 0x20000000; QEMU netduinoplus2). The firmware takes sectors 0-2 (48 KiB), the two
+ * weight-blob slots sectors 3 (16 KiB) and 4 (64 KiB: a slot must be erasable alone, and slot B 16 KiB after
+ * slot A), so flashing the firmware never erases the weights. The lengths are this firmware's budgets. */
 MEMORY
 {
-  FLASH : ORIGIN = 0x08000000, LENGTH = 32K
-  /* Sector 2: slot A (firmware_example::slots uses its first 4 KiB). */
-  BLOB  : ORIGIN = 0x08008000, LENGTH = 16K
-  /* Sector 3: slot B. */
-  BLOB_B : ORIGIN = 0x0800C000, LENGTH = 16K
+  FLASH : ORIGIN = 0x08000000, LENGTH = 48K
+  /* Sector 3: slot A (firmware_example::slots uses its first 4 KiB). */
+  BLOB  : ORIGIN = 0x0800C000, LENGTH = 16K
+  /* Sector 4: slot B (its first 4 KiB; the rest of the sector stays unused). */
+  BLOB_B : ORIGIN = 0x08010000, LENGTH = 64K
   RAM   : ORIGIN = 0x20000000, LENGTH = 8K
 }
 

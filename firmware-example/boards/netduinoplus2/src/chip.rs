@@ -1,5 +1,5 @@
 //! The STM32F405's USART1 (polled, its RXNE interrupt waking the core from WFI; or split for an RX interrupt task),
-//! its flash sectors 2 and 3 behind the flash controller, as `embedded-io` and `embedded-storage` (`SlotFlash`) for
+//! its flash sectors 3 and 4 behind the flash controller, as `embedded-io` and `embedded-storage` (`SlotFlash`) for
 //! the portable core, and TIM2 as the control task's clock.
 
 use embedded_storage::nor_flash::{ErrorType, NorFlash, NorFlashError, NorFlashErrorKind, ReadNorFlash};
@@ -157,14 +157,15 @@ impl Tim2 {
 }
 
 extern "C" {
-    /// First byte of slot A: sector 2 (memory.x; slot B is sector 3, right after it).
+    /// First byte of slot A: sector 3 (memory.x; slot B is sector 4, right after it).
     static __weight_blob_start: u8;
 }
 
-/// Sectors 2 and 3 of the STM32F405 are 16 KiB each.
+/// The slots' stride: sector 3 of the STM32F405 is 16 KiB (sector 4, slot B, is 64 KiB, of which the slot uses
+/// the first 16).
 const SECTOR_LEN: usize = 16 * 1024;
 /// The flash controller's sector number of slot A.
-const FIRST_SLOT_SECTOR: u8 = 2;
+const FIRST_SLOT_SECTOR: u8 = 3;
 /// The flash controller's unlock sequence (RM0090 §3.5.1).
 const UNLOCK_KEYS: [u32; 2] = [0x4567_0123, 0xCDEF_89AB];
 
@@ -186,10 +187,10 @@ impl NorFlashError for FlashError {
     }
 }
 
-/// The two slots in sectors 2 and 3, written through the flash controller: erase by 16 KiB sector, program by
-/// aligned 32-bit words (PSIZE ×32, for a supply of 2.7–3.6 V). The CPU stalls its fetches from flash while the
-/// controller erases (about 0.3 s a 16 KiB sector): a control loop must not depend on meeting its deadline during an
-/// update.
+/// The two slots in sectors 3 and 4, written through the flash controller: erase by sector (16 and 64 KiB), program
+/// by aligned 32-bit words (PSIZE ×32, for a supply of 2.7–3.6 V). The CPU stalls its fetches from flash while the
+/// controller erases (about 0.3 s a 16 KiB sector, 0.6 s the 64 KiB one): a control loop must not depend on meeting
+/// its deadline during an update.
 pub struct SectorFlash {
     flash: FLASH,
     base: *mut u8,
@@ -290,7 +291,7 @@ impl NorFlash for SectorFlash {
         let mut result = Ok(());
         for sector in (start..to as usize).step_by(SECTOR_LEN) {
             let number = FIRST_SLOT_SECTOR + (sector / SECTOR_LEN) as u8;
-            // SAFETY: a sector number of the slots (2 or 3).
+            // SAFETY: a sector number of the slots (3 or 4).
             self.flash
                 .cr()
                 .modify(|_, w| unsafe { w.psize().psize32().ser().set_bit().snb().bits(number) });

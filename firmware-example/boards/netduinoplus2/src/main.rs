@@ -1,5 +1,5 @@
 //! The insideout firmware on the STM32F405 (Cortex-M4F at up to 168 MHz; the chip of the ODrive v3 and most FOC
-//! boards), on the stm32-rs PAC: USART1 (PA9 TX, PA10 RX) as the link, the weight slots in flash sectors 2 and 3
+//! boards), on the stm32-rs PAC: USART1 (PA9 TX, PA10 RX) as the link, the weight slots in flash sectors 3 and 4
 //! through the flash controller. Everything else is the portable core (`firmware_example::rt::run`).
 //!
 //! It runs on the reset clock (HSI, 16 MHz) and sets up no PLL: QEMU's `netduinoplus2` does not model the RCC (its
