@@ -104,13 +104,13 @@ for board in "${firmware_boards[@]}"; do
         /^\.(data|bss|uninit) / { ram += $2 }
         END { print flash, ram }')
       name=$(basename "$elf")
-      # The budgets of a real board's build (no semihosting): the M4F firmware with its control task in 16 KiB,
-      # the M0's in 24 KiB.
+      # The budgets of a real board's build (no semihosting): the M4F firmware with its control task and the
+      # controller in 32 KiB, the M0's in 36 KiB (firmware-example/README.md, Sizes).
       if ! grep -q semihosting <<<"$features"; then
         budget=0
         case "$name" in
-          board-mps2-an386*) budget=16384 ;;
-          board-microbit) budget=24576 ;;
+          board-mps2-an386*) budget=32768 ;;
+          board-microbit) budget=36864 ;;
         esac
         if [ "$budget" -gt 0 ] && [ "$flash" -gt "$budget" ]; then
           echo "$name (features: ${features:-none}): $flash B of flash, over its $budget B budget" >&2

@@ -28,7 +28,7 @@ pub const SENSORY_SET: SensorySet = if cfg!(feature = "set-all-available") {
 };
 
 /// The version of the link protocol (`crate::protocol`); raised whenever a message's layout changes.
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;
 
 /// The board a firmware was built for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

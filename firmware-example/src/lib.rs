@@ -1,7 +1,8 @@
 //! The portable core of the insideout firmware, `#![no_std]` and heap-free, with no board in it: the serial
 //! protocol ([`protocol`], COBS frames with a CRC-32), the weight blob in its flash slots ([`flash`], [`slots`]), the
-//! A/B update ([`update`]), the request handling and link loop ([`service`], over `embedded-io` and
-//! `embedded-storage`), what a build is ([`identity`]) and the host's half of an update ([`client`]).
+//! A/B update ([`update`]), the controller ([`control`], `insideout_control`'s loop in f32), the request handling
+//! and link loop ([`service`], over `embedded-io` and `embedded-storage`), a control task's run ([`task`]), what a
+//! build is ([`identity`]) and the host's half of an update ([`client`]).
 //!
 //! On Cortex-M targets [`rt`] adds what every board shares: the SysTick profiler, stack painting, the semihosting
 //! console, the panic and HardFault handlers, and [`rt::run`], which a board's `main` calls with its UART and flash.
@@ -11,6 +12,7 @@
 #![cfg_attr(not(target_os = "none"), deny(unsafe_code))]
 
 pub mod client;
+pub mod control;
 pub mod fault;
 pub mod flash;
 pub mod identity;
@@ -19,13 +21,17 @@ pub mod protocol;
 pub mod rt;
 pub mod service;
 pub mod slots;
+pub mod task;
 pub mod update;
 
 /// The COBS crate the frames are encoded with (`protocol`), for hosts that build frames by hand.
 pub use cobs;
 pub use fault::BlobFault;
 pub use identity::{Board, FirmwareBuild, TanhKernel};
-pub use protocol::{FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request, UpdateProgress};
+pub use protocol::{
+    ControlFilter, ControllerKind, FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request,
+    SafeReason, UpdateProgress,
+};
 
 /// Where the weight blob lives in flash (the `BLOB` region of `memory.x`), for the QEMU `-device loader` or a
 /// flasher's `--base-address`.

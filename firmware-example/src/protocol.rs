@@ -9,12 +9,18 @@ use serde::{Deserialize, Serialize};
 
 pub use crate::fault::BlobFault;
 pub use crate::identity::FirmwareBuild;
+pub use insideout_control::{ControllerKind, SafeReason};
 
 /// The most sensor values one request carries (the All Available Data set, 12 signals; SPEC §5.3).
 pub const MAX_INPUTS: usize = estimator::SensorySet::MAX_INPUTS;
 
-/// The longest postcard payload of any message (before COBS), in bytes.
-pub const MAX_PAYLOAD_LEN: usize = 64;
+/// The longest postcard payload of any message (before COBS), CRC-32 included, in bytes: a [`Request::Control`]
+/// of 12 sensor values takes 91.
+pub const MAX_PAYLOAD_LEN: usize = 128;
+
+/// The values of a [`Request::Control`]'s reference: `[x1d, x1d', x1d'', x1d''', x1d'''', Sd, Sd', Sd'']` (rad and
+/// its first four derivatives, N·m/rad and its first two; SPEC §2.5).
+pub const REFERENCE_LEN: usize = 8;
 
 /// The longest COBS encoding of a payload, delimiter excluded, in bytes: what a receiver buffers
 /// ([`LinkAccumulator`]). A longer frame is answered with [`FrameError::TooLong`].
@@ -96,6 +102,47 @@ pub enum Request {
         /// Echoed in the reply.
         seq: u32,
     },
+    /// Arm (or re-arm) the firmware's controller: `controller`'s recommended settings
+    /// (`insideout_control::ControlSettings::recommended`) on the paper's plant, in f32, the joint state from
+    /// `filter`, and a fresh stream for the model's input filter; a loop in its safe state leaves it. Answered by
+    /// [`Reply::ControlStarted`].
+    ControlStart {
+        /// Echoed in the reply.
+        seq: u32,
+        /// The control law.
+        controller: ControllerKind,
+        /// How the joint angle and velocity are made from the estimates.
+        filter: ControlFilter,
+        /// The control task's link watchdog: this many milliseconds without a [`Request::Control`] after the
+        /// first one put the loop in its safe state ([`SafeReason::LinkTimeout`]); 1 or more
+        /// ([`crate::control::LINK_TIMEOUT_MS`] is the documented choice). A one-loop firmware has no watchdog.
+        link_timeout_ms: u16,
+    },
+    /// One control step: the sensors through the input filter and the estimator (as [`Request::Estimate`]), then
+    /// the controller on the estimate, the raw (unfiltered) motor readings and, where the set has both, tendon
+    /// tensions, and `reference`. Answered by [`Reply::Control`].
+    Control {
+        /// Echoed in the reply.
+        seq: u32,
+        /// As in [`Request::Estimate`].
+        sensors: Vec<f32, MAX_INPUTS>,
+        /// The reference at this step ([`REFERENCE_LEN`] values, in the order documented there).
+        reference: [f32; REFERENCE_LEN],
+    },
+}
+
+/// How the firmware's controller makes the joint angle and velocity at a step from the estimates
+/// ([`Request::ControlStart`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum ControlFilter {
+    /// `estimator::JointStatePredictor` at the estimate's own sample (the estimate is of this frame's sensors).
+    Predictor,
+    /// `estimator::JointObserver` on the measured (or, without load cells, modelled) tensions, corrected by the
+    /// estimates at `bandwidth_hz`.
+    Observer {
+        /// The correction bandwidth, Hz (positive, below 1/(4π·1 ms) ≈ 80 Hz).
+        bandwidth_hz: f32,
+    },
 }
 
 /// A failure the host can trigger with [`Request::Fault`].
@@ -147,6 +194,31 @@ pub enum Reply {
     },
     /// The answer to [`Request::TaskStats`].
     TaskStats(TaskStats),
+    /// The answer to [`Request::ControlStart`]: the controller is armed as the request asked.
+    ControlStarted {
+        /// The request's sequence number.
+        seq: u32,
+        /// The control law.
+        controller: ControllerKind,
+        /// The joint filter.
+        filter: ControlFilter,
+        /// The link watchdog's timeout, ms.
+        link_timeout_ms: u16,
+    },
+    /// The answer to [`Request::Control`].
+    Control {
+        /// The request's sequence number.
+        seq: u32,
+        /// The motor torques commanded, N·m: the safe state's (both motors at r_m·fT_hold) once `safe` is set.
+        torque_nm: [f32; 2],
+        /// The estimate of this frame's sensors (the f32 estimate [`Reply::Estimate`] would give); NaN when the
+        /// inputs gave none (a non-finite value, an overflow).
+        joint_angle_rad: f32,
+        /// Whether the estimate extrapolates.
+        extrapolating: bool,
+        /// Why the controller is in its safe state, if it is (latched until the next [`Request::ControlStart`]).
+        safe: Option<SafeReason>,
+    },
 }
 
 /// What the fixed-rate control task has done since boot ([`Reply::TaskStats`]). Its durations are SysTick ticks
@@ -172,6 +244,13 @@ pub struct TaskStats {
     pub calibration_ticks: u32,
     /// Instructions in the calibration loop.
     pub calibration_instructions: u32,
+    /// How many runs stepped the controller ([`Request::Control`] frames).
+    pub control_frames: u32,
+    /// The motor torques the task commands now (N·m; where a board writes its PWM): the last step's, the safe
+    /// state's once the controller is safe, 0 before the first step.
+    pub torque_nm: [f32; 2],
+    /// Why the controller is in its safe state, if it is.
+    pub safe: Option<SafeReason>,
 }
 
 impl TaskStats {
@@ -187,6 +266,9 @@ impl TaskStats {
             idle_worst_ticks: 0,
             calibration_ticks,
             calibration_instructions,
+            control_frames: 0,
+            torque_nm: [0.0; 2],
+            safe: None,
         }
     }
 
@@ -330,6 +412,11 @@ pub enum FrameError {
     NoControlTask,
     /// The control task's queue of sensor frames is full (frames arrive faster than its rate): this one is dropped.
     ControlQueueFull,
+    /// A [`Request::Control`] before any [`Request::ControlStart`]: the controller is not armed.
+    ControlNotStarted,
+    /// A [`Request::ControlStart`] the controller cannot run: an observer bandwidth out of its range or a link
+    /// timeout of 0 ms.
+    BadControlSettings,
 }
 
 impl core::fmt::Display for FrameError {
@@ -349,6 +436,12 @@ impl core::fmt::Display for FrameError {
             }
             FrameError::ControlQueueFull => f.write_str(
                 "the control task's frame queue is full: sensor frames arrive faster than its rate",
+            ),
+            FrameError::ControlNotStarted => {
+                f.write_str("a control frame before any ControlStart: the controller is not armed")
+            }
+            FrameError::BadControlSettings => f.write_str(
+                "the controller cannot run these settings (observer bandwidth out of range, or a 0 ms link timeout)",
             ),
             FrameError::ProfileTooLong { max_repetitions } => write!(
                 f,
@@ -534,6 +627,17 @@ mod tests {
                 seq: 1,
                 kind: FaultKind::HardFault,
             },
+            Request::ControlStart {
+                seq: 4,
+                controller: ControllerKind::SlidingMode,
+                filter: ControlFilter::Observer { bandwidth_hz: 10.0 },
+                link_timeout_ms: u16::MAX,
+            },
+            Request::Control {
+                seq: u32::MAX,
+                sensors: sensors(&[-f32::MAX; MAX_INPUTS]),
+                reference: [f32::MIN_POSITIVE, 1.0, -2.0, 3.0, -4.0, 20.0, 0.5, f32::MAX],
+            },
         ];
         for request in &requests {
             assert_eq!(&frame_round_trip(request), request);
@@ -593,6 +697,32 @@ mod tests {
                 estimate_stack_bytes: u32::MAX,
                 peak_stack_bytes: u32::MAX,
             }),
+            Reply::TaskStats(TaskStats {
+                control_frames: u32::MAX,
+                torque_nm: [-1.5, f32::MAX],
+                safe: Some(SafeReason::SlackTendon { tendon: 2 }),
+                ..TaskStats::new(u32::MAX, u32::MAX, u32::MAX)
+            }),
+            Reply::ControlStarted {
+                seq: 1,
+                controller: ControllerKind::Fbl,
+                filter: ControlFilter::Predictor,
+                link_timeout_ms: crate::control::LINK_TIMEOUT_MS,
+            },
+            Reply::Control {
+                seq: u32::MAX,
+                torque_nm: [0.25, -1.0e-3],
+                joint_angle_rad: 3.0,
+                extrapolating: true,
+                safe: Some(SafeReason::TorqueLimit { motor: 1 }),
+            },
+            Reply::Control {
+                seq: 0,
+                torque_nm: [0.0; 2],
+                joint_angle_rad: -0.0,
+                extrapolating: false,
+                safe: None,
+            },
         ];
         for reply in &replies {
             assert_eq!(&frame_round_trip(reply), reply);
@@ -723,14 +853,33 @@ mod tests {
 
     #[test]
     fn the_largest_messages_fit_in_a_frame() {
-        let request = Request::Profile {
+        let profile = Request::Profile {
             seq: u32::MAX,
             sensors: sensors(&[f32::NAN; MAX_INPUTS]),
             repetitions: 1,
         };
         let mut out = [0u8; MAX_FRAME_LEN];
-        assert!(encode_frame(&request, &mut out).is_ok());
+        assert!(encode_frame(&profile, &mut out).is_ok());
         let mut small = [0u8; 8];
-        assert_eq!(encode_frame(&request, &mut small), Err(EncodeError::TooLong));
+        assert_eq!(encode_frame(&profile, &mut small), Err(EncodeError::TooLong));
+        // The largest request: a control step of 12 sensors, 91 bytes with its CRC (of the 128 a frame holds).
+        let control = Request::Control {
+            seq: u32::MAX,
+            sensors: sensors(&[f32::NAN; MAX_INPUTS]),
+            reference: [f32::NAN; REFERENCE_LEN],
+        };
+        let mut payload = [0u8; MAX_PAYLOAD_LEN];
+        assert_eq!(
+            postcard::to_slice(&control, &mut payload).unwrap().len() + FRAME_CRC_LEN,
+            91
+        );
+        assert!(encode_frame(&control, &mut out).is_ok());
+        let largest_reply = Reply::TaskStats(TaskStats {
+            control_frames: u32::MAX,
+            torque_nm: [f32::NAN; 2],
+            safe: Some(SafeReason::TorqueLimit { motor: u8::MAX }),
+            ..TaskStats::new(u32::MAX, u32::MAX, u32::MAX)
+        });
+        assert!(encode_frame(&largest_reply, &mut out).is_ok());
     }
 }

@@ -3,22 +3,24 @@
 //! ([`embedded_io::Read`] + [`embedded_io::Write`]), the flash ([`SlotFlash`]), a [`Profiler`] and two model
 //! buffers; the unit tests supply RAM for all of them.
 //!
-//! The state is split in two, so that a control task can own what an estimate needs while the link is served at a
-//! lower priority: [`Live`] (the live model, its boot slot and the input filter's stream) and [`Service`] (the
-//! flash, the update in progress and the spare model an update decodes into). The link side reaches the live model
-//! only through [`LiveAccess::lock`], for as long as one step takes: a status, a filter restart, the swap of the
-//! spare model in at a commit (two pointers), or a profile. In a single loop the [`Live`] is its own lock.
+//! The state is split in two, so that a control task can own what an estimate and a control step need while the
+//! link is served at a lower priority: [`Live`] (the live model, its boot slot, the input filter's stream and the
+//! armed [`Controller`]) and [`Service`] (the flash, the update in progress and the spare model an update decodes
+//! into). The link side reaches the live state only through [`LiveAccess::lock`], for as long as one step takes: a
+//! status, a filter restart, arming the controller, the swap of the spare model in at a commit (two pointers), or
+//! a profile. In a single loop the [`Live`] is its own lock.
 
 use core::hint::black_box;
 
 use embedded_io::{Read, Write};
 use estimator::InputFilterState;
 
+use crate::control::{self, Controller};
 use crate::fault::BlobFault;
 use crate::identity::{FirmwareBuild, SENSORY_SET};
 use crate::protocol::{
-    self, FaultKind, FrameError, LinkAccumulator, LowPassStatus, ModelStatus, ProfileReport, Pushed, Reply,
-    Request, UpdateProgress, MAX_FRAME_LEN, MAX_INPUTS,
+    self, ControlFilter, ControllerKind, FaultKind, FrameError, LinkAccumulator, LowPassStatus, ModelStatus,
+    ProfileReport, Pushed, Reply, Request, UpdateProgress, MAX_FRAME_LEN, MAX_INPUTS, REFERENCE_LEN,
 };
 pub use crate::slots::SlotFlash;
 use crate::slots::{self, BootChoice, SlotHeader, SLOT_COUNT, SLOT_HEADER_LEN};
@@ -61,20 +63,26 @@ pub enum Handled {
     Fault(FaultKind),
 }
 
-/// One sensor sample on its way to a control task ([`Service::handle_link_frame`]).
+/// One sensor sample on its way to a control task ([`Service::handle_link_frame`]): an `Estimate`'s, or a
+/// `Control`'s with its reference.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
     /// The request's sequence number, for the reply.
     pub seq: u32,
     /// One value per signal of the model's sensory set.
     pub sensors: heapless::Vec<f32, MAX_INPUTS>,
+    /// The reference of a control step; `None` for an estimate.
+    pub reference: Option<[f32; REFERENCE_LEN]>,
 }
 
-/// The live model, the slot it came from, and its input filter's stream: everything an estimate needs.
+/// The live model, the slot it came from, its input filter's stream and the armed controller: everything an
+/// estimate and a control step need. The model and the controller are the board's (static buffers, like the two
+/// models), so that moving the `Live` around moves two pointers.
 pub struct Live<'m> {
     model: &'m mut Model,
     state: Result<BootChoice, BlobFault>,
     filter: InputFilterState,
+    controller: &'m mut Option<Controller>,
 }
 
 impl<'m> Live<'m> {
@@ -138,6 +146,86 @@ impl<'m> Live<'m> {
             Err(error) => error_reply(seq, error),
         }
     }
+
+    /// Arms (or re-arms) the controller ([`Controller::new`]) and starts a new stream for the input filter; the
+    /// reply confirms it. Without a model it is refused ([`FrameError::NoModel`]); refused settings leave the
+    /// controller and the filter as they were.
+    #[inline(never)]
+    pub fn start_control(
+        &mut self,
+        seq: u32,
+        kind: ControllerKind,
+        filter: ControlFilter,
+        link_timeout_ms: u16,
+    ) -> Reply {
+        if self.model().is_err() {
+            return error_reply(seq, FrameError::NoModel);
+        }
+        match Controller::new(kind, filter, link_timeout_ms) {
+            Ok(controller) => {
+                let reply = Reply::ControlStarted {
+                    seq,
+                    controller: controller.kind(),
+                    filter: controller.filter(),
+                    link_timeout_ms: controller.link_timeout_ms(),
+                };
+                *self.controller = Some(controller);
+                self.restart_filter();
+                reply
+            }
+            Err(error) => error_reply(seq, error),
+        }
+    }
+
+    /// One control step (the control task's work): the estimate of `sensors` (through the input filter, as
+    /// [`Live::estimate`]), then the controller on it, the frame's raw motor readings and tensions and
+    /// `reference`. A frame of the wrong length is refused without a step; a non-finite value or an overflowing
+    /// estimate is a step that puts the controller in its safe state. (Not inlined: the link loop and a control
+    /// task share one copy of the controller's code.)
+    #[inline(never)]
+    pub fn control(&mut self, seq: u32, sensors: &mut [f32], reference: &[f32; REFERENCE_LEN]) -> Reply {
+        if self.controller.is_none() {
+            return error_reply(seq, FrameError::ControlNotStarted);
+        }
+        let inputs = match self.model() {
+            Ok(model) => model.network.inputs(),
+            Err(_) => return error_reply(seq, FrameError::NoModel),
+        };
+        if let Err(error @ FrameError::WrongInputCount { .. }) = protocol::validate_sensors(sensors, inputs) {
+            return error_reply(seq, error);
+        }
+        // The raw readings, before the input filter works on `sensors` in place.
+        let Some((motors, tension_n)) = control::readings(sensors) else {
+            let count = |n: usize| n.min(usize::from(u8::MAX)) as u8;
+            let error = FrameError::WrongInputCount {
+                expected: count(inputs),
+                got: count(sensors.len()),
+            };
+            return error_reply(seq, error);
+        };
+        let estimate = self.estimate(sensors).ok();
+        let Some(controller) = self.controller.as_mut() else {
+            return error_reply(seq, FrameError::ControlNotStarted);
+        };
+        let output = controller.step(estimate, motors, tension_n, control::reference(reference));
+        Reply::Control {
+            seq,
+            torque_nm: output.torque_nm,
+            joint_angle_rad: estimate.map_or(f32::NAN, |e| e.joint_angle_rad),
+            extrapolating: estimate.is_some_and(|e| e.extrapolating),
+            safe: output.safe,
+        }
+    }
+
+    /// The armed controller, if any.
+    pub fn controller(&self) -> Option<&Controller> {
+        self.controller.as_ref()
+    }
+
+    /// The armed controller, if any, to run its watchdog ([`Controller::idle`]).
+    pub fn controller_mut(&mut self) -> Option<&mut Controller> {
+        self.controller.as_mut()
+    }
 }
 
 /// How the link side reaches the [`Live`] state: directly in a single loop, through a lock where a control task at
@@ -164,14 +252,22 @@ pub struct Service<'m, F: SlotFlash> {
 
 impl<'m, F: SlotFlash> Service<'m, F> {
     /// Boots: decodes the newest valid slot of `flash` that holds a network of this build's sensory set
-    /// ([`SENSORY_SET`]) into the first of `models`, in place; the second becomes the spare.
-    pub fn boot(flash: F, models: [&'m mut Model; 2], build: FirmwareBuild) -> (Self, Live<'m>) {
+    /// ([`SENSORY_SET`]) into the first of `models`, in place; the second becomes the spare. `controller` holds the
+    /// controller once a `ControlStart` arms it (it is disarmed here).
+    pub fn boot(
+        flash: F,
+        models: [&'m mut Model; 2],
+        controller: &'m mut Option<Controller>,
+        build: FirmwareBuild,
+    ) -> (Self, Live<'m>) {
         let [first, second] = models;
+        *controller = None;
         let state = slots::boot_into([flash.slot(0), flash.slot(1)], Some(SENSORY_SET), first);
         let mut live = Live {
             model: first,
             state,
             filter: InputFilterState::new(None),
+            controller,
         };
         live.restart_filter();
         let service = Service {
@@ -246,6 +342,17 @@ impl<'m, F: SlotFlash> Service<'m, F> {
                 self.status(live, Some(*seq))
             }
             Request::TaskStats { seq } => error_reply(*seq, FrameError::NoControlTask),
+            Request::ControlStart {
+                seq,
+                controller,
+                filter,
+                link_timeout_ms,
+            } => live.lock(|live| live.start_control(*seq, *controller, *filter, *link_timeout_ms)),
+            Request::Control {
+                seq,
+                sensors,
+                reference,
+            } => live.lock(|live| live.control(*seq, sensors, reference)),
         };
         Handled::Reply(reply)
     }
@@ -270,10 +377,11 @@ impl<'m, F: SlotFlash> Service<'m, F> {
         }
     }
 
-    /// What a firmware with a control task does with one frame from the link: a sensor sample (`Estimate`) goes to
-    /// `to_control` (which answers whether its queue took it; if not the host is told
-    /// [`FrameError::ControlQueueFull`]) and is answered by the control task; `TaskStats` is answered from `stats`;
-    /// every other request is handled here ([`Service::handle`]). `None` when the reply is the control task's.
+    /// What a firmware with a control task does with one frame from the link: a sensor sample (`Estimate`, or
+    /// `Control` with its reference) goes to `to_control` (which answers whether its queue took it; if not the host
+    /// is told [`FrameError::ControlQueueFull`]) and is answered by the control task; `TaskStats` is answered from
+    /// `stats`; every other request is handled here ([`Service::handle`]). `None` when the reply is the control
+    /// task's.
     pub fn handle_link_frame<P: Profiler>(
         &mut self,
         frame: &mut [u8],
@@ -284,7 +392,25 @@ impl<'m, F: SlotFlash> Service<'m, F> {
     ) -> Option<Handled> {
         let reply = match protocol::decode_frame::<Request>(frame) {
             Ok(Request::Estimate { seq, sensors }) => {
-                if to_control(Frame { seq, sensors }) {
+                if to_control(Frame {
+                    seq,
+                    sensors,
+                    reference: None,
+                }) {
+                    return None;
+                }
+                error_reply(seq, FrameError::ControlQueueFull)
+            }
+            Ok(Request::Control {
+                seq,
+                sensors,
+                reference,
+            }) => {
+                if to_control(Frame {
+                    seq,
+                    sensors,
+                    reference: Some(reference),
+                }) {
                     return None;
                 }
                 error_reply(seq, FrameError::ControlQueueFull)
@@ -436,7 +562,7 @@ fn profile<P: Profiler>(
 /// The most ticks a profile may span: half of SysTick's 24-bit range, so one estimate's spread cannot wrap it.
 pub const PROFILE_TICK_BUDGET: u32 = 1 << 23;
 
-fn error_reply(seq: u32, error: FrameError) -> Reply {
+pub(crate) fn error_reply(seq: u32, error: FrameError) -> Reply {
     Reply::Error {
         seq: Some(seq),
         error,
@@ -467,4 +593,4 @@ pub fn send<L: Write>(link: &mut L, reply: &Reply) -> Result<(), L::Error> {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -5,7 +5,9 @@
 use std::path::Path;
 
 use estimator::SensorySet;
-use firmware_example::protocol::{decode_frame, encode_frame, FrameAccumulator, Pushed, MAX_FRAME_LEN};
+use firmware_example::protocol::{
+    decode_frame, encode_frame, FrameAccumulator, Pushed, FRAME_CRC_LEN, MAX_FRAME_LEN, MAX_PAYLOAD_LEN,
+};
 use firmware_example::{Reply, Request};
 use host_sim::SignalTable;
 use trainer::recorded::{ColumnMap, LogData};
@@ -62,7 +64,10 @@ pub fn frames(data: &[u8]) {
     }
     // Random frames almost never carry a matching CRC-32: also decode each piece of the input as a payload with its
     // CRC appended, so the postcard decoding behind the CRC is fuzzed too.
-    for piece in data.split(|&b| b == 0).filter(|p| !p.is_empty() && p.len() <= 60) {
+    for piece in data
+        .split(|&b| b == 0)
+        .filter(|p| !p.is_empty() && p.len() <= MAX_PAYLOAD_LEN - FRAME_CRC_LEN)
+    {
         let mut payload = piece.to_vec();
         payload.extend_from_slice(&estimator::crc32(piece).to_le_bytes());
         let mut frame = [0_u8; 2 * MAX_FRAME_LEN];

@@ -1,8 +1,8 @@
 //! The two tasks of a control-task firmware, for any board's RTIC application: [`control_run`] (the fixed-rate
-//! task: the oldest queued sensor frame through the filter and the estimator) and [`LinkTask`] (the lowest
-//! priority: frames from the received bytes, sensor frames queued for the control task, every other request to the
-//! [`Service`], replies out). A board's application holds the queues and binds the interrupts; these functions do
-//! the work, so every board runs the same.
+//! task: the oldest queued sensor frame through the filter and the estimator, or the controller, and the link
+//! watchdog; `crate::task`) and [`LinkTask`] (the lowest priority: frames from the received bytes, sensor frames
+//! queued for the control task, every other request to the [`Service`], replies out). A board's application holds
+//! the queues and binds the interrupts; these functions do the work, so every board runs the same.
 
 use embedded_io::Write;
 use heapless::spsc::{Consumer, Producer};
@@ -10,32 +10,33 @@ use heapless::spsc::{Consumer, Producer};
 use super::profiler::SysTickProfiler;
 use crate::protocol::{FrameError, LinkAccumulator, Pushed, Reply, TaskStats};
 use crate::service::{self, Frame, Handled, LiveAccess, Service, SlotFlash};
+use crate::task::ControlTask;
 
 /// Sensor frames waiting for the control task (7: one a tick, and the link brings about as many).
 pub const FRAME_QUEUE: usize = 8;
 /// Replies waiting for the link (7).
 pub const REPLY_QUEUE: usize = 8;
-/// Received bytes waiting for the link task (255: four frames).
+/// Received bytes waiting for the link task (255: seven estimate frames, or two of the largest frames).
 pub const RX_QUEUE: usize = 256;
 
-/// One run of the control task: the oldest waiting sensor frame, if any, through the filter and the estimator, its
-/// reply queued for the link. Returns whether it took a frame and how many SysTick ticks it ran.
+/// One run of the control task ([`ControlTask::run`]): the oldest waiting sensor frame, if any, through the filter
+/// and the estimator or the controller, its reply queued for the link; without a control frame, a period more for
+/// the link watchdog. Returns whether it took a frame and how many SysTick ticks it ran; `task` then holds the
+/// torques to command.
 pub fn control_run<'m>(
+    task: &mut ControlTask,
     live: &mut impl LiveAccess<'m>,
     frames: &mut Consumer<'_, Frame, FRAME_QUEUE>,
     replies: &mut Producer<'_, Reply, REPLY_QUEUE>,
 ) -> (bool, u32) {
     let start = SysTickProfiler::now();
-    let took_frame = match frames.dequeue() {
-        Some(mut frame) => {
-            let reply = live.lock(|live| live.estimate_reply(frame.seq, &mut frame.sensors));
-            // The link drains the replies faster than frames arrive; a full queue would lose this reply, which the
-            // host counts as lost and asks again.
-            let _ = replies.enqueue(reply);
-            true
-        }
-        None => false,
-    };
+    let frame = frames.dequeue();
+    let took_frame = frame.is_some();
+    if let Some(reply) = task.run(live, frame) {
+        // The link drains the replies faster than frames arrive; a full queue would lose this reply, which the
+        // host counts as lost and asks again.
+        let _ = replies.enqueue(reply);
+    }
     (took_frame, SysTickProfiler::since(start))
 }
 

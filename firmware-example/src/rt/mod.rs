@@ -16,6 +16,7 @@ use core::mem::MaybeUninit;
 use cortex_m::peripheral::SYST;
 use embedded_io::{Read, Write};
 
+use crate::control::Controller;
 use crate::identity::{Board, FirmwareBuild};
 use crate::protocol::{self, FaultKind, FrameError, ModelStatus, Reply, Request, MAX_FRAME_LEN};
 use crate::service::{Live, Model, Profiler, Service, SlotFlash};
@@ -24,6 +25,9 @@ use profiler::SysTickProfiler;
 /// The two model buffers, in .bss (a `Model::empty()` initialiser would put 2 KiB of initial values in flash per
 /// model): the live one serves, the spare one takes an update's decode, then they swap.
 static mut MODELS: [MaybeUninit<Model>; 2] = [MaybeUninit::uninit(), MaybeUninit::uninit()];
+
+/// The controller's buffer, in .bss for the same reason (`Service::boot` disarms it).
+static mut CONTROLLER: MaybeUninit<Option<Controller>> = MaybeUninit::uninit();
 
 /// A booted firmware: the link side, the live model, and the profiler ([`boot`]).
 pub struct Booted<F: SlotFlash> {
@@ -50,10 +54,12 @@ pub fn boot<F: SlotFlash>(build: FirmwareBuild, flash: F, syst: SYST) -> Option<
     }
     profiler::paint_free_stack();
     let profiler = SysTickProfiler::start(syst);
-    // SAFETY: TAKEN makes this the only reference to MODELS ever made.
+    // SAFETY: TAKEN makes these the only references to MODELS and CONTROLLER ever made.
     let [a, b] = unsafe { &mut *core::ptr::addr_of_mut!(MODELS) };
+    // SAFETY: as for MODELS.
+    let controller = unsafe { &mut *core::ptr::addr_of_mut!(CONTROLLER) }.write(None);
     let models = [empty_model(a), empty_model(b)];
-    let (mut service, live) = Service::boot(flash, models, build);
+    let (mut service, live) = Service::boot(flash, models, controller, build);
     report_boot(&live.model_status());
     // Before any profile repaints part of the stack: the boot path (blob decoding) is the deepest one.
     service.set_boot_stack_bytes(profiler::stack_peak_bytes());

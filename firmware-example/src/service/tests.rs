@@ -4,11 +4,11 @@ use crate::slots::SLOT_LEN;
 use crate::update::RamNorFlash;
 use estimator::{InputLowPass, SensorySet};
 
-type Flash = RamNorFlash<{ SLOT_COUNT * SLOT_LEN }>;
+pub(crate) type Flash = RamNorFlash<{ SLOT_COUNT * SLOT_LEN }>;
 
 /// A 6-input, 2-hidden network of `set` (6 inputs: the bio-inspired set's count) with output bias `b2`, behind
 /// `lowpass` if given.
-fn blob(set: SensorySet, b2: f32, lowpass: Option<InputLowPass>) -> std::vec::Vec<u8> {
+pub(crate) fn blob(set: SensorySet, b2: f32, lowpass: Option<InputLowPass>) -> std::vec::Vec<u8> {
     let inputs = set.signals().len();
     let w1: std::vec::Vec<f32> = (0..2 * inputs).map(|k| 0.3 - 0.1 * k as f32).collect();
     let (lo, hi): (std::vec::Vec<f32>, std::vec::Vec<f32>) =
@@ -32,7 +32,7 @@ fn blob(set: SensorySet, b2: f32, lowpass: Option<InputLowPass>) -> std::vec::Ve
 }
 
 /// Flash with `blob` in slot A as a flasher writes it (bare, sequence 0).
-fn flash_with(blob: &[u8]) -> Flash {
+pub(crate) fn flash_with(blob: &[u8]) -> Flash {
     let mut flash = Flash::erased();
     flash.bytes[..blob.len()].copy_from_slice(blob);
     flash
@@ -46,18 +46,24 @@ fn models() -> [&'static mut Model; 2] {
 }
 
 /// A booted firmware's two halves.
-struct Fw {
-    service: Service<'static, Flash>,
-    live: Live<'static>,
+pub(crate) struct Fw {
+    pub(crate) service: Service<'static, Flash>,
+    pub(crate) live: Live<'static>,
 }
 
-fn boot(flash: Flash) -> Fw {
-    let (service, live) = Service::boot(flash, models(), FirmwareBuild::for_board(crate::Board::Host));
+pub(crate) fn boot(flash: Flash) -> Fw {
+    let controller = Box::leak(Box::new(None));
+    let (service, live) = Service::boot(
+        flash,
+        models(),
+        controller,
+        FirmwareBuild::for_board(crate::Board::Host),
+    );
     Fw { service, live }
 }
 
 /// Ticks as a stub counter gives them: `per_call` for every measurement, or a wrap.
-struct StubProfiler {
+pub(crate) struct StubProfiler {
     per_call: Option<u32>,
 }
 
@@ -84,11 +90,11 @@ impl Profiler for StubProfiler {
 }
 
 /// 100 ticks a measurement.
-fn profiler() -> StubProfiler {
+pub(crate) fn profiler() -> StubProfiler {
     StubProfiler { per_call: Some(100) }
 }
 
-fn reply(fw: &mut Fw, mut request: Request) -> Reply {
+pub(crate) fn reply(fw: &mut Fw, mut request: Request) -> Reply {
     match fw.service.handle(&mut request, &mut fw.live, &mut profiler()) {
         Handled::Reply(reply) => reply,
         Handled::Fault(kind) => panic!("fault {kind:?}"),
@@ -333,15 +339,15 @@ fn frame_of(payload: &[u8]) -> std::vec::Vec<u8> {
 }
 
 #[test]
-fn the_link_loop_answers_every_frame_and_refuses_payloads_over_64_bytes() {
+fn the_link_loop_answers_every_frame_and_refuses_payloads_over_128_bytes() {
     let mut service = boot(flash_with(&blob(SensorySet::BioInspired, 0.2, None)));
     let mut input = std::vec::Vec::new();
     let mut out = [0u8; MAX_FRAME_LEN];
     input.extend_from_slice(protocol::encode_frame(&Request::Status { seq: 1 }, &mut out).unwrap());
-    // 60 bytes and the CRC: a 64-byte payload, the most a frame carries (not a request: BadEncoding).
-    input.extend(frame_of(&[0x01; 60]));
-    // 61 bytes and the CRC: 65, one too many (TooLong, though its CRC and COBS are intact).
-    input.extend(frame_of(&[0x01; 61]));
+    // 124 bytes and the CRC: a 128-byte payload, the most a frame carries (not a request: BadEncoding).
+    input.extend(frame_of(&[0x01; 124]));
+    // 125 bytes and the CRC: 129, one too many (TooLong, though its CRC and COBS are intact).
+    input.extend(frame_of(&[0x01; 125]));
     input.extend_from_slice(protocol::encode_frame(&Request::Status { seq: 2 }, &mut out).unwrap());
     let mut link = ScriptedLink {
         input,
@@ -371,8 +377,8 @@ fn the_link_loop_answers_every_frame_and_refuses_payloads_over_64_bytes() {
         }
     );
     assert!(matches!(answers[3], Reply::Status { seq: Some(2), .. }));
-    assert_eq!(protocol::MAX_PAYLOAD_LEN, 64);
-    assert_eq!(MAX_FRAME_LEN, 66);
+    assert_eq!(protocol::MAX_PAYLOAD_LEN, 128);
+    assert_eq!(MAX_FRAME_LEN, 130);
 }
 
 #[test]

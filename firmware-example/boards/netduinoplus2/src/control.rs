@@ -20,6 +20,7 @@ mod app {
     use firmware_example::rt::profiler::SysTickProfiler;
     use firmware_example::rt::{self, console};
     use firmware_example::service::{self, Frame, Live, LiveAccess, Profiler};
+    use firmware_example::task::ControlTask;
     use firmware_example::{Board, FirmwareBuild};
     use heapless::spsc::{Consumer, Producer, Queue};
 
@@ -34,6 +35,7 @@ mod app {
 
     #[local]
     struct Local {
+        task: ControlTask,
         link: LinkTask<'static, 'static, SectorFlash, Usart1Tx>,
         rx: Usart1,
         timer: Tim2,
@@ -74,6 +76,7 @@ mod app {
         (
             Shared { live, stats },
             Local {
+                task: ControlTask::new(1_000_000 / CONTROL_RATE_HZ),
                 link,
                 rx,
                 timer,
@@ -84,16 +87,20 @@ mod app {
         )
     }
 
-    /// The control task, at every timer tick.
-    #[task(binds = TIM2, priority = 2, shared = [live, stats], local = [timer, frames_out, replies_in])]
+    /// The control task, at every timer tick. A robot's board writes `task.torque_nm()` to its motor PWM here.
+    #[task(binds = TIM2, priority = 2, shared = [live, stats], local = [task, timer, frames_out, replies_in])]
     fn control(mut cx: control::Context) {
         cx.local.timer.clear_interrupt();
+        let task = cx.local.task;
         let (took_frame, ticks) = control_run(
+            task,
             &mut Locked(&mut cx.shared.live),
             cx.local.frames_out,
             cx.local.replies_in,
         );
-        cx.shared.stats.lock(|stats| stats.record(took_frame, ticks));
+        cx.shared
+            .stats
+            .lock(|stats| task.record(stats, took_frame, ticks));
     }
 
     /// USART1's interrupt (RXNE): the bytes into the link task's queue.
