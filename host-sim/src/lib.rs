@@ -34,9 +34,10 @@ pub mod trajectory;
 
 pub use babbling::{babble, Babbling, BabblingConfig};
 pub use closed_loop::{
-    reads_tensions, simulate_closed_loop, simulate_with_controller, ClosedLoopConfig, ClosedLoopRun,
-    ControllerTensions, EarlyEnd, Feedback, JointAngleEstimator, JointStateFilter, LoopEnd, LoopFeedback,
-    MissingLoadCells, PortableController, Precision, TensionRates,
+    reads_tensions, simulate_closed_loop, simulate_with_controller, simulate_with_remote_controller,
+    ClosedLoopConfig, ClosedLoopRun, ControllerTensions, EarlyEnd, Feedback, JointAngleEstimator,
+    JointStateFilter, LoopEnd, LoopFeedback, MissingLoadCells, PortableController, Precision,
+    RemoteController, TensionRates,
 };
 pub use controller::{FblController, FblGains};
 pub use error::{SimError, TableError};

@@ -139,6 +139,8 @@ pub enum ClosedLoopError {
     MissingLoadCells(MissingLoadCells),
     /// The torque limit is not a positive number of N·m.
     TorqueLimit(f64),
+    /// A remote controller runs a portable controller: the request names none.
+    NoPortableController,
 }
 
 impl fmt::Display for ClosedLoopError {
@@ -149,6 +151,9 @@ impl fmt::Display for ClosedLoopError {
             ClosedLoopError::TorqueLimit(limit) => {
                 write!(f, "torque limit {limit} must be a positive number of N·m")
             }
+            ClosedLoopError::NoPortableController => f.write_str(
+                "a firmware runs one of the portable controllers (fbl, pd, sliding-mode), not the paper's",
+            ),
         }
     }
 }
@@ -158,7 +163,7 @@ impl std::error::Error for ClosedLoopError {
         match self {
             ClosedLoopError::Sim(e) => Some(e),
             ClosedLoopError::MissingLoadCells(e) => Some(e),
-            ClosedLoopError::TorqueLimit(_) => None,
+            ClosedLoopError::TorqueLimit(_) | ClosedLoopError::NoPortableController => None,
         }
     }
 }
@@ -225,6 +230,55 @@ pub fn compare_with(
         true_state,
         same_controller,
         extrapolating: estimator.extrapolation_counts(),
+        steps_per_s,
+    })
+}
+
+/// [`compare`] with the controller outside the simulator (`remote`, e.g. a firmware over its serial link, which
+/// must run `request.controller` on `model`): its run under estimate feedback is `remote`'s, stepped with each
+/// sensor sample (the estimate of that very sample: the request's delay does not apply); the true-state and
+/// same-controller baselines are simulated here.
+pub fn compare_with_remote(
+    model: &HostModel,
+    plant: &PlantParams,
+    request: &ClosedLoopRequest,
+    remote: &mut dyn host_sim::RemoteController,
+) -> Result<ClosedLoopComparison, ClosedLoopError> {
+    if !(request.torque_limit_nm.is_finite() && request.torque_limit_nm > 0.0) {
+        return Err(ClosedLoopError::TorqueLimit(request.torque_limit_nm));
+    }
+    let Some(controller) = request.controller else {
+        return Err(ClosedLoopError::NoPortableController);
+    };
+    request
+        .feedback
+        .check_portable(model.sensory_set)
+        .map_err(ClosedLoopError::MissingLoadCells)?;
+    let config = ClosedLoopConfig {
+        movement: crate::pipeline::movement_config(request.movement, plant, request.movement_seed),
+        seconds: request.seconds,
+        torque_limit_nm: request.torque_limit_nm,
+        sensors: request.sensors.model(),
+        sensor_seed: request.sensor_seed,
+    };
+    let true_state = simulate_closed_loop(&config, Feedback::TrueState).map_err(ClosedLoopError::Sim)?;
+    let same_controller = simulate_with_controller(
+        &config,
+        &controller,
+        Feedback::TrueJointState {
+            tensions: request.feedback.tensions,
+        },
+    )
+    .map_err(ClosedLoopError::Sim)?;
+    let started = Instant::now();
+    let estimated =
+        host_sim::simulate_with_remote_controller(&config, remote).map_err(ClosedLoopError::Sim)?;
+    let steps_per_s = estimated.time_s.len() as f64 / started.elapsed().as_secs_f64().max(1e-9);
+    Ok(ClosedLoopComparison {
+        estimated,
+        true_state,
+        same_controller: Some(same_controller),
+        extrapolating: (0, 0),
         steps_per_s,
     })
 }

@@ -32,7 +32,8 @@ use crate::sensors::{SensorModel, SensorStream};
 mod portable;
 
 pub use portable::{
-    joint_filter, plant_constants, reference_in, simulate_with_controller, PortableController, Precision,
+    joint_filter, plant_constants, reference_in, simulate_with_controller, simulate_with_remote_controller,
+    PortableController, Precision, RemoteController,
 };
 
 /// Turns one sample of the twelve sensor signals ([`Signal::ALL`] order) into a joint-angle estimate (rad).
@@ -409,6 +410,8 @@ pub enum LoopEnd {
     Diverged,
     /// A portable controller's supervisor stopped tracking ([`insideout_control::SafeReason`]).
     SafeState(insideout_control::SafeReason),
+    /// A remote controller (a firmware) gave no step ([`ClosedLoopRun::remote_failure`] says why).
+    RemoteFailed,
 }
 
 impl fmt::Display for LoopEnd {
@@ -424,6 +427,7 @@ impl fmt::Display for LoopEnd {
             LoopEnd::EstimatorRefused => f.write_str("the estimator refused a sensor sample"),
             LoopEnd::Diverged => f.write_str("the state became non-finite (the loop diverged)"),
             LoopEnd::SafeState(reason) => write!(f, "the controller went to its safe state: {reason}"),
+            LoopEnd::RemoteFailed => f.write_str("the remote controller gave no step"),
         }
     }
 }
@@ -462,6 +466,8 @@ pub struct ClosedLoopRun {
     pub trimmed_samples: usize,
     /// Set when the run ended before the movement did.
     pub ended_early: Option<EarlyEnd>,
+    /// Why a remote controller gave no step ([`LoopEnd::RemoteFailed`]).
+    pub remote_failure: Option<String>,
 }
 
 impl ClosedLoopRun {

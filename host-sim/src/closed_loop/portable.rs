@@ -10,8 +10,8 @@ use std::collections::VecDeque;
 
 use estimator::Signal;
 use insideout_control::{
-    ControlInput, ControlLoop, ControlSettings, JointFilter, JointInput, JointState, MotorReadings,
-    PlantConstants, Real, Reference,
+    ControlInput, ControlLoop, ControlOutput, ControlSettings, JointFilter, JointInput, JointState,
+    MotorReadings, PlantConstants, Real, Reference,
 };
 
 use super::{
@@ -106,10 +106,22 @@ pub fn simulate_with_controller(
     }
 }
 
-fn run<F: Real>(
+/// One step's outcome for the plant loop: the controller's output and the estimate made at the step (NaN if none).
+struct Stepped<F> {
+    output: ControlOutput<F>,
+    estimated_rad: f64,
+}
+
+/// The plant side of a closed-loop run: each step the sensors' sample goes to `step`, whose torques drive one Euler
+/// step of the plant; a safe state, a failed step or a non-finite state ends the run early.
+fn plant_loop<F: Real>(
     config: &ClosedLoopConfig,
-    settings: &ControlSettings<f64>,
-    mut feedback: Feedback<'_>,
+    mut step: impl FnMut(
+        &[f64; 12],
+        &State,
+        &crate::plant::Tendons,
+        &ReferenceSample,
+    ) -> Result<Stepped<F>, LoopEnd>,
 ) -> Result<ClosedLoopRun, SimError> {
     let movement = &config.movement;
     let reference = movement.reference()?;
@@ -128,6 +140,66 @@ fn run<F: Real>(
         },
         ..ClosedLoopRun::default()
     };
+    let mut sensors =
+        SensorStream::new(config.sensors, config.sensor_seed, dt).ok_or(SimError::InvalidParameter {
+            name: "dt_s",
+            value: dt,
+            reason: "must be positive and finite",
+        })?;
+    for k in 0..steps {
+        let end = |reason| EarlyEnd {
+            step: k,
+            time_s: k as f64 * dt,
+            reason,
+        };
+        let r = reference.at(k);
+        let tendons = plant.tendons(&x);
+        let signals = sensors.measure(&x, &tendons);
+        let stepped = match step(&signals, &x, &tendons, &r) {
+            Ok(stepped) => stepped,
+            Err(reason) => {
+                run.ended_early = Some(end(reason));
+                break;
+            }
+        };
+        if let Some(reason) = stepped.output.safe {
+            run.ended_early = Some(end(LoopEnd::SafeState(reason)));
+            break;
+        }
+        let u = stepped.output.torque_nm.map(|t| t.to_f64());
+        run.time_s.push(k as f64 * dt);
+        run.reference_rad.push(r.angle_rad[0]);
+        run.joint_angle_rad.push(x[0]);
+        run.fed_back_angle_rad
+            .push(stepped.output.joint.angle_rad.to_f64());
+        run.estimated_angle_rad.push(stepped.estimated_rad);
+        for (m, &torque) in u.iter().enumerate() {
+            run.torque_nm[m].push(torque);
+            run.tension_n[m].push(tendons.tension_n[m]);
+        }
+        if k + 1 < steps {
+            let derivative = plant.derivative_with(&x, &tendons, u);
+            let next: State = core::array::from_fn(|i| x[i] + dt * derivative[i]);
+            if next.iter().any(|v| !v.is_finite()) {
+                run.ended_early = Some(EarlyEnd {
+                    step: k + 1,
+                    time_s: (k + 1) as f64 * dt,
+                    reason: LoopEnd::Diverged,
+                });
+                break;
+            }
+            x = next;
+        }
+    }
+    Ok(run)
+}
+
+fn run<F: Real>(
+    config: &ClosedLoopConfig,
+    settings: &ControlSettings<f64>,
+    mut feedback: Feedback<'_>,
+) -> Result<ClosedLoopRun, SimError> {
+    let movement = &config.movement;
     let (filter, delay, tensions) = match &feedback {
         Feedback::Estimated {
             filter,
@@ -142,42 +214,24 @@ fn run<F: Real>(
             ControllerTensions::MeasuredWithRates,
         ),
     };
+    let plant = Plant::new(movement.plant)?;
+    let start = movement.reference()?.at(0);
+    let x0 = plant.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
     let initial = JointState {
-        angle_rad: F::of(x[0]),
-        velocity_rad_per_s: F::of(x[1]),
+        angle_rad: F::of(x0[0]),
+        velocity_rad_per_s: F::of(x0[1]),
     };
-    let mut control = ControlLoop::new(plant_constants(&movement.plant).to::<F>(), settings.to::<F>(), filter, initial)
-        .map_err(|e| SimError::InvalidParameter {
-            name: "controller settings",
-            value: f64::NAN,
-            reason: match e {
-                insideout_control::SettingsError::Plant => "a plant constant is not positive and finite",
-                insideout_control::SettingsError::JointFilter => {
-                    "the observer's bandwidth must be positive, below 1/(4π·dt), with a delay of at most 15 samples"
-                }
-                insideout_control::SettingsError::RateFilter => {
-                    "the tension-rate filter's bandwidth must be positive, below 1/(4π·dt)"
-                }
-            },
-        })?;
-    let mut sensors =
-        SensorStream::new(config.sensors, config.sensor_seed, dt).ok_or(SimError::InvalidParameter {
-            name: "dt_s",
-            value: dt,
-            reason: "must be positive and finite",
-        })?;
+    let mut control = ControlLoop::new(
+        plant_constants(&movement.plant).to::<F>(),
+        settings.to::<F>(),
+        filter,
+        initial,
+    )
+    .map_err(settings_error)?;
     let mut in_flight: VecDeque<(f64, bool)> = VecDeque::new();
-    for k in 0..steps {
-        let end = |reason| EarlyEnd {
-            step: k,
-            time_s: k as f64 * dt,
-            reason,
-        };
-        let r = reference.at(k);
-        let tendons = plant.tendons(&x);
-        let signals = sensors.measure(&x, &tendons);
+    plant_loop::<F>(config, |signals, x, tendons, r| {
         let at = |signal: Signal| F::of(signals[signal.index()]);
-        let mut estimated = f64::NAN;
+        let mut estimated_rad = f64::NAN;
         let (joint, motors, read) = match &mut feedback {
             Feedback::TrueState => (
                 JointInput::TrueState(JointState {
@@ -193,11 +247,8 @@ fn run<F: Real>(
             feedback => {
                 let joint = match feedback {
                     Feedback::Estimated { estimator, .. } => {
-                        let Some(estimate) = estimator.estimate(&signals) else {
-                            run.ended_early = Some(end(LoopEnd::EstimatorRefused));
-                            break;
-                        };
-                        estimated = estimate.0;
+                        let estimate = estimator.estimate(signals).ok_or(LoopEnd::EstimatorRefused)?;
+                        estimated_rad = estimate.0;
                         in_flight.push_back(estimate);
                         let arrived = if in_flight.len() > usize::from(delay) {
                             in_flight.pop_front()
@@ -230,35 +281,61 @@ fn run<F: Real>(
             joint,
             motors,
             tension_n: read,
-            reference: reference_in(&r),
+            reference: reference_in(r),
         });
-        if let Some(reason) = output.safe {
-            run.ended_early = Some(end(LoopEnd::SafeState(reason)));
-            break;
-        }
-        let u = output.torque_nm.map(|t| t.to_f64());
-        run.time_s.push(k as f64 * dt);
-        run.reference_rad.push(r.angle_rad[0]);
-        run.joint_angle_rad.push(x[0]);
-        run.fed_back_angle_rad.push(output.joint.angle_rad.to_f64());
-        run.estimated_angle_rad.push(estimated);
-        for (m, &torque) in u.iter().enumerate() {
-            run.torque_nm[m].push(torque);
-            run.tension_n[m].push(tendons.tension_n[m]);
-        }
-        if k + 1 < steps {
-            let derivative = plant.derivative_with(&x, &tendons, u);
-            let next: State = core::array::from_fn(|i| x[i] + dt * derivative[i]);
-            if next.iter().any(|v| !v.is_finite()) {
-                run.ended_early = Some(EarlyEnd {
-                    step: k + 1,
-                    time_s: (k + 1) as f64 * dt,
-                    reason: LoopEnd::Diverged,
-                });
-                break;
+        Ok(Stepped {
+            output,
+            estimated_rad,
+        })
+    })
+}
+
+fn settings_error(e: insideout_control::SettingsError) -> SimError {
+    SimError::InvalidParameter {
+        name: "controller settings",
+        value: f64::NAN,
+        reason: match e {
+            insideout_control::SettingsError::Plant => "a plant constant is not positive and finite",
+            insideout_control::SettingsError::JointFilter => {
+                "the observer's bandwidth must be positive, below 1/(4π·dt), with a delay of at most 15 samples"
             }
-            x = next;
-        }
+            insideout_control::SettingsError::RateFilter => {
+                "the tension-rate filter's bandwidth must be positive, below 1/(4π·dt)"
+            }
+        },
     }
+}
+
+/// A controller outside the simulator, e.g. a firmware over its serial link, stepped once a control step with the
+/// sensors' sample and the reference (its estimate made from that very sample: no delay).
+pub trait RemoteController {
+    /// The step's output and the estimate it was made on (rad; NaN if none), or why there is none (the run ends).
+    fn step(
+        &mut self,
+        signals: &[f64; 12],
+        reference: &Reference<f32>,
+    ) -> Result<(ControlOutput<f32>, f64), String>;
+}
+
+/// Runs `config`'s movement under `remote`, the plant and the sensors simulated here: hardware in the loop with
+/// the controller in the firmware. A step `remote` cannot make ends the run ([`LoopEnd::RemoteFailed`]).
+pub fn simulate_with_remote_controller(
+    config: &ClosedLoopConfig,
+    remote: &mut dyn RemoteController,
+) -> Result<ClosedLoopRun, SimError> {
+    let mut failure = None;
+    let mut run = plant_loop::<f32>(config, |signals, _, _, r| {
+        match remote.step(signals, &reference_in(r)) {
+            Ok((output, estimated_rad)) => Ok(Stepped {
+                output,
+                estimated_rad,
+            }),
+            Err(why) => {
+                failure = Some(why);
+                Err(LoopEnd::RemoteFailed)
+            }
+        }
+    })?;
+    run.remote_failure = failure;
     Ok(run)
 }

@@ -11,6 +11,16 @@ use trainer::HostModel;
 use crate::output::prepare_output_dir;
 use crate::plots::{plot_two_angles, PlotError};
 
+/// Where the run under estimate feedback gets its estimates or its torques.
+pub enum Source<'a> {
+    /// The host's f32 estimator of the model, the controller here.
+    Host,
+    /// Another estimator (a firmware's estimates), the controller here.
+    Estimator(&'a mut dyn JointAngleEstimator),
+    /// A controller outside (a firmware's control loop): its torques drive the plant.
+    Controller(&'a mut dyn host_sim::RemoteController),
+}
+
 /// One closed-loop comparison and the files it wrote.
 #[derive(Debug, Clone)]
 pub struct ClosedLoopOutcome {
@@ -48,13 +58,13 @@ impl std::fmt::Display for ClosedLoopError {
 impl std::error::Error for ClosedLoopError {}
 
 /// Runs `request`'s movement on the blob's plant under the model's feedback and its baselines
-/// ([`compare`]), with the estimates of `estimator` if given (else the host's f32 estimator of `model`); writes
+/// ([`compare`]), with the estimates or the torques of `source`; writes
 /// `closed_loop_<movement>.csv` and `.png` to `out_dir`.
 pub fn run_closed_loop(
     model: &HostModel,
     plant: &PlantParams,
     request: &ClosedLoopRequest,
-    estimator: Option<&mut dyn JointAngleEstimator>,
+    source: Source<'_>,
     out_dir: &Path,
 ) -> Result<ClosedLoopOutcome, ClosedLoopError> {
     match request.controller {
@@ -63,9 +73,12 @@ pub fn run_closed_loop(
     }
     .map_err(|e| ClosedLoopError::Compare(trainer::closed_loop::ClosedLoopError::MissingLoadCells(e)))?;
     prepare_output_dir(out_dir).map_err(ClosedLoopError::Output)?;
-    let comparison = match estimator {
-        Some(estimator) => compare_with(model, plant, request, estimator),
-        None => compare(model, plant, request),
+    let comparison = match source {
+        Source::Host => compare(model, plant, request),
+        Source::Estimator(estimator) => compare_with(model, plant, request, estimator),
+        Source::Controller(remote) => {
+            trainer::closed_loop::compare_with_remote(model, plant, request, remote)
+        }
     }
     .map_err(ClosedLoopError::Compare)?;
     let (estimated, true_state) = (&comparison.estimated, &comparison.true_state);

@@ -23,9 +23,7 @@ use trainer::lm::EpochRecord;
 use trainer::metrics::MovementReport;
 use trainer::{pipeline, F64Network, HostModel};
 
-use crate::args::{
-    ClosedLoopArgs, EvaluateArgs, ExportArgs, ExportFormat, PlanArgs, ReportArgs, SimulateCommand, SweepArgs,
-};
+use crate::args::{EvaluateArgs, ExportArgs, ExportFormat, PlanArgs, ReportArgs, SimulateCommand, SweepArgs};
 
 /// Progress reporting: an indicatif bar on a terminal, a line every 500 epochs otherwise, nothing with `--quiet`.
 struct Progress {
@@ -142,7 +140,7 @@ fn input_filter_note(filter: Option<&estimator::InputLowPass>) -> String {
     })
 }
 
-fn read_model(path: &Path) -> Result<(Vec<u8>, HostModel)> {
+pub(crate) fn read_model(path: &Path) -> Result<(Vec<u8>, HostModel)> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read the weight blob {} (check the path)", path.display()))?;
     let model: HostModel = estimator::decode(&bytes).map_err(|e| {
@@ -507,144 +505,8 @@ fn run_plan(args: &PlanArgs, quiet: bool) -> Result<()> {
     Ok(())
 }
 
-/// `insideout closed-loop`: the movement on the blob's estimate and on the true state; prints both tracking errors.
-pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
-    if !(args.torque_limit.is_finite() && args.torque_limit > 0.0) {
-        bail!(
-            "--torque-limit {} must be a positive number of N·m",
-            args.torque_limit
-        );
-    }
-    let (_, model) = read_model(&args.model)?;
-    let plant = blob_plant(&model);
-    let feedback = args.feedback(model.sensory_set);
-    let request = trainer::closed_loop::ClosedLoopRequest {
-        movement: args.movement.0,
-        movement_seed: args.movement_seed,
-        seconds: args.seconds,
-        feedback,
-        torque_limit_nm: args.torque_limit,
-        sensors: args.sensors.0,
-        sensor_seed: args.sensor_seed,
-        controller: args.portable_controller(),
-    };
-    let mut firmware = match &args.port {
-        Some(port) => {
-            if !(args.reply_timeout.is_finite() && args.reply_timeout > 0.0) {
-                bail!(
-                    "--reply-timeout {} must be a positive number of seconds",
-                    args.reply_timeout
-                );
-            }
-            let (reader, writer) = insideout_cli::firmware_link::open_link(port)
-                .with_context(|| format!("cannot open the firmware link {port}"))?;
-            let replies = insideout_cli::firmware_link::spawn_replies(reader);
-            let timeout = std::time::Duration::from_secs_f64(args.reply_timeout);
-            let mut firmware =
-                insideout_cli::firmware_link::FirmwareEstimator::new(writer, replies, &model, timeout);
-            firmware
-                .check()
-                .with_context(|| format!("the firmware on {port}"))?;
-            Some(firmware)
-        }
-        None => None,
-    };
-    let estimator = firmware
-        .as_mut()
-        .map(|f| f as &mut dyn host_sim::JointAngleEstimator);
-    let outcome =
-        insideout_cli::closed_loop::run_closed_loop(&model, &plant, &request, estimator, &args.out)?;
-    let (comparison, written) = (&outcome.comparison, &outcome.written);
-    let movement = args.movement.0.name();
-    let describe = |what: &str, run: &host_sim::ClosedLoopRun| {
-        let tracking = match run.tracking_error_deg() {
-            Some((rms, max)) => format!("tracking RMS {rms:.4}°, max {max:.4}°"),
-            None => "no sample in the scored window".to_string(),
-        };
-        let end = match &run.ended_early {
-            Some(e) => format!("; ENDED at step {} ({:.3} s): {}", e.step, e.time_s, e.reason),
-            None => String::new(),
-        };
-        format!("{what}: {} steps, {tracking}{end}", run.time_s.len())
-    };
-    // The comparison is the command's output: print it even with --quiet.
-    let controller = match &request.controller {
-        None => "the paper's controller (f64)".to_string(),
-        Some(c) => format!(
-            "the {} controller ({})",
-            c.settings.kind().name(),
-            c.precision.name()
-        ),
-    };
-    println!(
-        "{movement}, {} network, {controller}, {}, {} sensors:",
-        model.sensory_set,
-        feedback.label(),
-        args.sensors.0
-    );
-    println!("  {}", describe("estimate feedback  ", &comparison.estimated));
-    println!(
-        "  {}",
-        describe(
-            "true-state feedback, the paper's controller",
-            &comparison.true_state
-        )
-    );
-    if let Some(same) = &comparison.same_controller {
-        println!("  {}", describe("true joint state, same controller", same));
-    }
-    if let (Some((est, _)), Some((truth, _))) = (
-        comparison.estimated.tracking_error_deg(),
-        comparison.true_state.tracking_error_deg(),
-    ) {
-        println!("  RMS ratio estimate / true state: {:.3}", est / truth);
-        if let Some((same, _)) = comparison
-            .same_controller
-            .as_ref()
-            .and_then(|r| r.tracking_error_deg())
-        {
-            println!(
-                "  RMS ratio estimate / true joint state, same controller: {:.3}",
-                est / same
-            );
-        }
-    }
-    if !quiet {
-        let (flagged, total) = comparison.extrapolating;
-        println!(
-            "  {flagged} of {total} estimates flagged extrapolating; {:.0} control steps/s",
-            comparison.steps_per_s
-        );
-        for path in written {
-            println!("wrote {}", path.display());
-        }
-    }
-    if let (Some(firmware), Some(port)) = (&firmware, &args.port) {
-        let st = &firmware.stats;
-        println!(
-            "  firmware on {port}: {} requests, {} answered, {} lost, {} late, {} refused",
-            st.requests, st.answered, st.lost, st.late, st.refused
-        );
-        match st.first_difference {
-            None => println!("  every estimate bit-identical to the host's f32 estimator"),
-            Some((n, fw, host)) => println!(
-                "  {} estimates differ from the host's f32 estimator; the first, request {n}: firmware {fw:e} rad, \
-                 host {host:e} rad",
-                st.differing
-            ),
-        }
-        if let Some(failure) = &st.failure {
-            println!("  {failure}");
-        }
-    }
-    if comparison.estimated.ended_early.is_some() {
-        bail!("the closed loop on the estimate ended early (see above); the outputs hold the samples up to then");
-    }
-    Ok(())
-}
-
 /// The plant a blob was trained on, from its provenance label (the default plant, with a note, if it names none).
-fn blob_plant(model: &HostModel) -> PlantParams {
+pub(crate) fn blob_plant(model: &HostModel) -> PlantParams {
     pipeline::blob_plant(model).unwrap_or_else(|| {
         eprintln!(
             "note: the blob's plant preset `{}` is not a preset; simulating the default plant",

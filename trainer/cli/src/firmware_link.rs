@@ -1,6 +1,8 @@
 //! A running firmware as the closed loop's estimator (`insideout closed-loop --port`): one `Estimate` request per
 //! control step over its serial link, every reply checked against the host's f32 estimator on the same sample, and
 //! every lost, late or refused reply counted (a lost or refused one ends the run: the controller has no estimate).
+//! With a portable controller the firmware is the controller ([`FirmwareController`]): one `Control` request a
+//! step, its torques checked against the host's copy of the same control loop.
 //!
 //! The link is the one `insideout flash-update` opens: a TCP address (`HOST:PORT`, e.g. QEMU's
 //! `-serial tcp::PORT,server=on,wait=off,nodelay=on`) or a serial device path.
@@ -75,6 +77,8 @@ pub enum FirmwareLinkError {
         /// What the blob has.
         blob: (u8, u8, u8),
     },
+    /// The firmware did not arm its controller (`ControlStart` refused or unanswered).
+    NotArmed(String),
     /// The firmware evaluates tanh with another kernel than this host's estimator, so their bits would differ.
     OtherTanh {
         /// The firmware's kernel.
@@ -89,6 +93,7 @@ impl fmt::Display for FirmwareLinkError {
         match self {
             FirmwareLinkError::Link(e) => write!(f, "the firmware link failed: {e}"),
             FirmwareLinkError::NoStatus => f.write_str("the firmware did not answer a status request"),
+            FirmwareLinkError::NotArmed(why) => write!(f, "the firmware did not arm its controller: {why}"),
             FirmwareLinkError::NoModel(why) => write!(f, "the firmware has no valid model: {why}"),
             FirmwareLinkError::OtherModel { firmware, blob } => write!(
                 f,
@@ -225,6 +230,219 @@ impl<'a, W: Write> FirmwareEstimator<'a, W> {
     /// The link's replies, for another estimator on the same link (one reader only may read a link).
     pub fn into_replies(self) -> Replies {
         self.replies
+    }
+
+    /// The link's two ends, for a [`FirmwareController`] on the same link.
+    pub fn into_link(self) -> (W, Replies) {
+        (self.writer, self.replies)
+    }
+}
+
+/// The firmware behind a link as the closed loop's controller (`insideout closed-loop --port --controller NAME`):
+/// armed by `ControlStart`, one `Control` request a step with the set's raw sensors and the reference, its torques
+/// driving the simulated plant; beside it the host runs the same `insideout_control::ControlLoop<f32>` on the host's
+/// f32 estimate of the same sample, and every reply's torques are compared with it bit for bit.
+pub struct FirmwareController<'a, W: Write> {
+    writer: W,
+    replies: Replies,
+    timeout: Duration,
+    seq: u32,
+    set: estimator::SensorySet,
+    columns: Vec<usize>,
+    host_estimator: ModelEstimator<'a>,
+    host: host_sim::control::ControlLoop<f32>,
+    /// The requests so far (`differing`, `first_difference`: the torques, motor 1 in the latter).
+    pub stats: LinkStats,
+}
+
+/// The firmware's joint filter for a host feedback's.
+pub fn control_filter(filter: host_sim::JointStateFilter) -> firmware_example::protocol::ControlFilter {
+    use firmware_example::protocol::ControlFilter;
+    match filter {
+        host_sim::JointStateFilter::Predictor => ControlFilter::Predictor,
+        host_sim::JointStateFilter::Observer { bandwidth_hz } => ControlFilter::Observer {
+            bandwidth_hz: bandwidth_hz as f32,
+        },
+    }
+}
+
+impl<'a, W: Write> FirmwareController<'a, W> {
+    /// Arms the firmware behind a checked link ([`FirmwareEstimator::check`], then [`FirmwareEstimator::into_link`])
+    /// with `kind` on `filter` (the firmware's controller runs on the paper's plant, and so does the host's copy)
+    /// and waits for its confirmation.
+    pub fn start(
+        (writer, replies): (W, Replies),
+        model: &'a HostModel,
+        kind: host_sim::control::ControllerKind,
+        filter: host_sim::JointStateFilter,
+        timeout: Duration,
+    ) -> Result<Self, FirmwareLinkError> {
+        let joint_filter = host_sim::closed_loop::joint_filter(filter, 0);
+        let host = host_sim::control::ControlLoop::new(
+            host_sim::control::PAPER_PLANT.to::<f32>(),
+            host_sim::control::ControlSettings::recommended(kind).to::<f32>(),
+            joint_filter,
+            host_sim::control::JointState::default(),
+        )
+        .map_err(|e| FirmwareLinkError::NotArmed(e.to_string()))?;
+        let mut controller = FirmwareController {
+            writer,
+            replies,
+            timeout,
+            seq: std::process::id().rotate_left(8) ^ 0x5e1f_c0de,
+            set: model.sensory_set,
+            columns: model.sensory_set.signals().iter().map(|s| s.index()).collect(),
+            host_estimator: ModelEstimator::new(model),
+            host,
+            stats: LinkStats::default(),
+        };
+        controller.seq = controller.seq.wrapping_add(1);
+        let seq = controller.seq;
+        let request = Request::ControlStart {
+            seq,
+            controller: kind,
+            filter: control_filter(filter),
+            link_timeout_ms: firmware_example::control::LINK_TIMEOUT_MS,
+        };
+        let mut frame = [0u8; MAX_FRAME_LEN];
+        let bytes = protocol::encode_frame(&request, &mut frame).expect("a control start fits a frame");
+        controller
+            .writer
+            .write_all(bytes)
+            .and_then(|()| controller.writer.flush())
+            .map_err(FirmwareLinkError::Link)?;
+        let deadline = Instant::now() + timeout;
+        loop {
+            match controller
+                .replies
+                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+            {
+                Ok(Ok(Reply::ControlStarted { seq: s, .. })) if s == seq => return Ok(controller),
+                Ok(Ok(Reply::Error { seq: Some(s), error })) if s == seq => {
+                    return Err(FirmwareLinkError::NotArmed(error.to_string()))
+                }
+                Ok(_) => continue,
+                Err(_) => {
+                    return Err(FirmwareLinkError::NotArmed(format!(
+                        "no answer to ControlStart within {timeout:?} (a firmware of protocol 3 or later?)"
+                    )))
+                }
+            }
+        }
+    }
+
+    /// The host's step on the same sample, as the firmware makes it.
+    fn host_step(&mut self, signals: &[f64; 12], reference: &host_sim::control::Reference<f32>) -> [f32; 2] {
+        let estimate = self.host_estimator.estimate(signals);
+        let raw: Vec<f32> = self.columns.iter().map(|&c| signals[c] as f32).collect();
+        let at = |signal: estimator::Signal| {
+            let i = self.set.signals().iter().position(|&s| s == signal);
+            i.map(|i| raw[i])
+        };
+        let motors = host_sim::control::MotorReadings {
+            angle_rad: [
+                at(estimator::Signal::Motor1Angle).unwrap_or(f32::NAN),
+                at(estimator::Signal::Motor2Angle).unwrap_or(f32::NAN),
+            ],
+            velocity_rad_per_s: [
+                at(estimator::Signal::Motor1Velocity).unwrap_or(f32::NAN),
+                at(estimator::Signal::Motor2Velocity).unwrap_or(f32::NAN),
+            ],
+        };
+        let tension_n = match (
+            at(estimator::Signal::Tendon1Tension),
+            at(estimator::Signal::Tendon2Tension),
+        ) {
+            (Some(t1), Some(t2)) => Some([t1, t2]),
+            _ => None,
+        };
+        let estimate = estimator::Estimate {
+            joint_angle_rad: estimate.map_or(f32::NAN, |(angle, _)| angle as f32),
+            extrapolating: estimate.is_some_and(|(_, flag)| flag),
+        };
+        self.host
+            .step(&host_sim::control::ControlInput {
+                joint: host_sim::control::JointInput::Estimate(Some(estimate)),
+                motors,
+                tension_n,
+                reference: *reference,
+            })
+            .torque_nm
+    }
+}
+
+impl<W: Write> host_sim::RemoteController for FirmwareController<'_, W> {
+    fn step(
+        &mut self,
+        signals: &[f64; 12],
+        reference: &host_sim::control::Reference<f32>,
+    ) -> Result<(host_sim::control::ControlOutput<f32>, f64), String> {
+        let host = self.host_step(signals, reference);
+        let n = self.stats.requests;
+        self.stats.requests += 1;
+        self.seq = self.seq.wrapping_add(1);
+        let seq = self.seq;
+        let sensors: heapless::Vec<f32, { estimator::SensorySet::MAX_INPUTS }> =
+            self.columns.iter().map(|&c| signals[c] as f32).collect();
+        let [a0, a1, a2, a3, a4] = reference.angle_rad;
+        let [s0, s1, s2] = reference.stiffness_nm_per_rad;
+        let request = Request::Control {
+            seq,
+            sensors,
+            reference: [a0, a1, a2, a3, a4, s0, s1, s2],
+        };
+        let mut frame = [0u8; MAX_FRAME_LEN];
+        let bytes = protocol::encode_frame(&request, &mut frame).expect("a control request fits a frame");
+        if let Err(e) = self.writer.write_all(bytes).and_then(|()| self.writer.flush()) {
+            return Err(format!("request {n}: the link failed: {e}"));
+        }
+        let deadline = Instant::now() + self.timeout;
+        loop {
+            match self
+                .replies
+                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
+            {
+                Ok(Ok(Reply::Control {
+                    seq: s,
+                    torque_nm,
+                    joint_angle_rad,
+                    extrapolating,
+                    safe,
+                })) if s == seq => {
+                    self.stats.answered += 1;
+                    self.stats.extrapolating += usize::from(extrapolating);
+                    if torque_nm.map(f32::to_bits) != host.map(f32::to_bits) {
+                        self.stats.differing += 1;
+                        if self.stats.first_difference.is_none() {
+                            self.stats.first_difference = Some((n, torque_nm[0], host[0]));
+                        }
+                    }
+                    let output = host_sim::control::ControlOutput {
+                        torque_nm,
+                        joint: host_sim::control::JointState {
+                            angle_rad: joint_angle_rad,
+                            velocity_rad_per_s: f32::NAN,
+                        },
+                        safe,
+                    };
+                    return Ok((output, f64::from(joint_angle_rad)));
+                }
+                Ok(Ok(Reply::Error { seq: Some(s), error })) if s == seq => {
+                    self.stats.refused += 1;
+                    return Err(format!("request {n}: the firmware refused it: {error}"));
+                }
+                Ok(Ok(Reply::Control { .. } | Reply::Error { .. })) => self.stats.late += 1,
+                Ok(_) => {}
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    self.stats.lost += 1;
+                    return Err(format!("request {n}: no reply within {:?}", self.timeout));
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    self.stats.lost += 1;
+                    return Err(format!("request {n}: the link closed"));
+                }
+            }
+        }
     }
 }
 

@@ -5,6 +5,7 @@
 //! and a message saying what to do.
 
 mod args;
+mod closed_loop_command;
 mod commands;
 
 use std::process::ExitCode;
@@ -118,7 +119,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Export(args)) => commands::run_export(&args),
         Some(Command::FlashUpdate(args)) => commands::run_flash_update(&args, quiet),
         Some(Command::Simulate(cmd)) => commands::run_simulate(cmd, quiet),
-        Some(Command::ClosedLoop(args)) => commands::run_closed_loop(&args, quiet),
+        Some(Command::ClosedLoop(args)) => closed_loop_command::run_closed_loop(&args, quiet),
         Some(Command::Sweep(args)) => Ok(commands::sweep_command(&args, quiet)?),
         Some(Command::Report(args)) => Ok(commands::report_command(&args, quiet)?),
     }
