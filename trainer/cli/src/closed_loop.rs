@@ -111,13 +111,25 @@ pub fn run_closed_loop(
     if !r.time_s.is_empty() {
         let png = out_dir.join(format!("closed_loop_{name}.png"));
         let feedback = &request.feedback;
-        let title = format!(
-            "{name} on the {} estimate ({}, {} tensions, {} sensors)",
-            model.sensory_set,
-            feedback.filter.label(),
-            feedback.tensions.name(),
-            request.sensors
-        );
+        // Short enough for the plot's width (about 100 characters): the paper's controller names its tensions, a
+        // portable one its kind (its tensions follow from the set).
+        let title = match &request.controller {
+            None => format!(
+                "{name} on the {} estimate ({}, {} tensions, {} sensors)",
+                model.sensory_set,
+                feedback.filter.label(),
+                feedback.tensions.name(),
+                request.sensors
+            ),
+            Some(c) => format!(
+                "{name} on the {} estimate: {} ({}), {}, {} sensors",
+                model.sensory_set,
+                c.settings.kind().name(),
+                c.precision.name(),
+                feedback.filter.label(),
+                request.sensors
+            ),
+        };
         plot_two_angles(
             &png,
             &title,

@@ -629,6 +629,40 @@ fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples(
         "{}",
         stdout(&o)
     );
+    // A portable controller (the firmware's code) on its observer, in f32 and in f64: the same run to within the
+    // float type's rounding, and its own true-joint-state run beside.
+    let portable = |precision: &str| {
+        let dir = observer.join(precision);
+        let o = insideout(&[
+            "closed-loop",
+            "--model",
+            out.join("model.postcard").to_str().unwrap(),
+            "--movement",
+            "angle-sin-stiff-sin",
+            "--seconds",
+            "0.5",
+            "--controller",
+            "pd",
+            "--precision",
+            precision,
+            "--sensors",
+            "typical",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        let text = stdout(&o);
+        assert!(
+            text.contains(&format!(
+                "the pd controller ({precision}), observer-40hz, measured-rates tensions"
+            )) && text.contains("true joint state, same controller"),
+            "{text}"
+        );
+        SignalTable::read_csv(&dir.join("closed_loop_angle_sin_stiff_sin.csv")).unwrap()
+    };
+    let (f32_run, f64_run) = (portable("f32"), portable("f64"));
+    let torque = |t: &SignalTable| t.column("motor1_torque_nm").unwrap().to_vec();
+    assert_eq!(f32_run.len(), f64_run.len());
+    assert_ne!(torque(&f32_run), torque(&f64_run), "f32 and f64 are two runs");
     let o = insideout(&[
         "closed-loop",
         "--model",
