@@ -84,12 +84,16 @@ fn main_configuration(t: &TrialResult) -> bool {
     let (babbling_s, hidden) = match t.value {
         SweepValue::BabblingSeconds(s) => (s, t.plan.hidden),
         SweepValue::Hidden(h) => (t.plan.babbling_seconds, h),
-        SweepValue::FrequencyHz(_) | SweepValue::ClosedLoop { .. } => {
-            (t.plan.babbling_seconds, t.plan.hidden)
-        }
-        SweepValue::Plant { .. } | SweepValue::VeryHighStiffness | SweepValue::Sensors { .. } => {
-            return false
-        }
+        SweepValue::FrequencyHz(_)
+        | SweepValue::ClosedLoop {
+            sensors: host_sim::SensorPreset::Ideal,
+            ..
+        } => (t.plan.babbling_seconds, t.plan.hidden),
+        // Real sensors train on other data.
+        SweepValue::Plant { .. }
+        | SweepValue::VeryHighStiffness
+        | SweepValue::Sensors { .. }
+        | SweepValue::ClosedLoop { .. } => return false,
     };
     babbling_s == 15.0 && hidden == 15
 }
