@@ -153,17 +153,22 @@ INSIDEOUT_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/insideout" \
   PLOT_TEXT_CHECK_BIN="${CARGO_TARGET_DIR:-$PWD/target}/debug/examples/plot_text_check" \
   trainer/cli/check-no-system-fonts.sh
 
-step "HIL suite on the other QEMU boards (estimates bit for bit, filter, malformed frames; updates where QEMU models flash)"
+step "HIL suite on the other QEMU boards (estimates and the controller's torques bit for bit, filter, malformed frames; updates where QEMU models flash)"
+# The controller in closed loop (hil_control): all three controllers for 2 s a movement on mps2-an386 (cargo test
+# --workspace, above); PD for 1 s a movement on the other boards, to keep within ./ci.sh's time.
+export INSIDEOUT_HIL_CONTROLLERS=pd INSIDEOUT_HIL_CONTROL_SECONDS=1
 for board in mps2-an505 microbit; do
   echo "--- $board"
-  INSIDEOUT_HIL_BOARD="$board" cargo test -p insideout-tests --test hil --test hil_update --locked
+  INSIDEOUT_HIL_BOARD="$board" cargo test -p insideout-tests --test hil --test hil_update --test hil_control --locked
 done
 # netduinoplus2: QEMU models neither its flash controller nor CPU writes to flash (ROM), so no update test runs.
 echo "--- netduinoplus2"
-INSIDEOUT_HIL_BOARD=netduinoplus2 cargo test -p insideout-tests --test hil --locked
+INSIDEOUT_HIL_BOARD=netduinoplus2 cargo test -p insideout-tests --test hil --test hil_control --locked
 
-step "HIL suite on the RTIC control firmware (mps2-an386: the 1 kHz control task estimates, the link at a lower priority)"
-INSIDEOUT_HIL_CONTROL=1 cargo test -p insideout-tests --test hil --test hil_update --test hil_faults --locked
+step "HIL suite on the RTIC control firmware (mps2-an386: the 1 kHz control task estimates and controls, the link at a lower priority)"
+INSIDEOUT_HIL_CONTROL=1 INSIDEOUT_HIL_CONTROL_SECONDS=2 cargo test -p insideout-tests --test hil --test hil_update \
+  --test hil_faults --test hil_control --locked
+unset INSIDEOUT_HIL_CONTROLLERS INSIDEOUT_HIL_CONTROL_SECONDS
 
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
 cargo test -p insideout-tests --test hil --test hil_closed_loop --locked --features estimator/fast-tanh

@@ -73,6 +73,18 @@ pub fn trained_blob(
     ))
 }
 
+/// The same network as `blob` behind an input low-pass of time constant `time_constant_s` at 1 ms (a version-2
+/// blob, as `insideout train --input-lowpass` writes it).
+pub fn with_input_lowpass(blob: &BlobFixture, time_constant_s: f32) -> BlobFixture {
+    let mut model = blob.model.clone();
+    model.input_filter = estimator::InputLowPass::new(time_constant_s, 1e-3);
+    assert!(model.input_filter.is_some(), "a valid low-pass");
+    let mut bytes = vec![0u8; estimator::max_encoded_len(model.network.inputs(), model.network.hidden())];
+    let n = model.encode(&mut bytes).expect("a decoded model re-encodes");
+    bytes.truncate(n);
+    BlobFixture { bytes, model }
+}
+
 /// A blob for `set` with `hidden` units whose input and target ranges come from `babbling` (mapminmax over the
 /// whole record, SPEC §6.3) and whose weights are drawn U[−1, 1] from a ChaCha8 seeded with `seed` (the paper's
 /// initialisation, SPEC §9.1): an untrained but well-scaled network, enough for bit-identity and error-path tests.

@@ -19,6 +19,7 @@
 //! and dropping the session kills QEMU too.
 #![deny(missing_docs)]
 
+pub mod control;
 pub mod firmware;
 pub mod fixtures;
 pub mod fuzz_checks;
@@ -90,6 +91,8 @@ pub enum HarnessError {
         /// What the firmware reported.
         found: firmware_example::FirmwareBuild,
     },
+    /// The host's half of a closed loop (the simulator, the host's controller) refused its settings.
+    Simulator(String),
     /// The firmware refused a step of a weight update (the old model keeps serving).
     UpdateRefused {
         /// The request refused.
@@ -146,6 +149,7 @@ impl fmt::Display for HarnessError {
                 expected.board.target(),
                 expected.features().join(",")
             ),
+            HarnessError::Simulator(message) => f.write_str(message),
             HarnessError::UpdateRefused { request, error } => {
                 write!(f, "the firmware refused the update at {request:?}: {error}")
             }
