@@ -1,7 +1,8 @@
 //! Measures the firmware under QEMU, on every core: instructions per 6-15-1 estimate (`-icount` + SysTick,
 //! calibrated) with libm's tanh and with the rational one, the estimate path's stack, the peak stack since boot,
-//! the control task's worst case (the RTIC firmware), and frames per second through the HIL link. Prints markdown
-//! tables (firmware-example/README.md, Measurements).
+//! the control task's worst case (the RTIC firmware) on estimate frames and on control frames of each controller in
+//! closed loop, and frames per second through the HIL link. Prints markdown tables (firmware-example/README.md,
+//! Measurements).
 //!
 //! ```sh
 //! cargo run --release -p insideout-tests --example hil_measure
@@ -12,7 +13,10 @@
 use std::time::{Duration, Instant};
 
 use estimator::SensorySet;
-use firmware_example::{Reply, Request};
+use firmware_example::protocol::ControlFilter;
+use firmware_example::{ControllerKind, Reply, Request};
+use host_sim::{ClosedLoopConfig, Movement, MovementConfig, SensorPreset};
+use insideout_tests::control::run_in_firmware;
 use insideout_tests::fixtures;
 use insideout_tests::{Firmware, FirmwareSpec, HarnessError, HilBoard, QemuOptions, QemuSession};
 
@@ -79,8 +83,17 @@ fn main() -> Result<(), HarnessError> {
         .flat_map(|w| w.sensor_rows(SensorySet::BioInspired).into_iter().step_by(100))
         .collect();
 
-    println!("| core | tanh | instructions per estimate: mean (min–max) over {} inputs | estimate stack (B) | peak stack (B) |", inputs.len());
-    println!("|---|---|---|---|---|");
+    println!("| core | tanh | instructions per estimate: mean (min–max) over {} inputs | estimate stack (B) | peak stack (B) | peak stack after 200 control steps (B) |", inputs.len());
+    println!("|---|---|---|---|---|---|");
+    let control_blob = fixtures::with_input_lowpass(&blob, 1.5e-3);
+    let control_blob_path =
+        control_blob.write_to(&std::env::temp_dir().join("insideout-hil-measure-control.blob"))?;
+    let control_config = ClosedLoopConfig {
+        seconds: Some(0.2),
+        sensors: SensorPreset::Typical.model(),
+        sensor_seed: 7,
+        ..ClosedLoopConfig::new(MovementConfig::main(Movement::AngleSinStiffSin, seed))
+    };
     // `INSIDEOUT_MEASURE_CORES=M4F` measures only the cores whose label contains it.
     let only = std::env::var("INSIDEOUT_MEASURE_CORES").ok();
     for core in CORES
@@ -95,6 +108,35 @@ fn main() -> Result<(), HarnessError> {
                 sensory_set: SensorySet::BioInspired,
             };
             let firmware = Firmware::build(spec)?;
+            // The deepest stack of the control path (a ControlStart, then PD steps) on the filtered network.
+            let control_peak = {
+                let mut control =
+                    QemuSession::start_with(&options(&firmware, &control_blob_path, core.machine))?;
+                let run = run_in_firmware(
+                    &mut control,
+                    &control_blob.model,
+                    &control_config,
+                    ControllerKind::Pd,
+                    ControlFilter::Predictor,
+                    10_000,
+                )?;
+                // The host's estimator is this build's tanh: the firmware's torques are the host's only then.
+                assert!(
+                    run.mismatches.is_empty() || fast_tanh != estimator::math::TANH_IS_RATIONAL,
+                    "{:?}",
+                    run.mismatches
+                );
+                let peak = match control.request(&Request::Profile {
+                    seq: 1,
+                    sensors: heapless::Vec::from_slice(&inputs[0]).expect("6 values"),
+                    repetitions: 1,
+                })? {
+                    Reply::Profile(report) => report.peak_stack_bytes,
+                    other => panic!("unexpected reply {other:?}"),
+                };
+                control.stop();
+                peak
+            };
             let mut qemu = QemuSession::start_with(&options(&firmware, &blob_path, core.machine))?;
             let mut per_estimate = Vec::new();
             let (mut stack, mut peak) = (0, 0);
@@ -126,7 +168,7 @@ fn main() -> Result<(), HarnessError> {
             let min = per_estimate.iter().copied().fold(f64::INFINITY, f64::min);
             let max = per_estimate.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             println!(
-                "| {} | {} | {mean:.0} ({min:.0}–{max:.0}) | {stack} | {peak} |",
+                "| {} | {} | {mean:.0} ({min:.0}–{max:.0}) | {stack} | {peak} | {control_peak} |",
                 core.label,
                 if fast_tanh {
                     "rational (`fast-tanh`)"
@@ -185,6 +227,75 @@ fn main() -> Result<(), HarnessError> {
             stats.frames,
             stats.worst_instructions()
         );
+    }
+
+    // The control task with the controller: each controller in closed loop (one movement, 1 s; PD and sliding mode on
+    // typical sensors, FBL on ideal ones, as hil_control runs them) on the same network behind a 1.5 ms input
+    // low-pass, a fresh session each so that the worst run is a control frame's.
+    println!();
+    println!(
+        "| firmware | tanh | controller | control frames | control task, worst run (instructions) | peak stack (B) |"
+    );
+    println!("|---|---|---|---|---|---|");
+    for fast_tanh in [false, true] {
+        let spec = FirmwareSpec {
+            board: HilBoard::Mps2An386,
+            control_task: true,
+            fast_tanh,
+            sensory_set: SensorySet::BioInspired,
+        };
+        let firmware = Firmware::build(spec)?;
+        for kind in ControllerKind::ALL {
+            let mut qemu = QemuSession::start_with(&options(&firmware, &control_blob_path, None))?;
+            let sensors = if kind == ControllerKind::Fbl {
+                SensorPreset::Ideal
+            } else {
+                SensorPreset::Typical
+            };
+            let config = ClosedLoopConfig {
+                seconds: Some(1.0),
+                sensors: sensors.model(),
+                sensor_seed: 7,
+                ..ClosedLoopConfig::new(MovementConfig::main(Movement::AngleSinStiffSin, seed))
+            };
+            let run = run_in_firmware(
+                &mut qemu,
+                &control_blob.model,
+                &config,
+                kind,
+                ControlFilter::Predictor,
+                10_000,
+            )?;
+            assert!(
+                run.mismatches.is_empty() || fast_tanh != estimator::math::TANH_IS_RATIONAL,
+                "{:?}",
+                run.mismatches
+            );
+            let Reply::TaskStats(stats) = qemu.request(&Request::TaskStats { seq: 1 })? else {
+                panic!("no task stats")
+            };
+            let peak = match qemu.request(&Request::Profile {
+                seq: 2,
+                sensors: heapless::Vec::from_slice(&[0.0; 6]).expect("6 values"),
+                repetitions: 1,
+            })? {
+                Reply::Profile(report) => report.peak_stack_bytes,
+                other => panic!("unexpected reply {other:?}"),
+            };
+            qemu.stop();
+            println!(
+                "| mps2-an386 control | {} | {} ({sensors} sensors{}) | {} | {:.0} | {peak} |",
+                if fast_tanh { "rational" } else { "libm" },
+                kind.name(),
+                if run.run.ended_early.is_some() {
+                    ", ended early"
+                } else {
+                    ""
+                },
+                stats.control_frames,
+                stats.worst_instructions()
+            );
+        }
     }
 
     // Throughput: no icount (QEMU runs as fast as it can), the default board's one-loop firmware.
