@@ -171,7 +171,8 @@ INSIDEOUT_HIL_CONTROL=1 INSIDEOUT_HIL_CONTROL_SECONDS=2 cargo test -p insideout-
 unset INSIDEOUT_HIL_CONTROLLERS INSIDEOUT_HIL_CONTROL_SECONDS
 
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
-cargo test -p insideout-tests --test hil --test hil_closed_loop --locked --features estimator/fast-tanh
+INSIDEOUT_HIL_CONTROLLERS=pd INSIDEOUT_HIL_CONTROL_SECONDS=1 cargo test -p insideout-tests --test hil \
+  --test hil_closed_loop --test hil_control --locked --features estimator/fast-tanh
 # The same kernel on the M33 (hard-float Armv8-M) and the portable rational tanh in soft-float on the M0.
 for board in mps2-an505 microbit; do
   echo "--- $board, fast-tanh"
