@@ -91,15 +91,18 @@ pub struct Controller {
 }
 
 impl Controller {
-    /// `kind`'s recommended settings on the paper's plant, in f32, the joint state from `filter` (at the estimate's
-    /// own sample), starting at rest at x1 = 0 until the first estimate replaces it; the watchdog of a control task
-    /// at `link_timeout_ms`. [`FrameError::BadControlSettings`] for an observer bandwidth the observer refuses or
-    /// a 0 ms timeout.
-    pub fn new(
+    /// Builds in `slot` the controller of `kind`'s recommended settings on the paper's plant, in f32, the joint
+    /// state from `filter` (at the estimate's own sample), starting at rest at x1 = 0 until the first estimate
+    /// replaces it; the watchdog of a control task at `link_timeout_ms`. [`FrameError::BadControlSettings`] for an
+    /// observer bandwidth the observer refuses or a 0 ms timeout, `slot` left as it was. (Into a slot, not by
+    /// value, so that no caller holds a second copy of the loop on its stack.)
+    #[inline(never)]
+    pub fn build_into(
+        slot: &mut Option<Controller>,
         kind: ControllerKind,
         filter: ControlFilter,
         link_timeout_ms: u16,
-    ) -> Result<Controller, FrameError> {
+    ) -> Result<&Controller, FrameError> {
         if link_timeout_ms == 0 {
             return Err(FrameError::BadControlSettings);
         }
@@ -117,13 +120,13 @@ impl Controller {
             JointState::default(),
         )
         .map_err(|_| FrameError::BadControlSettings)?;
-        Ok(Controller {
+        Ok(slot.insert(Controller {
             control,
             kind,
             filter,
             link_timeout_us: u32::from(link_timeout_ms) * 1000,
             since_step_us: None,
-        })
+        }))
     }
 
     /// The control law.

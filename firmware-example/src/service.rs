@@ -5,10 +5,11 @@
 //!
 //! The state is split in two, so that a control task can own what an estimate and a control step need while the
 //! link is served at a lower priority: [`Live`] (the live model, its boot slot, the input filter's stream and the
-//! armed [`Controller`]) and [`Service`] (the flash, the update in progress and the spare model an update decodes
-//! into). The link side reaches the live state only through [`LiveAccess::lock`], for as long as one step takes: a
-//! status, a filter restart, arming the controller, the swap of the spare model in at a commit (two pointers), or
-//! a profile. In a single loop the [`Live`] is its own lock.
+//! armed [`Controller`]) and [`Service`] (the flash, the update in progress, the spare model an update decodes
+//! into and the spare controller a `ControlStart` builds). The link side reaches the live state only through
+//! [`LiveAccess::lock`], for as long as one step takes: a status, a filter restart, the swap of the spare model in
+//! at a commit or of the spare controller at a `ControlStart` (two pointers each), or a profile. In a single loop
+//! the [`Live`] is its own lock.
 
 use core::hint::black_box;
 
@@ -76,8 +77,8 @@ pub struct Frame {
 }
 
 /// The live model, the slot it came from, its input filter's stream and the armed controller: everything an
-/// estimate and a control step need. The model and the controller are the board's (static buffers, like the two
-/// models), so that moving the `Live` around moves two pointers.
+/// estimate and a control step need. The model and the controller are the board's (static buffers), so that moving
+/// the `Live` around moves two pointers.
 pub struct Live<'m> {
     model: &'m mut Model,
     state: Result<BootChoice, BlobFault>,
@@ -147,34 +148,25 @@ impl<'m> Live<'m> {
         }
     }
 
-    /// Arms (or re-arms) the controller ([`Controller::new`]) and starts a new stream for the input filter; the
-    /// reply confirms it. Without a model it is refused ([`FrameError::NoModel`]); refused settings leave the
-    /// controller and the filter as they were.
-    #[inline(never)]
-    pub fn start_control(
-        &mut self,
-        seq: u32,
-        kind: ControllerKind,
-        filter: ControlFilter,
-        link_timeout_ms: u16,
-    ) -> Reply {
+    /// Arms the controller the link side built in `spare`, by swapping the two buffers (the one armed before, if
+    /// any, becomes the spare), and starts a new stream for the input filter; the reply confirms it. Without a model
+    /// it is refused ([`FrameError::NoModel`]) and nothing changes.
+    pub fn start_control(&mut self, seq: u32, spare: &mut &'m mut Option<Controller>) -> Reply {
         if self.model().is_err() {
             return error_reply(seq, FrameError::NoModel);
         }
-        match Controller::new(kind, filter, link_timeout_ms) {
-            Ok(controller) => {
-                let reply = Reply::ControlStarted {
-                    seq,
-                    controller: controller.kind(),
-                    filter: controller.filter(),
-                    link_timeout_ms: controller.link_timeout_ms(),
-                };
-                *self.controller = Some(controller);
-                self.restart_filter();
-                reply
-            }
-            Err(error) => error_reply(seq, error),
-        }
+        let Some(armed) = spare.as_ref() else {
+            return error_reply(seq, FrameError::BadControlSettings);
+        };
+        let reply = Reply::ControlStarted {
+            seq,
+            controller: armed.kind(),
+            filter: armed.filter(),
+            link_timeout_ms: armed.link_timeout_ms(),
+        };
+        core::mem::swap(&mut self.controller, spare);
+        self.restart_filter();
+        reply
     }
 
     /// One control step (the control task's work): the estimate of `sensors` (through the input filter, as
@@ -241,9 +233,11 @@ impl<'m> LiveAccess<'m> for Live<'m> {
     }
 }
 
-/// The link side: the slot flash, the update in progress, and the spare model an update decodes into.
+/// The link side: the slot flash, the update in progress, the spare model an update decodes into and the spare
+/// controller a `ControlStart` builds.
 pub struct Service<'m, F: SlotFlash> {
     spare: &'m mut Model,
+    spare_controller: &'m mut Option<Controller>,
     flash: F,
     updater: Updater,
     build: FirmwareBuild,
@@ -252,16 +246,18 @@ pub struct Service<'m, F: SlotFlash> {
 
 impl<'m, F: SlotFlash> Service<'m, F> {
     /// Boots: decodes the newest valid slot of `flash` that holds a network of this build's sensory set
-    /// ([`SENSORY_SET`]) into the first of `models`, in place; the second becomes the spare. `controller` holds the
-    /// controller once a `ControlStart` arms it (it is disarmed here).
+    /// ([`SENSORY_SET`]) into the first of `models`, in place; the second becomes the spare. Of `controllers`, the
+    /// first holds the armed controller, the second the one a `ControlStart` builds (both are disarmed here).
     pub fn boot(
         flash: F,
         models: [&'m mut Model; 2],
-        controller: &'m mut Option<Controller>,
+        controllers: [&'m mut Option<Controller>; 2],
         build: FirmwareBuild,
     ) -> (Self, Live<'m>) {
         let [first, second] = models;
+        let [controller, spare_controller] = controllers;
         *controller = None;
+        *spare_controller = None;
         let state = slots::boot_into([flash.slot(0), flash.slot(1)], Some(SENSORY_SET), first);
         let mut live = Live {
             model: first,
@@ -272,6 +268,7 @@ impl<'m, F: SlotFlash> Service<'m, F> {
         live.restart_filter();
         let service = Service {
             spare: second,
+            spare_controller,
             flash,
             updater: Updater::with_slot_stride(F::SLOT_STRIDE),
             build,
@@ -347,7 +344,7 @@ impl<'m, F: SlotFlash> Service<'m, F> {
                 controller,
                 filter,
                 link_timeout_ms,
-            } => live.lock(|live| live.start_control(*seq, *controller, *filter, *link_timeout_ms)),
+            } => self.start_control(live, *seq, *controller, *filter, *link_timeout_ms),
             Request::Control {
                 seq,
                 sensors,
@@ -464,6 +461,25 @@ impl<'m, F: SlotFlash> Service<'m, F> {
     fn update_chunk(&mut self, offset: u32, data: &[u8]) -> Result<UpdateProgress, UpdateError> {
         let next_offset = self.updater.chunk(&mut self.flash, offset, data)?;
         Ok(UpdateProgress::Receiving { next_offset })
+    }
+
+    /// `ControlStart`: build the controller in the spare buffer, outside the lock (the control task may run
+    /// meanwhile), then arm it by a swap under the lock ([`Live::start_control`]). (Not inlined, so that the link
+    /// loop's frame does not hold the construction's temporaries.)
+    #[inline(never)]
+    fn start_control(
+        &mut self,
+        live: &mut impl LiveAccess<'m>,
+        seq: u32,
+        kind: ControllerKind,
+        filter: ControlFilter,
+        link_timeout_ms: u16,
+    ) -> Reply {
+        if let Err(error) = Controller::build_into(self.spare_controller, kind, filter, link_timeout_ms) {
+            return error_reply(seq, error);
+        }
+        let spare = &mut self.spare_controller;
+        live.lock(|live| live.start_control(seq, spare))
     }
 
     /// `UpdateCommit`: check the transfer, decode it into the spare model (refusing a network for another sensory

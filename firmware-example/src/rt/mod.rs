@@ -26,8 +26,9 @@ use profiler::SysTickProfiler;
 /// model): the live one serves, the spare one takes an update's decode, then they swap.
 static mut MODELS: [MaybeUninit<Model>; 2] = [MaybeUninit::uninit(), MaybeUninit::uninit()];
 
-/// The controller's buffer, in .bss for the same reason (`Service::boot` disarms it).
-static mut CONTROLLER: MaybeUninit<Option<Controller>> = MaybeUninit::uninit();
+/// The two controller buffers, in .bss for the same reason: the armed one, and the spare a `ControlStart` builds
+/// before they swap (`Service::boot` disarms both).
+static mut CONTROLLERS: [MaybeUninit<Option<Controller>>; 2] = [MaybeUninit::uninit(), MaybeUninit::uninit()];
 
 /// A booted firmware: the link side, the live model, and the profiler ([`boot`]).
 pub struct Booted<F: SlotFlash> {
@@ -54,12 +55,12 @@ pub fn boot<F: SlotFlash>(build: FirmwareBuild, flash: F, syst: SYST) -> Option<
     }
     profiler::paint_free_stack();
     let profiler = SysTickProfiler::start(syst);
-    // SAFETY: TAKEN makes these the only references to MODELS and CONTROLLER ever made.
+    // SAFETY: TAKEN makes these the only references to MODELS and CONTROLLERS ever made.
     let [a, b] = unsafe { &mut *core::ptr::addr_of_mut!(MODELS) };
     // SAFETY: as for MODELS.
-    let controller = unsafe { &mut *core::ptr::addr_of_mut!(CONTROLLER) }.write(None);
+    let [c, d] = unsafe { &mut *core::ptr::addr_of_mut!(CONTROLLERS) };
     let models = [empty_model(a), empty_model(b)];
-    let (mut service, live) = Service::boot(flash, models, controller, build);
+    let (mut service, live) = Service::boot(flash, models, [c.write(None), d.write(None)], build);
     report_boot(&live.model_status());
     // Before any profile repaints part of the stack: the boot path (blob decoding) is the deepest one.
     service.set_boot_stack_bytes(profiler::stack_peak_bytes());

@@ -52,11 +52,11 @@ pub(crate) struct Fw {
 }
 
 pub(crate) fn boot(flash: Flash) -> Fw {
-    let controller = Box::leak(Box::new(None));
+    let controllers = [Box::leak(Box::new(None)), Box::leak(Box::new(None))];
     let (service, live) = Service::boot(
         flash,
         models(),
-        controller,
+        controllers,
         FirmwareBuild::for_board(crate::Board::Host),
     );
     Fw { service, live }
