@@ -351,3 +351,61 @@ fn the_control_tasks_watchdog_commands_the_safe_torques_when_control_frames_stop
     assert_eq!(safe_reason(&reply), None, "{reply:?}");
     qemu.stop();
 }
+
+/// `insideout closed-loop --port --controller pd`'s client (`insideout_cli::firmware_link::FirmwareController`) on
+/// a QEMU link: checked, armed, then one movement under typical sensors on the portable feedback (the observer,
+/// the load cells' readings and rates, no delay). Its closed loop must be the host's `compare` of the same request
+/// bit for bit, every request answered, every torque its own host copy's.
+#[test]
+fn the_closed_loop_commands_controller_client_runs_as_the_host() {
+    use insideout_cli::firmware_link::{spawn_replies, FirmwareController, FirmwareEstimator};
+    use trainer::closed_loop::{compare, compare_with_remote, ClosedLoopRequest};
+    let s = setup();
+    let qemu = start_session(Duration::from_secs(600));
+    let link = qemu.link().unwrap();
+    let replies = spawn_replies(link.try_clone().unwrap());
+    let timeout = Duration::from_secs(5);
+    let mut estimator = FirmwareEstimator::new(&link, replies, &s.blob.model, timeout);
+    estimator.check().unwrap();
+    let set = SensorySet::BioInspired;
+    let movement = Movement::AngleStepStiffStep;
+    let request = ClosedLoopRequest {
+        seconds: Some(seconds()),
+        sensors: SensorPreset::Typical,
+        sensor_seed: SENSOR_SEED,
+        feedback: host_sim::LoopFeedback::portable(set, SensorPreset::Typical, 0),
+        controller: Some(PortableController {
+            settings: ControlSettings::recommended(ControllerKind::Pd),
+            precision: Precision::F32,
+        }),
+        ..ClosedLoopRequest::recommended(movement, set)
+    };
+    let mut controller = FirmwareController::start(
+        estimator.into_link(),
+        &s.blob.model,
+        ControllerKind::Pd,
+        request.feedback.filter,
+        PATIENT_LINK_TIMEOUT_MS,
+        timeout,
+    )
+    .unwrap_or_else(|e| panic!("arming the firmware: {e}"));
+    let plant = PlantParams::default();
+    let through = compare_with_remote(&s.blob.model, &plant, &request, &mut controller).unwrap();
+    let host = compare(&s.blob.model, &plant, &request).unwrap();
+    let what = format!(
+        "pd (typical sensors) on {} through the client",
+        movement.cli_name()
+    );
+    assert_eq!(through.estimated.remote_failure, None, "{what}");
+    assert_same_trajectory(&what, &host.estimated, &through.estimated);
+    let steps = (seconds() / 1e-3).round() as usize + 1;
+    assert_eq!(through.estimated.ended_early, None, "{what}: tracked to the end");
+    let st = &controller.stats;
+    assert_eq!((st.requests, st.answered), (steps, steps), "{st:?}");
+    assert_eq!(
+        (st.lost, st.late, st.refused, st.differing),
+        (0, 0, 0, 0),
+        "{st:?}"
+    );
+    assert_eq!(through.extrapolating, host.extrapolating);
+}

@@ -278,7 +278,7 @@ pub fn compare_with_remote(
         estimated,
         true_state,
         same_controller: Some(same_controller),
-        extrapolating: (0, 0),
+        extrapolating: remote.extrapolation_counts(),
         steps_per_s,
     })
 }

@@ -315,6 +315,11 @@ pub trait RemoteController {
         signals: &[f64; 12],
         reference: &Reference<f32>,
     ) -> Result<(ControlOutput<f32>, f64), String>;
+
+    /// The estimates flagged as extrapolating so far, of all made (both 0 for a controller that does not say).
+    fn extrapolation_counts(&self) -> (usize, usize) {
+        (0, 0)
+    }
 }
 
 /// Runs `config`'s movement under `remote`, the plant and the sensors simulated here: hardware in the loop with

@@ -429,6 +429,12 @@ pub struct ClosedLoopArgs {
     /// Seconds to wait for each firmware reply (with --port); a reply not in time ends the run.
     #[arg(long, default_value_t = 2.0, requires = "port")]
     pub reply_timeout: f64,
+    /// With --port and a portable controller: the firmware's link watchdog, ms. When no control frame has come
+    /// for this long the firmware commands its safe state (hold co-contraction, zero net torque) until the next
+    /// ControlStart; raise it for a slow or busy link.
+    #[arg(long, value_name = "MS", default_value_t = firmware_example::control::LINK_TIMEOUT_MS,
+          value_parser = clap::value_parser!(u16).range(1..), requires = "port")]
+    pub link_timeout: u16,
     /// The observer's correction bandwidth, Hz (default: 10 for the paper's controller; for a portable one 40, 5
     /// under harsh sensors, 2 for a set without load cells).
     #[arg(long)]

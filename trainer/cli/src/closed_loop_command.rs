@@ -56,6 +56,7 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
                     &model,
                     kind,
                     request.feedback.filter,
+                    args.link_timeout,
                     timeout,
                 )
                 .with_context(|| format!("the firmware on {port}"))?;

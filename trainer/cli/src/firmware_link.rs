@@ -269,12 +269,14 @@ pub fn control_filter(filter: host_sim::JointStateFilter) -> firmware_example::p
 impl<'a, W: Write> FirmwareController<'a, W> {
     /// Arms the firmware behind a checked link ([`FirmwareEstimator::check`], then [`FirmwareEstimator::into_link`])
     /// with `kind` on `filter` (the firmware's controller runs on the paper's plant, and so does the host's copy)
+    /// and its link watchdog at `link_timeout_ms` (`firmware_example::control::LINK_TIMEOUT_MS` on a real link),
     /// and waits for its confirmation.
     pub fn start(
         (writer, replies): (W, Replies),
         model: &'a HostModel,
         kind: host_sim::control::ControllerKind,
         filter: host_sim::JointStateFilter,
+        link_timeout_ms: u16,
         timeout: Duration,
     ) -> Result<Self, FirmwareLinkError> {
         let joint_filter = host_sim::closed_loop::joint_filter(filter, 0);
@@ -302,7 +304,7 @@ impl<'a, W: Write> FirmwareController<'a, W> {
             seq,
             controller: kind,
             filter: control_filter(filter),
-            link_timeout_ms: firmware_example::control::LINK_TIMEOUT_MS,
+            link_timeout_ms,
         };
         let mut frame = [0u8; MAX_FRAME_LEN];
         let bytes = protocol::encode_frame(&request, &mut frame).expect("a control start fits a frame");
@@ -332,7 +334,11 @@ impl<'a, W: Write> FirmwareController<'a, W> {
     }
 
     /// The host's step on the same sample, as the firmware makes it.
-    fn host_step(&mut self, signals: &[f64; 12], reference: &host_sim::control::Reference<f32>) -> [f32; 2] {
+    fn host_step(
+        &mut self,
+        signals: &[f64; 12],
+        reference: &host_sim::control::Reference<f32>,
+    ) -> host_sim::control::ControlOutput<f32> {
         let estimate = self.host_estimator.estimate(signals);
         let raw: Vec<f32> = self.columns.iter().map(|&c| signals[c] as f32).collect();
         let at = |signal: estimator::Signal| {
@@ -360,14 +366,12 @@ impl<'a, W: Write> FirmwareController<'a, W> {
             joint_angle_rad: estimate.map_or(f32::NAN, |(angle, _)| angle as f32),
             extrapolating: estimate.is_some_and(|(_, flag)| flag),
         };
-        self.host
-            .step(&host_sim::control::ControlInput {
-                joint: host_sim::control::JointInput::Estimate(Some(estimate)),
-                motors,
-                tension_n,
-                reference: *reference,
-            })
-            .torque_nm
+        self.host.step(&host_sim::control::ControlInput {
+            joint: host_sim::control::JointInput::Estimate(Some(estimate)),
+            motors,
+            tension_n,
+            reference: *reference,
+        })
     }
 }
 
@@ -411,18 +415,17 @@ impl<W: Write> host_sim::RemoteController for FirmwareController<'_, W> {
                 })) if s == seq => {
                     self.stats.answered += 1;
                     self.stats.extrapolating += usize::from(extrapolating);
-                    if torque_nm.map(f32::to_bits) != host.map(f32::to_bits) {
+                    if torque_nm.map(f32::to_bits) != host.torque_nm.map(f32::to_bits) {
                         self.stats.differing += 1;
                         if self.stats.first_difference.is_none() {
-                            self.stats.first_difference = Some((n, torque_nm[0], host[0]));
+                            self.stats.first_difference = Some((n, torque_nm[0], host.torque_nm[0]));
                         }
                     }
+                    // The reply carries the estimate, not the joint filter's state: the fed-back state recorded is
+                    // the host copy's (the firmware's own while the torques agree).
                     let output = host_sim::control::ControlOutput {
                         torque_nm,
-                        joint: host_sim::control::JointState {
-                            angle_rad: joint_angle_rad,
-                            velocity_rad_per_s: f32::NAN,
-                        },
+                        joint: host.joint,
                         safe,
                     };
                     return Ok((output, f64::from(joint_angle_rad)));
@@ -443,6 +446,10 @@ impl<W: Write> host_sim::RemoteController for FirmwareController<'_, W> {
                 }
             }
         }
+    }
+
+    fn extrapolation_counts(&self) -> (usize, usize) {
+        (self.stats.extrapolating, self.stats.answered)
     }
 }
 

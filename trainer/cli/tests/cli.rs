@@ -657,7 +657,7 @@ fn closed_loop_compares_estimate_and_true_state_feedback_and_writes_its_samples(
             )) && text.contains("true joint state, same controller"),
             "{text}"
         );
-        SignalTable::read_csv(&dir.join("closed_loop_angle_sin_stiff_sin.csv")).unwrap()
+        SignalTable::read_csv(dir.join("closed_loop_angle_sin_stiff_sin.csv")).unwrap()
     };
     let (f32_run, f64_run) = (portable("f32"), portable("f64"));
     let torque = |t: &SignalTable| t.column("motor1_torque_nm").unwrap().to_vec();

@@ -27,7 +27,12 @@ struct Row {
 }
 
 /// `(delay, sensors index, value label)`, in the sweep's order.
-fn value_key(t: &TrialResult) -> (u16, usize, String) {
+type ValueKey = (u16, usize, String);
+
+/// A table row's key: the value, the feedback's index, the set's.
+type RowKey = (ValueKey, usize, usize);
+
+fn value_key(t: &TrialResult) -> ValueKey {
     match t.value {
         SweepValue::ClosedLoop {
             delay_samples,
@@ -47,7 +52,7 @@ fn value_key(t: &TrialResult) -> (u16, usize, String) {
 pub fn closed_loop_markdown(trials: &[TrialResult]) -> Option<String> {
     // Feedbacks in the order the trials list them.
     let mut feedbacks: Vec<String> = Vec::new();
-    let mut rows: std::collections::BTreeMap<((u16, usize, String), usize, usize), Row> = Default::default();
+    let mut rows: std::collections::BTreeMap<RowKey, Row> = Default::default();
     for t in trials {
         for n in &t.networks {
             for c in &n.closed_loop {
