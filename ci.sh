@@ -58,11 +58,14 @@ cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabi
 cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --no-default-features \
   --features defmt -- -D warnings
 
-step "estimator no_std builds"
+step "estimator and insideout-control no_std builds"
 cargo build -p estimator --release --locked --target thumbv6m-none-eabi
 cargo build -p estimator --release --locked --target thumbv6m-none-eabi --all-features
 cargo build -p estimator --release --locked --target thumbv7em-none-eabihf
 cargo build -p estimator --release --locked --target thumbv7em-none-eabihf --all-features
+# The controllers the firmware runs (every board builds them too; here on their own, f32 and f64 alike).
+cargo build -p insideout-control --release --locked --target thumbv6m-none-eabi
+cargo build -p insideout-control --release --locked --target thumbv7em-none-eabihf
 
 step "estimator: decode + estimate link without any panic path (thumbv7em size probe)"
 probe="${CARGO_TARGET_DIR:-estimator/size-probe/target}/thumbv7em-none-eabihf/release/estimator-size-probe"
