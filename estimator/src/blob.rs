@@ -564,8 +564,11 @@ const fn f32_seq_len(len: usize) -> usize {
 }
 
 /// An upper bound of the blob size of an `inputs`-`hidden`-1 network, with an input filter (exact but for the
-/// provenance, counted at its longest, [`PROVENANCE_MAX_LEN`]). 6-15-1: 653 bytes at most (641 without a filter),
-/// 607 with a short label, small seed and no filter.
+/// provenance, counted at its longest, [`PROVENANCE_MAX_LEN`]): the formula of `BLOB.md` ("Sizes") with the
+/// provenance at 55 bytes and the filter's 12. 6-15-1: 624 bytes at most (612 without a filter); the golden blobs
+/// take 587 (599 with a filter), and 579 is the least (empty label, one-byte varints, no filter). Counts the
+/// minimal varints the encoder writes (a blob with non-minimal ones, which [`decode`] accepts, can be longer);
+/// `tests/blob_spec.rs` checks these figures.
 pub const fn max_encoded_len(inputs: usize, hidden: usize) -> usize {
     let mut n = HEADER_LEN + 1; // magic, version, sensory set
     n += varint_len(inputs) + varint_len(hidden);
