@@ -6,7 +6,8 @@
 //!
 //! Decoding checks, in this order: length ≥ 4 and the magic, the version byte, length ≥ 9, the CRC-32 of everything
 //! before the last four bytes, then the body field by field (sensory set, dimensions against the set and the
-//! storage capacity, every array length, every value finite, every range non-empty), and that nothing is left over.
+//! storage capacity, every array length, every value finite, every range by the range rule), and that nothing is
+//! left over; `BLOB.md` ("What the decoder refuses") lists every check with its error.
 
 use crate::crc::crc32;
 use crate::error::BlobError;
@@ -306,8 +307,10 @@ impl Sink for HeaderSink {
 /// Reads postcard's wire format (LEB128 varints, little-endian f32, raw u8) one value after another.
 ///
 /// Hand-written rather than `postcard::take_from_bytes`, which costs more flash through serde's generic machinery
-/// (README: Measurements); it accepts exactly what postcard 1.x accepts for these types (a test decodes the body
-/// with postcard itself and compares). Every read returns `None` on failure and leaves the reason in `error`: one
+/// (README: Measurements); it accepts exactly what postcard 1.x accepts for these types, with `inputs` and `hidden`
+/// read as `u32` (a test decodes the body with postcard itself and compares), except that it reads sequence and
+/// string lengths as `u32` varints too (at most 5 bytes), where postcard on a 64-bit host reads a `usize` of up to
+/// 10 (`BLOB.md`, "Varint widths"). Every read returns `None` on failure and leaves the reason in `error`: one
 /// small `Option` per read instead of a `Result` carrying the whole [`BlobError`] back through every caller.
 struct Reader<'a> {
     rest: &'a [u8],
