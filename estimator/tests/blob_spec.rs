@@ -1,6 +1,7 @@
 //! `BLOB.md` against the crate: the size formula as the page writes it, evaluated here and compared with
 //! `max_encoded_len` and the encoder; the figures the page quotes; the varint widths and the range rule it states;
-//! the rational tanh's coefficients; the signal → CSV column table; the field table in one piece. Editing the page
+//! musl's `tanhf` as the page describes it (against `libm::tanhf`, bit for bit) and the rational tanh's
+//! coefficients; the signal → CSV column table; the field table in one piece. Editing the page
 //! or the code so that they disagree fails one of these tests.
 
 mod common;
@@ -386,6 +387,74 @@ fn the_field_table_is_one_table() {
         assert!(
             table.contains(&format!("\n| {n} | `")) || n == 24,
             "field {n} is not a row of the table"
+        );
+    }
+}
+
+/// musl's `tanhf` as BLOB.md ("tanh, exactly") describes it, on top of `libm::expm1f`.
+fn tanhf_as_documented(x: f32) -> f32 {
+    let a = x.abs();
+    let w = a.to_bits();
+    let t = if w > 0x4120_0000 {
+        1.0 + 0.0 / a
+    } else if w > 0x3F0C_9F54 {
+        let t = libm::expm1f(2.0 * a);
+        1.0 - 2.0 / (t + 2.0)
+    } else if w > 0x3E82_C578 {
+        let t = libm::expm1f(2.0 * a);
+        t / (t + 2.0)
+    } else if w >= 0x0080_0000 {
+        let t = libm::expm1f(-2.0 * a);
+        -t / (t + 2.0)
+    } else {
+        a
+    };
+    if x.is_sign_negative() {
+        -t
+    } else {
+        t
+    }
+}
+
+#[test]
+fn the_documented_tanhf_is_the_networks_default_tanh() {
+    let same = |x: f32| {
+        let (documented, crate_tanh) = (tanhf_as_documented(x), estimator::math::tanh_libm(x));
+        assert!(
+            documented.to_bits() == crate_tanh.to_bits() || (documented.is_nan() && crate_tanh.is_nan()),
+            "tanh({x:e}): documented {documented:e}, libm {crate_tanh:e}"
+        );
+    };
+    // Every 251st f32 bit pattern (both signs, NaNs, infinities, subnormals) and a dense grid on [−12, 12].
+    for bits in (0..=u32::MAX).step_by(251) {
+        same(f32::from_bits(bits));
+    }
+    for k in -196_608..=196_608_i32 {
+        same(k as f32 / 16_384.0);
+    }
+    for x in [
+        0.0,
+        -0.0,
+        f32::MIN_POSITIVE,
+        10.0,
+        0.549_306_1,
+        0.255_412_8,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+    ] {
+        same(x);
+    }
+    // The branches above, as BLOB.md words them.
+    for branch in [
+        "`w > 0x41200000` (a > 10): `1 + 0/a`",
+        "`w > 0x3F0C9F54` (a > log(3)/2 ≈ 0.5493): `t = expm1f(2a)`, result `1 − 2/(t + 2)`",
+        "`w > 0x3E82C578` (a > log(5/3)/2 ≈ 0.2554): `t = expm1f(2a)`, result `t/(t + 2)`",
+        "`w ≥ 0x00800000` (a normal): `t = expm1f(−2a)`, result `−t/(t + 2)`",
+        "otherwise (a subnormal or 0): `a`",
+    ] {
+        assert!(
+            flat(BLOB_MD).contains(branch),
+            "BLOB.md no longer says {branch:?}"
         );
     }
 }
