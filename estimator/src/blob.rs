@@ -6,7 +6,8 @@
 //!
 //! Decoding checks, in this order: length ≥ 4 and the magic, the version byte, length ≥ 9, the CRC-32 of everything
 //! before the last four bytes, then the body field by field (sensory set, dimensions against the set and the
-//! storage capacity, every array length, every value finite, every range non-empty), and that nothing is left over.
+//! storage capacity, every array length, every value finite, every range by the range rule), and that nothing is
+//! left over; `BLOB.md` ("What the decoder refuses") lists every check with its error.
 
 use crate::crc::crc32;
 use crate::error::BlobError;
@@ -306,8 +307,10 @@ impl Sink for HeaderSink {
 /// Reads postcard's wire format (LEB128 varints, little-endian f32, raw u8) one value after another.
 ///
 /// Hand-written rather than `postcard::take_from_bytes`, which costs more flash through serde's generic machinery
-/// (README: Measurements); it accepts exactly what postcard 1.x accepts for these types (a test decodes the body
-/// with postcard itself and compares). Every read returns `None` on failure and leaves the reason in `error`: one
+/// (README: Measurements); it accepts exactly what postcard 1.x accepts for these types, with `inputs` and `hidden`
+/// read as `u32` (a test decodes the body with postcard itself and compares), except that it reads sequence and
+/// string lengths as `u32` varints too (at most 5 bytes), where postcard on a 64-bit host reads a `usize` of up to
+/// 10 (`BLOB.md`, "Varint widths"). Every read returns `None` on failure and leaves the reason in `error`: one
 /// small `Option` per read instead of a `Result` carrying the whole [`BlobError`] back through every caller.
 struct Reader<'a> {
     rest: &'a [u8],
@@ -564,8 +567,11 @@ const fn f32_seq_len(len: usize) -> usize {
 }
 
 /// An upper bound of the blob size of an `inputs`-`hidden`-1 network, with an input filter (exact but for the
-/// provenance, counted at its longest, [`PROVENANCE_MAX_LEN`]). 6-15-1: 653 bytes at most (641 without a filter),
-/// 607 with a short label, small seed and no filter.
+/// provenance, counted at its longest, [`PROVENANCE_MAX_LEN`]): the formula of `BLOB.md` ("Sizes") with the
+/// provenance at 55 bytes and the filter's 12. 6-15-1: 624 bytes at most (612 without a filter); the golden blobs
+/// take 587 (599 with a filter), and 579 is the least (empty label, one-byte varints, no filter). Counts the
+/// minimal varints the encoder writes (a blob with non-minimal ones, which [`decode`] accepts, can be longer);
+/// `tests/blob_spec.rs` checks these figures.
 pub const fn max_encoded_len(inputs: usize, hidden: usize) -> usize {
     let mut n = HEADER_LEN + 1; // magic, version, sensory set
     n += varint_len(inputs) + varint_len(hidden);
