@@ -78,7 +78,7 @@ pub fn write_report(
     let mut plots = Vec::new();
     let mut plot_errors = Vec::new();
     for e in experiments {
-        match plot_experiment(out, e, &rows) {
+        match plot_experiment(out, e, &rows, &trials) {
             Ok(paths) => plots.extend(paths),
             Err(err) => plot_errors.push(err.to_string()),
         }

@@ -19,6 +19,11 @@ use plotters::prelude::*;
 use crate::output::{commit_temporary, temporary_path_next_to, OutputError};
 use trainer::lm::EpochRecord;
 
+pub mod text_check;
+pub mod ticks;
+
+pub use ticks::{linear_tick_label, log_tick_label};
+
 /// A plot could not be drawn or written.
 #[derive(Debug)]
 #[non_exhaustive]
@@ -89,7 +94,7 @@ pub(crate) const FONT_FAMILY: &str = "sans-serif";
 const FONT_FILE: &str = "DejaVuSans.ttf";
 
 /// DejaVu Sans 2.37, the font of every plot.
-static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 /// Registers the embedded font as [`FONT_FAMILY`] with plotters, once per process; every drawing calls this first
 /// (plotters finds no font otherwise: there is no system font lookup).
@@ -404,8 +409,8 @@ impl TrainingCurvePlot {
             .configure_mesh()
             .x_desc(x_title)
             .y_desc("MSE (rad²)")
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
+            .x_label_formatter(&|v| linear_tick_label(*v, self.epochs.1 - self.epochs.0))
+            .y_label_formatter(&|v| log_tick_label(*v, y_lo, y_hi))
             .draw()?;
         let best = self.best_epoch as f64;
         labelled_line(
@@ -457,11 +462,17 @@ pub fn plot_two_angles(
     (true_rad, estimate_rad): (&[f64], &[f64]),
     labels: [&str; 3],
 ) -> Result<(), PlotError> {
+    let plot = two_angles_plot(time_s, (true_rad, estimate_rad)).ok_or_else(|| PlotError::NoData {
+        path: path.to_path_buf(),
+    })?;
+    render_png(path, |root| plot.draw(root, title, labels))
+}
+
+/// The axes and decimated series of [`plot_two_angles`]; `None` without a finite sample.
+fn two_angles_plot(time_s: &[f64], (true_rad, estimate_rad): (&[f64], &[f64])) -> Option<TwoAnglesPlot> {
     let n = time_s.len().min(true_rad.len()).min(estimate_rad.len());
     if n == 0 {
-        return Err(PlotError::NoData {
-            path: path.to_path_buf(),
-        });
+        return None;
     }
     let from_upright_deg = |x: f64| (x - std::f64::consts::PI).to_degrees();
     let truth: Vec<(f64, f64)> = (0..n)
@@ -473,22 +484,43 @@ pub fn plot_two_angles(
     let error: Vec<(f64, f64)> = (0..n)
         .map(|i| (time_s[i], (true_rad[i] - estimate_rad[i]).to_degrees()))
         .collect();
-    let (t_lo, t_hi) = finite_range(time_s[..n].iter().copied()).ok_or_else(|| PlotError::NoData {
-        path: path.to_path_buf(),
-    })?;
-    let angle_range =
-        finite_range(truth.iter().chain(&estimate).map(|p| p.1)).ok_or_else(|| PlotError::NoData {
-            path: path.to_path_buf(),
-        })?;
+    let (t_lo, t_hi) = finite_range(time_s[..n].iter().copied())?;
+    let angle_range = finite_range(truth.iter().chain(&estimate).map(|p| p.1))?;
     let error_range = finite_range(error.iter().map(|p| p.1)).unwrap_or((-1.0, 1.0));
-    let (truth, estimate, error) = (decimate(&truth), decimate(&estimate), decimate(&error));
-    render_png(path, |root| {
+    Some(TwoAnglesPlot {
+        time_s: (t_lo, t_hi),
+        angle_deg: angle_range,
+        error_deg: error_range,
+        truth: decimate(&truth),
+        estimate: decimate(&estimate),
+        error: decimate(&error),
+    })
+}
+
+/// [`plot_two_angles`]'s axes and (decimated) series, ready to draw.
+struct TwoAnglesPlot {
+    time_s: (f64, f64),
+    angle_deg: (f64, f64),
+    error_deg: (f64, f64),
+    truth: Vec<(f64, f64)>,
+    estimate: Vec<(f64, f64)>,
+    error: Vec<(f64, f64)>,
+}
+
+impl TwoAnglesPlot {
+    fn draw<DB>(&self, root: &DrawingArea<DB, Shift>, title: &str, labels: [&str; 3]) -> DrawResult
+    where
+        DB: DrawingBackend,
+        DB::ErrorType: 'static,
+    {
+        let (t_lo, t_hi) = self.time_s;
+        let (angle_range, error_range) = (self.angle_deg, self.error_deg);
+        let (truth, estimate, error) = (&self.truth, &self.estimate, &self.error);
         root.fill(&WHITE)?;
-        let (upper, lower) = root.split_vertically(PLOT_SIZE.1 * 3 / 5);
-        let angle_span = angle_range.1 - angle_range.0;
-        let angle_label = move |v: &f64| tick_label(*v, angle_span, false);
-        let error_span = error_range.1 - error_range.0;
-        let error_label = move |v: &f64| tick_label(*v, error_span, true);
+        let (upper, lower) = root.split_vertically(root.dim_in_pixel().1 * 3 / 5);
+        let time_label = move |v: &f64| linear_tick_label(*v, t_hi - t_lo);
+        let angle_label = move |v: &f64| linear_tick_label(*v, angle_range.1 - angle_range.0);
+        let error_label = move |v: &f64| linear_tick_label(*v, error_range.1 - error_range.0);
 
         let mut chart = ChartBuilder::on(&upper)
             .margin(15)
@@ -500,6 +532,7 @@ pub fn plot_two_angles(
         chart
             .configure_mesh()
             .y_desc("joint angle from upright (°)")
+            .x_label_formatter(&time_label)
             .y_label_formatter(&angle_label)
             .draw()?;
         labelled_line(
@@ -526,180 +559,13 @@ pub fn plot_two_angles(
             .configure_mesh()
             .x_desc("time (s)")
             .y_desc(labels[2])
+            .x_label_formatter(&time_label)
             .y_label_formatter(&error_label)
             .draw()?;
         chart.draw_series(LineSeries::new(error.iter().copied(), BLUE.stroke_width(1)))?;
         Ok(())
-    })
-}
-
-/// An axis tick's label: 0 for a value that is zero up to rounding of the tick arithmetic (which otherwise prints as
-/// `2.2e-19`), else as many decimals as the axis span needs, or scientific notation.
-fn tick_label(v: f64, span: f64, scientific: bool) -> String {
-    let span = span.abs();
-    if v.abs() <= span * 1e-9 {
-        return "0".to_string();
     }
-    if scientific {
-        return format!("{v:.1e}");
-    }
-    let decimals = if span >= 10.0 {
-        0
-    } else {
-        // One decimal for a span of 1–10, two for 0.1–1, …
-        (1.0 - span.log10().floor()).clamp(1.0, 9.0) as usize
-    };
-    format!("{v:.decimals$}")
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn tick_labels_show_zero_as_zero_and_enough_decimals() {
-        assert_eq!(tick_label(2.2e-19, 90.0, false), "0");
-        assert_eq!(tick_label(-1.3e-20, 0.004, true), "0");
-        assert_eq!(tick_label(45.0, 90.0, false), "45");
-        assert_eq!(tick_label(2.5, 5.0, false), "2.5");
-        assert_eq!(tick_label(0.25, 0.5, false), "0.25");
-        assert_eq!(tick_label(0.0015, 0.004, true), "1.5e-3");
-    }
-
-    /// The file decodes as an 8-bit palette PNG of [`PLOT_SIZE`] with more than one colour used.
-    fn is_png(path: &Path) -> bool {
-        let decoder = png::Decoder::new(std::io::BufReader::new(fs::File::open(path).unwrap()));
-        let mut reader = decoder.read_info().unwrap();
-        let mut indices = vec![0; reader.output_buffer_size()];
-        let frame = reader.next_frame(&mut indices).unwrap();
-        let info = reader.info();
-        let used: std::collections::HashSet<u8> = indices[..frame.buffer_size()].iter().copied().collect();
-        (info.width, info.height) == PLOT_SIZE
-            && info.color_type == png::ColorType::Indexed
-            && info.bit_depth == png::BitDepth::Eight
-            && used.len() > 1
-    }
-
-    fn falling_curve() -> Vec<EpochRecord> {
-        (1..=50)
-            .map(|e| EpochRecord {
-                epoch: e,
-                train_mse_rad2: 1.0 / (e * e) as f64,
-                validation_mse_rad2: 1.2 / (e * e) as f64,
-                test_mse_rad2: 1.1 / (e * e) as f64,
-                mu: 1e-3,
-                gradient: 1.0,
-            })
-            .collect()
-    }
-
-    #[test]
-    fn embedded_font_is_registered_as_the_family_plotters_defaults_to() {
-        register_embedded_font().unwrap();
-        assert_eq!(FontFamily::SansSerif.as_str(), FONT_FAMILY);
-        let font = FontDesc::new(FontFamily::SansSerif, 20.0, FontStyle::Normal);
-        let ((x0, y0), (x1, y1)) = font.layout_box("epoch").unwrap();
-        assert!(x1 - x0 > 20 && y1 - y0 > 10, "{:?}", ((x0, y0), (x1, y1)));
-    }
-
-    #[test]
-    fn x_axis_title_puts_dark_pixels_in_the_title_strip_and_nothing_else_does() {
-        let plot = TrainingCurvePlot::new(&falling_curve(), 44).unwrap();
-        let titled = render_rgb(PLOT_SIZE, |root| plot.draw(root, "curve", "epoch")).unwrap();
-        let untitled = render_rgb(PLOT_SIZE, |root| plot.draw(root, "curve", "")).unwrap();
-        let ink = x_axis_title_ink(&titled, PLOT_SIZE);
-        assert!(ink >= 30, "{ink} dark pixels in the x-axis title strip");
-        assert_eq!(x_axis_title_ink(&untitled, PLOT_SIZE), 0);
-    }
-
-    #[test]
-    fn plots_are_the_same_pixels_every_time() {
-        let plot = TrainingCurvePlot::new(&falling_curve(), 44).unwrap();
-        let draw = || render_rgb(PLOT_SIZE, |root| plot.draw(root, "curve", "epoch")).unwrap();
-        assert!(draw() == draw());
-    }
-
-    #[test]
-    fn palette_is_exact_up_to_256_colours_and_nearest_beyond() {
-        // 256 distinct colours, each on two pixels: every pixel keeps its colour.
-        let rgb: Vec<u8> = (0..512u32)
-            .flat_map(|k| {
-                let c = (k % 256) as u8;
-                [c, 255 - c, c / 2]
-            })
-            .collect();
-        let (palette, indices) = palette_of(&rgb);
-        assert_eq!(palette.len(), 256);
-        for (px, &i) in rgb.chunks_exact(3).zip(&indices) {
-            assert_eq!(palette[usize::from(i)], [px[0], px[1], px[2]]);
-        }
-        // One rare colour beyond 256: it maps to its nearest palette entry, the rest stay exact.
-        let mut more = rgb.clone();
-        more.extend_from_slice(&[1, 253, 1]);
-        let (palette, indices) = palette_of(&more);
-        assert_eq!(palette.len(), 256);
-        assert_eq!(palette[usize::from(*indices.last().unwrap())], [2, 253, 1]);
-        for (px, &i) in rgb.chunks_exact(3).zip(&indices) {
-            assert_eq!(palette[usize::from(i)], [px[0], px[1], px[2]]);
-        }
-    }
-
-    fn only_file(dir: &Path) -> Vec<String> {
-        fs::read_dir(dir)
-            .unwrap()
-            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-            .collect()
-    }
-
-    #[test]
-    fn training_curve_writes_a_png_and_nothing_else() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("training_curve.png");
-        plot_training_curve(&path, "curve", &falling_curve(), 44).unwrap();
-        assert!(is_png(&path));
-        assert!(png_x_axis_title_ink(&path).unwrap() >= 30);
-        assert_eq!(only_file(dir.path()), vec!["training_curve.png".to_string()]);
-    }
-
-    #[test]
-    fn empty_curve_is_no_data_and_writes_nothing() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("c.png");
-        assert!(matches!(
-            plot_training_curve(&path, "empty", &[], 0),
-            Err(PlotError::NoData { .. })
-        ));
-        assert!(only_file(dir.path()).is_empty());
-    }
-
-    #[test]
-    fn movement_plot_handles_long_series() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("movement.png");
-        let n = 20_000;
-        let t: Vec<f64> = (0..n).map(|i| i as f64 * 1e-3).collect();
-        let truth: Vec<f64> = t.iter().map(|t| std::f64::consts::PI + 0.7 * t.sin()).collect();
-        let est: Vec<f64> = truth
-            .iter()
-            .enumerate()
-            .map(|(i, x)| x + 1e-5 * ((i % 7) as f64 - 3.0))
-            .collect();
-        plot_movement(&path, "angle_sin_stiff_sin", &t, &truth, &est).unwrap();
-        assert!(is_png(&path));
-        assert!(png_x_axis_title_ink(&path).unwrap() >= 30);
-        assert_eq!(only_file(dir.path()).len(), 1);
-    }
-
-    #[test]
-    fn decimation_keeps_the_envelope() {
-        let points: Vec<(f64, f64)> = (0..100_000)
-            .map(|i| (i as f64, ((i * 7919) % 1000) as f64))
-            .collect();
-        let reduced = decimate(&points);
-        assert!(reduced.len() <= MAX_POINTS + 2);
-        let max = reduced.iter().map(|p| p.1).fold(f64::MIN, f64::max);
-        let min = reduced.iter().map(|p| p.1).fold(f64::MAX, f64::min);
-        assert_eq!((min, max), (0.0, 999.0));
-        assert!(reduced.windows(2).all(|w| w[0].0 <= w[1].0));
-    }
-}
+mod tests;
