@@ -33,6 +33,8 @@ pub enum EvalError {
         path: PathBuf,
         /// The missing column (e.g. `tendon1_tension_n`).
         column: String,
+        /// The columns the CSV has (after any map).
+        available: Vec<String>,
     },
     /// The data hold no samples (or none left after the in-bounds filter).
     NoSamples {
@@ -67,11 +69,15 @@ pub enum EvalError {
 impl fmt::Display for EvalError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            EvalError::MissingColumn { path, column } => write!(
+            EvalError::MissingColumn {
+                path,
+                column,
+                available,
+            } => write!(
                 f,
-                "{} has no column `{column}`, which the model needs (write data with `insideout simulate` to get \
-                 every column)",
-                path.display()
+                "{} has no column `{column}`, which the model needs: {}",
+                path.display(),
+                crate::recorded::missing_column_hint(column, available)
             ),
             EvalError::NoSamples { what } => write!(f, "{what}: no samples to evaluate"),
             EvalError::Estimate { what, sample, source } => {
@@ -129,6 +135,7 @@ impl<'a> EvalData<'a> {
                 .ok_or_else(|| EvalError::MissingColumn {
                     path: path.to_path_buf(),
                     column: s.column_name().to_string(),
+                    available: table.names().to_vec(),
                 })
         };
         let inputs = set

@@ -2,9 +2,12 @@
 //! writes such files; a robot's logger can too), checked row by row before anything is trained.
 //!
 //! The log needs `time_s`, `joint_angle_rad` (the training target, from a temporary joint sensor or a motion-capture
-//! rig) and every input column of the sensory set. The sample rate comes from the time column, which must rise
-//! uniformly (within [`TIME_TOLERANCE`] of the first step). Rows whose joint angle lies outside the hard stops
-//! [π/2, 3π/2] (SPEC §1.1), and rows with a non-zero [`EXCLUDE_COLUMN`], are left out and counted.
+//! rig) and every input column of the set; a rate it lacks is derived from its source column. The sample period is
+//! the median step of the time column, which must rise and may jitter by up to [`TIME_STEP_TOLERANCE`] of that
+//! period (a float32 time column, a logger's clock); a longer step is a gap and an error. A period outside
+//! [`SAMPLE_PERIOD_RANGE_S`] or a joint angle mostly outside the hard stops is refused with what is probably wrong
+//! (a time column in ms, an angle in degrees or measured from upright). Rows whose joint angle lies outside the hard
+//! stops [π/2, 3π/2] (SPEC §1.1), and rows with a non-zero [`EXCLUDE_COLUMN`], are left out and counted.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -18,8 +21,16 @@ use crate::evaluate::JOINT_ANGLE_BOUNDS_RAD;
 /// Optional column: a row with a non-zero value is left out of training (the user's own flag).
 pub const EXCLUDE_COLUMN: &str = "exclude";
 
-/// How far one time step may differ from the first, relative to it, before the time column counts as non-uniform.
-pub const TIME_TOLERANCE: f64 = 1e-6;
+/// How far one time step may differ from the log's median step, relative to it, before it counts as a gap: 5 %
+/// accepts ±2 % jitter of each timestamp and a float32 time column (its rounding at 1 000 s is 6e-5 s).
+pub const TIME_STEP_TOLERANCE: f64 = 0.05;
+
+/// The sample periods (s) a log may have: 0.1 ms to 100 ms. Outside it, the time column's unit is probably wrong.
+pub const SAMPLE_PERIOD_RANGE_S: (f64, f64) = (1e-4, 0.1);
+
+/// A log is refused when more than this fraction of its joint angles lie outside the hard stops: the angle is then
+/// probably in another unit or from another zero, and the few rows left would train a useless network.
+pub const MAX_OUTSIDE_STOPS_FRACTION: f64 = 0.5;
 
 /// The fewest rows a log must keep to be trained on (the 70/15/15 split needs some of each).
 pub const MIN_ROWS: usize = 20;
@@ -35,6 +46,8 @@ pub enum LogError {
         path: PathBuf,
         /// The absent column.
         column: String,
+        /// The columns the log has (after any map).
+        available: Vec<String>,
     },
     /// The time column does not rise at this line.
     TimeNotIncreasing {
@@ -43,7 +56,7 @@ pub enum LogError {
         /// 1-based line.
         line: usize,
     },
-    /// The time step at this line differs from the first step (a gap, or jitter beyond [`TIME_TOLERANCE`]).
+    /// The time step at this line differs from the median step by more than [`TIME_STEP_TOLERANCE`] (a gap).
     NonUniformTime {
         /// The file.
         path: PathBuf,
@@ -51,8 +64,30 @@ pub enum LogError {
         line: usize,
         /// The step found there (s).
         step_s: f64,
-        /// The first step of the file (s).
+        /// The median step of the file (s).
         expected_step_s: f64,
+    },
+    /// The median sample period lies outside [`SAMPLE_PERIOD_RANGE_S`].
+    ImplausibleSamplePeriod {
+        /// The file.
+        path: PathBuf,
+        /// The median step of the time column (s).
+        period_s: f64,
+    },
+    /// More than [`MAX_OUTSIDE_STOPS_FRACTION`] of the joint angles lie outside the hard stops.
+    JointAngleOutsideStops {
+        /// The file.
+        path: PathBuf,
+        /// Rows outside the stops.
+        outside: usize,
+        /// Data rows.
+        rows: usize,
+        /// Smallest joint angle in the file (rad, as read).
+        min_rad: f64,
+        /// Largest joint angle in the file (rad, as read).
+        max_rad: f64,
+        /// The conversion that would put most of the angles inside the stops, if one does.
+        likely_fix: Option<AngleFix>,
     },
     /// Too few rows are left to train on.
     TooFewRows {
@@ -60,17 +95,84 @@ pub enum LogError {
         path: PathBuf,
         /// Rows left after the exclusions.
         rows: usize,
+        /// Data rows in the file.
+        total: usize,
+        /// Rows left out because the joint angle lay outside the hard stops.
+        outside_stops: usize,
+        /// Rows left out by a non-zero [`EXCLUDE_COLUMN`].
+        flagged: usize,
     },
+}
+
+/// A conversion of a joint-angle column that [`LogError::JointAngleOutsideStops`] suggests.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct AngleFix {
+    /// The values are degrees (`"unit": "deg"`).
+    pub degrees: bool,
+    /// Add this offset (rad) after the unit: π for an angle measured from upright, −π for one offset by a turn.
+    pub offset_rad: f64,
+    /// The fraction of rows the conversion puts inside the stops.
+    pub inside_fraction: f64,
+}
+
+impl fmt::Display for AngleFix {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let what = match (self.degrees, self.offset_rad != 0.0) {
+            (true, false) => "degrees?".to_string(),
+            (false, true) => format!("an offset of {}π?", if self.offset_rad > 0.0 { "" } else { "−" }),
+            _ => format!(
+                "degrees and an offset of {}π?",
+                if self.offset_rad > 0.0 { "" } else { "−" }
+            ),
+        };
+        let mut entry = Vec::new();
+        if self.degrees {
+            entry.push("\"unit\": \"deg\"".to_string());
+        }
+        if self.offset_rad != 0.0 {
+            entry.push(format!("\"offset\": {}", self.offset_rad));
+        }
+        write!(
+            f,
+            "{what} read so, {:.0} % of the rows lie inside: add `{}` to the `{JOINT_ANGLE_COLUMN}` entry of the \
+             column map (`--map`)",
+            100.0 * self.inside_fraction,
+            entry.join(", ")
+        )
+    }
+}
+
+/// `hint` text for a missing column: how a `--map` entry supplies it, and the columns the log has.
+pub(crate) fn missing_column_hint(column: &str, available: &[String]) -> String {
+    const SHOWN: usize = 12;
+    let mut names = available
+        .iter()
+        .take(SHOWN)
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    if available.len() > SHOWN {
+        names.push_str(&format!(" and {} more", available.len() - SHOWN));
+    }
+    format!(
+        "if the log has it under another name or unit, map it with `--map FILE.json`, e.g. \
+         {{\"{column}\": {{\"column\": \"<the log's column>\", \"unit\": \"…\"}}}}; the log has {names}"
+    )
 }
 
 impl fmt::Display for LogError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            LogError::MissingColumn { path, column } => write!(
+            LogError::MissingColumn {
+                path,
+                column,
+                available,
+            } => write!(
                 f,
-                "{} has no column `{column}`, which training needs (column names and units as `insideout simulate` \
-                 writes them)",
-                path.display()
+                "{} has no column `{column}`, which training needs: {}",
+                path.display(),
+                missing_column_hint(column, available)
             ),
             LogError::TimeNotIncreasing { path, line } => write!(
                 f,
@@ -84,13 +186,64 @@ impl fmt::Display for LogError {
                 expected_step_s,
             } => write!(
                 f,
-                "{}: line {line}: column `{TIME_COLUMN}` steps by {step_s} s where the file's first step is \
-                 {expected_step_s} s (a gap or jitter: the log must be sampled uniformly)",
-                path.display()
+                "{}: line {line}: column `{TIME_COLUMN}` steps by {step_s} s where the file's median step is \
+                 {expected_step_s} s (a gap: a step may differ from the median by at most {} %)",
+                path.display(),
+                100.0 * TIME_STEP_TOLERANCE
             ),
-            LogError::TooFewRows { path, rows } => write!(
+            LogError::ImplausibleSamplePeriod { path, period_s } => {
+                let (lo, hi) = SAMPLE_PERIOD_RANGE_S;
+                let fix = if *period_s > hi {
+                    "is the time column in ms? add `\"unit\": \"ms\"` to the `time_s` entry of the column map \
+                     (`--map`)"
+                } else {
+                    "is the time column in µs? add `\"gain\": 1e-6` to the `time_s` entry of the column map \
+                     (`--map`)"
+                };
+                write!(
+                    f,
+                    "{}: column `{TIME_COLUMN}` gives a sample period of {period_s} s (the median step), outside \
+                     the plausible {} to {} ms: {fix}",
+                    path.display(),
+                    lo * 1e3,
+                    hi * 1e3
+                )
+            }
+            LogError::JointAngleOutsideStops {
+                path,
+                outside,
+                rows,
+                min_rad,
+                max_rad,
+                likely_fix,
+            } => {
+                let (lo, hi) = JOINT_ANGLE_BOUNDS_RAD;
+                write!(
+                    f,
+                    "{}: column `{JOINT_ANGLE_COLUMN}`: {outside} of {rows} rows lie outside the hard stops \
+                     [{lo:.4}, {hi:.4}] rad (the column spans {min_rad} to {max_rad}): ",
+                    path.display()
+                )?;
+                match likely_fix {
+                    Some(fix) => fix.fmt(f),
+                    None => write!(
+                        f,
+                        "degrees? an offset of π? the joint angle must be in rad with π hanging straight down; \
+                         set `unit` and `offset` of its entry in the column map (`--map`)"
+                    ),
+                }
+            }
+            LogError::TooFewRows {
+                path,
+                rows,
+                total,
+                outside_stops,
+                flagged,
+            } => write!(
                 f,
-                "{}: {rows} rows left after the exclusions; at least {MIN_ROWS} are needed",
+                "{}: {rows} of {total} rows left after the exclusions ({outside_stops} with the joint angle \
+                 outside the hard stops, {flagged} flagged by a non-zero `{EXCLUDE_COLUMN}`); at least {MIN_ROWS} \
+                 are needed",
                 path.display()
             ),
         }
@@ -112,12 +265,20 @@ pub struct LogData {
     pub excluded_out_of_bounds: usize,
     /// Rows left out by a non-zero [`EXCLUDE_COLUMN`].
     pub excluded_flagged: usize,
-    /// The sample period from the time column (s).
+    /// The sample period: the median step of the time column (s).
     pub sample_period_s: f64,
-    /// Time from the first to the last row (s).
+    /// The time the rows cover: rows × sample period (s), each row standing for one period.
     pub duration_s: f64,
     /// The input columns the log lacked and that were derived (column names).
     pub derived: Vec<String>,
+}
+
+fn missing(path: &Path, table: &SignalTable, column: &str) -> LogError {
+    LogError::MissingColumn {
+        path: path.to_path_buf(),
+        column: column.to_string(),
+        available: table.names().to_vec(),
+    }
 }
 
 /// The column of `signal`, or, if the log lacks it, its derivation from its source column (recursively: an
@@ -133,10 +294,7 @@ fn signal_column(
         return Ok(c.to_vec());
     }
     let Some(source) = host_sim::derived_from(signal) else {
-        return Err(LogError::MissingColumn {
-            path: path.to_path_buf(),
-            column: signal.column_name().to_string(),
-        });
+        return Err(missing(path, table, signal.column_name()));
     };
     let source_values = signal_column(path, table, source, dt_s, derived)?;
     if !derived.iter().any(|d| d == signal.column_name()) {
@@ -145,53 +303,147 @@ fn signal_column(
     Ok(host_sim::derived_rate(&source_values, dt_s))
 }
 
+/// The sample period of a time column (s): its median step, checked. The column must rise; every step must lie
+/// within [`TIME_STEP_TOLERANCE`] of the median; the median must lie in [`SAMPLE_PERIOD_RANGE_S`]. `path` only names
+/// the file in errors.
+pub fn sample_period(path: &Path, time_s: &[f64]) -> Result<f64, LogError> {
+    if time_s.len() < 2 {
+        return Err(LogError::TooFewRows {
+            path: path.to_path_buf(),
+            rows: time_s.len(),
+            total: time_s.len(),
+            outside_stops: 0,
+            flagged: 0,
+        });
+    }
+    let mut steps: Vec<f64> = Vec::with_capacity(time_s.len() - 1);
+    for r in 1..time_s.len() {
+        let step = time_s[r] - time_s[r - 1];
+        if step <= 0.0 {
+            return Err(LogError::TimeNotIncreasing {
+                path: path.to_path_buf(),
+                line: r + 2,
+            });
+        }
+        steps.push(step);
+    }
+    let mut sorted = steps.clone();
+    sorted.sort_unstable_by(f64::total_cmp);
+    let period = sorted[sorted.len() / 2];
+    let (lo, hi) = SAMPLE_PERIOD_RANGE_S;
+    if !(lo..=hi).contains(&period) {
+        return Err(LogError::ImplausibleSamplePeriod {
+            path: path.to_path_buf(),
+            period_s: period,
+        });
+    }
+    if let Some(k) = steps
+        .iter()
+        .position(|&step| (step - period).abs() > TIME_STEP_TOLERANCE * period)
+    {
+        return Err(LogError::NonUniformTime {
+            path: path.to_path_buf(),
+            line: k + 3,
+            step_s: steps[k],
+            expected_step_s: period,
+        });
+    }
+    Ok(period)
+}
+
+/// The fraction of `angle` inside the hard stops after `convert`.
+fn inside_fraction(angle: &[f64], convert: impl Fn(f64) -> f64) -> f64 {
+    let (lo, hi) = JOINT_ANGLE_BOUNDS_RAD;
+    let inside = angle.iter().filter(|&&x| (lo..=hi).contains(&convert(x))).count();
+    inside as f64 / angle.len().max(1) as f64
+}
+
+/// The conversion (degrees, ±π) that puts the most of `angle` inside the hard stops, if it puts most inside.
+fn likely_angle_fix(angle: &[f64]) -> Option<AngleFix> {
+    let pi = std::f64::consts::PI;
+    let mut best: Option<AngleFix> = None;
+    for degrees in [false, true] {
+        for offset_rad in [0.0, pi, -pi] {
+            if !degrees && offset_rad == 0.0 {
+                continue;
+            }
+            let scale = if degrees { pi / 180.0 } else { 1.0 };
+            let inside_fraction = inside_fraction(angle, |x| x * scale + offset_rad);
+            if inside_fraction > 1.0 - MAX_OUTSIDE_STOPS_FRACTION
+                && best.is_none_or(|b| inside_fraction > b.inside_fraction)
+            {
+                best = Some(AngleFix {
+                    degrees,
+                    offset_rad,
+                    inside_fraction,
+                });
+            }
+        }
+    }
+    best
+}
+
+/// The table with the set's input columns it lacks derived as [`LogData::from_table`] derives them (for
+/// `evaluate --data`, so a model trained on a log can be scored on a log like it), and the names derived. A time
+/// column, when present, is checked as for training ([`sample_period`]); a derivation needs it.
+pub fn with_derived_inputs(
+    path: &Path,
+    set: SensorySet,
+    table: &SignalTable,
+) -> Result<(SignalTable, Vec<String>), LogError> {
+    let period = table
+        .column(TIME_COLUMN)
+        .map(|t| sample_period(path, t))
+        .transpose()?;
+    let mut out = table.clone();
+    let mut derived = Vec::new();
+    for &signal in set.signals() {
+        if table.column(signal.column_name()).is_some() {
+            continue;
+        }
+        let Some(period) = period else {
+            // A rate cannot be derived without the time column: name the one the derivation needs.
+            return Err(match host_sim::derived_from(signal) {
+                Some(_) => missing(path, table, TIME_COLUMN),
+                None => missing(path, table, signal.column_name()),
+            });
+        };
+        let values = signal_column(path, table, signal, period, &mut derived)?;
+        out.push_column(signal.column_name(), values)
+            .expect("a column the table lacks, of its length");
+    }
+    Ok((out, derived))
+}
+
 impl LogData {
     /// The columns `set` trains on, from a table read from `path` (the path only names the file in errors).
     pub fn from_table(path: &Path, set: SensorySet, table: &SignalTable) -> Result<LogData, LogError> {
-        let column = |name: &str| {
-            table.column(name).ok_or_else(|| LogError::MissingColumn {
-                path: path.to_path_buf(),
-                column: name.to_string(),
-            })
-        };
+        let column = |name: &str| table.column(name).ok_or_else(|| missing(path, table, name));
         let time_s = column(TIME_COLUMN)?;
         let angle = column(JOINT_ANGLE_COLUMN)?;
         let flags = table.column(EXCLUDE_COLUMN);
         let rows = table.len();
-        if rows < 2 {
-            return Err(LogError::TooFewRows {
-                path: path.to_path_buf(),
-                rows,
-            });
-        }
-        let first_step = time_s[1] - time_s[0];
-        for r in 1..rows {
-            let step = time_s[r] - time_s[r - 1];
-            let line = r + 2;
-            if step <= 0.0 {
-                return Err(LogError::TimeNotIncreasing {
-                    path: path.to_path_buf(),
-                    line,
-                });
-            }
-            if (step - first_step).abs() > TIME_TOLERANCE * first_step {
-                return Err(LogError::NonUniformTime {
-                    path: path.to_path_buf(),
-                    line,
-                    step_s: step,
-                    expected_step_s: first_step,
-                });
-            }
-        }
+        let period = sample_period(path, time_s)?;
         // The set's inputs: the log's columns, or a rate the log lacks derived from its source column (motor
         // velocity from angle, acceleration from velocity, tension rate from tension) by the estimator's filter, on
-        // the whole uniform column before any row is left out.
+        // the whole column before any row is left out.
         let mut derived: Vec<String> = Vec::new();
         let mut inputs: Vec<Vec<f64>> = Vec::with_capacity(set.input_count());
         for &signal in set.signals() {
-            inputs.push(signal_column(path, table, signal, first_step, &mut derived)?);
+            inputs.push(signal_column(path, table, signal, period, &mut derived)?);
         }
         let (lo, hi) = JOINT_ANGLE_BOUNDS_RAD;
+        let outside = angle.iter().filter(|x| !(lo..=hi).contains(*x)).count();
+        if outside as f64 > MAX_OUTSIDE_STOPS_FRACTION * rows as f64 {
+            return Err(LogError::JointAngleOutsideStops {
+                path: path.to_path_buf(),
+                outside,
+                rows,
+                min_rad: angle.iter().copied().fold(f64::INFINITY, f64::min),
+                max_rad: angle.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+                likely_fix: likely_angle_fix(angle),
+            });
+        }
         let (mut excluded_out_of_bounds, mut excluded_flagged) = (0, 0);
         let keep: Vec<bool> = (0..rows)
             .map(|r| {
@@ -218,6 +470,9 @@ impl LogData {
             return Err(LogError::TooFewRows {
                 path: path.to_path_buf(),
                 rows: joint_angle_rad.len(),
+                total: rows,
+                outside_stops: excluded_out_of_bounds,
+                flagged: excluded_flagged,
             });
         }
         Ok(LogData {
@@ -227,8 +482,8 @@ impl LogData {
             rows,
             excluded_out_of_bounds,
             excluded_flagged,
-            sample_period_s: first_step,
-            duration_s: time_s[rows - 1] - time_s[0],
+            sample_period_s: period,
+            duration_s: rows as f64 * period,
         })
     }
 }
@@ -495,7 +750,11 @@ mod tests {
         assert_eq!(log.inputs.len(), 4);
         assert_eq!(log.inputs[0][3], 4.0, "row 3 was dropped");
         assert!((log.sample_period_s - 1e-3).abs() < 1e-15);
-        assert!((log.duration_s - 0.039).abs() < 1e-12);
+        assert!(
+            (log.duration_s - 0.040).abs() < 1e-12,
+            "40 rows of 1 ms: {}",
+            log.duration_s
+        );
     }
 
     #[test]
@@ -569,6 +828,299 @@ mod tests {
             LogData::from_table(Path::new("a.csv"), SensorySet::MotorPosVel, &few),
             Err(LogError::TooFewRows { rows: 10, .. })
         ));
+    }
+
+    /// A babbling-like joint angle: a slow sweep between the stops, `n` rows.
+    fn sweep(n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|k| std::f64::consts::PI + 1.2 * (k as f64 * 0.05).sin())
+            .collect()
+    }
+
+    #[test]
+    fn duration_is_rows_times_the_sample_period() {
+        let t = table(ms(15_000), sweep(15_000), None);
+        let log = LogData::from_table(Path::new("log.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        assert!((log.sample_period_s - 1e-3).abs() < 1e-12);
+        assert!(
+            (log.duration_s - 15_000.0 * log.sample_period_s).abs() < 1e-9,
+            "{}",
+            log.duration_s
+        );
+        assert!(
+            (log.duration_s - 15.0).abs() < 1e-9,
+            "not 14.999 s: {}",
+            log.duration_s
+        );
+    }
+
+    #[test]
+    fn timestamp_jitter_within_the_tolerance_and_float32_time_are_accepted() {
+        let n = 15_000;
+        let period = 1e-3;
+        // Up to ±2 % of the period on every timestamp, alternating in sign with a pseudo-random size: steps differ
+        // from the period by up to 4 %.
+        let jitter = |k: usize| {
+            let sign = if k.is_multiple_of(2) { 1.0 } else { -1.0 };
+            0.02 * period * sign * (((k * 7919) % 101) as f64 / 100.0)
+        };
+        let jittered: Vec<f64> = (0..n).map(|k| k as f64 * period + jitter(k)).collect();
+        let worst = jittered
+            .windows(2)
+            .map(|w| ((w[1] - w[0]) - period).abs() / period)
+            .fold(0.0, f64::max);
+        assert!(
+            worst > 0.03 && worst < TIME_STEP_TOLERANCE,
+            "the test jitters: {worst}"
+        );
+        let got = sample_period(Path::new("j.csv"), &jittered).unwrap();
+        assert!((got - period).abs() < 0.02 * period, "median step {got}");
+        // A float32 time column: each value rounded to f32 (at 15 s its spacing is ~1e-6 s).
+        let float32: Vec<f64> = (0..n).map(|k| f64::from((k as f64 * period) as f32)).collect();
+        assert!(float32
+            .windows(2)
+            .any(|w| (w[1] - w[0] - period).abs() > 1e-6 * period));
+        let got = sample_period(Path::new("f.csv"), &float32).unwrap();
+        assert!((got - period).abs() < 1e-3 * period, "{got}");
+        let log = LogData::from_table(
+            Path::new("f.csv"),
+            SensorySet::MotorPosVel,
+            &table(float32, sweep(n), None),
+        )
+        .unwrap();
+        assert_eq!(log.rows, n);
+        // A step beyond the tolerance is a gap, named by its line and measured against the median.
+        let mut gap = ms(100);
+        for t in &mut gap[50..] {
+            *t += (TIME_STEP_TOLERANCE + 0.01) * period;
+        }
+        match sample_period(Path::new("g.csv"), &gap).unwrap_err() {
+            LogError::NonUniformTime {
+                line,
+                step_s,
+                expected_step_s,
+                ..
+            } => {
+                assert_eq!(line, 52);
+                assert!((expected_step_s - period).abs() < 1e-12);
+                assert!((step_s - (1.0 + TIME_STEP_TOLERANCE + 0.01) * period).abs() < 1e-12);
+            }
+            e => panic!("{e}"),
+        }
+    }
+
+    #[test]
+    fn a_sample_period_outside_the_plausible_range_says_which_unit_to_give() {
+        let n = 40;
+        let in_ms: Vec<f64> = (0..n).map(|k| k as f64).collect();
+        let err = LogData::from_table(
+            Path::new("ms.csv"),
+            SensorySet::MotorPosVel,
+            &table(in_ms, sweep(n), None),
+        )
+        .unwrap_err();
+        assert_eq!(
+            err,
+            LogError::ImplausibleSamplePeriod {
+                path: "ms.csv".into(),
+                period_s: 1.0
+            }
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains("ms.csv") && text.contains("time_s") && text.contains("1 s"),
+            "{text}"
+        );
+        assert!(text.contains(r#""unit": "ms""#), "{text}");
+        let in_us: Vec<f64> = (0..n).map(|k| k as f64 * 1e-6).collect();
+        let text = sample_period(Path::new("us.csv"), &in_us)
+            .unwrap_err()
+            .to_string();
+        assert!(text.contains("µs") && text.contains("1e-6"), "{text}");
+        let (lo, hi) = SAMPLE_PERIOD_RANGE_S;
+        for period in [lo * 1.001, 1e-3, hi * 0.999] {
+            let t: Vec<f64> = (0..n).map(|k| k as f64 * period).collect();
+            let got = sample_period(Path::new("ok.csv"), &t).unwrap();
+            assert!((got - period).abs() < 1e-9 * period, "{period}");
+        }
+        for period in [lo * 0.9, hi * 1.1] {
+            let t: Vec<f64> = (0..n).map(|k| k as f64 * period).collect();
+            assert!(matches!(
+                sample_period(Path::new("no.csv"), &t),
+                Err(LogError::ImplausibleSamplePeriod { .. })
+            ));
+        }
+    }
+
+    #[test]
+    fn a_joint_angle_mostly_outside_the_stops_suggests_degrees_or_an_offset_of_pi() {
+        let n = 200;
+        let pi = std::f64::consts::PI;
+        let check = |angle: Vec<f64>, degrees: bool, offset_rad: f64, needle: &str| {
+            let err = LogData::from_table(
+                Path::new("x.csv"),
+                SensorySet::MotorPosVel,
+                &table(ms(n), angle, None),
+            )
+            .unwrap_err();
+            let LogError::JointAngleOutsideStops {
+                outside,
+                rows,
+                likely_fix,
+                ..
+            } = &err
+            else {
+                panic!("{err}")
+            };
+            assert_eq!(*rows, n);
+            assert!(
+                *outside as f64 > MAX_OUTSIDE_STOPS_FRACTION * n as f64,
+                "{outside}"
+            );
+            let fix = likely_fix.unwrap_or_else(|| panic!("{err}"));
+            assert_eq!((fix.degrees, fix.offset_rad), (degrees, offset_rad), "{err}");
+            assert_eq!(fix.inside_fraction, 1.0);
+            let text = err.to_string();
+            assert!(
+                text.contains("x.csv") && text.contains(JOINT_ANGLE_COLUMN) && text.contains(needle),
+                "{text}"
+            );
+        };
+        check(
+            sweep(n).iter().map(|x| x.to_degrees()).collect(),
+            true,
+            0.0,
+            r#""unit": "deg""#,
+        );
+        check(
+            sweep(n).iter().map(|x| x - pi).collect(),
+            false,
+            pi,
+            "offset of π",
+        );
+        check(
+            sweep(n).iter().map(|x| x + pi).collect(),
+            false,
+            -pi,
+            "offset of −π",
+        );
+        check(
+            sweep(n).iter().map(|x| (x - pi).to_degrees()).collect(),
+            true,
+            pi,
+            "degrees and an offset",
+        );
+        // No simple conversion fits: the message still names both likely causes.
+        let err = LogData::from_table(
+            Path::new("x.csv"),
+            SensorySet::MotorPosVel,
+            &table(ms(n), vec![-100.0; n], None),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(err, LogError::JointAngleOutsideStops { likely_fix: None, .. }),
+            "{err}"
+        );
+        assert!(err.to_string().contains("degrees? an offset of π?"), "{err}");
+    }
+
+    #[test]
+    fn too_few_rows_after_the_exclusions_says_why() {
+        let n = 40;
+        let mut angle = sweep(n);
+        for a in &mut angle[..15] {
+            *a = 5.0;
+        }
+        let exclude: Vec<f64> = (0..n)
+            .map(|k| if (15..25).contains(&k) { 1.0 } else { 0.0 })
+            .collect();
+        let err = LogData::from_table(
+            Path::new("few.csv"),
+            SensorySet::MotorPosVel,
+            &table(ms(n), angle, Some(exclude)),
+        )
+        .unwrap_err();
+        assert_eq!(
+            err,
+            LogError::TooFewRows {
+                path: "few.csv".into(),
+                rows: 15,
+                total: 40,
+                outside_stops: 15,
+                flagged: 10
+            }
+        );
+        let text = err.to_string();
+        assert!(
+            text.contains("15 of 40 rows")
+                && text.contains("15 with the joint angle outside")
+                && text.contains("10 flagged"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn a_missing_column_suggests_a_map_entry_and_lists_the_logs_columns() {
+        let t = SignalTable::from_columns(vec![
+            (TIME_COLUMN.to_string(), ms(40)),
+            (JOINT_ANGLE_COLUMN.to_string(), sweep(40)),
+            ("enc1".to_string(), vec![0.0; 40]),
+        ])
+        .unwrap();
+        let err = LogData::from_table(Path::new("r.csv"), SensorySet::MotorPosVel, &t).unwrap_err();
+        let text = err.to_string();
+        assert!(
+            text.contains("r.csv") && text.contains("`motor1_angle_rad`") && text.contains("--map"),
+            "{text}"
+        );
+        assert!(
+            text.contains(r#"{"motor1_angle_rad": {"column":"#) && text.contains("`enc1`"),
+            "{text}"
+        );
+    }
+
+    #[test]
+    fn with_derived_inputs_adds_the_rates_training_derives_and_checks_the_time_column() {
+        let n = 40;
+        let angle: Vec<f64> = (0..n).map(|k| 0.3 * (k as f64 * 1e-3).powi(2)).collect();
+        let columns = |time: Vec<f64>| {
+            SignalTable::from_columns(vec![
+                (TIME_COLUMN.to_string(), time),
+                (JOINT_ANGLE_COLUMN.to_string(), sweep(n)),
+                ("motor1_angle_rad".to_string(), angle.clone()),
+                ("motor2_angle_rad".to_string(), angle.clone()),
+            ])
+            .unwrap()
+        };
+        let t = columns(ms(n));
+        let (with, derived) = with_derived_inputs(Path::new("e.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        let training = LogData::from_table(Path::new("e.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        assert_eq!(derived, training.derived);
+        for (signal, trained) in SensorySet::MotorPosVel.signals().iter().zip(&training.inputs) {
+            assert_eq!(
+                with.column(signal.column_name()).unwrap(),
+                trained.as_slice(),
+                "{signal:?}"
+            );
+        }
+        // The gap training refuses, evaluation refuses too.
+        let mut gap = ms(n);
+        for v in &mut gap[30..] {
+            *v += 0.01;
+        }
+        let t = columns(gap);
+        assert_eq!(
+            with_derived_inputs(Path::new("e.csv"), SensorySet::MotorPosVel, &t).unwrap_err(),
+            LogData::from_table(Path::new("e.csv"), SensorySet::MotorPosVel, &t).unwrap_err()
+        );
+        // Without a time column nothing can be derived: the error names the time column.
+        let no_time =
+            SignalTable::from_columns(vec![("motor1_angle_rad".to_string(), angle.clone())]).unwrap();
+        let err = with_derived_inputs(Path::new("e.csv"), SensorySet::MotorPosVel, &no_time).unwrap_err();
+        assert!(
+            matches!(&err, LogError::MissingColumn { column, .. } if column == TIME_COLUMN),
+            "{err}"
+        );
     }
 
     #[test]

@@ -136,8 +136,7 @@ impl std::str::FromStr for InputLowPassArg {
     version,
     about = "Estimate a tendon-driven joint's angle without a joint sensor (insideOut, Hagen et al. 2021)",
     long_about = "Without a subcommand: babble 15 s, train the bio-inspired 15-unit network, evaluate it on the four \
-                  test movements and write out/model.postcard, out/report.json, out/training_curve.csv and PNG plots.",
-    args_conflicts_with_subcommands = true
+                  test movements and write out/model.postcard, out/report.json, out/training_curve.csv and PNG plots."
 )]
 pub struct Cli {
     #[command(subcommand)]

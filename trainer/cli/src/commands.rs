@@ -166,6 +166,16 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             if let Some(map) = &args.map {
                 table = insideout_cli::job::read_column_map(map)?.apply(map, csv, &table)?;
             }
+            // The rates the log lacks, derived as `train --data` derives them (and its time column checked the
+            // same way), so a model trained on a log is scored on a log like it.
+            let (table, derived) = trainer::recorded::with_derived_inputs(csv, model.sensory_set, &table)?;
+            if !derived.is_empty() && !quiet {
+                eprintln!(
+                    "note: {} has no {}; derived from the angles/tensions by the estimator's filter, as in training",
+                    csv.display(),
+                    derived.iter().map(|d| format!("`{d}`")).collect::<Vec<_>>().join(", ")
+                );
+            }
             let data = EvalData::from_table(csv, model.sensory_set, &table)?;
             let e = evaluate(
                 &model.network,

@@ -11,7 +11,8 @@ mod commands;
 use std::process::ExitCode;
 
 use anyhow::Result;
-use clap::Parser;
+use clap::parser::ValueSource;
+use clap::{CommandFactory, FromArgMatches};
 use host_sim::{PlantPreset, SimError};
 use insideout_cli::job::{JobError, JobRequest};
 use trainer::lm::LmConfig;
@@ -20,7 +21,7 @@ use trainer::pipeline::{PipelineError, TrainRequest};
 use args::{Cli, Command};
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse_cli();
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
@@ -31,6 +32,30 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The command line. `--out` and `--seed` before a subcommand are the main job's and conflict with it; the global
+/// `--quiet` goes anywhere (clap's `args_conflicts_with_subcommands` would refuse `insideout --quiet evaluate`, so
+/// the conflict is checked here).
+fn parse_cli() -> Cli {
+    let mut command = Cli::command();
+    let matches = command.get_matches_mut();
+    if let Some((name, _)) = matches.subcommand() {
+        for flag in ["out", "seed"] {
+            if matches.value_source(flag) == Some(ValueSource::CommandLine) {
+                command
+                    .error(
+                        clap::error::ErrorKind::ArgumentConflict,
+                        format!(
+                            "--{flag} before a subcommand is the main job's; give it after `{name}` (`insideout \
+                             {name} --{flag} …`)"
+                        ),
+                    )
+                    .exit();
+            }
+        }
+    }
+    Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
 }
 
 /// The error and its causes, `: `-separated, leaving out a cause whose text the message already holds (most of our

@@ -366,6 +366,12 @@ fn evaluate_names_the_missing_column() {
     ]);
     assert_failure_mentions(&o, dropped);
     assert!(stderr(&o).contains("no-tension.csv"));
+    // The hint says how to supply the column from a robot's log, not to simulate one.
+    assert!(
+        stderr(&o).contains("--map") && !stderr(&o).contains("insideout simulate"),
+        "{}",
+        stderr(&o)
+    );
     // The motor-only columns are all there, so the same file is fine for a set without tension.
     assert!(SensorySet::MotorPosVel
         .signals()
@@ -745,4 +751,159 @@ fn input_lowpass_goes_into_the_blob_the_report_and_inspect_and_bad_values_are_us
         let o = insideout(&small_train(&out, &["--input-lowpass", bad]));
         assert_usage_error_mentions(&o, "positive time constant in milliseconds");
     }
+}
+
+#[test]
+fn evaluate_map_derives_the_rates_a_log_lacks_as_train_map_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim_csv = dir.path().join("babble.csv");
+    assert_success(&insideout(&[
+        "simulate",
+        "babble",
+        "--seconds",
+        "2",
+        "--seed",
+        "5",
+        "--out",
+        sim_csv.to_str().unwrap(),
+    ]));
+    let sim = SignalTable::read_csv(&sim_csv).unwrap();
+    // A robot's log: encoder angles only, under the logger's own names.
+    let logged = [
+        ("time_s", "t"),
+        (JOINT_ANGLE_COLUMN, "theta"),
+        ("motor1_angle_rad", "enc1"),
+        ("motor2_angle_rad", "enc2"),
+    ];
+    let log = dir.path().join("robot.csv");
+    SignalTable::from_columns(
+        logged
+            .iter()
+            .map(|(sim_name, name)| (name.to_string(), sim.column(sim_name).unwrap().to_vec()))
+            .collect(),
+    )
+    .unwrap()
+    .write_csv(&log)
+    .unwrap();
+    let map = dir.path().join("map.json");
+    let entries: serde_json::Map<String, serde_json::Value> = logged
+        .iter()
+        .map(|(sim_name, name)| (sim_name.to_string(), serde_json::json!({ "column": name })))
+        .collect();
+    fs::write(&map, serde_json::Value::Object(entries).to_string()).unwrap();
+    let out = dir.path().join("out");
+    let (log_s, map_s, out_s) = (
+        log.to_str().unwrap(),
+        map.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    assert_success(&insideout(&[
+        "train",
+        "--set",
+        "motor-pos-vel",
+        "--hidden",
+        "3",
+        "--epochs",
+        "10",
+        "--data",
+        log_s,
+        "--map",
+        map_s,
+        "--out",
+        out_s,
+        "--no-plots",
+        "--quiet",
+    ]));
+    let model = out.join("model.postcard");
+    let json_map = dir.path().join("eval-map.json");
+    let o = insideout(&[
+        "evaluate",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        log_s,
+        "--map",
+        map_s,
+        "--json",
+        json_map.to_str().unwrap(),
+    ]);
+    assert_success(&o);
+    assert!(
+        stderr(&o).contains("motor1_velocity_rad_per_s") && stderr(&o).contains("derived"),
+        "{}",
+        stderr(&o)
+    );
+    // The same log with the velocities derived here, by the filter training uses, at the log's sample period.
+    let time = sim.column("time_s").unwrap();
+    let dt = trainer::recorded::sample_period(&log, time).unwrap();
+    let mut columns: Vec<(String, Vec<f64>)> = logged
+        .iter()
+        .map(|(sim_name, _)| (sim_name.to_string(), sim.column(sim_name).unwrap().to_vec()))
+        .collect();
+    for m in 1..=2 {
+        let angle = sim.column(&format!("motor{m}_angle_rad")).unwrap();
+        columns.push((
+            format!("motor{m}_velocity_rad_per_s"),
+            host_sim::derived_rate(angle, dt),
+        ));
+    }
+    let full = dir.path().join("with-velocities.csv");
+    SignalTable::from_columns(columns)
+        .unwrap()
+        .write_csv(&full)
+        .unwrap();
+    let json_full = dir.path().join("eval-full.json");
+    assert_success(&insideout(&[
+        "evaluate",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        full.to_str().unwrap(),
+        "--json",
+        json_full.to_str().unwrap(),
+    ]));
+    let read =
+        |p: &Path| -> serde_json::Value { serde_json::from_str(&fs::read_to_string(p).unwrap()).unwrap() };
+    let (a, b) = (read(&json_map), read(&json_full));
+    let (a, b) = (&a["movements"][log_s], &b["movements"][full.to_str().unwrap()]);
+    assert_eq!(
+        a["samples"],
+        sim.len() as u64 - a["excluded_out_of_bounds"].as_u64().unwrap()
+    );
+    for key in [
+        "samples",
+        "mae_deg",
+        "rmse_deg",
+        "max_abs_deg",
+        "extrapolating_fraction",
+    ] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+}
+
+#[test]
+fn quiet_goes_before_any_command_and_main_job_flags_before_a_command_are_refused() {
+    let (_, out) = trained_run();
+    let model = out.join("model.postcard");
+    let args = ["evaluate", "--model", model.to_str().unwrap()];
+    let loud = insideout(&args);
+    assert_success(&loud);
+    let before = insideout(&[&["--quiet"][..], &args].concat());
+    assert_success(&before);
+    let after = insideout(&[&args[..], &["--quiet"]].concat());
+    assert_success(&after);
+    // --quiet drops the header line but keeps the table, wherever it is given.
+    assert_eq!(stdout(&before), stdout(&after));
+    assert!(
+        stdout(&loud).starts_with(model.to_str().unwrap()),
+        "{}",
+        stdout(&loud)
+    );
+    assert!(stdout(&loud).ends_with(&stdout(&before)) && stdout(&before).contains("MAE"));
+    assert!(!stdout(&before).contains(model.to_str().unwrap()));
+    // --out and --seed before a subcommand belong to the main job: a usage error that says where they go.
+    let o = insideout(&["--out", "elsewhere", "train", "--epochs", "1"]);
+    assert_usage_error_mentions(&o, "give it after `train`");
+    let o = insideout(&["--seed", "3", "evaluate", "--model", model.to_str().unwrap()]);
+    assert_usage_error_mentions(&o, "--seed");
 }

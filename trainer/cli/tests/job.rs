@@ -112,11 +112,16 @@ fn training_on_a_logged_babbling_csv_gives_the_weights_of_training_on_the_simula
     let crc = estimator::crc32(&fs::read(&csv).unwrap());
     let p = &result.trained.model.provenance;
     assert_eq!(p.plant_preset.as_str(), format!("log:{crc:08x}"));
-    assert_eq!(p.babbling_seconds, 3.0);
     let report: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join(files::REPORT)).unwrap()).unwrap();
     let log = &report["training_data"];
     assert_eq!(log["rows"], 3001);
+    // Each row stands for one sample period: the 3 s babbling's 3001 samples (both ends) cover 3.001 s.
+    let period = log["sample_period_s"].as_f64().unwrap();
+    assert!((period - 1e-3).abs() < 1e-12, "{period}");
+    let duration = log["duration_s"].as_f64().unwrap();
+    assert_eq!(duration, 3001.0 * period);
+    assert_eq!(p.babbling_seconds, duration as f32);
     assert_eq!(log["rows_used"], 3001);
     assert_eq!(log["crc32"], format!("{crc:08x}"));
     assert!(report.get("babbling").is_none());
