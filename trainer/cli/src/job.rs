@@ -14,7 +14,7 @@ use trainer::pipeline::{self, PipelineError, RequestError, TrainRequest, Trained
 use trainer::recorded::{ColumnMap, LogData, LogError, MapError};
 
 use crate::job_report::{curve_csv, BabblingReport, LogReport, Report, TrainingReport};
-use crate::output::{prepare_output_dir, write_atomic, OutputError};
+use crate::output::{prepare_new_output_dir, prepare_output_dir, write_atomic, OutputError};
 use crate::plots::{plot_movement, plot_training_curve, PlotError};
 
 /// The main job: what `insideout` and `insideout train` run.
@@ -173,9 +173,30 @@ pub struct JobResult {
 /// Runs the main job: checks the request and the output directory first, babbles, trains, simulates and scores the
 /// four movements, then writes the curve CSV, the plots, the blob and `report.json` (each atomically; nothing is
 /// written before all the computing succeeded).
+///
+/// A run that fails leaves nothing behind: the files it wrote before the failure (a plot that could not be drawn
+/// comes after the training curve) are removed, and so is the output directory (and its parents) if the run
+/// created it and it is empty again.
 pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Result<JobResult, JobError> {
     job.train.validate().map_err(JobError::Request)?;
-    prepare_output_dir(&job.out_dir)?;
+    let created = prepare_new_output_dir(&job.out_dir)?;
+    let mut written = Vec::new();
+    let result = run_job_in_dir(job, on_epoch, &mut written);
+    if result.is_err() {
+        for file in &written {
+            let _ = std::fs::remove_file(file);
+        }
+        created.remove_if_empty();
+    }
+    result
+}
+
+/// [`run_job`] after its checks, into the prepared output directory; every file written is pushed to `written`.
+fn run_job_in_dir(
+    job: &JobRequest,
+    on_epoch: &mut dyn FnMut(&EpochRecord),
+    written: &mut Vec<PathBuf>,
+) -> Result<JobResult, JobError> {
     let (source, trained) = match &job.data {
         None => {
             let (babbling, trained) = pipeline::train_model(&job.train, on_epoch)?;
@@ -198,7 +219,6 @@ pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Resu
     let dir = &job.out_dir;
     let path = |name: &str| dir.join(name);
     let mut outputs = BTreeMap::new();
-    let mut written = Vec::new();
     write_atomic(
         &path(files::CURVE_CSV),
         curve_csv(&trained.outcome.curve).as_bytes(),
@@ -243,7 +263,7 @@ pub fn run_job(job: &JobRequest, on_epoch: &mut dyn FnMut(&EpochRecord)) -> Resu
     Ok(JobResult {
         report,
         trained,
-        written,
+        written: written.clone(),
     })
 }
 

@@ -185,6 +185,46 @@ pub fn prepare_output_dir(dir: &Path) -> Result<(), OutputError> {
     }
 }
 
+/// The directories [`prepare_new_output_dir`] created, innermost first, so that a failed run can take them away
+/// again ([`CreatedDirs::remove_if_empty`]).
+#[derive(Debug, Default)]
+#[must_use = "a failed run should remove the directories it created"]
+pub struct CreatedDirs {
+    dirs: Vec<PathBuf>,
+}
+
+impl CreatedDirs {
+    /// Removes the created directories that are still empty, innermost first (a directory that holds anything,
+    /// and every one above it, is kept).
+    pub fn remove_if_empty(&self) {
+        for dir in &self.dirs {
+            if fs::remove_dir(dir).is_err() {
+                break;
+            }
+        }
+    }
+}
+
+/// As [`prepare_output_dir`], and says which directories it had to create (the missing ancestors of `dir`
+/// and `dir` itself), so that a run that fails can leave nothing behind.
+pub fn prepare_new_output_dir(dir: &Path) -> Result<CreatedDirs, OutputError> {
+    let mut dirs = Vec::new();
+    let mut next = Some(dir);
+    while let Some(d) = next {
+        if d.as_os_str().is_empty() || d.exists() {
+            break;
+        }
+        dirs.push(d.to_path_buf());
+        next = d.parent();
+    }
+    let created = CreatedDirs { dirs };
+    if let Err(e) = prepare_output_dir(dir) {
+        created.remove_if_empty();
+        return Err(e);
+    }
+    Ok(created)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

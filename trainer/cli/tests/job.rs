@@ -8,6 +8,15 @@ use insideout_cli::job::{files, run_job, JobRequest};
 use insideout_cli::output::is_temporary_file_name;
 use trainer::pipeline::TrainRequest;
 
+fn names(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
 fn small_request(seed: u64) -> TrainRequest {
     TrainRequest::small(seed)
 }
@@ -156,7 +165,10 @@ fn a_bad_log_fails_naming_the_line_and_writes_nothing() {
         err.contains("gap.csv: line 102") && err.contains("time_s"),
         "{err}"
     );
-    assert_eq!(fs::read_dir(&out).unwrap().count(), 0, "nothing written");
+    assert!(
+        !out.exists(),
+        "the output directory the run created is removed again"
+    );
     let missing = JobRequest {
         data: Some(dir.path().join("nope.csv")),
         map: None,
@@ -247,7 +259,7 @@ fn a_column_map_reads_a_log_with_the_users_names_and_units() {
     let err = run_job(
         &JobRequest {
             out_dir: out2.clone(),
-            ..job
+            ..job.clone()
         },
         &mut |_| {},
     )
@@ -257,7 +269,22 @@ fn a_column_map_reads_a_log_with_the_users_names_and_units() {
         err.contains("map.json") && err.contains("not a column map"),
         "{err}"
     );
-    assert_eq!(fs::read_dir(&out2).unwrap().count(), 0);
+    assert!(!out2.exists(), "a failed run leaves no empty output directory");
+    // The parents the run created go too; a directory that was there before the run is kept, with its files.
+    fs::create_dir_all(&out2).unwrap();
+    fs::write(out2.join("keep.txt"), "mine").unwrap();
+    for out_dir in [out2.join("a").join("b"), out2.clone()] {
+        let failed = run_job(
+            &JobRequest {
+                out_dir,
+                ..job.clone()
+            },
+            &mut |_| {},
+        );
+        assert!(failed.is_err());
+        assert!(!out2.join("a").exists());
+        assert_eq!(names(&out2), ["keep.txt"], "only the user's file");
+    }
 }
 
 #[test]
@@ -337,4 +364,24 @@ fn a_log_without_motor_velocities_trains_on_derived_ones_and_says_so() {
     assert_eq!(log.derived_columns, velocities.map(String::from).to_vec());
     let report = fs::read_to_string(out.join(files::REPORT)).unwrap();
     assert!(report.contains("derived_columns"), "{report}");
+}
+
+#[test]
+fn a_run_that_fails_while_writing_removes_the_files_it_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // A directory where the training-curve plot goes: the curve CSV is written, then the plot fails.
+    fs::create_dir_all(out.join(files::CURVE_PNG)).unwrap();
+    let job = JobRequest {
+        plots: true,
+        ..log_job(small_request(3), &out, None)
+    };
+    let err = run_job(&job, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains(files::CURVE_PNG), "{err}");
+    assert_eq!(
+        names(&out),
+        [files::CURVE_PNG],
+        "the curve CSV written before the failure is removed"
+    );
+    assert!(names(&out.join(files::CURVE_PNG)).is_empty());
 }
