@@ -150,12 +150,23 @@ impl SignalTable {
             path: path.to_path_buf(),
             source,
         })?;
-        parse_csv(&text, path)
+        parse_csv(&text, path, &|_| true)
     }
 
     /// [`SignalTable::read_csv`] of text already read from `path` (which only names the file in errors).
     pub fn from_csv_text(text: &str, path: impl AsRef<Path>) -> Result<SignalTable, TableError> {
-        parse_csv(text, path.as_ref())
+        parse_csv(text, path.as_ref(), &|_| true)
+    }
+
+    /// [`SignalTable::from_csv_text`] that checks only the columns `checked` selects: in any other column a cell
+    /// that is not a finite number (`NaN`, empty, text) is read as NaN, so a column nobody reads cannot make a
+    /// file unreadable. The header and the row lengths are checked as before.
+    pub fn from_csv_text_checking(
+        text: &str,
+        path: impl AsRef<Path>,
+        checked: impl Fn(&str) -> bool,
+    ) -> Result<SignalTable, TableError> {
+        parse_csv(text, path.as_ref(), &checked)
     }
 }
 
@@ -188,7 +199,7 @@ fn check_name(name: &str, existing: &[String], path: &Path) -> Result<(), TableE
     Ok(())
 }
 
-fn parse_csv(text: &str, path: &Path) -> Result<SignalTable, TableError> {
+fn parse_csv(text: &str, path: &Path, checked: &dyn Fn(&str) -> bool) -> Result<SignalTable, TableError> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let Some((_, header)) = lines.next() else {
         return Err(TableError::Empty {
@@ -202,6 +213,7 @@ fn parse_csv(text: &str, path: &Path) -> Result<SignalTable, TableError> {
         names.push(name.to_string());
     }
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); names.len()];
+    let strict: Vec<bool> = names.iter().map(|n| checked(n)).collect();
     for (index, line) in lines {
         let line_no = index + 1;
         let mut found = 0;
@@ -211,6 +223,16 @@ fn parse_csv(text: &str, path: &Path) -> Result<SignalTable, TableError> {
                 continue;
             }
             let field = field.trim();
+            if !strict[i] {
+                columns[i].push(
+                    field
+                        .parse()
+                        .ok()
+                        .filter(|v: &f64| v.is_finite())
+                        .unwrap_or(f64::NAN),
+                );
+                continue;
+            }
             let value: f64 = field.parse().map_err(|_| TableError::Parse {
                 path: path.to_path_buf(),
                 line: line_no,

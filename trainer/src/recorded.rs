@@ -89,6 +89,16 @@ pub enum LogError {
         /// The conversion that would put most of the angles inside the stops, if one does.
         likely_fix: Option<AngleFix>,
     },
+    /// A column training reads holds a value that is not a finite number (a table read with
+    /// [`SignalTable::from_csv_text_checking`] holds NaN where a column nobody reads had no number).
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// The column (the simulator's name, after any map).
+        column: String,
+    },
     /// Too few rows are left to train on.
     TooFewRows {
         /// The file.
@@ -233,6 +243,12 @@ impl fmt::Display for LogError {
                     ),
                 }
             }
+            LogError::NonFinite { path, line, column } => write!(
+                f,
+                "{}: line {line}: column `{column}` is not a finite number (training reads this column: fill or \
+                 flag the row with `{EXCLUDE_COLUMN}`, or cut it)",
+                path.display()
+            ),
             LogError::TooFewRows {
                 path,
                 rows,
@@ -383,6 +399,31 @@ fn likely_angle_fix(angle: &[f64]) -> Option<AngleFix> {
     best
 }
 
+/// The columns of a log that training or evaluating `set` reads, in the log's own names (through `map`, if one is
+/// given): time, joint angle, [`EXCLUDE_COLUMN`], the set's inputs and the columns their rates are derived from
+/// (a map entry for another column only needs its column to exist). Read the log with [`SignalTable::from_csv_text_checking`] checking only these,
+/// so a NaN or an empty cell in a column nobody reads does not block training.
+pub fn columns_read(set: SensorySet, map: Option<&ColumnMap>) -> Vec<String> {
+    let mut names: Vec<&str> = vec![TIME_COLUMN, JOINT_ANGLE_COLUMN, EXCLUDE_COLUMN];
+    for &signal in set.signals() {
+        let mut next = Some(signal);
+        while let Some(s) = next {
+            names.push(s.column_name());
+            next = host_sim::derived_from(s);
+        }
+    }
+    let mut read: Vec<String> = names
+        .iter()
+        .map(|&name| match map.and_then(|m| m.columns.get(name)) {
+            Some(source) => source.column.clone(),
+            None => name.to_string(),
+        })
+        .collect();
+    read.sort();
+    read.dedup();
+    read
+}
+
 /// The table with the set's input columns it lacks derived as [`LogData::from_table`] derives them (for
 /// `evaluate --data`, so a model trained on a log can be scored on a log like it), and the names derived. A time
 /// column, when present, is checked as for training ([`sample_period`]); a derivation needs it.
@@ -423,6 +464,19 @@ impl LogData {
         let angle = column(JOINT_ANGLE_COLUMN)?;
         let flags = table.column(EXCLUDE_COLUMN);
         let rows = table.len();
+        let finite = |name: &str, values: &[f64]| match values.iter().position(|v| !v.is_finite()) {
+            Some(r) => Err(LogError::NonFinite {
+                path: path.to_path_buf(),
+                line: r + 2,
+                column: name.to_string(),
+            }),
+            None => Ok(()),
+        };
+        finite(TIME_COLUMN, time_s)?;
+        finite(JOINT_ANGLE_COLUMN, angle)?;
+        if let Some(flags) = flags {
+            finite(EXCLUDE_COLUMN, flags)?;
+        }
         let period = sample_period(path, time_s)?;
         // The set's inputs: the log's columns, or a rate the log lacks derived from its source column (motor
         // velocity from angle, acceleration from velocity, tension rate from tension) by the estimator's filter, on
@@ -430,7 +484,9 @@ impl LogData {
         let mut derived: Vec<String> = Vec::new();
         let mut inputs: Vec<Vec<f64>> = Vec::with_capacity(set.input_count());
         for &signal in set.signals() {
-            inputs.push(signal_column(path, table, signal, period, &mut derived)?);
+            let column = signal_column(path, table, signal, period, &mut derived)?;
+            finite(signal.column_name(), &column)?;
+            inputs.push(column);
         }
         let (lo, hi) = JOINT_ANGLE_BOUNDS_RAD;
         let outside = angle.iter().filter(|x| !(lo..=hi).contains(*x)).count();
@@ -1121,6 +1177,70 @@ mod tests {
             matches!(&err, LogError::MissingColumn { column, .. } if column == TIME_COLUMN),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_nan_in_a_column_the_set_does_not_read_does_not_block_training() {
+        let n = 40;
+        let angle = sweep(n);
+        let mut text =
+            String::from("time_s,joint_angle_rad,motor1_angle_rad,motor2_angle_rad,note,tendon1_tension_n\n");
+        for (k, a) in angle.iter().enumerate() {
+            let note = match k {
+                3 => "NaN".to_string(),
+                4 => String::new(),
+                5 => "calibrating".to_string(),
+                _ => "1".to_string(),
+            };
+            text.push_str(&format!("{},{a},{k},{k},{note},NaN\n", k as f64 * 1e-3));
+        }
+        let read = columns_read(SensorySet::MotorPosVel, None);
+        let checked = |name: &str| read.iter().any(|r| r == name);
+        assert!(
+            checked("motor1_angle_rad") && checked("motor1_velocity_rad_per_s") && checked(EXCLUDE_COLUMN)
+        );
+        assert!(!checked("note") && !checked("tendon1_tension_n"));
+        let table = SignalTable::from_csv_text_checking(&text, "r.csv", checked).unwrap();
+        assert!(table.column("note").unwrap()[3].is_nan() && table.column("note").unwrap()[6] == 1.0);
+        let log = LogData::from_table(Path::new("r.csv"), SensorySet::MotorPosVel, &table).unwrap();
+        assert_eq!(log.rows, n);
+        assert_eq!(log.inputs[0], (0..n).map(|k| k as f64).collect::<Vec<_>>());
+        // The bio set reads the tensions: the same file is refused there, naming line and column.
+        let read = columns_read(SensorySet::BioInspired, None);
+        let err = SignalTable::from_csv_text_checking(&text, "r.csv", |name| read.iter().any(|r| r == name))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("r.csv") && err.contains("line 2") && err.contains("tendon1_tension_n"),
+            "{err}"
+        );
+        // A table read without checks: LogData still finds a NaN it would train on, by line and column.
+        let unchecked = SignalTable::from_csv_text_checking(&text, "r.csv", |_| false).unwrap();
+        assert_eq!(
+            LogData::from_table(Path::new("r.csv"), SensorySet::BioInspired, &unchecked).unwrap_err(),
+            LogError::NonFinite {
+                path: "r.csv".into(),
+                line: 2,
+                column: "tendon1_tension_n".into()
+            }
+        );
+        // Through a map, the log's own names are the ones checked; an entry for an unread signal is not.
+        let mut map = ColumnMap::default();
+        for (key, column) in [("motor1_angle_rad", "enc1"), ("tendon1_tension_n", "adc1")] {
+            map.columns.insert(
+                key.into(),
+                ColumnSource {
+                    column: column.into(),
+                    unit: None,
+                    counts_per_rev: None,
+                    gain: None,
+                    offset: 0.0,
+                },
+            );
+        }
+        let read = columns_read(SensorySet::MotorPosVel, Some(&map));
+        assert!(read.contains(&"enc1".to_string()) && !read.contains(&"motor1_angle_rad".to_string()));
+        assert!(!read.contains(&"adc1".to_string()) && read.contains(&"motor2_angle_rad".to_string()));
     }
 
     #[test]

@@ -161,10 +161,20 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
     let mut results: std::collections::BTreeMap<String, MovementReport> = Default::default();
     match &args.data {
         Some(csv) => {
+            let text = std::fs::read_to_string(csv)
+                .with_context(|| format!("cannot read {} (check the --data path)", csv.display()))?;
+            let map = args
+                .map
+                .as_deref()
+                .map(insideout_cli::job::read_column_map)
+                .transpose()?;
+            // As `train --data`: only the columns the model reads must hold numbers.
+            let read = trainer::recorded::columns_read(model.sensory_set, map.as_ref());
             let mut table =
-                SignalTable::read_csv(csv).with_context(|| format!("cannot read {}", csv.display()))?;
-            if let Some(map) = &args.map {
-                table = insideout_cli::job::read_column_map(map)?.apply(map, csv, &table)?;
+                SignalTable::from_csv_text_checking(&text, csv, |name| read.iter().any(|r| r == name))
+                    .with_context(|| format!("cannot read {}", csv.display()))?;
+            if let (Some(map), Some(map_path)) = (&map, &args.map) {
+                table = map.apply(map_path, csv, &table)?;
             }
             // The rates the log lacks, derived as `train --data` derives them (and its time column checked the
             // same way), so a model trained on a log is scored on a log like it.

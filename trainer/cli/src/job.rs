@@ -291,11 +291,13 @@ fn train_on_log(
     let crc32 = estimator::crc32(&bytes);
     let text = String::from_utf8(bytes)
         .map_err(|e| read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e)))?;
-    let mut table = SignalTable::from_csv_text(&text, path).map_err(JobError::Table)?;
-    if let Some(map_path) = &job.map {
-        table = read_column_map(map_path)?
-            .apply(map_path, path, &table)
-            .map_err(JobError::Map)?;
+    let map = job.map.as_deref().map(read_column_map).transpose()?;
+    // Only the columns training reads must hold numbers: a NaN elsewhere in the log does not stop it.
+    let read = trainer::recorded::columns_read(job.train.sensory_set, map.as_ref());
+    let mut table = SignalTable::from_csv_text_checking(&text, path, |name| read.iter().any(|r| r == name))
+        .map_err(JobError::Table)?;
+    if let (Some(map), Some(map_path)) = (&map, &job.map) {
+        table = map.apply(map_path, path, &table).map_err(JobError::Map)?;
     }
     let log = LogData::from_table(path, job.train.sensory_set, &table).map_err(JobError::Log)?;
     let source = DataSource::Log {

@@ -907,3 +907,61 @@ fn quiet_goes_before_any_command_and_main_job_flags_before_a_command_are_refused
     let o = insideout(&["--seed", "3", "evaluate", "--model", model.to_str().unwrap()]);
     assert_usage_error_mentions(&o, "--seed");
 }
+
+#[test]
+fn evaluate_refuses_the_gap_train_refuses() {
+    let (dir, out) = trained_run();
+    let full = dir.path().join("gap-source.csv");
+    assert_success(&insideout(&[
+        "simulate",
+        "babble",
+        "--seconds",
+        "1",
+        "--seed",
+        "6",
+        "--out",
+        full.to_str().unwrap(),
+    ]));
+    let table = SignalTable::read_csv(&full).unwrap();
+    let columns: Vec<(String, Vec<f64>)> = table
+        .names()
+        .iter()
+        .map(|n| {
+            let mut values = table.column(n).unwrap().to_vec();
+            if n == "time_s" {
+                for t in &mut values[500..] {
+                    *t += 0.02;
+                }
+            }
+            (n.clone(), values)
+        })
+        .collect();
+    let gap = dir.path().join("gap.csv");
+    SignalTable::from_columns(columns)
+        .unwrap()
+        .write_csv(&gap)
+        .unwrap();
+    let model = out.join("model.postcard");
+    let evaluated = insideout(&[
+        "evaluate",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        gap.to_str().unwrap(),
+    ]);
+    let train_out = dir.path().join("gap-out");
+    let trained = insideout(&[
+        "train",
+        "--data",
+        gap.to_str().unwrap(),
+        "--epochs",
+        "1",
+        "--out",
+        train_out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    for o in [&evaluated, &trained] {
+        assert_failure_mentions(o, "gap.csv: line 502");
+    }
+    assert!(!train_out.exists());
+}

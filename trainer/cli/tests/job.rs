@@ -385,3 +385,58 @@ fn a_run_that_fails_while_writing_removes_the_files_it_wrote() {
     );
     assert!(names(&out.join(files::CURVE_PNG)).is_empty());
 }
+
+#[test]
+fn a_nan_in_a_column_the_set_does_not_read_does_not_block_training_but_one_it_reads_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let request = small_request(8);
+    let (babbling, direct) = trainer::pipeline::train_model(&request, &mut |_| {}).unwrap();
+    let clean = dir.path().join("clean.csv");
+    babbling.recording.write_csv(&clean).unwrap();
+    // The logger's extra column: NaN while it had no reading, empty once.
+    let text = fs::read_to_string(&clean).unwrap();
+    let mut noted = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let note = match k {
+            0 => "note",
+            5 => "",
+            k if k % 3 == 0 => "NaN",
+            _ => "0.5",
+        };
+        noted.push_str(&format!("{line},{note}\n"));
+    }
+    let csv = dir.path().join("noted.csv");
+    fs::write(&csv, &noted).unwrap();
+    let out = dir.path().join("out");
+    let result = run_job(&log_job(request.clone(), &out, Some(csv)), &mut |_| {}).unwrap();
+    assert_eq!(
+        direct.outcome.curve, result.trained.outcome.curve,
+        "the note changes nothing"
+    );
+    // A NaN in a column the set reads is still refused, naming the file, line and column.
+    let column = estimator::Signal::Tendon2Tension.column_name();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let index = header.iter().position(|n| *n == column).unwrap();
+    let broken: String = text
+        .lines()
+        .enumerate()
+        .map(|(k, line)| {
+            let mut cells: Vec<&str> = line.split(',').collect();
+            if k == 7 {
+                cells[index] = "NaN";
+            }
+            cells.join(",") + "\n"
+        })
+        .collect();
+    let csv = dir.path().join("broken.csv");
+    fs::write(&csv, broken).unwrap();
+    let out = dir.path().join("out2");
+    let err = run_job(&log_job(request, &out, Some(csv)), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("broken.csv") && err.contains("line 8") && err.contains(column),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
