@@ -546,20 +546,20 @@ impl LogData {
 
 /// How one signal is read from a user's log column: physical value = raw × factor + `offset`, the factor given by at
 /// most one of `unit`, `counts_per_rev` or `gain` (1 without any).
-#[derive(Debug, Clone, PartialEq, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ColumnSource {
     /// The column's name in the user's CSV header.
     pub column: String,
     /// A named unit converted to the signal's SI unit: `deg` → rad, `rpm` → rad/s, `deg_per_s` → rad/s, `ms` → s,
     /// `kN` → N, or the SI unit itself (`rad`, `rad_per_s`, `s`, `N`).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub unit: Option<String>,
     /// Encoder counts per revolution: raw counts → rad (or counts/s → rad/s).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub counts_per_rev: Option<f64>,
     /// A plain factor, e.g. a load cell's N per ADC count.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gain: Option<f64>,
     /// Added after the factor, in the signal's unit (e.g. a load cell's zero offset in N, or π for a joint angle
     /// measured from upright).
@@ -583,7 +583,7 @@ fn unit_factor(unit: &str) -> Option<f64> {
 /// `motor1_angle_rad`, and `exclude`) to the user's columns and their unit conversions. Read from JSON by the
 /// command line (`--map FILE.json`): `{"time_s": {"column": "t", "unit": "ms"}, "motor1_angle_rad": {"column":
 /// "enc1", "counts_per_rev": 4096}, …}`. Columns the map does not name are taken as they are.
-#[derive(Debug, Clone, PartialEq, Default, serde::Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(transparent)]
 pub struct ColumnMap {
     /// Simulator column name → its source.

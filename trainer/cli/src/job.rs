@@ -323,6 +323,7 @@ fn train_on_log(
         duration_s: log.duration_s,
         derived_columns: log.derived.clone(),
         map: job.map.as_ref().map(|m| m.display().to_string()),
+        map_columns: map,
     };
     Ok((report, trained))
 }

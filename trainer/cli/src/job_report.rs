@@ -65,7 +65,7 @@ pub struct LogReport {
     pub excluded_flagged: usize,
     /// Sample period from the time column (s).
     pub sample_period_s: f64,
-    /// Time from the first to the last row (s).
+    /// The time the rows cover, rows × sample period (s).
     pub duration_s: f64,
     /// Input columns the log lacked, derived by the estimator's filter (`estimator::JointStatePredictor`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
@@ -73,6 +73,10 @@ pub struct LogReport {
     /// The column map applied (`--map`), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub map: Option<String>,
+    /// The column map's content as applied (each simulator column's source and conversion), so the report says
+    /// how the log was read even when the map file changes.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map_columns: Option<trainer::recorded::ColumnMap>,
 }
 
 /// A non-ideal sensor model of a run.

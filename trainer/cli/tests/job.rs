@@ -238,6 +238,14 @@ fn a_column_map_reads_a_log_with_the_users_names_and_units() {
     let report: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join(files::REPORT)).unwrap()).unwrap();
     assert_eq!(report["training_data"]["map"], map_path.display().to_string());
+    // The map's content, not only its name: it reads back as the map the log was read through.
+    let recorded: trainer::recorded::ColumnMap =
+        serde_json::from_value(report["training_data"]["map_columns"].clone()).unwrap();
+    assert_eq!(recorded, trainer::recorded::ColumnMap::read(&map_path).unwrap());
+    assert_eq!(
+        report["training_data"]["map_columns"]["joint_angle_rad"]["unit"],
+        "deg"
+    );
 
     // A map naming a column the log lacks is refused, naming both files, and nothing is written.
     fs::write(&map_path, r#"{"motor1_angle_rad": {"column": "enc9"}}"#).unwrap();
