@@ -99,6 +99,16 @@ pub enum LogError {
         /// The column (the simulator's name, after any map).
         column: String,
     },
+    /// A column the network reads (or the joint angle it learns) has one value, in f32, over all the rows kept: a
+    /// disconnected sensor, or a joint that never moved; its normalisation range would be empty.
+    ConstantColumn {
+        /// The file.
+        path: PathBuf,
+        /// The column (the simulator's name, after any map).
+        column: String,
+        /// Its value.
+        value: f64,
+    },
     /// Too few rows are left to train on.
     TooFewRows {
         /// The file.
@@ -248,6 +258,17 @@ impl fmt::Display for LogError {
                 "{}: line {line}: column `{column}` is not a finite number (training reads this column: fill or \
                  flag the row with `{EXCLUDE_COLUMN}`, or cut it)",
                 path.display()
+            ),
+            LogError::ConstantColumn { path, column, value } => write!(
+                f,
+                "{}: column `{column}` is {value} in every row kept, so the network cannot learn from it (is the \
+                 sensor connected? {})",
+                path.display(),
+                if column == JOINT_ANGLE_COLUMN {
+                    "the babbling must move the joint across its range"
+                } else {
+                    "is the column map pointing at the right column?"
+                }
             ),
             LogError::TooFewRows {
                 path,
@@ -531,8 +552,27 @@ impl LogData {
                 flagged: excluded_flagged,
             });
         }
+        let inputs: Vec<Vec<f64>> = inputs.iter().map(|c| kept(c)).collect();
+        // The blob normalises in f32: a range that is empty there is refused here, naming the column.
+        let constant = |name: &str, values: &[f64]| {
+            let min = values.iter().copied().fold(f64::INFINITY, f64::min);
+            let max = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if (max as f32) > (min as f32) {
+                Ok(())
+            } else {
+                Err(LogError::ConstantColumn {
+                    path: path.to_path_buf(),
+                    column: name.to_string(),
+                    value: min,
+                })
+            }
+        };
+        constant(JOINT_ANGLE_COLUMN, &joint_angle_rad)?;
+        for (signal, values) in set.signals().iter().zip(&inputs) {
+            constant(signal.column_name(), values)?;
+        }
         Ok(LogData {
-            inputs: inputs.iter().map(|c| kept(c)).collect(),
+            inputs,
             derived,
             joint_angle_rad,
             rows,
@@ -791,7 +831,7 @@ mod tests {
 
     #[test]
     fn rows_outside_the_stops_and_flagged_rows_are_left_out_and_counted() {
-        let mut angle = vec![std::f64::consts::PI; 40];
+        let mut angle = sweep(40);
         angle[3] = 1.0;
         angle[7] = 5.0;
         let mut exclude = vec![0.0; 40];
@@ -819,10 +859,13 @@ mod tests {
         let angle: Vec<f64> = (0..n).map(|k| 0.3 * (k as f64 * 1e-3).powi(2)).collect();
         let t = SignalTable::from_columns(vec![
             (TIME_COLUMN.to_string(), ms(n)),
-            (JOINT_ANGLE_COLUMN.to_string(), vec![std::f64::consts::PI; n]),
+            (JOINT_ANGLE_COLUMN.to_string(), sweep(n)),
             ("motor1_angle_rad".to_string(), angle.clone()),
             ("motor2_angle_rad".to_string(), angle.clone()),
-            ("motor2_velocity_rad_per_s".to_string(), vec![7.0; n]),
+            (
+                "motor2_velocity_rad_per_s".to_string(),
+                (0..n).map(|k| 7.0 + k as f64).collect(),
+            ),
         ])
         .unwrap();
         let log = LogData::from_table(Path::new("log.csv"), SensorySet::MotorPosVel, &t).unwrap();
@@ -830,7 +873,7 @@ mod tests {
         assert_eq!(log.inputs[1], host_sim::derived_rate(&angle, 1e-3));
         assert_eq!(
             log.inputs[3],
-            vec![7.0; n],
+            (0..n).map(|k| 7.0 + k as f64).collect::<Vec<_>>(),
             "a column the log has is used as it is"
         );
         let v = log.inputs[1][n - 1];
@@ -1241,6 +1284,49 @@ mod tests {
         let read = columns_read(SensorySet::MotorPosVel, Some(&map));
         assert!(read.contains(&"enc1".to_string()) && !read.contains(&"motor1_angle_rad".to_string()));
         assert!(!read.contains(&"adc1".to_string()) && read.contains(&"motor2_angle_rad".to_string()));
+    }
+
+    #[test]
+    fn a_constant_joint_angle_or_input_is_refused_naming_the_column() {
+        let n = 40;
+        let err = LogData::from_table(
+            Path::new("c.csv"),
+            SensorySet::MotorPosVel,
+            &table(ms(n), vec![3.0; n], None),
+        )
+        .unwrap_err();
+        assert_eq!(
+            err,
+            LogError::ConstantColumn {
+                path: "c.csv".into(),
+                column: JOINT_ANGLE_COLUMN.into(),
+                value: 3.0
+            }
+        );
+        assert!(
+            err.to_string().contains("c.csv") && err.to_string().contains("move the joint"),
+            "{err}"
+        );
+        let mut columns = vec![
+            (TIME_COLUMN.to_string(), ms(n)),
+            (JOINT_ANGLE_COLUMN.to_string(), sweep(n)),
+        ];
+        for s in SensorySet::MotorPosVel.signals() {
+            columns.push((s.column_name().to_string(), (0..n).map(|k| k as f64).collect()));
+        }
+        columns[3].1 = vec![0.25; n];
+        let err = LogData::from_table(
+            Path::new("c.csv"),
+            SensorySet::MotorPosVel,
+            &SignalTable::from_columns(columns).unwrap(),
+        )
+        .unwrap_err();
+        assert!(
+            matches!(&err, LogError::ConstantColumn { column, value, .. }
+                if column == SensorySet::MotorPosVel.signals()[1].column_name() && *value == 0.25),
+            "{err}"
+        );
+        assert!(err.to_string().contains("sensor connected"), "{err}");
     }
 
     #[test]
