@@ -8,6 +8,15 @@ use insideout_cli::job::{files, run_job, JobRequest};
 use insideout_cli::output::is_temporary_file_name;
 use trainer::pipeline::TrainRequest;
 
+fn names(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<String> = fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
 fn small_request(seed: u64) -> TrainRequest {
     TrainRequest::small(seed)
 }
@@ -112,11 +121,16 @@ fn training_on_a_logged_babbling_csv_gives_the_weights_of_training_on_the_simula
     let crc = estimator::crc32(&fs::read(&csv).unwrap());
     let p = &result.trained.model.provenance;
     assert_eq!(p.plant_preset.as_str(), format!("log:{crc:08x}"));
-    assert_eq!(p.babbling_seconds, 3.0);
     let report: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join(files::REPORT)).unwrap()).unwrap();
     let log = &report["training_data"];
     assert_eq!(log["rows"], 3001);
+    // Each row stands for one sample period: the 3 s babbling's 3001 samples (both ends) cover 3.001 s.
+    let period = log["sample_period_s"].as_f64().unwrap();
+    assert!((period - 1e-3).abs() < 1e-12, "{period}");
+    let duration = log["duration_s"].as_f64().unwrap();
+    assert_eq!(duration, 3001.0 * period);
+    assert_eq!(p.babbling_seconds, duration as f32);
     assert_eq!(log["rows_used"], 3001);
     assert_eq!(log["crc32"], format!("{crc:08x}"));
     assert!(report.get("babbling").is_none());
@@ -151,7 +165,10 @@ fn a_bad_log_fails_naming_the_line_and_writes_nothing() {
         err.contains("gap.csv: line 102") && err.contains("time_s"),
         "{err}"
     );
-    assert_eq!(fs::read_dir(&out).unwrap().count(), 0, "nothing written");
+    assert!(
+        !out.exists(),
+        "the output directory the run created is removed again"
+    );
     let missing = JobRequest {
         data: Some(dir.path().join("nope.csv")),
         map: None,
@@ -221,6 +238,14 @@ fn a_column_map_reads_a_log_with_the_users_names_and_units() {
     let report: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join(files::REPORT)).unwrap()).unwrap();
     assert_eq!(report["training_data"]["map"], map_path.display().to_string());
+    // The map's content, not only its name: it reads back as the map the log was read through.
+    let recorded: trainer::recorded::ColumnMap =
+        serde_json::from_value(report["training_data"]["map_columns"].clone()).unwrap();
+    assert_eq!(recorded, trainer::recorded::ColumnMap::read(&map_path).unwrap());
+    assert_eq!(
+        report["training_data"]["map_columns"]["joint_angle_rad"]["unit"],
+        "deg"
+    );
 
     // A map naming a column the log lacks is refused, naming both files, and nothing is written.
     fs::write(&map_path, r#"{"motor1_angle_rad": {"column": "enc9"}}"#).unwrap();
@@ -242,7 +267,7 @@ fn a_column_map_reads_a_log_with_the_users_names_and_units() {
     let err = run_job(
         &JobRequest {
             out_dir: out2.clone(),
-            ..job
+            ..job.clone()
         },
         &mut |_| {},
     )
@@ -252,7 +277,22 @@ fn a_column_map_reads_a_log_with_the_users_names_and_units() {
         err.contains("map.json") && err.contains("not a column map"),
         "{err}"
     );
-    assert_eq!(fs::read_dir(&out2).unwrap().count(), 0);
+    assert!(!out2.exists(), "a failed run leaves no empty output directory");
+    // The parents the run created go too; a directory that was there before the run is kept, with its files.
+    fs::create_dir_all(&out2).unwrap();
+    fs::write(out2.join("keep.txt"), "mine").unwrap();
+    for out_dir in [out2.join("a").join("b"), out2.clone()] {
+        let failed = run_job(
+            &JobRequest {
+                out_dir,
+                ..job.clone()
+            },
+            &mut |_| {},
+        );
+        assert!(failed.is_err());
+        assert!(!out2.join("a").exists());
+        assert_eq!(names(&out2), ["keep.txt"], "only the user's file");
+    }
 }
 
 #[test]
@@ -332,4 +372,79 @@ fn a_log_without_motor_velocities_trains_on_derived_ones_and_says_so() {
     assert_eq!(log.derived_columns, velocities.map(String::from).to_vec());
     let report = fs::read_to_string(out.join(files::REPORT)).unwrap();
     assert!(report.contains("derived_columns"), "{report}");
+}
+
+#[test]
+fn a_run_that_fails_while_writing_removes_the_files_it_wrote() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // A directory where the training-curve plot goes: the curve CSV is written, then the plot fails.
+    fs::create_dir_all(out.join(files::CURVE_PNG)).unwrap();
+    let job = JobRequest {
+        plots: true,
+        ..log_job(small_request(3), &out, None)
+    };
+    let err = run_job(&job, &mut |_| {}).unwrap_err().to_string();
+    assert!(err.contains(files::CURVE_PNG), "{err}");
+    assert_eq!(
+        names(&out),
+        [files::CURVE_PNG],
+        "the curve CSV written before the failure is removed"
+    );
+    assert!(names(&out.join(files::CURVE_PNG)).is_empty());
+}
+
+#[test]
+fn a_nan_in_a_column_the_set_does_not_read_does_not_block_training_but_one_it_reads_does() {
+    let dir = tempfile::tempdir().unwrap();
+    let request = small_request(8);
+    let (babbling, direct) = trainer::pipeline::train_model(&request, &mut |_| {}).unwrap();
+    let clean = dir.path().join("clean.csv");
+    babbling.recording.write_csv(&clean).unwrap();
+    // The logger's extra column: NaN while it had no reading, empty once.
+    let text = fs::read_to_string(&clean).unwrap();
+    let mut noted = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let note = match k {
+            0 => "note",
+            5 => "",
+            k if k % 3 == 0 => "NaN",
+            _ => "0.5",
+        };
+        noted.push_str(&format!("{line},{note}\n"));
+    }
+    let csv = dir.path().join("noted.csv");
+    fs::write(&csv, &noted).unwrap();
+    let out = dir.path().join("out");
+    let result = run_job(&log_job(request.clone(), &out, Some(csv)), &mut |_| {}).unwrap();
+    assert_eq!(
+        direct.outcome.curve, result.trained.outcome.curve,
+        "the note changes nothing"
+    );
+    // A NaN in a column the set reads is still refused, naming the file, line and column.
+    let column = estimator::Signal::Tendon2Tension.column_name();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let index = header.iter().position(|n| *n == column).unwrap();
+    let broken: String = text
+        .lines()
+        .enumerate()
+        .map(|(k, line)| {
+            let mut cells: Vec<&str> = line.split(',').collect();
+            if k == 7 {
+                cells[index] = "NaN";
+            }
+            cells.join(",") + "\n"
+        })
+        .collect();
+    let csv = dir.path().join("broken.csv");
+    fs::write(&csv, broken).unwrap();
+    let out = dir.path().join("out2");
+    let err = run_job(&log_job(request, &out, Some(csv)), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("broken.csv") && err.contains("line 8") && err.contains(column),
+        "{err}"
+    );
+    assert!(!out.exists());
 }
