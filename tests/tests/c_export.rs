@@ -457,6 +457,264 @@ fn c_estimator_header_compiles_cleanly_and_refuses_fast_math() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("-ffast-math changes the results"));
 }
 
+/// The C side of the filter checks: writes the codes of `filter(NULL, x)`, `filter(&filter, NULL)`,
+/// `estimate(NULL, &angle, &e)` and `estimate(x, NULL, &e)` (each on a filter and an `x` it must leave alone, and
+/// then 1 if both are unchanged), then per row of the stream (as [`write_rows`] writes it): the filter's code, 1 if
+/// it left `x` unchanged, 1 if it left the filter state unchanged, the `x` it handed on (bits), the estimate's code,
+/// the angle's bits and the flag. All as little-endian i32.
+const FILTER_DRIVER: &str = r#"#include <stdio.h>
+#include <stdint.h>
+#include <string.h>
+#include PREFIXED_HEADER
+
+static int put(FILE *out, int32_t v) { return fwrite(&v, sizeof v, 1, out) == 1; }
+
+int main(int argc, char **argv)
+{
+    FILE *in, *out;
+    uint32_t header[2], row;
+    PREFIX_FILTER_T filter, before;
+    float x[PREFIX_INPUTS], x_before[PREFIX_INPUTS];
+    float angle = 0.0f;
+    int extrapolating = -1, i, ok = 1;
+    if (argc != 3) return 2;
+    in = fopen(argv[1], "rb");
+    out = fopen(argv[2], "wb");
+    if (!in || !out) return 3;
+    if (fread(header, sizeof header, 1, in) != 1 || header[1] != PREFIX_INPUTS) return 4;
+    /* The null pointers, on a started filter and a finite x that must come through untouched. */
+    memset(&filter, 0, sizeof filter);
+    for (i = 0; i < PREFIX_INPUTS; i++) x[i] = 0.25f * (float)i;
+    (void)PREFIX_FILTER(&filter, x);
+    memcpy(&before, &filter, sizeof filter);
+    memcpy(x_before, x, sizeof x);
+    ok &= put(out, (int32_t)PREFIX_FILTER(NULL, x));
+    ok &= put(out, (int32_t)PREFIX_FILTER(&filter, NULL));
+    ok &= put(out, (int32_t)PREFIX_ESTIMATE(NULL, &angle, &extrapolating));
+    ok &= put(out, (int32_t)PREFIX_ESTIMATE(x, NULL, &extrapolating));
+    ok &= put(out, memcmp(&before, &filter, sizeof filter) == 0 && memcmp(x_before, x, sizeof x) == 0
+                       && angle == 0.0f && extrapolating == -1);
+    /* The stream, on a new filter. */
+    memset(&filter, 0, sizeof filter);
+    for (row = 0; row < header[0]; row++) {
+        int code;
+        uint32_t bits;
+        if (fread(x, sizeof x, 1, in) != 1) return 5;
+        memcpy(&before, &filter, sizeof filter);
+        memcpy(x_before, x, sizeof x);
+        code = PREFIX_FILTER(&filter, x);
+        ok &= put(out, (int32_t)code);
+        ok &= put(out, memcmp(x_before, x, sizeof x) == 0);
+        ok &= put(out, memcmp(&before, &filter, sizeof filter) == 0);
+        for (i = 0; i < PREFIX_INPUTS; i++) {
+            memcpy(&bits, &x[i], sizeof bits);
+            ok &= put(out, (int32_t)bits);
+        }
+        angle = 0.0f;
+        extrapolating = -1;
+        ok &= put(out, (int32_t)PREFIX_ESTIMATE(x, &angle, &extrapolating));
+        memcpy(&bits, &angle, sizeof bits);
+        ok &= put(out, (int32_t)bits);
+        ok &= put(out, (int32_t)extrapolating);
+    }
+    return ok && fclose(out) == 0 ? 0 : 7;
+}
+"#;
+
+/// One row's answer from [`FILTER_DRIVER`].
+#[derive(Debug, Clone, PartialEq)]
+struct FilterRow {
+    filter_code: i32,
+    x_unchanged: bool,
+    state_unchanged: bool,
+    filtered_bits: Vec<u32>,
+    estimate: CResult,
+}
+
+/// Compiles [`FILTER_DRIVER`] against `header` (-O2 and the documented flags) and runs it on `rows`: the four
+/// null-pointer codes, whether those calls left everything alone, and one [`FilterRow`] per row.
+fn run_filter_driver(
+    name: &str,
+    header: &Path,
+    prefix: &str,
+    inputs: usize,
+    rows: &[Vec<f32>],
+) -> ([i32; 4], bool, Vec<FilterRow>) {
+    let cc = c_compiler();
+    let driver = tmp(&format!("{name}-filter-driver.c"));
+    std::fs::write(&driver, FILTER_DRIVER).expect("write the driver");
+    let exe = tmp(&format!("{name}-filter"));
+    let upper = prefix.to_ascii_uppercase();
+    let output = Command::new(&cc)
+        .args(C_FLAGS)
+        .arg("-O2")
+        .arg(format!("-DPREFIXED_HEADER=\"{}\"", header.display()))
+        .arg(format!("-DPREFIX_INPUTS={upper}_INPUTS"))
+        .arg(format!("-DPREFIX_ESTIMATE={prefix}_estimate"))
+        .arg(format!("-DPREFIX_FILTER_T={prefix}_input_filter_t"))
+        .arg(format!("-DPREFIX_FILTER={prefix}_filter_inputs"))
+        .arg(&driver)
+        .arg("-o")
+        .arg(&exe)
+        .output()
+        .expect("run the C compiler");
+    assert!(
+        output.status.success(),
+        "{cc} failed on {}:\n{}",
+        header.display(),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let (input, answers) = (
+        tmp(&format!("{name}-filter.rows")),
+        tmp(&format!("{name}-filter.out")),
+    );
+    write_rows(&input, inputs, rows);
+    let status = Command::new(&exe)
+        .arg(&input)
+        .arg(&answers)
+        .status()
+        .expect("run the C driver");
+    assert!(
+        status.success(),
+        "the C filter driver failed (a null pointer dereferenced?): {status}"
+    );
+    let bytes = std::fs::read(&answers).expect("read the C answers");
+    let words: Vec<i32> = bytes
+        .chunks_exact(4)
+        .map(|w| i32::from_le_bytes([w[0], w[1], w[2], w[3]]))
+        .collect();
+    let per_row = 6 + inputs;
+    assert_eq!(words.len(), 5 + rows.len() * per_row, "one answer per row");
+    let null_codes = [words[0], words[1], words[2], words[3]];
+    let answers = words[5..]
+        .chunks_exact(per_row)
+        .map(|r| FilterRow {
+            filter_code: r[0],
+            x_unchanged: r[1] == 1,
+            state_unchanged: r[2] == 1,
+            filtered_bits: r[3..3 + inputs].iter().map(|&b| b as u32).collect(),
+            estimate: CResult {
+                code: r[3 + inputs],
+                angle_bits: r[4 + inputs] as u32,
+                extrapolating: r[5 + inputs],
+            },
+        })
+        .collect();
+    (null_codes, words[4] == 1, answers)
+}
+
+/// `<prefix>_filter_inputs` checks its pointers (the Rust FFI's −1 for NULL, and not a dereference) and its
+/// sample before filtering it, as the firmware does: a NaN or infinite sample is refused with −9 and leaves the
+/// input and the filter state alone, so the stream goes on as though it had never come. With a low-pass (a
+/// version-2 blob) and without one: every finite row of a stream with refused samples in between (the first
+/// sample among them) gives exactly, bit for bit, the answers of the same stream without them, its filtered inputs
+/// are the Rust `InputFilterState`'s over the finite samples, and (with `fast-tanh`) its estimates the Rust
+/// estimator's.
+#[test]
+fn c_filter_refuses_null_pointers_and_non_finite_samples_without_poisoning_its_state() {
+    let babbling = fixtures::babbling(1.0, SEED);
+    let plain = BlobFixture::from_bytes(fixtures::seeded_blob(
+        SensorySet::BioInspired,
+        15,
+        &babbling,
+        SEED,
+    ))
+    .expect("a valid blob");
+    let lowpass = fixtures::with_input_lowpass(&plain, 1.5e-3);
+    let net = &plain.model.network;
+    let (min, max) = (net.input_min().to_vec(), net.input_max().to_vec());
+    let r = min.len();
+    let mut uniform = fixtures::uniform_stream(0x9e37_79b9);
+    let clean: Vec<Vec<f32>> = (0..400)
+        .map(|_| (0..r).map(|i| min[i] + uniform() * (max[i] - min[i])).collect())
+        .collect();
+    // The same stream with refused samples: one first of all, then NaN / ±infinity in each position, one or two
+    // in a row. `finite_at[k]` is the clean row that row k of the stream is, if any.
+    let (mut stream, mut finite_at) = (Vec::new(), Vec::new());
+    for (k, row) in clean.iter().enumerate() {
+        if k % 37 == 0 {
+            let bad = [f32::NAN, f32::INFINITY, f32::NEG_INFINITY][(k / 37) % 3];
+            for repeat in 0..1 + (k / 37) % 2 {
+                let mut refused = row.clone();
+                refused[(k / 37 + repeat) % r] = bad;
+                stream.push(refused);
+                finite_at.push(None);
+            }
+        }
+        stream.push(row.clone());
+        finite_at.push(Some(k));
+    }
+    let refused = finite_at.iter().filter(|k| k.is_none()).count();
+    assert!(
+        refused > 12 && finite_at[0].is_none(),
+        "{refused} refused samples"
+    );
+
+    for (name, blob, prefix) in [
+        ("filter-plain", &plain, "plain"),
+        ("filter-lowpass", &lowpass, "lp"),
+    ] {
+        assert_eq!(blob.model.input_filter.is_some(), prefix == "lp");
+        let header = tmp(&format!("{name}.h"));
+        let text = ExportedModel::new(blob.bytes.clone(), &blob.model).to_c_estimator(name, prefix);
+        std::fs::write(&header, text).expect("write the header");
+        let (nulls, untouched, with_refused) = run_filter_driver(name, &header, prefix, r, &stream);
+        assert_eq!(nulls, [-1; 4], "{name}: the codes of filter(NULL, x), filter(f, NULL), estimate(NULL, ..), estimate(x, NULL, ..)");
+        assert!(
+            untouched,
+            "{name}: a call refused for a null pointer wrote something"
+        );
+        let (_, _, without) = run_filter_driver(&format!("{name}-clean"), &header, prefix, r, &clean);
+
+        let mut rust_filter = blob.model.input_filter_state();
+        for (k, (got, at)) in with_refused.iter().zip(&finite_at).enumerate() {
+            let Some(at) = *at else {
+                assert_eq!(got.filter_code, -9, "{name} row {k} {:?}: {got:?}", stream[k]);
+                assert!(
+                    got.x_unchanged && got.state_unchanged,
+                    "{name} row {k}: a refused sample wrote: {got:?}"
+                );
+                assert_eq!(got.estimate.code, -9, "{name} row {k}: {got:?}");
+                continue;
+            };
+            assert_eq!(
+                *got, without[at],
+                "{name} row {k}: after the refused samples, not the answer of the stream without them"
+            );
+            assert_eq!(got.filter_code, 0, "{name} row {k}: {got:?}");
+            let mut frame = clean[at].clone();
+            rust_filter.apply(&mut frame);
+            let want: Vec<u32> = frame.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(
+                got.filtered_bits, want,
+                "{name} row {k}: the C filter is not the Rust one"
+            );
+            if fast_tanh() {
+                let e = blob
+                    .model
+                    .network
+                    .estimate(&frame)
+                    .expect("an in-range row estimates");
+                assert_eq!(
+                    (
+                        got.estimate.code,
+                        got.estimate.angle_bits,
+                        got.estimate.extrapolating
+                    ),
+                    (0, e.joint_angle_rad.to_bits(), i32::from(e.extrapolating)),
+                    "{name} row {k}: C vs the Rust estimator"
+                );
+            }
+        }
+        println!(
+            "{name}: {} rows, {refused} refused (-9, nothing written); the finite ones bit for bit the stream \
+             without them{}",
+            stream.len(),
+            if fast_tanh() { " and the Rust estimator" } else { " (estimates not compared with Rust: no fast-tanh)" }
+        );
+    }
+}
+
 /// The bare-metal Cortex-M4F program around the C estimator: a vector table, semihosting output, the estimate of
 /// every row of `probe_rows` (printed as `R code bits extrapolating`, hex), then per timed row `T calibration empty
 /// estimate`: SysTick ticks of 200 000 known instructions, and of `PROBE_REPS` calls through a function pointer to

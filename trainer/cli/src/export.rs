@@ -244,7 +244,8 @@ const C_E_NON_FINITE_OUTPUT: i32 = -10;
 impl ExportedModel {
     /// A self-contained, header-only C99 estimator (`insideout export --format c`): the weights, the input scaling,
     /// the forward pass with the rational tanh, the extrapolation flag and the error checks of
-    /// `estimator::Network::estimate`, in its evaluation order, so that a C compiler that neither contracts
+    /// `estimator::Network::estimate`, in its evaluation order, and the input filter (checking its pointers and its
+    /// sample before filtering, as the firmware does: a refused sample leaves the state alone), so that a C compiler that neither contracts
     /// `a * b + c` into an FMA (`-ffp-contract=off`) nor reassociates (no `-ffast-math`) gives the f32 bits of the
     /// Rust estimator built with feature `fast-tanh`. Needs `<stdint.h>` only (no libm, no libc calls).
     ///
@@ -291,8 +292,13 @@ impl ExportedModel {
  *     float x[{upper}_INPUTS] = {{ ... }};        (the inputs above, in that order: rad, rad/s, N)
  *     float angle_rad;
  *     int extrapolating;
- *     {lower}_filter_inputs(&filter, x);        (the network's input low-pass, if it has one: every sample, in order)
- *     if ({lower}_estimate(x, &angle_rad, &extrapolating) == {upper}_OK) use(angle_rad, extrapolating);
+ *     if ({lower}_filter_inputs(&filter, x) == {upper}_OK      (the input low-pass, if any: every sample, in order)
+ *         && {lower}_estimate(x, &angle_rad, &extrapolating) == {upper}_OK) use(angle_rad, extrapolating);
+ *
+ * Errors: both functions return {upper}_E_ARGUMENT for a NULL pointer and {upper}_E_NON_FINITE_INPUT for a NaN or
+ * infinite input, and then write nothing. {lower}_filter_inputs checks the sample before filtering it, as the
+ * firmware does: a refused sample leaves the filter state (and x) as they were, so the stream goes on with the next
+ * finite sample exactly as though the refused one had never come.
  *
  * Bit-exactness: with the flags below this gives, on any IEEE-754 single-precision target (x86-64, Cortex-M4F),
  * the same f32 bits as the Rust `estimator::Network::estimate` built with feature `fast-tanh`:
@@ -322,7 +328,8 @@ impl ExportedModel {
 #define {upper}_INPUTS {r}
 #define {upper}_HIDDEN {h}
 
-/* Return codes of {lower}_estimate (the numbers of the Rust estimator's C surface, INSIDEOUT_E_*). */
+/* Return codes of {lower}_filter_inputs and {lower}_estimate (the numbers of the Rust estimator's C surface,
+ * INSIDEOUT_E_*). */
 #define {upper}_OK {C_OK}
 #define {upper}_E_ARGUMENT ({C_E_ARGUMENT})            /* a null pointer */
 #define {upper}_E_NON_FINITE_INPUT ({C_E_NON_FINITE_INPUT})     /* an input is NaN or infinite */
@@ -419,8 +426,7 @@ static const float {lower}_b2 = {b2};
                 ),
                 1,
                 format!(
-                    "    int i;
-    for (i = 0; i < {upper}_INPUTS; i++) {{
+                    "    for (i = 0; i < {upper}_INPUTS; i++) {{
         filter->y[i] = filter->started ? filter->y[i] + {alpha} * (x[i] - filter->y[i]) : x[i];
         x[i] = filter->y[i];
     }}
@@ -431,29 +437,9 @@ static const float {lower}_b2 = {b2};
             None => (
                 "The network reads its inputs as measured: this filter passes them unchanged.".to_string(),
                 0,
-                "    (void)filter;\n    (void)x;".to_string(),
+                "    /* No low-pass: the checked sample passes as measured. */".to_string(),
             ),
         };
-        let _ = writeln!(
-            w,
-            "/* Input filter. {lowpass_doc}
- * Keep one {lower}_input_filter_t per stream of samples, zeroed before its first sample (and to restart it), and
- * pass every sample through {lower}_filter_inputs, in order, before {lower}_estimate. */
-#define {upper}_INPUT_LOWPASS {lowpass_flag}
-typedef struct {{
-    float y[{upper}_INPUTS];
-    int started;
-}} {lower}_input_filter_t;
-
-static inline void {lower}_filter_inputs({lower}_input_filter_t *filter, float x[{upper}_INPUTS])
-{{
-#ifdef __clang__
-#pragma STDC FP_CONTRACT OFF
-#endif
-{lowpass_body}
-}}
-"
-        );
         let _ = writeln!(
             w,
             "/* Nonzero if x is neither NaN nor infinite (by its bits: no libm, and immune to -ffinite-math-only). */
@@ -464,7 +450,41 @@ static inline int {lower}_is_finite(float x)
     return (bits.u & 0x7f800000u) != 0x7f800000u;
 }}
 
-/* tanh x ~ x P(x^2) / Q(x^2), degree (9, 8), max abs error 3.6e-7; +-1 beyond |x| > 9; NaN gives NaN. The Rust
+/* Input filter. {lowpass_doc}
+ * Keep one {lower}_input_filter_t per stream of samples, zeroed before its first sample (and to restart it), and
+ * pass every sample through {lower}_filter_inputs, in order, before {lower}_estimate.
+ * Returns {upper}_OK, having filtered x in place, or, writing nothing (neither x nor the filter state):
+ * {upper}_E_ARGUMENT (filter or x NULL) or {upper}_E_NON_FINITE_INPUT (some x[i] NaN or infinite). The sample is
+ * checked before it is filtered, as the firmware does, so a refused sample does not poison the state: the next
+ * finite sample gives exactly what it would have given had the refused one never come. */
+#define {upper}_INPUT_LOWPASS {lowpass_flag}
+typedef struct {{
+    float y[{upper}_INPUTS];
+    int started;
+}} {lower}_input_filter_t;
+
+static inline int {lower}_filter_inputs({lower}_input_filter_t *filter, float x[{upper}_INPUTS])
+{{
+#ifdef __clang__
+#pragma STDC FP_CONTRACT OFF
+#endif
+    int i;
+    if (!filter || !x) {{
+        return {upper}_E_ARGUMENT;
+    }}
+    for (i = 0; i < {upper}_INPUTS; i++) {{
+        if (!{lower}_is_finite(x[i])) {{
+            return {upper}_E_NON_FINITE_INPUT;
+        }}
+    }}
+{lowpass_body}
+    return {upper}_OK;
+}}
+"
+        );
+        let _ = writeln!(
+            w,
+            "/* tanh x ~ x P(x^2) / Q(x^2), degree (9, 8), max abs error 3.6e-7; +-1 beyond |x| > 9; NaN gives NaN. The Rust
  * estimator's `math::tanh_rational`, operation for operation (Horner's rule, then x * p / q). */
 static inline float {lower}_tanh(float x)
 {{
@@ -631,7 +651,10 @@ mod tests {
             .to_c_header("x", "insideout")
             .contains("#define INSIDEOUT_INPUT_LOWPASS 0"));
         let c = plain.to_c_estimator("x", "insideout");
-        assert!(c.contains("#define INSIDEOUT_INPUT_LOWPASS 0") && c.contains("(void)filter;"));
+        assert!(
+            c.contains("#define INSIDEOUT_INPUT_LOWPASS 0")
+                && c.contains("/* No low-pass: the checked sample passes as measured. */")
+        );
         let mut filtered = sample();
         filtered.input_lowpass = Some(ExportedLowPass {
             time_constant_s: 1.5e-3,
@@ -649,12 +672,44 @@ mod tests {
         let c = filtered.to_c_estimator("x", "my-net");
         assert!(c.contains("#define MY_NET_INPUT_LOWPASS 1"));
         assert!(c.contains(
-            "static inline void my_net_filter_inputs(my_net_input_filter_t *filter, float x[MY_NET_INPUTS])"
+            "static inline int my_net_filter_inputs(my_net_input_filter_t *filter, float x[MY_NET_INPUTS])"
         ));
         assert!(
             c.contains("filter->y[i] + 4.865829e-1f * (x[i] - filter->y[i])"),
             "{c}"
         );
+    }
+
+    /// The generated filter refuses a null pointer and a non-finite sample before it touches the state (the
+    /// behaviour itself is run in `tests/tests/c_export.rs`).
+    #[test]
+    fn the_c_filter_checks_its_pointers_and_its_sample_before_filtering() {
+        let mut filtered = sample();
+        filtered.input_lowpass = Some(ExportedLowPass {
+            time_constant_s: 1.5e-3,
+            sample_period_s: 1e-3,
+            alpha: 0.4865829,
+        });
+        for model in [sample(), filtered] {
+            let c = model.to_c_estimator("x", "p");
+            let start = c
+                .find("static inline int p_filter_inputs(p_input_filter_t *filter, float x[P_INPUTS])")
+                .expect("the filter returns a code");
+            let body = &c[start..start + c[start..].find("\n}\n").expect("the function ends")];
+            let at = |text: &str| body.find(text).unwrap_or_else(|| panic!("no {text:?} in {body}"));
+            let null = at("if (!filter || !x) {\n        return P_E_ARGUMENT;");
+            let finite = at("if (!p_is_finite(x[i])) {\n            return P_E_NON_FINITE_INPUT;");
+            assert!(null < finite);
+            if model.input_lowpass.is_some() {
+                assert!(finite < at("filter->y[i] = filter->started"));
+                assert!(finite < at("filter->started = 1;"));
+            } else {
+                assert!(!body.contains("filter->"), "{body}");
+            }
+            assert!(body.trim_end().ends_with("return P_OK;"), "{body}");
+            assert!(c.find("static inline int p_is_finite(float x)").unwrap() < start);
+            assert!(c.contains("a refused sample does not poison the state"));
+        }
     }
 
     #[test]
