@@ -6,8 +6,9 @@
 use std::path::{Path, PathBuf};
 
 use numpy::{PyArray1, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::buffer::PyBuffer;
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict, PyString};
+use pyo3::types::{PyByteArray, PyBytes, PyDict, PyMemoryView, PyString};
 
 use estimator::SensorySet;
 use host_sim::signals::TIME_COLUMN;
@@ -144,6 +145,48 @@ fn parse_init(text: &str) -> PyResult<Initialisation> {
         .into_iter()
         .find(|i| i.name() == text)
         .ok_or_else(|| value_error(format!("init={text:?} is not one of: uniform, nguyen-widrow")))
+}
+
+/// A seed argument (`seed=`, `movement_seed=`, …) as the u64 the simulator and trainer take: a ValueError naming
+/// `what` for a negative value or one of 2**64 or more. (Taken as i128 so that pyo3's own conversion, whose
+/// OverflowError names no argument, does not see a negative value.)
+fn seed_arg(what: &str, value: i128) -> PyResult<u64> {
+    u64::try_from(value).map_err(|_| {
+        value_error(format!(
+            "{what}={value}: a seed is an integer from 0 to 2**64 - 1"
+        ))
+    })
+}
+
+/// The bytes of `data` (`bytes`, `bytearray` or a `memoryview` of bytes), or a TypeError naming `what`.
+fn bytes_arg(what: &str, data: &Bound<'_, PyAny>) -> PyResult<Vec<u8>> {
+    if let Ok(bytes) = data.cast::<PyBytes>() {
+        return Ok(bytes.as_bytes().to_vec());
+    }
+    if let Ok(array) = data.cast::<PyByteArray>() {
+        return Ok(array.to_vec());
+    }
+    let type_name = || {
+        data.get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_else(|_| "an unnamed type".to_string())
+    };
+    if data.is_instance_of::<PyMemoryView>() {
+        let buffer = PyBuffer::<u8>::get(data).map_err(|e| {
+            type_error(format!(
+                "{what} is a memoryview of something other than bytes (format '{}'; cast it with .cast(\"B\")): {e}",
+                data.getattr("format")
+                    .and_then(|f| f.extract::<String>())
+                    .unwrap_or_default()
+            ))
+        })?;
+        return buffer.to_vec(data.py());
+    }
+    Err(type_error(format!(
+        "{what} must be bytes, bytearray or memoryview, not {}",
+        type_name()
+    )))
 }
 
 /// A table as a dict of float64 arrays, in column order.
@@ -376,10 +419,12 @@ impl Model {
         Model::from_blob(blob, &path.display().to_string())
     }
 
-    /// A model from the bytes of a weight blob.
+    /// A model from the bytes of a weight blob (`bytes`, `bytearray` or a `memoryview` of bytes).
     #[staticmethod]
-    fn from_bytes(data: &[u8]) -> PyResult<Model> {
-        Model::from_blob(data.to_vec(), "the bytes")
+    fn from_bytes(data: &Bound<'_, PyAny>) -> PyResult<Model> {
+        let blob = bytes_arg("data", data)?;
+        let origin = format!("data ({} bytes)", blob.len());
+        Model::from_blob(blob, &origin)
     }
 
     /// Writes the weight blob to `path` (atomically: a temporary file in the same directory, then a rename).
@@ -530,11 +575,12 @@ impl Model {
 fn simulate_babble<'py>(
     py: Python<'py>,
     seconds: f64,
-    seed: u64,
+    seed: i128,
     plant: &str,
     sensors: &str,
     sub_steps: u32,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let seed = seed_arg("seed", seed)?;
     if !(seconds.is_finite() && seconds > 0.0) {
         return Err(value_error(RequestError::BabblingSeconds(seconds)));
     }
@@ -571,10 +617,11 @@ fn simulate_babble<'py>(
 fn simulate_movement<'py>(
     py: Python<'py>,
     movement: &str,
-    seed: u64,
+    seed: i128,
     plant: &str,
     sensors: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let seed = seed_arg("seed", seed)?;
     let movement = parse_movement(movement)?;
     let plant = parse_plant(plant)?.params();
     let sensors = parse_sensors(sensors)?;
@@ -635,7 +682,7 @@ fn train(
     set: &str,
     hidden: usize,
     seconds: f64,
-    seed: u64,
+    seed: i128,
     plant: &str,
     sensors: &str,
     mode: &str,
@@ -649,6 +696,7 @@ fn train(
     progress: Option<Py<PyAny>>,
     input_lowpass_ms: Option<Bound<'_, PyAny>>,
 ) -> PyResult<Model> {
+    let seed = seed_arg("seed", seed)?;
     let sensors = parse_sensors(sensors)?;
     let input_filter = parse_input_lowpass(input_lowpass_ms.as_ref())?;
     if (data.is_some() || log.is_some()) && sensors != SensorPreset::Ideal {
@@ -771,12 +819,13 @@ fn report_dict<'py>(py: Python<'py>, r: &MovementReport) -> PyResult<Bound<'py, 
 fn evaluate<'py>(
     py: Python<'py>,
     model: &Model,
-    movement_seed: u64,
+    movement_seed: i128,
     sensors: &str,
     data: Option<Bound<'py, PyAny>>,
     log: Option<PathBuf>,
     map: Option<PathBuf>,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let movement_seed = seed_arg("movement_seed", movement_seed)?;
     let sensors = parse_sensors(sensors)?;
     let recorded = recorded_table(py, data.as_ref(), log.as_deref(), map.as_deref())?;
     let host = &model.model;
@@ -879,12 +928,14 @@ fn closed_loop<'py>(
     filter: &str,
     observer_bandwidth_hz: Option<f64>,
     sensors: &str,
-    sensor_seed: u64,
-    movement_seed: u64,
+    sensor_seed: i128,
+    movement_seed: i128,
     torque_limit_nm: f64,
     controller: &str,
     precision: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let sensor_seed = seed_arg("sensor_seed", sensor_seed)?;
+    let movement_seed = seed_arg("movement_seed", movement_seed)?;
     use host_sim::{ControllerTensions, JointStateFilter, LoopFeedback};
     let precision = match precision {
         "f32" => host_sim::Precision::F32,

@@ -77,8 +77,9 @@ class Model:
     def load(path: StrPath) -> Model:
         """Reads a weight blob file; raises BlobError if it is not one, OSError if it cannot be read."""
     @staticmethod
-    def from_bytes(data: bytes) -> Model:
-        """A model from a weight blob's bytes; raises BlobError if they are not one."""
+    def from_bytes(data: Union[bytes, bytearray, memoryview]) -> Model:
+        """A model from a weight blob's bytes (or a bytearray or memoryview of them); raises BlobError if they are
+        not one, TypeError if ``data`` is not bytes-like."""
     def save(self, path: StrPath) -> None:
         """Writes the blob to ``path`` atomically."""
     def to_bytes(self) -> bytes:
@@ -140,8 +141,13 @@ def train(
     map: Optional[StrPath] = None,
     threads: Optional[int] = None,
     progress: Optional[Callable[[Epoch], Any]] = None,
+    input_lowpass_ms: Union[None, str, float] = None,
 ) -> Model:
-    """Trains one network (simulated babbling, user columns ``data``, or a CSV ``log``); the GIL is released."""
+    """Trains one network (simulated babbling, user columns ``data``, or a CSV ``log``); the GIL is released.
+
+    ``input_lowpass_ms``: None or ``"auto"`` (the sensors' recipe), ``"off"`` or 0, or a time constant in ms.
+    Seeds are integers from 0 to 2**64 - 1 (a negative one raises ValueError naming it).
+    """
 
 def evaluate(
     model: Model,
