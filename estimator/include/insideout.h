@@ -56,7 +56,9 @@ int32_t insideout_estimate(const void *storage, const float *inputs, size_t coun
  * alone); keep `count` floats of `state` and the byte `started` (0 before a stream's first frame) between frames:
  *     static float state[6]; static uint8_t started = 0;
  *     insideout_filter_inputs(model, state, &started, x, 6);   // then insideout_estimate(model, x, 6, &e)
- * Returns INSIDEOUT_OK or a negative code. */
+ * Returns INSIDEOUT_OK or a negative code. A frame holding a NaN or an infinity is refused with
+ * INSIDEOUT_E_NON_FINITE_INPUT before it is filtered (the frame, `state` and `started` left as they were), so the
+ * stream goes on with the next finite frame, as in the firmware and the exported C. */
 int32_t insideout_input_lowpass_alpha(const void *storage, float *alpha);
 int32_t insideout_filter_inputs(const void *storage, float *state, uint8_t *started, float *inputs, size_t count);
 

@@ -179,6 +179,8 @@ pub unsafe extern "C" fn insideout_input_lowpass_alpha(storage: *const c_void, a
 /// without one leaves them alone): the caller keeps `count` floats of `state` and the flag `started` (0 before a
 /// stream's first frame; the call sets it to 1) between frames, and calls this on every frame in order before
 /// [`insideout_estimate`]. The arithmetic is the Rust `InputFilterState`'s, so the estimates are the trainer's.
+/// A frame holding a NaN or an infinity is refused with `INSIDEOUT_E_NON_FINITE_INPUT` before it is filtered: the
+/// frame, `state` and `started` are left as they were, so the stream goes on with the next finite frame.
 ///
 /// # Safety
 /// `storage` must hold a decoded model; `state` and `inputs` must point to `count` readable and writable floats
@@ -210,6 +212,10 @@ pub unsafe extern "C" fn insideout_filter_inputs(
             core::slice::from_raw_parts_mut(inputs, count),
         )
     };
+    // Checked before filtering, as the firmware checks a frame: a non-finite sample would stay in the state.
+    if inputs.iter().any(|x| !x.is_finite()) {
+        return INSIDEOUT_E_NON_FINITE_INPUT;
+    }
     let Some(filter) = model.input_filter else {
         return INSIDEOUT_OK;
     };
@@ -221,6 +227,51 @@ pub unsafe extern "C" fn insideout_filter_inputs(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_non_finite_frame_is_refused_before_the_filter_and_the_stream_goes_on() {
+        const GOLDEN_V2: &[u8] = include_bytes!("../tests/fixtures/golden-v2.blob");
+        let mut storage = Storage([0; 2048]);
+        let p = storage.0.as_mut_ptr().cast::<c_void>();
+        assert_eq!(
+            unsafe { insideout_decode(GOLDEN_V2.as_ptr(), GOLDEN_V2.len(), p, 2048) },
+            INSIDEOUT_OK
+        );
+        let model: FfiModel = crate::blob::decode(GOLDEN_V2).unwrap();
+        let mut rust_state = model.input_filter_state();
+        let (mut c_state, mut started) = ([0.0_f32; 6], 0_u8);
+        for k in 0..12 {
+            if k % 4 == 0 {
+                // A bad frame between the good ones, the first frame of the stream among them.
+                for bad_value in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+                    let mut bad: [f32; 6] = core::array::from_fn(|i| i as f32);
+                    bad[k % 6] = bad_value;
+                    let before = (c_state, started);
+                    let rc = unsafe {
+                        insideout_filter_inputs(p, c_state.as_mut_ptr(), &mut started, bad.as_mut_ptr(), 6)
+                    };
+                    assert_eq!(rc, INSIDEOUT_E_NON_FINITE_INPUT, "frame {k}");
+                    assert_eq!(
+                        (c_state.map(f32::to_bits), started),
+                        (before.0.map(f32::to_bits), before.1)
+                    );
+                    assert_eq!(
+                        bad[k % 6].to_bits(),
+                        bad_value.to_bits(),
+                        "the frame is left alone"
+                    );
+                }
+            }
+            let frame: [f32; 6] = core::array::from_fn(|i| ((k * 5 + i * 3) % 7) as f32 - 3.0);
+            let (mut via_c, mut via_rust) = (frame, frame);
+            let rc = unsafe {
+                insideout_filter_inputs(p, c_state.as_mut_ptr(), &mut started, via_c.as_mut_ptr(), 6)
+            };
+            assert_eq!(rc, INSIDEOUT_OK);
+            rust_state.apply(&mut via_rust);
+            assert_eq!(via_c.map(f32::to_bits), via_rust.map(f32::to_bits), "frame {k}");
+        }
+    }
 
     #[test]
     fn c_surface_filters_like_the_rust_state_and_passes_unfiltered_models() {
@@ -268,6 +319,11 @@ mod tests {
         assert_eq!(
             unsafe { insideout_filter_inputs(p, null, &mut started, frame.as_mut_ptr(), 6) },
             INSIDEOUT_E_ARGUMENT
+        );
+        let mut bad = [1.0_f32, f32::NAN, 3.0, 4.0, 5.0, 6.0];
+        assert_eq!(
+            unsafe { insideout_filter_inputs(p, c_state.as_mut_ptr(), &mut started, bad.as_mut_ptr(), 6) },
+            INSIDEOUT_E_NON_FINITE_INPUT
         );
         assert_eq!(
             unsafe { insideout_input_lowpass_alpha(p, null) },
