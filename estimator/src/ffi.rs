@@ -228,16 +228,23 @@ pub unsafe extern "C" fn insideout_filter_inputs(
 mod tests {
     use super::*;
 
-    #[test]
-    fn a_non_finite_frame_is_refused_before_the_filter_and_the_stream_goes_on() {
-        const GOLDEN_V2: &[u8] = include_bytes!("../tests/fixtures/golden-v2.blob");
-        let mut storage = Storage([0; 2048]);
+    const GOLDEN_V2: &[u8] = include_bytes!("../tests/fixtures/golden-v2.blob");
+
+    /// The golden version-2 blob (with an input low-pass) decoded through the C surface into `storage`, and the
+    /// same model decoded in Rust.
+    fn golden_v2_in(storage: &mut Storage) -> (*mut c_void, FfiModel) {
         let p = storage.0.as_mut_ptr().cast::<c_void>();
         assert_eq!(
             unsafe { insideout_decode(GOLDEN_V2.as_ptr(), GOLDEN_V2.len(), p, 2048) },
             INSIDEOUT_OK
         );
-        let model: FfiModel = crate::blob::decode(GOLDEN_V2).unwrap();
+        (p, crate::blob::decode(GOLDEN_V2).unwrap())
+    }
+
+    #[test]
+    fn a_non_finite_frame_is_refused_before_the_filter_and_the_stream_goes_on() {
+        let mut storage = Storage([0; 2048]);
+        let (p, model) = golden_v2_in(&mut storage);
         let mut rust_state = model.input_filter_state();
         let (mut c_state, mut started) = ([0.0_f32; 6], 0_u8);
         for k in 0..12 {
@@ -275,18 +282,12 @@ mod tests {
 
     #[test]
     fn c_surface_filters_like_the_rust_state_and_passes_unfiltered_models() {
-        const GOLDEN_V2: &[u8] = include_bytes!("../tests/fixtures/golden-v2.blob");
         assert!(
             insideout_model_size() <= 1280,
             "INSIDEOUT_MODEL_STORAGE in insideout.h is too small"
         );
         let mut storage = Storage([0; 2048]);
-        let p = storage.0.as_mut_ptr().cast::<c_void>();
-        assert_eq!(
-            unsafe { insideout_decode(GOLDEN_V2.as_ptr(), GOLDEN_V2.len(), p, 2048) },
-            INSIDEOUT_OK
-        );
-        let model: FfiModel = crate::blob::decode(GOLDEN_V2).unwrap();
+        let (p, model) = golden_v2_in(&mut storage);
         let mut alpha = 0.0_f32;
         assert_eq!(unsafe { insideout_input_lowpass_alpha(p, &mut alpha) }, 1);
         assert_eq!(Some(alpha), model.input_filter.map(|f| f.alpha));

@@ -94,6 +94,17 @@ pub struct ClosedLoopRequest {
 }
 
 impl ClosedLoopRequest {
+    /// The simulator's configuration of this request on `plant`.
+    fn loop_config(&self, plant: &PlantParams) -> ClosedLoopConfig {
+        ClosedLoopConfig {
+            movement: crate::pipeline::movement_config(self.movement, plant, self.movement_seed),
+            seconds: self.seconds,
+            torque_limit_nm: self.torque_limit_nm,
+            sensors: self.sensors.model(),
+            sensor_seed: self.sensor_seed,
+        }
+    }
+
     /// The whole of `movement` (reference seed 0) on the recommended feedback of a `set` network
     /// ([`LoopFeedback::recommended`], one sample of delay), ideal sensors, the default torque limit.
     pub fn recommended(movement: Movement, set: estimator::SensorySet) -> Self {
@@ -195,13 +206,7 @@ pub fn compare_with(
         Some(_) => request.feedback.check_portable(model.sensory_set),
     }
     .map_err(ClosedLoopError::MissingLoadCells)?;
-    let config = ClosedLoopConfig {
-        movement: crate::pipeline::movement_config(request.movement, plant, request.movement_seed),
-        seconds: request.seconds,
-        torque_limit_nm: request.torque_limit_nm,
-        sensors: request.sensors.model(),
-        sensor_seed: request.sensor_seed,
-    };
+    let config = request.loop_config(plant);
     let true_state = simulate_closed_loop(&config, Feedback::TrueState).map_err(ClosedLoopError::Sim)?;
     let LoopFeedback {
         delay_samples,
@@ -254,13 +259,7 @@ pub fn compare_with_remote(
         .feedback
         .check_portable(model.sensory_set)
         .map_err(ClosedLoopError::MissingLoadCells)?;
-    let config = ClosedLoopConfig {
-        movement: crate::pipeline::movement_config(request.movement, plant, request.movement_seed),
-        seconds: request.seconds,
-        torque_limit_nm: request.torque_limit_nm,
-        sensors: request.sensors.model(),
-        sensor_seed: request.sensor_seed,
-    };
+    let config = request.loop_config(plant);
     let true_state = simulate_closed_loop(&config, Feedback::TrueState).map_err(ClosedLoopError::Sim)?;
     let same_controller = simulate_with_controller(
         &config,

@@ -48,6 +48,26 @@ pub fn spawn_replies(reader: impl Read + Send + 'static) -> Replies {
     replies
 }
 
+/// Encodes `request` into one frame and writes it to the link.
+fn send(writer: &mut impl Write, request: &Request) -> std::io::Result<()> {
+    let mut frame = [0u8; MAX_FRAME_LEN];
+    let bytes = protocol::encode_frame(request, &mut frame).expect("every request fits a frame");
+    writer.write_all(bytes)?;
+    writer.flush()
+}
+
+/// The next well-formed reply before `deadline` (a corrupt frame is skipped), or why there is none.
+fn next_reply(replies: &Replies, deadline: Instant) -> Result<Reply, &'static str> {
+    loop {
+        match replies.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+            Ok(Ok(reply)) => return Ok(reply),
+            Ok(Err(_)) => continue,
+            Err(mpsc::RecvTimeoutError::Timeout) => return Err("no reply in time"),
+            Err(mpsc::RecvTimeoutError::Disconnected) => return Err("the link closed"),
+        }
+    }
+}
+
 /// The two ends of a link: `port` is `HOST:PORT` (TCP, unless a file of that name exists) or a device path.
 pub fn open_link(port: &str) -> std::io::Result<(Box<dyn Read + Send>, Box<dyn Write + Send>)> {
     if port.contains(':') && !Path::new(port).exists() {
@@ -175,22 +195,15 @@ impl<'a, W: Write> FirmwareEstimator<'a, W> {
     pub fn check(&mut self) -> Result<(), FirmwareLinkError> {
         self.seq = self.seq.wrapping_add(1);
         let seq = self.seq;
-        let mut frame = [0u8; MAX_FRAME_LEN];
-        let bytes = protocol::encode_frame(&Request::ResetInputFilter { seq }, &mut frame)
-            .expect("a reset fits a frame");
-        self.writer.write_all(bytes).map_err(FirmwareLinkError::Link)?;
-        self.writer.flush().map_err(FirmwareLinkError::Link)?;
+        send(&mut self.writer, &Request::ResetInputFilter { seq }).map_err(FirmwareLinkError::Link)?;
         let deadline = Instant::now() + self.timeout;
         let (status, build) = loop {
-            match self
-                .replies
-                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-            {
-                Ok(Ok(Reply::Status {
+            match next_reply(&self.replies, deadline) {
+                Ok(Reply::Status {
                     seq: Some(s),
                     model,
                     build,
-                })) if s == seq => break (model, build),
+                }) if s == seq => break (model, build),
                 Ok(_) => continue,
                 Err(_) => return Err(FirmwareLinkError::NoStatus),
             }
@@ -306,21 +319,12 @@ impl<'a, W: Write> FirmwareController<'a, W> {
             filter: control_filter(filter),
             link_timeout_ms,
         };
-        let mut frame = [0u8; MAX_FRAME_LEN];
-        let bytes = protocol::encode_frame(&request, &mut frame).expect("a control start fits a frame");
-        controller
-            .writer
-            .write_all(bytes)
-            .and_then(|()| controller.writer.flush())
-            .map_err(FirmwareLinkError::Link)?;
+        send(&mut controller.writer, &request).map_err(FirmwareLinkError::Link)?;
         let deadline = Instant::now() + timeout;
         loop {
-            match controller
-                .replies
-                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-            {
-                Ok(Ok(Reply::ControlStarted { seq: s, .. })) if s == seq => return Ok(controller),
-                Ok(Ok(Reply::Error { seq: Some(s), error })) if s == seq => {
+            match next_reply(&controller.replies, deadline) {
+                Ok(Reply::ControlStarted { seq: s, .. }) if s == seq => return Ok(controller),
+                Ok(Reply::Error { seq: Some(s), error }) if s == seq => {
                     return Err(FirmwareLinkError::NotArmed(error.to_string()))
                 }
                 Ok(_) => continue,
@@ -395,24 +399,19 @@ impl<W: Write> host_sim::RemoteController for FirmwareController<'_, W> {
             sensors,
             reference: [a0, a1, a2, a3, a4, s0, s1, s2],
         };
-        let mut frame = [0u8; MAX_FRAME_LEN];
-        let bytes = protocol::encode_frame(&request, &mut frame).expect("a control request fits a frame");
-        if let Err(e) = self.writer.write_all(bytes).and_then(|()| self.writer.flush()) {
+        if let Err(e) = send(&mut self.writer, &request) {
             return Err(format!("request {n}: the link failed: {e}"));
         }
         let deadline = Instant::now() + self.timeout;
         loop {
-            match self
-                .replies
-                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-            {
-                Ok(Ok(Reply::Control {
+            match next_reply(&self.replies, deadline) {
+                Ok(Reply::Control {
                     seq: s,
                     torque_nm,
                     joint_angle_rad,
                     extrapolating,
                     safe,
-                })) if s == seq => {
+                }) if s == seq => {
                     self.stats.answered += 1;
                     self.stats.extrapolating += usize::from(extrapolating);
                     if torque_nm.map(f32::to_bits) != host.torque_nm.map(f32::to_bits) {
@@ -430,19 +429,15 @@ impl<W: Write> host_sim::RemoteController for FirmwareController<'_, W> {
                     };
                     return Ok((output, f64::from(joint_angle_rad)));
                 }
-                Ok(Ok(Reply::Error { seq: Some(s), error })) if s == seq => {
+                Ok(Reply::Error { seq: Some(s), error }) if s == seq => {
                     self.stats.refused += 1;
                     return Err(format!("request {n}: the firmware refused it: {error}"));
                 }
-                Ok(Ok(Reply::Control { .. } | Reply::Error { .. })) => self.stats.late += 1,
+                Ok(Reply::Control { .. } | Reply::Error { .. }) => self.stats.late += 1,
                 Ok(_) => {}
-                Err(mpsc::RecvTimeoutError::Timeout) => {
+                Err(why) => {
                     self.stats.lost += 1;
-                    return Err(format!("request {n}: no reply within {:?}", self.timeout));
-                }
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    self.stats.lost += 1;
-                    return Err(format!("request {n}: the link closed"));
+                    return Err(format!("request {n}: {why} (within {:?})", self.timeout));
                 }
             }
         }
@@ -462,24 +457,18 @@ impl<W: Write> JointAngleEstimator for FirmwareEstimator<'_, W> {
         let seq = self.seq;
         let sensors: heapless::Vec<f32, { estimator::SensorySet::MAX_INPUTS }> =
             self.columns.iter().map(|&c| signals[c] as f32).collect();
-        let mut frame = [0u8; MAX_FRAME_LEN];
-        let bytes = protocol::encode_frame(&Request::Estimate { seq, sensors }, &mut frame)
-            .expect("an estimate request fits a frame");
-        if let Err(e) = self.writer.write_all(bytes).and_then(|()| self.writer.flush()) {
+        if let Err(e) = send(&mut self.writer, &Request::Estimate { seq, sensors }) {
             self.stats.failure = Some(format!("request {n}: the link failed: {e}"));
             return None;
         }
         let deadline = Instant::now() + self.timeout;
         loop {
-            match self
-                .replies
-                .recv_timeout(deadline.saturating_duration_since(Instant::now()))
-            {
-                Ok(Ok(Reply::Estimate {
+            match next_reply(&self.replies, deadline) {
+                Ok(Reply::Estimate {
                     seq: s,
                     joint_angle_rad,
                     extrapolating,
-                })) if s == seq => {
+                }) if s == seq => {
                     self.stats.answered += 1;
                     self.stats.extrapolating += usize::from(extrapolating);
                     let host = host.map(|h| h as f32);
@@ -492,22 +481,17 @@ impl<W: Write> JointAngleEstimator for FirmwareEstimator<'_, W> {
                     }
                     return Some(f64::from(joint_angle_rad));
                 }
-                Ok(Ok(Reply::Error { seq: Some(s), error })) if s == seq => {
+                Ok(Reply::Error { seq: Some(s), error }) if s == seq => {
                     self.stats.refused += 1;
                     self.stats.failure = Some(format!("request {n}: the firmware refused it: {error}"));
                     return None;
                 }
-                Ok(Ok(Reply::Estimate { .. } | Reply::Error { .. })) => self.stats.late += 1,
-                // A status or a corrupt frame: not an answer to this request.
+                Ok(Reply::Estimate { .. } | Reply::Error { .. }) => self.stats.late += 1,
+                // A status: not an answer to this request.
                 Ok(_) => {}
-                Err(mpsc::RecvTimeoutError::Timeout) => {
+                Err(why) => {
                     self.stats.lost += 1;
-                    self.stats.failure = Some(format!("request {n}: no reply within {:?}", self.timeout));
-                    return None;
-                }
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    self.stats.lost += 1;
-                    self.stats.failure = Some(format!("request {n}: the link closed"));
+                    self.stats.failure = Some(format!("request {n}: {why} (within {:?})", self.timeout));
                     return None;
                 }
             }

@@ -2,6 +2,7 @@
 //! movement, the cases side by side and labelled under the axis, each series a dot at its mean with a ± SD bar,
 //! the series of a case spread across its slot so that their bars do not hide each other; no line joins two cases.
 
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -140,26 +141,20 @@ impl CategoryChart {
             // The same drawing either way; only the value axis's scale and labels differ.
             if self.log_y {
                 let mut chart = builder.build_cartesian_2d(x_range, (y_lo..y_hi).log_scale())?;
-                chart
-                    .configure_mesh()
-                    .disable_x_mesh()
-                    .x_labels(0)
-                    .x_desc(&self.x_title)
-                    .y_desc(&self.y_title)
-                    .y_label_formatter(&|v| log_tick_label(*v, y_lo, y_hi))
-                    .draw()?;
-                self.draw_panel(root, &mut chart, panel, y_lo)?;
+                self.draw_panel(
+                    root,
+                    &mut chart,
+                    panel,
+                    (y_lo, &|v| log_tick_label(*v, y_lo, y_hi)),
+                )?;
             } else {
                 let mut chart = builder.build_cartesian_2d(x_range, y_lo..y_hi)?;
-                chart
-                    .configure_mesh()
-                    .disable_x_mesh()
-                    .x_labels(0)
-                    .x_desc(&self.x_title)
-                    .y_desc(&self.y_title)
-                    .y_label_formatter(&|v| linear_tick_label(*v, y_hi - y_lo))
-                    .draw()?;
-                self.draw_panel(root, &mut chart, panel, y_lo)?;
+                self.draw_panel(
+                    root,
+                    &mut chart,
+                    panel,
+                    (y_lo, &|v| linear_tick_label(*v, y_hi - y_lo)),
+                )?;
             }
         }
         root.present()?;
@@ -187,20 +182,29 @@ impl CategoryChart {
         legend_row(area, &entries)
     }
 
-    /// The series, the reference and the case labels of one panel.
+    /// The mesh (value ticks labelled by `y_label`), the series, the reference and the case labels of one panel
+    /// whose value axis starts at `y_lo`.
     fn draw_panel<'a, DB, X, Y>(
         &self,
         root: &DrawingArea<DB, Shift>,
         chart: &mut ChartContext<'a, DB, Cartesian2d<X, Y>>,
         panel: &CategoryPanel,
-        y_lo: f64,
+        (y_lo, y_label): (f64, &dyn Fn(&f64) -> String),
     ) -> DrawResult
     where
         DB: DrawingBackend + 'a,
         DB::ErrorType: 'static,
-        X: Ranged<ValueType = f64>,
-        Y: Ranged<ValueType = f64>,
+        X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+        Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
     {
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .x_desc(&self.x_title)
+            .y_desc(&self.y_title)
+            .y_label_formatter(y_label)
+            .draw()?;
         let cases = self.cases.len().max(1);
         if let Some((value, _)) = &panel.reference {
             let value = *value;
