@@ -213,6 +213,19 @@ pub fn evaluate(
     input_filter: Option<&InputLowPass>,
     data: &EvalData<'_>,
 ) -> Result<Evaluation, EvalError> {
+    evaluate_segments(network, f64_network, input_filter, data, &[])
+}
+
+/// As [`evaluate`], for data that are pieces of a log between its gaps: the input low-pass starts afresh at each
+/// of `segment_starts` (sample indices, e.g. [`crate::recorded::TimeGrid::segments`]' starts), as it does at
+/// sample 0, so no filter runs across a gap.
+pub fn evaluate_segments(
+    network: &HostNetwork,
+    f64_network: Option<&F64Network>,
+    input_filter: Option<&InputLowPass>,
+    data: &EvalData<'_>,
+    segment_starts: &[usize],
+) -> Result<Evaluation, EvalError> {
     let r = network.inputs();
     if data.inputs.len() != r {
         return Err(EvalError::InputCount {
@@ -242,7 +255,11 @@ pub fn evaluate(
     let mut estimate_f64 = f64_network.map(|_| Vec::new());
     let (mut excluded, mut extrapolating) = (0_usize, 0_usize);
     let mut filter_state = InputFilterState::new(input_filter.copied());
+    let mut starts = segment_starts.iter().copied().filter(|&s| s > 0).peekable();
     for k in 0..n {
+        if starts.next_if(|&s| s <= k).is_some() {
+            filter_state = InputFilterState::new(input_filter.copied());
+        }
         for (i, column) in data.inputs.iter().enumerate() {
             input_f64[i] = column[k];
             input_f32[i] = column[k] as f32;
@@ -365,6 +382,34 @@ mod tests {
                 )
             })
             .collect()
+    }
+
+    #[test]
+    fn the_input_low_pass_starts_afresh_in_each_segment() {
+        let net = network();
+        let n = 40;
+        let mut cols = motor_columns(n);
+        let truth: Vec<f64> = (0..n).map(|k| std::f64::consts::PI + 0.01 * k as f64).collect();
+        cols.push((JOINT_ANGLE_COLUMN, truth));
+        let t = table(&cols);
+        let data = EvalData::from_table(Path::new("x.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        let filter = InputLowPass::new(5e-3, 1e-3).unwrap();
+        let whole = evaluate(&net, None, Some(&filter), &data).unwrap();
+        let split = evaluate_segments(&net, None, Some(&filter), &data, &[0, 25]).unwrap();
+        // The first segment is the same; the second is the second half evaluated on its own.
+        assert_eq!(whole.estimate_rad[..25], split.estimate_rad[..25]);
+        assert_ne!(whole.estimate_rad[25], split.estimate_rad[25]);
+        let tail: Vec<(&str, Vec<f64>)> = cols.iter().map(|(n, v)| (*n, v[25..].to_vec())).collect();
+        let tail = table(&tail);
+        let tail_data = EvalData::from_table(Path::new("x.csv"), SensorySet::MotorPosVel, &tail).unwrap();
+        let alone = evaluate(&net, None, Some(&filter), &tail_data).unwrap();
+        assert_eq!(split.estimate_rad[25..], alone.estimate_rad[..]);
+        // Without a filter the segments change nothing.
+        let plain = evaluate_segments(&net, None, None, &data, &[0, 25]).unwrap();
+        assert_eq!(
+            plain.estimate_rad,
+            evaluate(&net, None, None, &data).unwrap().estimate_rad
+        );
     }
 
     #[test]

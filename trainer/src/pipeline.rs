@@ -387,12 +387,36 @@ pub fn train_on_signals(
     source: DataSource,
     on_epoch: &mut dyn FnMut(&EpochRecord),
 ) -> Result<TrainedModel, PipelineError> {
+    train_on_segments(
+        request,
+        inputs,
+        target_rad,
+        &[target_rad.len()],
+        sample_period_s,
+        source,
+        on_epoch,
+    )
+}
+
+/// As [`train_on_signals`], for rows that are `segments` (row counts, summing to the rows) one after the other,
+/// e.g. the pieces of a log between its gaps ([`crate::recorded::LogData::segments`]): the input low-pass starts
+/// afresh in each segment, so no filter runs across a gap. The 70/15/15 split is per sample (SPEC §6.4), so it has
+/// no window that could cross one.
+pub fn train_on_segments(
+    request: &TrainRequest,
+    inputs: &[Vec<f64>],
+    target_rad: &[f64],
+    segments: &[usize],
+    sample_period_s: f64,
+    source: DataSource,
+    on_epoch: &mut dyn FnMut(&EpochRecord),
+) -> Result<TrainedModel, PipelineError> {
     request.validate()?;
     let input_filter = request.input_low_pass(sample_period_s)?;
     let filtered;
     let inputs = match &input_filter {
         Some(filter) => {
-            filtered = filter_columns(Some(filter), inputs);
+            filtered = filter_segments(filter, inputs, segments);
             filtered.as_slice()
         }
         None => inputs,
@@ -440,6 +464,26 @@ pub fn train_on_signals(
         split,
         seeds,
     })
+}
+
+/// The columns through `filter` ([`filter_columns`]) segment by segment (row counts; rows past their sum are
+/// filtered as one more segment).
+fn filter_segments(filter: &InputLowPass, columns: &[Vec<f64>], segments: &[usize]) -> Vec<Vec<f64>> {
+    let len = columns.iter().map(Vec::len).min().unwrap_or(0);
+    let mut out: Vec<Vec<f64>> = columns.iter().map(|_| Vec::with_capacity(len)).collect();
+    let mut start = 0;
+    let rest = len.saturating_sub(segments.iter().sum());
+    for &n in segments.iter().chain(std::iter::once(&rest)) {
+        let end = (start + n).min(len);
+        if end > start {
+            let piece: Vec<Vec<f64>> = columns.iter().map(|c| c[start..end].to_vec()).collect();
+            for (o, f) in out.iter_mut().zip(filter_columns(Some(filter), &piece)) {
+                o.extend(f);
+            }
+        }
+        start = end;
+    }
+    out
 }
 
 /// Babbles and trains per `request` ([`babble_for`], the request's sensor model, then [`train_on_recording`]). The
@@ -559,4 +603,30 @@ pub fn evaluate_model(
             Ok((m.movement, evaluation))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_input_low_pass_of_training_starts_afresh_in_each_segment() {
+        let filter = InputLowPass::new(5e-3, 1e-3).unwrap();
+        let a: Vec<f64> = (0..30).map(|k| (k as f64 * 0.3).sin()).collect();
+        let b: Vec<f64> = (0..30).map(|k| 2.0 + (k as f64 * 0.2).cos()).collect();
+        let columns = vec![a.clone(), b.clone()];
+        let split = filter_segments(&filter, &columns, &[12, 18]);
+        let head = filter_columns(Some(&filter), &[a[..12].to_vec(), b[..12].to_vec()]);
+        let tail = filter_columns(Some(&filter), &[a[12..].to_vec(), b[12..].to_vec()]);
+        for i in 0..2 {
+            assert_eq!(split[i][..12], head[i][..]);
+            assert_eq!(split[i][12..], tail[i][..]);
+        }
+        // One segment is the whole-column filter, bit for bit.
+        assert_eq!(
+            filter_segments(&filter, &columns, &[30]),
+            filter_columns(Some(&filter), &columns)
+        );
+        assert_ne!(split, filter_columns(Some(&filter), &columns));
+    }
 }

@@ -4,7 +4,10 @@
 //! The log needs `time_s`, `joint_angle_rad` (the training target, from a temporary joint sensor or a motion-capture
 //! rig) and every input column of the set; a rate it lacks is derived from its source column. The sample period is
 //! the median step of the time column, which must rise and may jitter by up to [`TIME_STEP_TOLERANCE`] of that
-//! period (a float32 time column, a logger's clock); a longer step is a gap and an error. A period outside
+//! period (a float32 time column, a logger's clock). A step of a whole number of periods is a gap: up to
+//! [`MAX_INTERPOLATED_GAP`] missing samples are filled by linear interpolation of every column and counted; a longer
+//! gap splits the log into segments, and no derived rate (or input low-pass) runs across one. A step that is no
+//! whole number of periods is an error, unless the log is resampled onto a uniform grid ([`Resample`]). A period outside
 //! [`SAMPLE_PERIOD_RANGE_S`] or a joint angle mostly outside the hard stops is refused with what is probably wrong
 //! (a time column in ms, an angle in degrees or measured from upright). Rows whose joint angle lies outside the hard
 //! stops [π/2, 3π/2] (SPEC §1.1), and rows with a non-zero [`EXCLUDE_COLUMN`], are left out and counted.
@@ -32,6 +35,11 @@ pub const SAMPLE_PERIOD_RANGE_S: (f64, f64) = (1e-4, 0.1);
 /// probably in another unit or from another zero, and the few rows left would train a useless network.
 pub const MAX_OUTSIDE_STOPS_FRACTION: f64 = 0.5;
 
+/// The most samples in a row a gap may miss and still be filled by linear interpolation (each missing sample
+/// counted in [`LogData::interpolated`]); a gap missing more splits the log into segments. The samples a step of
+/// the time column misses are round(step / period) − 1.
+pub const MAX_INTERPOLATED_GAP: usize = 3;
+
 /// The fewest rows a log must keep to be trained on (the 70/15/15 split needs some of each).
 pub const MIN_ROWS: usize = 20;
 
@@ -56,7 +64,7 @@ pub enum LogError {
         /// 1-based line.
         line: usize,
     },
-    /// The time step at this line differs from the median step by more than [`TIME_STEP_TOLERANCE`] (a gap).
+    /// The time step at this line is no whole number of median steps, within [`TIME_STEP_TOLERANCE`] of one step.
     NonUniformTime {
         /// The file.
         path: PathBuf,
@@ -66,6 +74,13 @@ pub enum LogError {
         step_s: f64,
         /// The median step of the file (s).
         expected_step_s: f64,
+    },
+    /// The period asked to resample at ([`Resample::Period`]) lies outside [`SAMPLE_PERIOD_RANGE_S`].
+    BadResamplePeriod {
+        /// The file.
+        path: PathBuf,
+        /// The period asked for (s).
+        period_s: f64,
     },
     /// The median sample period lies outside [`SAMPLE_PERIOD_RANGE_S`].
     ImplausibleSamplePeriod {
@@ -207,10 +222,21 @@ impl fmt::Display for LogError {
             } => write!(
                 f,
                 "{}: line {line}: column `{TIME_COLUMN}` steps by {step_s} s where the file's median step is \
-                 {expected_step_s} s (a gap: a step may differ from the median by at most {} %)",
+                 {expected_step_s} s (a step must be a whole number of median steps, within {} % of one step; to \
+                 interpolate an irregularly sampled log onto a uniform grid, give `--resample`)",
                 path.display(),
                 100.0 * TIME_STEP_TOLERANCE
             ),
+            LogError::BadResamplePeriod { path, period_s } => {
+                let (lo, hi) = SAMPLE_PERIOD_RANGE_S;
+                write!(
+                    f,
+                    "{}: a resampling period of {period_s} s: give one from {} to {} ms (e.g. `--resample 1ms`)",
+                    path.display(),
+                    lo * 1e3,
+                    hi * 1e3
+                )
+            }
             LogError::ImplausibleSamplePeriod { path, period_s } => {
                 let (lo, hi) = SAMPLE_PERIOD_RANGE_S;
                 let fix = if *period_s > hi {
@@ -302,12 +328,30 @@ pub struct LogData {
     pub excluded_out_of_bounds: usize,
     /// Rows left out by a non-zero [`EXCLUDE_COLUMN`].
     pub excluded_flagged: usize,
-    /// The sample period: the median step of the time column (s).
+    /// The sample period: the median step of the time column, or the resampling period (s).
     pub sample_period_s: f64,
-    /// The time the rows cover: rows × sample period (s), each row standing for one period.
+    /// The time the rows cover: grid rows × sample period (s), each row standing for one period (the file's rows
+    /// × the period for a log without gaps).
     pub duration_s: f64,
     /// The input columns the log lacked and that were derived (column names).
     pub derived: Vec<String>,
+    /// Samples missing in short gaps (up to [`MAX_INTERPOLATED_GAP`] in a row) and filled by interpolation.
+    pub interpolated: usize,
+    /// Whether the log was resampled onto a uniform grid at `sample_period_s` ([`Resample`]).
+    pub resampled: bool,
+    /// The median step of the file's time column (s); `sample_period_s` unless resampled at another period.
+    pub median_step_s: f64,
+    /// The gaps longer than [`MAX_INTERPOLATED_GAP`] samples the log was split at.
+    pub gaps: Vec<Gap>,
+    /// The kept rows of each segment, in order (they sum to the rows kept): the rows of `inputs` and
+    /// `joint_angle_rad` are the segments one after the other, and no filter may run from one into the next.
+    pub segments: Vec<usize>,
+    /// The segments left out as shorter than the rate derivation needs.
+    pub dropped_segments: Vec<DroppedSegment>,
+    /// Rows of the grid left out with those segments.
+    pub excluded_short_segments: usize,
+    /// Rows on the time grid (after filling or resampling, without the dropped segments), before the exclusions.
+    pub grid_rows: usize,
 }
 
 fn missing(path: &Path, table: &SignalTable, column: &str) -> LogError {
@@ -319,12 +363,14 @@ fn missing(path: &Path, table: &SignalTable, column: &str) -> LogError {
 }
 
 /// The column of `signal`, or, if the log lacks it, its derivation from its source column (recursively: an
-/// acceleration from a derived velocity); the names of derived columns are added to `derived`.
+/// acceleration from a derived velocity), segment by segment so that no rate runs across a gap (the filter starts
+/// afresh in each segment, as at the start of the log); the names of derived columns are added to `derived`.
 fn signal_column(
     path: &Path,
     table: &SignalTable,
     signal: Signal,
     dt_s: f64,
+    segments: &[std::ops::Range<usize>],
     derived: &mut Vec<String>,
 ) -> Result<Vec<f64>, LogError> {
     if let Some(c) = table.column(signal.column_name()) {
@@ -333,17 +379,20 @@ fn signal_column(
     let Some(source) = host_sim::derived_from(signal) else {
         return Err(missing(path, table, signal.column_name()));
     };
-    let source_values = signal_column(path, table, source, dt_s, derived)?;
+    let source_values = signal_column(path, table, source, dt_s, segments, derived)?;
     if !derived.iter().any(|d| d == signal.column_name()) {
         derived.push(signal.column_name().to_string());
     }
-    Ok(host_sim::derived_rate(&source_values, dt_s))
+    let mut out = Vec::with_capacity(source_values.len());
+    for r in segments {
+        out.extend(host_sim::derived_rate(&source_values[r.clone()], dt_s));
+    }
+    Ok(out)
 }
 
-/// The sample period of a time column (s): its median step, checked. The column must rise; every step must lie
-/// within [`TIME_STEP_TOLERANCE`] of the median; the median must lie in [`SAMPLE_PERIOD_RANGE_S`]. `path` only names
-/// the file in errors.
-pub fn sample_period(path: &Path, time_s: &[f64]) -> Result<f64, LogError> {
+/// The median step of a time column (s), checked: the column must rise and the median must lie in
+/// [`SAMPLE_PERIOD_RANGE_S`]. Returns it with the steps.
+fn median_step(path: &Path, time_s: &[f64]) -> Result<(f64, Vec<f64>), LogError> {
     if time_s.len() < 2 {
         return Err(LogError::TooFewRows {
             path: path.to_path_buf(),
@@ -374,10 +423,28 @@ pub fn sample_period(path: &Path, time_s: &[f64]) -> Result<f64, LogError> {
             period_s: period,
         });
     }
-    if let Some(k) = steps
-        .iter()
-        .position(|&step| (step - period).abs() > TIME_STEP_TOLERANCE * period)
-    {
+    Ok((period, steps))
+}
+
+/// The samples a time step of `step_s` misses at a sample period of `period_s`: round(step / period) − 1.
+fn missed_samples(step_s: f64, period_s: f64) -> usize {
+    ((step_s / period_s).round() as usize).saturating_sub(1)
+}
+
+/// Whether a step of `step_s` is a whole number of periods, within [`TIME_STEP_TOLERANCE`] of one period (a
+/// timestamp's jitter does not grow with the gap before it).
+fn whole_periods(step_s: f64, period_s: f64) -> bool {
+    let n = (step_s / period_s).round().max(1.0);
+    (step_s - n * period_s).abs() <= TIME_STEP_TOLERANCE * period_s
+}
+
+/// The sample period of a time column (s): its median step, checked. The column must rise; every step must lie
+/// within [`TIME_STEP_TOLERANCE`] of a whole number of median steps (one, or more across a gap of missing samples,
+/// which [`LogData::from_table_with`] fills or splits at); the median must lie in [`SAMPLE_PERIOD_RANGE_S`]. A log
+/// whose steps do not fit can be read with [`Resample`]. `path` only names the file in errors.
+pub fn sample_period(path: &Path, time_s: &[f64]) -> Result<f64, LogError> {
+    let (period, steps) = median_step(path, time_s)?;
+    if let Some(k) = steps.iter().position(|&step| !whole_periods(step, period)) {
         return Err(LogError::NonUniformTime {
             path: path.to_path_buf(),
             line: k + 3,
@@ -386,6 +453,310 @@ pub fn sample_period(path: &Path, time_s: &[f64]) -> Result<f64, LogError> {
         });
     }
     Ok(period)
+}
+
+/// Resampling of a log onto a uniform time grid (`--resample [PERIOD]`): every column is linearly interpolated at
+/// the grid's times, segment by segment (a gap longer than [`MAX_INTERPOLATED_GAP`] samples still splits the log).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Resample {
+    /// At the log's median step.
+    MedianPeriod,
+    /// At this period (s).
+    Period(f64),
+}
+
+/// How a log is read ([`LogData::from_table_with`], [`with_derived_inputs`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LogOptions {
+    /// Resample onto a uniform grid (`None`: the rows as logged, short gaps filled).
+    pub resample: Option<Resample>,
+}
+
+/// A gap of the time column longer than [`MAX_INTERPOLATED_GAP`] samples, where the log is split.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Gap {
+    /// The 1-based line of the file's first row after the gap.
+    pub line: usize,
+    /// The time step across the gap (s).
+    pub step_s: f64,
+    /// The samples it misses (round(step / median step) − 1).
+    pub missed: usize,
+}
+
+/// A segment left out because it is shorter than the rate derivation needs ([`LogData::dropped_segments`]).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DroppedSegment {
+    /// The 1-based line of its first row in the file.
+    pub line: usize,
+    /// Its rows (on the grid).
+    pub rows: usize,
+    /// The rows the derivation needs.
+    pub needed: usize,
+}
+
+/// The time grid a log is read on: the rows as logged with short gaps filled, or a uniform grid, in segments.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimeGrid {
+    /// The sample period the rows are taken at (s): the median step, or the resampling period.
+    pub period_s: f64,
+    /// The median step of the file's time column (s).
+    pub median_step_s: f64,
+    /// Whether the log was resampled ([`Resample`]).
+    pub resampled: bool,
+    /// Samples missing in gaps of up to [`MAX_INTERPOLATED_GAP`] samples, filled by interpolation.
+    pub interpolated: usize,
+    /// The gaps the log is split at.
+    pub gaps: Vec<Gap>,
+    /// The rows of each segment in the gridded table (contiguous, covering it).
+    pub segments: Vec<std::ops::Range<usize>>,
+    /// The 1-based file line of each segment's first row.
+    pub segment_lines: Vec<usize>,
+}
+
+/// `table` on its time grid: short gaps filled (or every column resampled at a uniform period) and the segments
+/// between the long gaps. A log without gaps read without resampling is returned as it is. Every column is
+/// interpolated linearly between its two neighbouring rows (a NaN in a column nobody reads stays NaN; an
+/// [`EXCLUDE_COLUMN`] flag is non-zero, so left out, wherever a flagged row is a neighbour).
+pub fn time_grid(
+    path: &Path,
+    table: &SignalTable,
+    resample: Option<Resample>,
+) -> Result<(SignalTable, TimeGrid), LogError> {
+    let time_s = table
+        .column(TIME_COLUMN)
+        .ok_or_else(|| missing(path, table, TIME_COLUMN))?;
+    if let Some(r) = time_s.iter().position(|t| !t.is_finite()) {
+        return Err(LogError::NonFinite {
+            path: path.to_path_buf(),
+            line: r + 2,
+            column: TIME_COLUMN.to_string(),
+        });
+    }
+    let (median, steps) = median_step(path, time_s)?;
+    let period = match resample {
+        None | Some(Resample::MedianPeriod) => median,
+        Some(Resample::Period(p)) => {
+            let (lo, hi) = SAMPLE_PERIOD_RANGE_S;
+            if !(lo..=hi).contains(&p) {
+                return Err(LogError::BadResamplePeriod {
+                    path: path.to_path_buf(),
+                    period_s: p,
+                });
+            }
+            p
+        }
+    };
+    // Split at the long gaps; count (and, without resampling, check) the short ones.
+    let mut interpolated = 0;
+    let mut gaps = Vec::new();
+    let mut bounds = vec![0_usize]; // first file row of each segment
+    for (k, &step) in steps.iter().enumerate() {
+        let missed = missed_samples(step, median);
+        if missed > MAX_INTERPOLATED_GAP {
+            gaps.push(Gap {
+                line: k + 3,
+                step_s: step,
+                missed,
+            });
+            bounds.push(k + 1);
+        } else if resample.is_none() && !whole_periods(step, median) {
+            return Err(LogError::NonUniformTime {
+                path: path.to_path_buf(),
+                line: k + 3,
+                step_s: step,
+                expected_step_s: median,
+            });
+        } else {
+            interpolated += missed;
+        }
+    }
+    bounds.push(time_s.len());
+    let segment_lines: Vec<usize> = bounds[..bounds.len() - 1].iter().map(|r| r + 2).collect();
+    if resample.is_none() && interpolated == 0 && gaps.is_empty() {
+        let grid = TimeGrid {
+            period_s: period,
+            median_step_s: median,
+            resampled: false,
+            interpolated,
+            gaps,
+            segments: std::iter::once(0..table.len()).collect(),
+            segment_lines,
+        };
+        return Ok((table.clone(), grid));
+    }
+    // Each output row: (file row i, weight w towards row i + 1, time).
+    let mut at: Vec<(usize, f64, f64)> = Vec::with_capacity(table.len() + interpolated);
+    let mut segments = Vec::with_capacity(bounds.len() - 1);
+    for pair in bounds.windows(2) {
+        let (first, last) = (pair[0], pair[1] - 1);
+        let start = at.len();
+        if resample.is_some() {
+            let mut i = first;
+            let end = time_s[last] + 1e-9 * period;
+            for j in 0.. {
+                let t = time_s[first] + j as f64 * period;
+                if t > end {
+                    break;
+                }
+                while i < last && time_s[i + 1] <= t {
+                    i += 1;
+                }
+                let w = if i == last {
+                    0.0
+                } else {
+                    (t - time_s[i]) / (time_s[i + 1] - time_s[i])
+                };
+                at.push((i, w, t));
+            }
+        } else {
+            for i in first..=last {
+                at.push((i, 0.0, time_s[i]));
+                if i < last {
+                    let step = time_s[i + 1] - time_s[i];
+                    let missed = missed_samples(step, median);
+                    for j in 1..=missed {
+                        let w = j as f64 / (missed + 1) as f64;
+                        at.push((i, w, time_s[i] + w * step));
+                    }
+                }
+            }
+        }
+        segments.push(start..at.len());
+    }
+    let columns = table
+        .names()
+        .iter()
+        .map(|name| {
+            let v = table.column(name).unwrap_or_default();
+            let values = if name == TIME_COLUMN {
+                at.iter().map(|&(_, _, t)| t).collect()
+            } else {
+                at.iter()
+                    .map(|&(i, w, _)| {
+                        if w == 0.0 {
+                            v[i]
+                        } else {
+                            v[i] + w * (v[i + 1] - v[i])
+                        }
+                    })
+                    .collect()
+            };
+            (name.clone(), values)
+        })
+        .collect();
+    let gridded = SignalTable::from_columns(columns).expect("the table's own names, columns of one length");
+    let grid = TimeGrid {
+        period_s: period,
+        median_step_s: median,
+        resampled: resample.is_some(),
+        interpolated,
+        gaps,
+        segments,
+        segment_lines,
+    };
+    Ok((gridded, grid))
+}
+
+/// The derivation steps from the log's columns to `signal` (0 when the log has it; a velocity from an angle is 1,
+/// an acceleration from an angle 2), or `None` when it cannot be derived.
+fn derivation_depth(table: &SignalTable, signal: Signal) -> Option<usize> {
+    if table.column(signal.column_name()).is_some() {
+        return Some(0);
+    }
+    host_sim::derived_from(signal).and_then(|s| derivation_depth(table, s).map(|d| d + 1))
+}
+
+/// The fewest rows a segment needs for the set's derived rates: the estimator's rate filter reads a sample and the
+/// two before it, so 3 rows per derivation step in a chain (2·depth + 1); 1 when nothing is derived.
+fn rows_needed(table: &SignalTable, set: SensorySet) -> usize {
+    let depth = set
+        .signals()
+        .iter()
+        .filter_map(|&s| derivation_depth(table, s))
+        .max()
+        .unwrap_or(0);
+    2 * depth + 1
+}
+
+/// Checks that the columns of the file that `set` reads are finite numbers, before any row is interpolated (so an
+/// error names the file's line): time, joint angle, [`EXCLUDE_COLUMN`], and each input or the column it is
+/// derived from.
+fn check_finite(path: &Path, set: SensorySet, table: &SignalTable) -> Result<(), LogError> {
+    let mut names: Vec<&str> = vec![TIME_COLUMN, JOINT_ANGLE_COLUMN, EXCLUDE_COLUMN];
+    for &signal in set.signals() {
+        let mut next = Some(signal);
+        while let Some(s) = next {
+            if table.column(s.column_name()).is_some() {
+                names.push(s.column_name());
+                break;
+            }
+            next = host_sim::derived_from(s);
+        }
+    }
+    for name in names {
+        if let Some(values) = table.column(name) {
+            if let Some(r) = values.iter().position(|v| !v.is_finite()) {
+                return Err(LogError::NonFinite {
+                    path: path.to_path_buf(),
+                    line: r + 2,
+                    column: name.to_string(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// `grid` and its table without the segments shorter than `needed` rows, and those left out.
+fn drop_short_segments(
+    table: SignalTable,
+    mut grid: TimeGrid,
+    needed: usize,
+) -> (SignalTable, TimeGrid, Vec<DroppedSegment>) {
+    let dropped: Vec<DroppedSegment> = grid
+        .segments
+        .iter()
+        .zip(&grid.segment_lines)
+        .filter(|(r, _)| r.len() < needed)
+        .map(|(r, &line)| DroppedSegment {
+            line,
+            rows: r.len(),
+            needed,
+        })
+        .collect();
+    if dropped.is_empty() {
+        return (table, grid, dropped);
+    }
+    let keep: Vec<bool> = grid
+        .segments
+        .iter()
+        .flat_map(|r| std::iter::repeat_n(r.len() >= needed, r.len()))
+        .collect();
+    let columns = table
+        .names()
+        .iter()
+        .map(|name| {
+            let v = table.column(name).unwrap_or_default();
+            let kept = v
+                .iter()
+                .zip(&keep)
+                .filter_map(|(&x, &k)| k.then_some(x))
+                .collect();
+            (name.clone(), kept)
+        })
+        .collect();
+    let (mut segments, mut lines, mut start) = (Vec::new(), Vec::new(), 0);
+    for (r, &line) in grid.segments.iter().zip(&grid.segment_lines) {
+        if r.len() >= needed {
+            segments.push(start..start + r.len());
+            lines.push(line);
+            start += r.len();
+        }
+    }
+    grid.segments = segments;
+    grid.segment_lines = lines;
+    let table = SignalTable::from_columns(columns).expect("the table's own names, columns of one length");
+    (table, grid, dropped)
 }
 
 /// The fraction of `angle` inside the hard stops after `convert`.
@@ -445,70 +816,92 @@ pub fn columns_read(set: SensorySet, map: Option<&ColumnMap>) -> Vec<String> {
     read
 }
 
-/// The table with the set's input columns it lacks derived as [`LogData::from_table`] derives them (for
-/// `evaluate --data`, so a model trained on a log can be scored on a log like it), and the names derived. A time
-/// column, when present, is checked as for training ([`sample_period`]); a derivation needs it.
+/// A log made ready for `evaluate --data` ([`with_derived_inputs`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalLog {
+    /// The table on its time grid, with the derived input columns added and short segments left out.
+    pub table: SignalTable,
+    /// The input columns derived (names).
+    pub derived: Vec<String>,
+    /// The time grid (its segments index `table`; evaluate each on its own, the input low-pass restarting).
+    pub grid: TimeGrid,
+    /// The segments left out as too short for the derivation.
+    pub dropped_segments: Vec<DroppedSegment>,
+}
+
+/// The table with the set's input columns it lacks derived as [`LogData::from_table_with`] derives them (for
+/// `evaluate --data`, so a model trained on a log can be scored on a log like it), on the same time grid (short
+/// gaps filled, segments at the long ones, resampled as `options` say) with the same short segments left out. A
+/// time column, when present, is checked as for training ([`time_grid`]); a derivation needs it.
 pub fn with_derived_inputs(
     path: &Path,
     set: SensorySet,
     table: &SignalTable,
-) -> Result<(SignalTable, Vec<String>), LogError> {
-    let period = table
-        .column(TIME_COLUMN)
-        .map(|t| sample_period(path, t))
-        .transpose()?;
+    options: &LogOptions,
+) -> Result<EvalLog, LogError> {
+    let (table, grid, dropped_segments) = if table.column(TIME_COLUMN).is_some() {
+        check_finite(path, set, table)?;
+        let (gridded, grid) = time_grid(path, table, options.resample)?;
+        let needed = rows_needed(&gridded, set);
+        drop_short_segments(gridded, grid, needed)
+    } else {
+        let grid = TimeGrid {
+            period_s: f64::NAN,
+            median_step_s: f64::NAN,
+            resampled: false,
+            interpolated: 0,
+            gaps: Vec::new(),
+            segments: std::iter::once(0..table.len()).collect(),
+            segment_lines: vec![2],
+        };
+        (table.clone(), grid, Vec::new())
+    };
+    let has_time = table.column(TIME_COLUMN).is_some();
     let mut out = table.clone();
     let mut derived = Vec::new();
     for &signal in set.signals() {
         if table.column(signal.column_name()).is_some() {
             continue;
         }
-        let Some(period) = period else {
+        if !has_time {
             // A rate cannot be derived without the time column: name the one the derivation needs.
             return Err(match host_sim::derived_from(signal) {
-                Some(_) => missing(path, table, TIME_COLUMN),
-                None => missing(path, table, signal.column_name()),
+                Some(_) => missing(path, &table, TIME_COLUMN),
+                None => missing(path, &table, signal.column_name()),
             });
-        };
-        let values = signal_column(path, table, signal, period, &mut derived)?;
+        }
+        let values = signal_column(path, &table, signal, grid.period_s, &grid.segments, &mut derived)?;
         out.push_column(signal.column_name(), values)
             .expect("a column the table lacks, of its length");
     }
-    Ok((out, derived))
+    Ok(EvalLog {
+        table: out,
+        derived,
+        grid,
+        dropped_segments,
+    })
 }
 
 impl LogData {
-    /// The columns `set` trains on, from a table read from `path` (the path only names the file in errors).
+    /// The columns `set` trains on, from a table read from `path` (the path only names the file in errors), the
+    /// rows as logged ([`LogOptions::default`]).
     pub fn from_table(path: &Path, set: SensorySet, table: &SignalTable) -> Result<LogData, LogError> {
+        Self::from_table_with(path, set, table, &LogOptions::default())
+    }
+
+    /// As [`from_table`](Self::from_table), read as `options` say (resampled onto a uniform grid).
+    pub fn from_table_with(
+        path: &Path,
+        set: SensorySet,
+        table: &SignalTable,
+        options: &LogOptions,
+    ) -> Result<LogData, LogError> {
         let column = |name: &str| table.column(name).ok_or_else(|| missing(path, table, name));
-        let time_s = column(TIME_COLUMN)?;
+        column(TIME_COLUMN)?;
         let angle = column(JOINT_ANGLE_COLUMN)?;
-        let flags = table.column(EXCLUDE_COLUMN);
         let rows = table.len();
-        let finite = |name: &str, values: &[f64]| match values.iter().position(|v| !v.is_finite()) {
-            Some(r) => Err(LogError::NonFinite {
-                path: path.to_path_buf(),
-                line: r + 2,
-                column: name.to_string(),
-            }),
-            None => Ok(()),
-        };
-        finite(TIME_COLUMN, time_s)?;
-        finite(JOINT_ANGLE_COLUMN, angle)?;
-        if let Some(flags) = flags {
-            finite(EXCLUDE_COLUMN, flags)?;
-        }
-        let period = sample_period(path, time_s)?;
-        // The set's inputs: the log's columns, or a rate the log lacks derived from its source column (motor
-        // velocity from angle, acceleration from velocity, tension rate from tension) by the estimator's filter, on
-        // the whole column before any row is left out.
-        let mut derived: Vec<String> = Vec::new();
-        let mut inputs: Vec<Vec<f64>> = Vec::with_capacity(set.input_count());
-        for &signal in set.signals() {
-            let column = signal_column(path, table, signal, period, &mut derived)?;
-            finite(signal.column_name(), &column)?;
-            inputs.push(column);
-        }
+        check_finite(path, set, table)?;
+        let (gridded, grid) = time_grid(path, table, options.resample)?;
         let (lo, hi) = JOINT_ANGLE_BOUNDS_RAD;
         let outside = angle.iter().filter(|x| !(lo..=hi).contains(*x)).count();
         if outside as f64 > MAX_OUTSIDE_STOPS_FRACTION * rows as f64 {
@@ -521,8 +914,32 @@ impl LogData {
                 likely_fix: likely_angle_fix(angle),
             });
         }
+        let needed = rows_needed(&gridded, set);
+        let (table, grid, dropped_segments) = drop_short_segments(gridded, grid, needed);
+        let excluded_short_segments = dropped_segments.iter().map(|d| d.rows).sum();
+        let table = &table;
+        let angle = table.column(JOINT_ANGLE_COLUMN).unwrap_or_default();
+        let flags = table.column(EXCLUDE_COLUMN);
+        let grid_rows = table.len();
+        let period = grid.period_s;
+        // The set's inputs: the log's columns, or a rate the log lacks derived from its source column (motor
+        // velocity from angle, acceleration from velocity, tension rate from tension) by the estimator's filter, on
+        // each segment's whole column before any row is left out.
+        let mut derived: Vec<String> = Vec::new();
+        let mut inputs: Vec<Vec<f64>> = Vec::with_capacity(set.input_count());
+        for &signal in set.signals() {
+            let column = signal_column(path, table, signal, period, &grid.segments, &mut derived)?;
+            if let Some(r) = column.iter().position(|v| !v.is_finite()) {
+                return Err(LogError::NonFinite {
+                    path: path.to_path_buf(),
+                    line: r + 2,
+                    column: signal.column_name().to_string(),
+                });
+            }
+            inputs.push(column);
+        }
         let (mut excluded_out_of_bounds, mut excluded_flagged) = (0, 0);
-        let keep: Vec<bool> = (0..rows)
+        let keep: Vec<bool> = (0..grid_rows)
             .map(|r| {
                 if flags.is_some_and(|f| f[r] != 0.0) {
                     excluded_flagged += 1;
@@ -571,6 +988,12 @@ impl LogData {
         for (signal, values) in set.signals().iter().zip(&inputs) {
             constant(signal.column_name(), values)?;
         }
+        let segments: Vec<usize> = grid
+            .segments
+            .iter()
+            .map(|r| keep[r.clone()].iter().filter(|&&k| k).count())
+            .filter(|&n| n > 0)
+            .collect();
         Ok(LogData {
             inputs,
             derived,
@@ -579,7 +1002,15 @@ impl LogData {
             excluded_out_of_bounds,
             excluded_flagged,
             sample_period_s: period,
-            duration_s: rows as f64 * period,
+            duration_s: grid_rows as f64 * period,
+            interpolated: grid.interpolated,
+            resampled: grid.resampled,
+            median_step_s: grid.median_step_s,
+            gaps: grid.gaps,
+            segments,
+            dropped_segments,
+            excluded_short_segments,
+            grid_rows,
         })
     }
 }
@@ -905,7 +1336,7 @@ mod tests {
         );
         let mut time = ms(40);
         for t in &mut time[20..] {
-            *t += 0.01;
+            *t += 0.5e-3;
         }
         let err = LogData::from_table(
             Path::new("a.csv"),
@@ -934,6 +1365,261 @@ mod tests {
         (0..n)
             .map(|k| std::f64::consts::PI + 1.2 * (k as f64 * 0.05).sin())
             .collect()
+    }
+
+    /// `t` without the data rows `drop` (0-based).
+    fn without_rows(t: &SignalTable, drop: impl Fn(usize) -> bool) -> SignalTable {
+        SignalTable::from_columns(
+            t.names()
+                .iter()
+                .map(|n| {
+                    let v = t.column(n).unwrap();
+                    let kept = v
+                        .iter()
+                        .enumerate()
+                        .filter(|(k, _)| !drop(*k))
+                        .map(|(_, &x)| x)
+                        .collect();
+                    (n.clone(), kept)
+                })
+                .collect(),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn short_gaps_are_filled_by_interpolation_and_counted() {
+        let n = 200;
+        let full = table(ms(n), sweep(n), None);
+        // One sample missing at row 10, three (the most filled) at rows 50–52, two at 120–121.
+        let dropped = |k: usize| k == 10 || (50..53).contains(&k) || (120..122).contains(&k);
+        let holes = without_rows(&full, dropped);
+        assert_eq!(holes.len(), n - 6);
+        let log = LogData::from_table(Path::new("h.csv"), SensorySet::MotorPosVel, &holes).unwrap();
+        assert_eq!(log.interpolated, 6);
+        assert_eq!(
+            (log.rows, log.grid_rows, log.joint_angle_rad.len()),
+            (n - 6, n, n)
+        );
+        assert_eq!(log.segments, vec![n]);
+        assert!(log.gaps.is_empty() && log.dropped_segments.is_empty() && !log.resampled);
+        // The input columns are linear in the row: filled exactly; the time column back on the grid.
+        for (k, &v) in log.inputs[0].iter().enumerate() {
+            assert!((v - k as f64).abs() < 1e-9, "row {k}: {v}");
+        }
+        assert!((log.duration_s - n as f64 * 1e-3).abs() < 1e-9);
+        // The filled joint angle lies between its neighbours.
+        let angle = full.column(JOINT_ANGLE_COLUMN).unwrap();
+        let (lo, hi) = (angle[49].min(angle[53]), angle[49].max(angle[53]));
+        assert!((51..52).all(|k| (lo..=hi).contains(&log.joint_angle_rad[k])));
+        // Evaluation fills the same rows.
+        let prepared = with_derived_inputs(
+            Path::new("h.csv"),
+            SensorySet::MotorPosVel,
+            &holes,
+            &LogOptions::default(),
+        )
+        .unwrap();
+        assert_eq!((prepared.table.len(), prepared.grid.interpolated), (n, 6));
+    }
+
+    #[test]
+    fn a_long_gap_splits_the_log_and_no_rate_is_derived_across_it() {
+        let n = 300;
+        // Motor angles only: the velocities are derived.
+        let motor: Vec<f64> = (0..n).map(|k| 0.5 * (k as f64 * 0.02).sin()).collect();
+        let full = SignalTable::from_columns(vec![
+            (TIME_COLUMN.to_string(), ms(n)),
+            (JOINT_ANGLE_COLUMN.to_string(), sweep(n)),
+            ("motor1_angle_rad".to_string(), motor.clone()),
+            ("motor2_angle_rad".to_string(), motor.iter().map(|m| -m).collect()),
+        ])
+        .unwrap();
+        // Four samples missing at 100–103 (one more than is filled): a split. Rows 200–201 kept between two long
+        // gaps: a segment of 2 rows, fewer than the 3 the velocity filter needs.
+        let dropped =
+            |k: usize| (100..104).contains(&k) || (190..200).contains(&k) || (202..210).contains(&k);
+        let t = without_rows(&full, dropped);
+        let log = LogData::from_table(Path::new("s.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        assert_eq!(log.interpolated, 0);
+        assert_eq!(
+            log.gaps.iter().map(|g| (g.line, g.missed)).collect::<Vec<_>>(),
+            vec![(102, 4), (188, 10), (190, 8)]
+        );
+        assert_eq!(
+            log.dropped_segments,
+            vec![DroppedSegment {
+                line: 188,
+                rows: 2,
+                needed: 3
+            }]
+        );
+        assert_eq!(log.excluded_short_segments, 2);
+        assert_eq!(log.segments, vec![100, 86, 90]);
+        assert_eq!(log.joint_angle_rad.len(), 276);
+        assert!((log.duration_s - 276e-3).abs() < 1e-9);
+        // Each segment's velocity is derived from that segment alone: the filter starts afresh after each gap.
+        let index = SensorySet::MotorPosVel
+            .signals()
+            .iter()
+            .position(|s| s.column_name() == "motor1_velocity_rad_per_s")
+            .unwrap();
+        let velocity = &log.inputs[index];
+        let mut start = 0;
+        for (seg, first_row) in log.segments.iter().zip([0, 104, 210]) {
+            let alone = host_sim::derived_rate(&motor[first_row..first_row + seg], 1e-3);
+            assert_eq!(
+                velocity[start..start + seg],
+                alone[..],
+                "segment from row {first_row}"
+            );
+            assert_eq!(velocity[start], 0.0, "a fresh filter's first rate");
+            start += seg;
+        }
+        // Evaluation reads the same segments and leaves out the same short one.
+        let prepared = with_derived_inputs(
+            Path::new("s.csv"),
+            SensorySet::MotorPosVel,
+            &t,
+            &LogOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(
+            prepared.grid.segments.iter().map(|r| r.len()).collect::<Vec<_>>(),
+            log.segments
+        );
+        assert_eq!(prepared.dropped_segments, log.dropped_segments);
+        assert_eq!(
+            prepared.table.column("motor1_velocity_rad_per_s").unwrap(),
+            velocity.as_slice()
+        );
+        // With every column logged nothing is derived, so no segment is too short.
+        let logged = table(ms(n), sweep(n), None);
+        let log = LogData::from_table(
+            Path::new("s.csv"),
+            SensorySet::MotorPosVel,
+            &without_rows(&logged, dropped),
+        )
+        .unwrap();
+        assert!(log.dropped_segments.is_empty());
+        assert_eq!(log.segments, vec![100, 86, 2, 90]);
+    }
+
+    #[test]
+    fn resampling_interpolates_every_column_onto_a_uniform_grid() {
+        let n = 400;
+        let period = 1e-3;
+        // Timestamps off by up to ±20 % of the period: too irregular to read as logged.
+        let time: Vec<f64> = (0..n)
+            .map(|k| {
+                let hash = ((k as u64).wrapping_mul(2_654_435_761) >> 7) % 1000;
+                k as f64 * period + 0.2 * period * (hash as f64 / 500.0 - 1.0)
+            })
+            .collect();
+        let columns = |time: &[f64]| {
+            SignalTable::from_columns(vec![
+                (TIME_COLUMN.to_string(), time.to_vec()),
+                (
+                    JOINT_ANGLE_COLUMN.to_string(),
+                    time.iter().map(|t| std::f64::consts::PI + 2.0 * t).collect(),
+                ),
+                (
+                    "motor1_angle_rad".to_string(),
+                    time.iter().map(|t| 3.0 * t).collect(),
+                ),
+                ("motor2_angle_rad".to_string(), time.iter().map(|t| -t).collect()),
+                (
+                    "motor1_velocity_rad_per_s".to_string(),
+                    time.iter().map(|t| 1.0 + t).collect(),
+                ),
+                (
+                    "motor2_velocity_rad_per_s".to_string(),
+                    time.iter().map(|t| 5.0 * t).collect(),
+                ),
+            ])
+            .unwrap()
+        };
+        let t = columns(&time);
+        let err = LogData::from_table(Path::new("r.csv"), SensorySet::MotorPosVel, &t).unwrap_err();
+        assert!(matches!(err, LogError::NonUniformTime { .. }), "{err}");
+        assert!(err.to_string().contains("--resample"), "{err}");
+        let median = LogOptions {
+            resample: Some(Resample::MedianPeriod),
+        };
+        let log = LogData::from_table_with(Path::new("r.csv"), SensorySet::MotorPosVel, &t, &median).unwrap();
+        assert!(log.resampled);
+        assert_eq!(log.sample_period_s, log.median_step_s);
+        assert!((log.sample_period_s - period).abs() < 0.1 * period);
+        // Every column is linear in time, so the grid's values are exact: motor 1 = 3 t on t = t0 + k·T.
+        for (k, &v) in log.inputs[0].iter().enumerate() {
+            let t_k = time[0] + k as f64 * log.sample_period_s;
+            assert!(
+                (v - 3.0 * t_k).abs() < 1e-12,
+                "row {k}: {v} against {}",
+                3.0 * t_k
+            );
+        }
+        let last = time[0] + (log.grid_rows - 1) as f64 * log.sample_period_s;
+        assert!(last <= time[n - 1] && time[n - 1] - last < log.sample_period_s);
+        // At a given period: 2 ms, half the rows.
+        let two = LogOptions {
+            resample: Some(Resample::Period(2e-3)),
+        };
+        let log = LogData::from_table_with(Path::new("r.csv"), SensorySet::MotorPosVel, &t, &two).unwrap();
+        assert_eq!(log.sample_period_s, 2e-3);
+        assert!(
+            (log.grid_rows as i64 - (n / 2) as i64).abs() <= 1,
+            "{}",
+            log.grid_rows
+        );
+        let motor2 = SensorySet::MotorPosVel
+            .signals()
+            .iter()
+            .position(|s| s.column_name() == "motor2_angle_rad")
+            .unwrap();
+        for (k, &v) in log.inputs[motor2].iter().enumerate() {
+            assert!((v + (time[0] + k as f64 * 2e-3)).abs() < 1e-12, "row {k}: {v}");
+        }
+        // A period outside 0.1–100 ms is refused, naming the file and the unit to give.
+        let bad = LogOptions {
+            resample: Some(Resample::Period(1.0)),
+        };
+        let err =
+            LogData::from_table_with(Path::new("r.csv"), SensorySet::MotorPosVel, &t, &bad).unwrap_err();
+        assert_eq!(
+            err,
+            LogError::BadResamplePeriod {
+                path: "r.csv".into(),
+                period_s: 1.0
+            }
+        );
+        assert!(
+            err.to_string().contains("r.csv") && err.to_string().contains("1ms"),
+            "{err}"
+        );
+        // Resampling still splits at a long gap, and each segment starts its own grid.
+        let mut gapped = time.clone();
+        for v in &mut gapped[200..] {
+            *v += 0.05;
+        }
+        let log = LogData::from_table_with(
+            Path::new("r.csv"),
+            SensorySet::MotorPosVel,
+            &columns(&gapped),
+            &median,
+        )
+        .unwrap();
+        assert_eq!(log.gaps.len(), 1);
+        assert_eq!(log.segments.len(), 2);
+        assert_eq!(log.gaps[0].line, 202);
+        // Evaluation resamples the same way.
+        let prepared = with_derived_inputs(Path::new("r.csv"), SensorySet::MotorPosVel, &t, &median).unwrap();
+        assert_eq!(
+            prepared.table.column("motor1_angle_rad").unwrap().len(),
+            LogData::from_table_with(Path::new("r.csv"), SensorySet::MotorPosVel, &t, &median)
+                .unwrap()
+                .grid_rows
+        );
     }
 
     #[test]
@@ -1192,7 +1878,14 @@ mod tests {
             .unwrap()
         };
         let t = columns(ms(n));
-        let (with, derived) = with_derived_inputs(Path::new("e.csv"), SensorySet::MotorPosVel, &t).unwrap();
+        let prepared = with_derived_inputs(
+            Path::new("e.csv"),
+            SensorySet::MotorPosVel,
+            &t,
+            &LogOptions::default(),
+        )
+        .unwrap();
+        let (with, derived) = (prepared.table, prepared.derived);
         let training = LogData::from_table(Path::new("e.csv"), SensorySet::MotorPosVel, &t).unwrap();
         assert_eq!(derived, training.derived);
         for (signal, trained) in SensorySet::MotorPosVel.signals().iter().zip(&training.inputs) {
@@ -1202,20 +1895,22 @@ mod tests {
                 "{signal:?}"
             );
         }
-        // The gap training refuses, evaluation refuses too.
+        // The irregular step training refuses, evaluation refuses too.
         let mut gap = ms(n);
         for v in &mut gap[30..] {
-            *v += 0.01;
+            *v += 0.5e-3;
         }
         let t = columns(gap);
+        let options = LogOptions::default();
         assert_eq!(
-            with_derived_inputs(Path::new("e.csv"), SensorySet::MotorPosVel, &t).unwrap_err(),
+            with_derived_inputs(Path::new("e.csv"), SensorySet::MotorPosVel, &t, &options).unwrap_err(),
             LogData::from_table(Path::new("e.csv"), SensorySet::MotorPosVel, &t).unwrap_err()
         );
         // Without a time column nothing can be derived: the error names the time column.
         let no_time =
             SignalTable::from_columns(vec![("motor1_angle_rad".to_string(), angle.clone())]).unwrap();
-        let err = with_derived_inputs(Path::new("e.csv"), SensorySet::MotorPosVel, &no_time).unwrap_err();
+        let err =
+            with_derived_inputs(Path::new("e.csv"), SensorySet::MotorPosVel, &no_time, &options).unwrap_err();
         assert!(
             matches!(&err, LogError::MissingColumn { column, .. } if column == TIME_COLUMN),
             "{err}"

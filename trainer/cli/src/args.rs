@@ -130,6 +130,40 @@ impl std::str::FromStr for InputLowPassArg {
     }
 }
 
+/// `--resample [PERIOD]`: onto a uniform grid at the log's median step, or at a period with its unit (`1ms`,
+/// `500us`, `0.002s`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResampleArg(pub trainer::recorded::Resample);
+
+impl std::str::FromStr for ResampleArg {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        use trainer::recorded::Resample;
+        let t = s.trim();
+        if t == "median" {
+            return Ok(ResampleArg(Resample::MedianPeriod));
+        }
+        let (number, factor) = if let Some(n) = t.strip_suffix("ms") {
+            (n, 1e-3)
+        } else if let Some(n) = t.strip_suffix("us").or_else(|| t.strip_suffix("µs")) {
+            (n, 1e-6)
+        } else if let Some(n) = t.strip_suffix('s') {
+            (n, 1.0)
+        } else {
+            return Err(format!(
+                "`{s}` has no unit: give the period with one (e.g. 1ms, 500us, 0.002s), or `median`"
+            ));
+        };
+        match number.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 => Ok(ResampleArg(Resample::Period(v * factor))),
+            _ => Err(format!(
+                "`{s}` is not a positive period with a unit (e.g. 1ms, 500us, 0.002s), or `median`"
+            )),
+        }
+    }
+}
+
 #[derive(Parser, Debug)]
 #[command(
     name = "insideout",
@@ -244,6 +278,18 @@ pub struct TrainArgs {
     /// deg_per_s, rpm, s, ms, N, kN.
     #[arg(long, value_name = "FILE.json|FILE.toml", requires = "data")]
     pub map: Option<PathBuf>,
+    /// With --data: resample the log onto a uniform time grid by linear interpolation of every column, at its
+    /// median step (`--resample` alone) or at a period given with its unit (`--resample 1ms`, `500us`, `0.002s`).
+    /// Without it the rows are used as logged: steps may jitter by 5 % of the median step, gaps of up to 3 missing
+    /// samples are filled by interpolation, longer ones split the log.
+    #[arg(
+        long,
+        value_name = "PERIOD",
+        num_args = 0..=1,
+        default_missing_value = "median",
+        requires = "data"
+    )]
+    pub resample: Option<ResampleArg>,
     /// Output directory.
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
@@ -263,6 +309,16 @@ pub struct EvaluateArgs {
     /// With --data: a JSON or TOML column map, as for `train --map`.
     #[arg(long, value_name = "FILE.json|FILE.toml", requires = "data")]
     pub map: Option<PathBuf>,
+    /// With --data: resample the log onto a uniform grid, as for `train --resample` (the median step, or a period
+    /// with its unit: `1ms`).
+    #[arg(
+        long,
+        value_name = "PERIOD",
+        num_args = 0..=1,
+        default_missing_value = "median",
+        requires = "data"
+    )]
+    pub resample: Option<ResampleArg>,
     /// Seed of the built-in movements' reference trajectories.
     #[arg(long, default_value_t = 0)]
     pub movement_seed: u64,

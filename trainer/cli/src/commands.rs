@@ -18,7 +18,7 @@ use insideout_cli::sweep::plan::parse_values;
 use insideout_cli::sweep::report::{write_report, RunRecord, RunRecordFile};
 use insideout_cli::sweep::run::{run_sweep, SweepOutcome, SweepProgress, SweepRun};
 use insideout_cli::sweep::{SweepError, SweepPlan};
-use trainer::evaluate::{evaluate, EvalData};
+use trainer::evaluate::{evaluate_segments, EvalData};
 use trainer::lm::EpochRecord;
 use trainer::metrics::MovementReport;
 use trainer::{pipeline, F64Network, HostModel};
@@ -115,7 +115,10 @@ pub fn run_job(job: &JobRequest, quiet: bool) -> Result<()> {
             t.best_val_mse,
             t.seconds
         );
-        if report.training_data.is_some() {
+        if let Some(log) = &report.training_data {
+            for note in log_report_notes(log) {
+                println!("note: {note}");
+            }
             println!("no test movement simulated for a log: score the model with `insideout evaluate --data FILE.csv`");
         } else {
             print!("{}", summary_table(&report.movements));
@@ -127,6 +130,66 @@ pub fn run_job(job: &JobRequest, quiet: bool) -> Result<()> {
         println!("total {:.1} s", started.elapsed().as_secs_f64());
     }
     Ok(())
+}
+
+/// What reading a log did to its rows, one sentence each: the resampling, the gaps filled, the segments, the
+/// segments left out.
+fn log_notes(
+    file: &str,
+    grid: &trainer::recorded::TimeGrid,
+    dropped: &[trainer::recorded::DroppedSegment],
+) -> Vec<String> {
+    let mut notes = Vec::new();
+    if grid.resampled {
+        notes.push(format!(
+            "{file}: resampled onto a uniform grid every {} ms (the median step is {} ms), every column linearly \
+             interpolated",
+            grid.period_s * 1e3,
+            grid.median_step_s * 1e3
+        ));
+    }
+    if grid.interpolated > 0 {
+        notes.push(format!(
+            "{file}: {} missing samples in gaps of up to {} samples filled by linear interpolation",
+            grid.interpolated,
+            trainer::recorded::MAX_INTERPOLATED_GAP
+        ));
+    }
+    if !grid.gaps.is_empty() {
+        let lines: Vec<String> = grid
+            .gaps
+            .iter()
+            .map(|g| format!("line {} ({} samples, {} s)", g.line, g.missed, g.step_s))
+            .collect();
+        notes.push(format!(
+            "{file}: {} longer gaps split the log into {} segments, each used on its own (no derived rate or \
+             filter runs across a gap): before {}",
+            grid.gaps.len(),
+            grid.gaps.len() + 1,
+            lines.join(", ")
+        ));
+    }
+    for d in dropped {
+        notes.push(format!(
+            "{file}: the segment from line {} has {} rows, fewer than the {} the rate derivation needs: left out",
+            d.line, d.rows, d.needed
+        ));
+    }
+    notes
+}
+
+/// [`log_notes`] of a log as `train --data` read it.
+fn log_report_notes(log: &insideout_cli::job_report::LogReport) -> Vec<String> {
+    let grid = trainer::recorded::TimeGrid {
+        period_s: log.sample_period_s,
+        median_step_s: log.median_step_s,
+        resampled: log.resampled,
+        interpolated: log.interpolated_samples,
+        gaps: log.gaps.clone(),
+        segments: Vec::new(),
+        segment_lines: Vec::new(),
+    };
+    log_notes(&log.file, &grid, &log.dropped_segments)
 }
 
 /// `, inputs low-passed at τ = … ms` for a network with an input filter, else nothing.
@@ -159,6 +222,7 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
     let (_, model) = read_model(&args.model)?;
     let f64_network = F64Network::from_network(&model.network);
     let mut results: std::collections::BTreeMap<String, MovementReport> = Default::default();
+    let mut grid_json = serde_json::Value::Null;
     match &args.data {
         Some(csv) => {
             let text = std::fs::read_to_string(csv)
@@ -176,9 +240,32 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             if let (Some(map), Some(map_path)) = (&map, &args.map) {
                 table = map.apply(map_path, csv, &table)?;
             }
-            // The rates the log lacks, derived as `train --data` derives them (and its time column checked the
-            // same way), so a model trained on a log is scored on a log like it.
-            let (table, derived) = trainer::recorded::with_derived_inputs(csv, model.sensory_set, &table)?;
+            // The rates the log lacks, derived as `train --data` derives them (and its time column checked, its
+            // gaps filled or split and the log resampled the same way), so a model trained on a log is scored on
+            // a log like it.
+            let options = trainer::recorded::LogOptions {
+                resample: args.resample.map(|r| r.0),
+            };
+            let prepared = trainer::recorded::with_derived_inputs(csv, model.sensory_set, &table, &options)?;
+            if !quiet {
+                for note in log_notes(
+                    &csv.display().to_string(),
+                    &prepared.grid,
+                    &prepared.dropped_segments,
+                ) {
+                    eprintln!("note: {note}");
+                }
+            }
+            grid_json = serde_json::json!({
+                "sample_period_s": prepared.grid.period_s,
+                "median_step_s": prepared.grid.median_step_s,
+                "resampled": prepared.grid.resampled,
+                "interpolated_samples": prepared.grid.interpolated,
+                "segments": prepared.grid.segments.iter().map(|r| r.len()).collect::<Vec<_>>(),
+                "gaps": prepared.grid.gaps,
+                "dropped_segments": prepared.dropped_segments,
+            });
+            let (table, derived) = (prepared.table, prepared.derived);
             if !derived.is_empty() && !quiet {
                 eprintln!(
                     "note: {} has no {}; derived from the angles/tensions by the estimator's filter, as in training",
@@ -187,11 +274,13 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
                 );
             }
             let data = EvalData::from_table(csv, model.sensory_set, &table)?;
-            let e = evaluate(
+            let starts: Vec<usize> = prepared.grid.segments.iter().map(|r| r.start).collect();
+            let e = evaluate_segments(
                 &model.network,
                 Some(&f64_network),
                 model.input_filter.as_ref(),
                 &data,
+                &starts,
             )?;
             if data.joint_angle_rad.is_none() && !quiet {
                 eprintln!(
@@ -215,6 +304,7 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             "version": env!("CARGO_PKG_VERSION"),
             "model": args.model.display().to_string(),
             "data": args.data.as_ref().map(|p| p.display().to_string()),
+            "data_grid": grid_json,
             "movement_seed": args.data.is_none().then_some(args.movement_seed),
             "sensory_set": model.sensory_set,
             "input_lowpass_time_constant_s": model.input_filter.map(|f| f.time_constant_s),

@@ -11,7 +11,7 @@ use trainer::lm::EpochRecord;
 use trainer::metrics::MovementReport;
 use trainer::pipeline::DataSource;
 use trainer::pipeline::{self, PipelineError, RequestError, TrainRequest, TrainedModel};
-use trainer::recorded::{ColumnMap, LogData, LogError, MapError};
+use trainer::recorded::{ColumnMap, LogData, LogError, LogOptions, MapError};
 
 use crate::job_report::{curve_csv, BabblingReport, LogReport, Report, TrainingReport};
 use crate::output::{prepare_new_output_dir, prepare_output_dir, write_atomic, OutputError};
@@ -34,6 +34,8 @@ pub struct JobRequest {
     /// With `data`: a JSON map from the simulator's column names to the log's columns and their unit conversions
     /// ([`trainer::recorded::ColumnMap`]).
     pub map: Option<PathBuf>,
+    /// With `data`: resample the log onto a uniform grid (`--resample`).
+    pub resample: Option<trainer::recorded::Resample>,
 }
 
 impl Default for JobRequest {
@@ -45,6 +47,7 @@ impl Default for JobRequest {
             plots: true,
             data: None,
             map: None,
+            resample: None,
         }
     }
 }
@@ -204,7 +207,7 @@ fn run_job_in_dir(
         }
         Some(path) => {
             let (log, trained) = train_on_log(job, path, on_epoch)?;
-            (TrainedOn::Log(log), trained)
+            (TrainedOn::Log(Box::new(log)), trained)
         }
     };
     let evaluations = match source {
@@ -273,7 +276,7 @@ pub enum TrainedOn {
     /// Simulated babbling.
     Babbling(Box<Babbling>),
     /// A recorded log.
-    Log(LogReport),
+    Log(Box<LogReport>),
 }
 
 /// Reads, checks and trains on the log at `path` (`insideout train --data`).
@@ -299,15 +302,20 @@ fn train_on_log(
     if let (Some(map), Some(map_path)) = (&map, &job.map) {
         table = map.apply(map_path, path, &table).map_err(JobError::Map)?;
     }
-    let log = LogData::from_table(path, job.train.sensory_set, &table).map_err(JobError::Log)?;
+    let options = LogOptions {
+        resample: job.resample,
+    };
+    let log =
+        LogData::from_table_with(path, job.train.sensory_set, &table, &options).map_err(JobError::Log)?;
     let source = DataSource::Log {
         crc32,
         duration_s: log.duration_s,
     };
-    let trained = pipeline::train_on_signals(
+    let trained = pipeline::train_on_segments(
         &job.train,
         &log.inputs,
         &log.joint_angle_rad,
+        &log.segments,
         log.sample_period_s,
         source,
         on_epoch,
@@ -322,6 +330,14 @@ fn train_on_log(
         sample_period_s: log.sample_period_s,
         duration_s: log.duration_s,
         derived_columns: log.derived.clone(),
+        resampled: log.resampled,
+        median_step_s: log.median_step_s,
+        grid_rows: log.grid_rows,
+        interpolated_samples: log.interpolated,
+        segments: log.segments.clone(),
+        gaps: log.gaps.clone(),
+        dropped_segments: log.dropped_segments.clone(),
+        excluded_short_segments: log.excluded_short_segments,
         map: job.map.as_ref().map(|m| m.display().to_string()),
         map_columns: map,
     };
@@ -393,7 +409,7 @@ pub fn build_report(
         },
         training_data: match source {
             TrainedOn::Babbling(_) => None,
-            TrainedOn::Log(log) => Some(log.clone()),
+            TrainedOn::Log(log) => Some(LogReport::clone(log)),
         },
         training: TrainingReport {
             epochs: o.epochs,

@@ -63,13 +63,38 @@ pub struct LogReport {
     pub excluded_out_of_bounds: usize,
     /// Rows left out by the user's `exclude` column.
     pub excluded_flagged: usize,
-    /// Sample period from the time column (s).
+    /// The sample period trained at (s): the time column's median step, or the resampling period.
     pub sample_period_s: f64,
-    /// The time the rows cover, rows × sample period (s).
+    /// The time the rows cover, grid rows × sample period (s).
     pub duration_s: f64,
     /// Input columns the log lacked, derived by the estimator's filter (`estimator::JointStatePredictor`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub derived_columns: Vec<String>,
+    /// Whether the log was resampled onto a uniform grid at `sample_period_s` (`--resample`).
+    #[serde(default)]
+    pub resampled: bool,
+    /// The median step of the file's time column (s).
+    #[serde(default)]
+    pub median_step_s: f64,
+    /// Rows on the time grid (gaps filled or resampled, short segments left out), before the exclusions.
+    #[serde(default)]
+    pub grid_rows: usize,
+    /// Samples missing in gaps of up to `trainer::recorded::MAX_INTERPOLATED_GAP` samples, filled by linear
+    /// interpolation.
+    #[serde(default)]
+    pub interpolated_samples: usize,
+    /// Rows trained on in each segment between the longer gaps (one segment for a log without them).
+    #[serde(default)]
+    pub segments: Vec<usize>,
+    /// The gaps the log was split at.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gaps: Vec<trainer::recorded::Gap>,
+    /// Segments left out as shorter than the rate derivation needs.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dropped_segments: Vec<trainer::recorded::DroppedSegment>,
+    /// Grid rows left out with those segments.
+    #[serde(default)]
+    pub excluded_short_segments: usize,
     /// The column map applied (`--map`), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub map: Option<String>,

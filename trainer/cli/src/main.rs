@@ -136,6 +136,7 @@ fn run(cli: Cli) -> Result<()> {
                 plots: !args.no_plots,
                 data: args.data,
                 map: args.map,
+                resample: args.resample.map(|r| r.0),
             };
             commands::run_job(&job, quiet)
         }

@@ -909,7 +909,7 @@ fn quiet_goes_before_any_command_and_main_job_flags_before_a_command_are_refused
 }
 
 #[test]
-fn evaluate_refuses_the_gap_train_refuses() {
+fn evaluate_refuses_the_irregular_step_train_refuses() {
     let (dir, out) = trained_run();
     let full = dir.path().join("gap-source.csv");
     assert_success(&insideout(&[
@@ -930,7 +930,7 @@ fn evaluate_refuses_the_gap_train_refuses() {
             let mut values = table.column(n).unwrap().to_vec();
             if n == "time_s" {
                 for t in &mut values[500..] {
-                    *t += 0.02;
+                    *t += 0.5e-3;
                 }
             }
             (n.clone(), values)

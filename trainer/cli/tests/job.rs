@@ -30,6 +30,7 @@ fn log_job(train: TrainRequest, out: &std::path::Path, data: Option<std::path::P
         plots: false,
         data,
         map: None,
+        resample: None,
     }
 }
 
@@ -44,6 +45,7 @@ fn run_job_writes_outputs_atomically_and_reports_every_parameter() {
         plots: false,
         data: None,
         map: None,
+        resample: None,
     };
     let mut epochs_seen = 0;
     let result = run_job(&job, &mut |_| epochs_seen += 1).unwrap();
@@ -82,6 +84,7 @@ fn bad_requests_fail_before_any_output() {
         plots: false,
         data: None,
         map: None,
+        resample: None,
     };
     let too_big = TrainRequest {
         hidden: 1000,
@@ -147,7 +150,7 @@ fn a_bad_log_fails_naming_the_line_and_writes_nothing() {
         .unwrap()
         .iter()
         .enumerate()
-        .map(|(k, &t)| if k >= 100 { t + 0.5 } else { t })
+        .map(|(k, &t)| if k >= 100 { t + 0.5e-3 } else { t })
         .collect();
     let mut columns: Vec<(String, Vec<f64>)> = table
         .names()
@@ -227,6 +230,7 @@ fn a_column_map_reads_a_log_with_the_users_names_and_units() {
         plots: false,
         data: Some(log),
         map: Some(map_path.clone()),
+        resample: None,
     };
     let result = run_job(&job, &mut |_| {}).unwrap();
     // The degrees come back to within rounding, so the network is the same but for the last bits.
