@@ -965,3 +965,147 @@ fn evaluate_refuses_the_irregular_step_train_refuses() {
     }
     assert!(!train_out.exists());
 }
+
+/// A babbling CSV of `insideout simulate` as a logger might write it: each timestamp off by up to ±2 % of the
+/// period and stored as float32, the rows `drop` says missing, and only the columns `keep`.
+fn as_logged(sim: &SignalTable, keep: &[&str], drop: impl Fn(usize) -> bool) -> SignalTable {
+    let period = 1e-3;
+    let jitter = |k: usize| {
+        let hash = ((k as u64).wrapping_mul(2_654_435_761) >> 7) % 1001;
+        0.02 * period * (hash as f64 / 500.0 - 1.0)
+    };
+    let rows: Vec<usize> = (0..sim.len()).filter(|&k| !drop(k)).collect();
+    SignalTable::from_columns(
+        keep.iter()
+            .map(|&name| {
+                let v = sim.column(name).unwrap();
+                let values = rows
+                    .iter()
+                    .map(|&k| {
+                        if name == "time_s" {
+                            f64::from((v[k] + jitter(k)) as f32)
+                        } else {
+                            v[k]
+                        }
+                    })
+                    .collect();
+                (name.to_string(), values)
+            })
+            .collect(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_log_with_jitter_float32_time_and_missing_samples_trains_and_reports_its_gaps() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim_csv = dir.path().join("babble.csv");
+    assert_success(&insideout(&[
+        "simulate",
+        "babble",
+        "--seconds",
+        "2",
+        "--seed",
+        "8",
+        "--out",
+        sim_csv.to_str().unwrap(),
+    ]));
+    let sim = SignalTable::read_csv(&sim_csv).unwrap();
+    // Single samples missing every 97 rows (filled), and 10 in a row at 1000–1009 (a split).
+    let long = 1000..1010;
+    let single = |k: usize| k % 97 == 50 && !(990..1020).contains(&k);
+    let singles = (0..sim.len()).filter(|&k| single(k)).count();
+    assert!(singles > 15);
+    let keep = [
+        "time_s",
+        JOINT_ANGLE_COLUMN,
+        "motor1_angle_rad",
+        "motor2_angle_rad",
+    ];
+    let log = dir.path().join("logger.csv");
+    as_logged(&sim, &keep, |k| single(k) || long.contains(&k))
+        .write_csv(&log)
+        .unwrap();
+    let log_s = log.to_str().unwrap();
+    let out = dir.path().join("out");
+    let train = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "train",
+            "--set",
+            "motor-pos-vel",
+            "--hidden",
+            "3",
+            "--epochs",
+            "5",
+            "--data",
+            log_s,
+            "--no-plots",
+        ];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        insideout(&args)
+    };
+    let o = train(&out, &[]);
+    assert_success(&o);
+    let text = stdout(&o);
+    assert!(
+        text.contains(&format!("{singles} missing samples")) && text.contains("into 2 segments"),
+        "{text}"
+    );
+    let report = report_of(&out);
+    let data = &report["training_data"];
+    assert_eq!(data["interpolated_samples"], singles as u64);
+    assert_eq!(data["resampled"], false);
+    assert_eq!(data["gaps"].as_array().unwrap().len(), 1);
+    assert_eq!(data["gaps"][0]["missed"], 10);
+    assert_eq!(data["gaps"][0]["line"], 1000 - singles_before(1000, &single) + 2);
+    let segments: Vec<u64> = data["segments"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(segments.len(), 2);
+    assert_eq!(data["grid_rows"], sim.len() as u64 - 10);
+    assert_eq!(segments.iter().sum::<u64>(), data["rows_used"].as_u64().unwrap());
+    // Evaluation reads the log the same way, and says so.
+    let model = out.join("model.postcard");
+    let json = dir.path().join("eval.json");
+    let o = insideout(&[
+        "evaluate",
+        "--model",
+        model.to_str().unwrap(),
+        "--data",
+        log_s,
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert_success(&o);
+    assert!(stderr(&o).contains("into 2 segments"), "{}", stderr(&o));
+    let evaluated: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(evaluated["data_grid"]["interpolated_samples"], singles as u64);
+    assert_eq!(
+        evaluated["movements"][log_s]["samples"].as_u64().unwrap()
+            + evaluated["movements"][log_s]["excluded_out_of_bounds"]
+                .as_u64()
+                .unwrap(),
+        sim.len() as u64 - 10
+    );
+    // Resampled at the median step: recorded in the report; a period needs its unit.
+    let resampled = dir.path().join("resampled");
+    assert_success(&train(&resampled, &["--resample", "--quiet"]));
+    let data = &report_of(&resampled)["training_data"];
+    assert_eq!(data["resampled"], true);
+    assert!((data["sample_period_s"].as_f64().unwrap() - 1e-3).abs() < 2e-5);
+    let two = dir.path().join("two");
+    assert_success(&train(&two, &["--resample", "2ms", "--quiet"]));
+    assert_eq!(report_of(&two)["training_data"]["sample_period_s"], 2e-3);
+    let o = train(&dir.path().join("bad"), &["--resample", "1"]);
+    assert_usage_error_mentions(&o, "has no unit");
+    assert!(!dir.path().join("bad").exists());
+}
+
+/// The rows `drop` leaves out before row `k`.
+fn singles_before(k: usize, drop: &impl Fn(usize) -> bool) -> usize {
+    (0..k).filter(|&r| drop(r)).count()
+}
