@@ -452,3 +452,63 @@ fn a_nan_in_a_column_the_set_does_not_read_does_not_block_training_but_one_it_re
     );
     assert!(!out.exists());
 }
+
+#[test]
+fn a_log_split_at_a_gap_is_trained_segment_by_segment_through_the_input_low_pass() {
+    let dir = tempfile::tempdir().unwrap();
+    let request = TrainRequest {
+        input_filter: trainer::pipeline::InputFilterChoice::TimeConstant(5e-3),
+        sensory_set: estimator::SensorySet::MotorPosVel,
+        lm: trainer::lm::LmConfig {
+            epochs: 3,
+            ..trainer::lm::LmConfig::default()
+        },
+        ..small_request(6)
+    };
+    let babbling = trainer::pipeline::babble_for(&request).unwrap();
+    let table = babbling.recording.to_table();
+    // 20 samples missing after row 1500: two segments.
+    let columns: Vec<(String, Vec<f64>)> = table
+        .names()
+        .iter()
+        .map(|n| {
+            let v = table.column(n).unwrap();
+            (n.clone(), v[..1500].iter().chain(&v[1520..]).copied().collect())
+        })
+        .collect();
+    let csv = dir.path().join("split.csv");
+    host_sim::SignalTable::from_columns(columns.clone())
+        .unwrap()
+        .write_csv(&csv)
+        .unwrap();
+    let result = run_job(
+        &log_job(request.clone(), &dir.path().join("out"), Some(csv.clone())),
+        &mut |_| {},
+    )
+    .unwrap();
+    let log = result.report.training_data.as_ref().unwrap();
+    assert_eq!(log.segments, vec![1500, table.len() - 1520]);
+    assert_eq!(log.gaps.len(), 1);
+    // The job's network is the one trained on the two segments, not on the rows run together through the filter.
+    let read = host_sim::SignalTable::read_csv(&csv).unwrap();
+    let data = trainer::recorded::LogData::from_table(&csv, request.sensory_set, &read).unwrap();
+    let source = trainer::pipeline::DataSource::Log {
+        crc32: estimator::crc32(&fs::read(&csv).unwrap()),
+        duration_s: data.duration_s,
+    };
+    let train = |segments: &[usize]| {
+        trainer::pipeline::train_on_segments(
+            &request,
+            &data.inputs,
+            &data.joint_angle_rad,
+            segments,
+            data.sample_period_s,
+            source,
+            &mut |_| {},
+        )
+        .unwrap()
+        .blob
+    };
+    assert_eq!(result.trained.blob, train(&data.segments));
+    assert_ne!(result.trained.blob, train(&[data.joint_angle_rad.len()]));
+}
