@@ -1109,3 +1109,88 @@ fn a_log_with_jitter_float32_time_and_missing_samples_trains_and_reports_its_gap
 fn singles_before(k: usize, drop: &impl Fn(usize) -> bool) -> usize {
     (0..k).filter(|&r| drop(r)).count()
 }
+
+#[test]
+fn evaluate_scores_each_segment_of_a_split_log_on_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim_csv = dir.path().join("babble.csv");
+    assert_success(&insideout(&[
+        "simulate",
+        "babble",
+        "--seconds",
+        "2",
+        "--seed",
+        "9",
+        "--out",
+        sim_csv.to_str().unwrap(),
+    ]));
+    let sim = SignalTable::read_csv(&sim_csv).unwrap();
+    let out = dir.path().join("out");
+    // A network that reads its inputs through a 5 ms low-pass: the filter's state is what a gap must reset.
+    assert_success(&insideout(&[
+        "train",
+        "--set",
+        "motor-pos-vel",
+        "--hidden",
+        "3",
+        "--epochs",
+        "3",
+        "--input-lowpass",
+        "5",
+        "--data",
+        sim_csv.to_str().unwrap(),
+        "--no-plots",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let model = out.join("model.postcard");
+    let rows = |range: std::ops::Range<usize>| {
+        SignalTable::from_columns(
+            sim.names()
+                .iter()
+                .map(|n| (n.clone(), sim.column(n).unwrap()[range.clone()].to_vec()))
+                .collect(),
+        )
+        .unwrap()
+    };
+    let evaluate = |name: &str, table: SignalTable| {
+        let csv = dir.path().join(name);
+        table.write_csv(&csv).unwrap();
+        let json = dir.path().join(format!("{name}.json"));
+        assert_success(&insideout(&[
+            "evaluate",
+            "--model",
+            model.to_str().unwrap(),
+            "--data",
+            csv.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ]));
+        let v: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+        let m = &v["movements"][csv.to_str().unwrap()];
+        (
+            m["samples"].as_u64().unwrap() as f64,
+            m["mae_deg"].as_f64().unwrap(),
+        )
+    };
+    // 20 samples missing after row 900.
+    let (n, cut) = (sim.len(), 900);
+    let mut columns = Vec::new();
+    for name in sim.names() {
+        let v = sim.column(name).unwrap();
+        columns.push((
+            name.clone(),
+            v[..cut].iter().chain(&v[cut + 20..]).copied().collect(),
+        ));
+    }
+    let (whole_n, whole_mae) = evaluate("split.csv", SignalTable::from_columns(columns).unwrap());
+    let (a_n, a_mae) = evaluate("first.csv", rows(0..cut));
+    let (b_n, b_mae) = evaluate("second.csv", rows(cut + 20..n));
+    assert_eq!(whole_n, a_n + b_n);
+    let combined = (a_n * a_mae + b_n * b_mae) / (a_n + b_n);
+    assert!(
+        (whole_mae - combined).abs() <= 1e-9 * combined,
+        "{whole_mae} against the segments' {combined}"
+    );
+}
