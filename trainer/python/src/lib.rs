@@ -713,10 +713,11 @@ fn train(
     let trained = py.detach(|| {
         let mut on_epoch = |r: &EpochRecord| progress.on_epoch(r);
         match &log_data {
-            Some((log, crc32)) => pipeline::train_on_signals(
+            Some((log, crc32)) => pipeline::train_on_segments(
                 &request,
                 &log.inputs,
                 &log.joint_angle_rad,
+                &log.segments,
                 log.sample_period_s,
                 DataSource::Log {
                     crc32: *crc32,
