@@ -5,7 +5,8 @@
 //! rig) and every input column of the set; a rate it lacks is derived from its source column. The sample period is
 //! the median step of the time column, which must rise and may jitter by up to [`TIME_STEP_TOLERANCE`] of that
 //! period (a float32 time column, a logger's clock). A step of a whole number of periods is a gap: up to
-//! [`MAX_INTERPOLATED_GAP`] missing samples are filled by linear interpolation of every column and counted; a longer
+//! [`MAX_INTERPOLATED_GAP`] missing samples are filled by linear interpolation of every column and counted (the
+//! filled rows carry the derived rates across the gap, and are left out of the fit); a longer
 //! gap splits the log into segments, and no derived rate (or input low-pass) runs across one. A step that is no
 //! whole number of periods is an error, unless the log is resampled onto a uniform grid ([`Resample`]). A period outside
 //! [`SAMPLE_PERIOD_RANGE_S`] or a joint angle mostly outside the hard stops is refused with what is probably wrong
@@ -335,7 +336,8 @@ pub struct LogData {
     pub duration_s: f64,
     /// The input columns the log lacked and that were derived (column names).
     pub derived: Vec<String>,
-    /// Samples missing in short gaps (up to [`MAX_INTERPOLATED_GAP`] in a row) and filled by interpolation.
+    /// Samples missing in short gaps (up to [`MAX_INTERPOLATED_GAP`] in a row) and filled by interpolation (for the
+    /// derivation; the rows are left out of the fit, [`LogData::excluded_filled`]).
     pub interpolated: usize,
     /// Whether the log was resampled onto a uniform grid at `sample_period_s` ([`Resample`]).
     pub resampled: bool,
@@ -350,6 +352,10 @@ pub struct LogData {
     pub dropped_segments: Vec<DroppedSegment>,
     /// Rows of the grid left out with those segments.
     pub excluded_short_segments: usize,
+    /// Rows that fill a gap, left out of the fit: they carry the derived rates and the input low-pass across a
+    /// short gap, but their joint angle is an interpolation, not a measurement (a 2 ms chord of the babbling's
+    /// angle errs by more than the bio-inspired network does).
+    pub excluded_filled: usize,
     /// Rows on the time grid (after filling or resampling, without the dropped segments), before the exclusions.
     pub grid_rows: usize,
 }
@@ -511,6 +517,9 @@ pub struct TimeGrid {
     pub segments: Vec<std::ops::Range<usize>>,
     /// The 1-based file line of each segment's first row.
     pub segment_lines: Vec<usize>,
+    /// For each row of the gridded table, whether it fills a gap (made up by interpolation where the file has no
+    /// sample); empty when none does.
+    pub filled: Vec<bool>,
 }
 
 /// `table` on its time grid: short gaps filled (or every column resampled at a uniform period) and the segments
@@ -581,11 +590,13 @@ pub fn time_grid(
             gaps,
             segments: std::iter::once(0..table.len()).collect(),
             segment_lines,
+            filled: Vec::new(),
         };
         return Ok((table.clone(), grid));
     }
     // Each output row: (file row i, weight w towards row i + 1, time).
     let mut at: Vec<(usize, f64, f64)> = Vec::with_capacity(table.len() + interpolated);
+    let mut filled: Vec<bool> = Vec::with_capacity(table.len() + interpolated);
     let mut segments = Vec::with_capacity(bounds.len() - 1);
     for pair in bounds.windows(2) {
         let (first, last) = (pair[0], pair[1] - 1);
@@ -607,16 +618,19 @@ pub fn time_grid(
                     (t - time_s[i]) / (time_s[i + 1] - time_s[i])
                 };
                 at.push((i, w, t));
+                filled.push(w != 0.0 && missed_samples(time_s[i + 1] - time_s[i], median) > 0);
             }
         } else {
             for i in first..=last {
                 at.push((i, 0.0, time_s[i]));
+                filled.push(false);
                 if i < last {
                     let step = time_s[i + 1] - time_s[i];
                     let missed = missed_samples(step, median);
                     for j in 1..=missed {
                         let w = j as f64 / (missed + 1) as f64;
                         at.push((i, w, time_s[i] + w * step));
+                        filled.push(true);
                     }
                 }
             }
@@ -653,6 +667,7 @@ pub fn time_grid(
         gaps,
         segments,
         segment_lines,
+        filled,
     };
     Ok((gridded, grid))
 }
@@ -755,6 +770,14 @@ fn drop_short_segments(
     }
     grid.segments = segments;
     grid.segment_lines = lines;
+    if !grid.filled.is_empty() {
+        grid.filled = grid
+            .filled
+            .iter()
+            .zip(&keep)
+            .filter_map(|(&f, &k)| k.then_some(f))
+            .collect();
+    }
     let table = SignalTable::from_columns(columns).expect("the table's own names, columns of one length");
     (table, grid, dropped)
 }
@@ -853,6 +876,7 @@ pub fn with_derived_inputs(
             gaps: Vec::new(),
             segments: std::iter::once(0..table.len()).collect(),
             segment_lines: vec![2],
+            filled: Vec::new(),
         };
         (table.clone(), grid, Vec::new())
     };
@@ -938,10 +962,13 @@ impl LogData {
             }
             inputs.push(column);
         }
-        let (mut excluded_out_of_bounds, mut excluded_flagged) = (0, 0);
+        let (mut excluded_out_of_bounds, mut excluded_flagged, mut excluded_filled) = (0, 0, 0);
         let keep: Vec<bool> = (0..grid_rows)
             .map(|r| {
-                if flags.is_some_and(|f| f[r] != 0.0) {
+                if grid.filled.get(r).copied().unwrap_or(false) {
+                    excluded_filled += 1;
+                    false
+                } else if flags.is_some_and(|f| f[r] != 0.0) {
                     excluded_flagged += 1;
                     false
                 } else if !(lo..=hi).contains(&angle[r]) {
@@ -1010,6 +1037,7 @@ impl LogData {
             segments,
             dropped_segments,
             excluded_short_segments,
+            excluded_filled,
             grid_rows,
         })
     }
@@ -1397,22 +1425,17 @@ mod tests {
         assert_eq!(holes.len(), n - 6);
         let log = LogData::from_table(Path::new("h.csv"), SensorySet::MotorPosVel, &holes).unwrap();
         assert_eq!(log.interpolated, 6);
-        assert_eq!(
-            (log.rows, log.grid_rows, log.joint_angle_rad.len()),
-            (n - 6, n, n)
-        );
-        assert_eq!(log.segments, vec![n]);
+        // The filled rows are on the grid but left out of the fit: the rows trained on are the file's.
+        assert_eq!((log.rows, log.grid_rows, log.excluded_filled), (n - 6, n, 6));
+        assert_eq!(log.joint_angle_rad.len(), n - 6);
+        assert_eq!(log.segments, vec![n - 6]);
         assert!(log.gaps.is_empty() && log.dropped_segments.is_empty() && !log.resampled);
-        // The input columns are linear in the row: filled exactly; the time column back on the grid.
-        for (k, &v) in log.inputs[0].iter().enumerate() {
-            assert!((v - k as f64).abs() < 1e-9, "row {k}: {v}");
-        }
+        assert_eq!(log.joint_angle_rad, holes.column(JOINT_ANGLE_COLUMN).unwrap());
+        let first_input = SensorySet::MotorPosVel.signals()[0].column_name();
+        assert_eq!(log.inputs[0], holes.column(first_input).unwrap());
         assert!((log.duration_s - n as f64 * 1e-3).abs() < 1e-9);
-        // The filled joint angle lies between its neighbours.
-        let angle = full.column(JOINT_ANGLE_COLUMN).unwrap();
-        let (lo, hi) = (angle[49].min(angle[53]), angle[49].max(angle[53]));
-        assert!((51..52).all(|k| (lo..=hi).contains(&log.joint_angle_rad[k])));
-        // Evaluation fills the same rows.
+        // Evaluation fills the same rows; the filled values are linear interpolations (exact for a linear column),
+        // the joint angle between its neighbours.
         let prepared = with_derived_inputs(
             Path::new("h.csv"),
             SensorySet::MotorPosVel,
@@ -1421,6 +1444,49 @@ mod tests {
         )
         .unwrap();
         assert_eq!((prepared.table.len(), prepared.grid.interpolated), (n, 6));
+        assert_eq!(prepared.grid.filled.iter().filter(|&&f| f).count(), 6);
+        assert!(prepared.grid.filled[10] && prepared.grid.filled[52] && !prepared.grid.filled[53]);
+        for (k, &v) in prepared.table.column(first_input).unwrap().iter().enumerate() {
+            assert!((v - k as f64).abs() < 1e-9, "row {k}: {v}");
+        }
+        let time = prepared.table.column(TIME_COLUMN).unwrap();
+        assert!((time[51] - 51e-3).abs() < 1e-12);
+        let angle = full.column(JOINT_ANGLE_COLUMN).unwrap();
+        let filled = prepared.table.column(JOINT_ANGLE_COLUMN).unwrap();
+        let (lo, hi) = (angle[49].min(angle[53]), angle[49].max(angle[53]));
+        assert!((50..53).all(|k| (lo..=hi).contains(&filled[k])));
+        // A rate derived across a filled gap runs on the filled grid: the file's rows get the rate of the
+        // complete column (to the interpolation's error), not of a column with a jump.
+        let motor: Vec<f64> = (0..n).map(|k| 0.3 * (k as f64 * 1e-3)).collect();
+        let angles_only = |drop: &dyn Fn(usize) -> bool| {
+            let t = SignalTable::from_columns(vec![
+                (TIME_COLUMN.to_string(), ms(n)),
+                (JOINT_ANGLE_COLUMN.to_string(), sweep(n)),
+                ("motor1_angle_rad".to_string(), motor.clone()),
+                (
+                    "motor2_angle_rad".to_string(),
+                    motor.iter().map(|m| 2.0 * m).collect(),
+                ),
+            ])
+            .unwrap();
+            without_rows(&t, drop)
+        };
+        let read = |drop: &dyn Fn(usize) -> bool| {
+            LogData::from_table(Path::new("h.csv"), SensorySet::MotorPosVel, &angles_only(drop)).unwrap()
+        };
+        let (gapped, complete) = (read(&dropped), read(&|_| false));
+        assert_eq!(gapped.derived.len(), 2);
+        let kept: Vec<usize> = (0..n).filter(|&k| !dropped(k)).collect();
+        for (i, column) in gapped.inputs.iter().enumerate() {
+            for (j, &k) in kept.iter().enumerate() {
+                assert!(
+                    (column[j] - complete.inputs[i][k]).abs() < 1e-3,
+                    "input {i} row {k}: {} against {}",
+                    column[j],
+                    complete.inputs[i][k]
+                );
+            }
+        }
     }
 
     #[test]

@@ -150,7 +150,8 @@ fn log_notes(
     }
     if grid.interpolated > 0 {
         notes.push(format!(
-            "{file}: {} missing samples in gaps of up to {} samples filled by linear interpolation",
+            "{file}: {} missing samples in gaps of up to {} samples filled by linear interpolation (they carry the \
+             derived rates and filters across the gap; training leaves them out of the fit)",
             grid.interpolated,
             trainer::recorded::MAX_INTERPOLATED_GAP
         ));
@@ -188,6 +189,7 @@ fn log_report_notes(log: &insideout_cli::job_report::LogReport) -> Vec<String> {
         gaps: log.gaps.clone(),
         segments: Vec::new(),
         segment_lines: Vec::new(),
+        filled: Vec::new(),
     };
     log_notes(&log.file, &grid, &log.dropped_segments)
 }

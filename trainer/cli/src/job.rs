@@ -338,6 +338,7 @@ fn train_on_log(
         gaps: log.gaps.clone(),
         dropped_segments: log.dropped_segments.clone(),
         excluded_short_segments: log.excluded_short_segments,
+        excluded_filled: log.excluded_filled,
         map: job.map.as_ref().map(|m| m.display().to_string()),
         map_columns: map,
     };

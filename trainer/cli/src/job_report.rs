@@ -80,7 +80,7 @@ pub struct LogReport {
     #[serde(default)]
     pub grid_rows: usize,
     /// Samples missing in gaps of up to `trainer::recorded::MAX_INTERPOLATED_GAP` samples, filled by linear
-    /// interpolation.
+    /// interpolation for the derived rates and the input low-pass (and left out of the fit: `excluded_filled`).
     #[serde(default)]
     pub interpolated_samples: usize,
     /// Rows trained on in each segment between the longer gaps (one segment for a log without them).
@@ -95,6 +95,9 @@ pub struct LogReport {
     /// Grid rows left out with those segments.
     #[serde(default)]
     pub excluded_short_segments: usize,
+    /// Rows that fill a gap, left out of the fit (their joint angle is an interpolation, not a measurement).
+    #[serde(default)]
+    pub excluded_filled: usize,
     /// The column map applied (`--map`), if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub map: Option<String>,

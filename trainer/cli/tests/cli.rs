@@ -1055,6 +1055,7 @@ fn a_log_with_jitter_float32_time_and_missing_samples_trains_and_reports_its_gap
     let report = report_of(&out);
     let data = &report["training_data"];
     assert_eq!(data["interpolated_samples"], singles as u64);
+    assert_eq!(data["excluded_filled"], singles as u64);
     assert_eq!(data["resampled"], false);
     assert_eq!(data["gaps"].as_array().unwrap().len(), 1);
     assert_eq!(data["gaps"][0]["missed"], 10);
