@@ -13,6 +13,11 @@
 //! cargo run --release -p insideout --example logged_vs_uniform -- [--set bio] [--hidden 15] [--seconds 15]
 //!     [--epochs 10000] [--seeds 3] [--drop 0.01] [--jitter 0.02]
 //! ```
+//!
+//! The defaults take some 10 minutes per seed on 2 cores (three full trainings). Read the ratios over several
+//! seeds: as logged, the network trains on exactly the uniform log's rows less the dropped ones (filled rows are
+//! left out of the fit, and the time column only places the rows), so a single seed's ratio mostly shows how far
+//! LM's result moves when 1 % of the samples, and with them the random split, change.
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -158,7 +163,7 @@ fn run(o: &Options) -> Result<bool, Box<dyn std::error::Error>> {
     println!(
         "seed  dropped  filled  splits  MAE uniform (°)  MAE logged (°)  ratio  MAE resampled (°)  ratio"
     );
-    let (mut sum_logged, mut sum_resampled, mut counts_right) = (0.0, 0.0, true);
+    let (mut logged_ratios, mut resampled_ratios, mut counts_right) = (Vec::new(), Vec::new(), true);
     for seed in 0..o.seeds {
         let request = TrainRequest {
             sensory_set: o.set,
@@ -203,14 +208,26 @@ fn run(o: &Options) -> Result<bool, Box<dyn std::error::Error>> {
             mae_logged / mae_uniform,
             mae_resampled / mae_uniform
         );
-        sum_logged += mae_logged / mae_uniform;
-        sum_resampled += mae_resampled / mae_uniform;
+        logged_ratios.push(mae_logged / mae_uniform);
+        resampled_ratios.push(mae_resampled / mae_uniform);
     }
-    let seeds = o.seeds.max(1) as f64;
+    let mean = |r: &[f64]| r.iter().sum::<f64>() / r.len().max(1) as f64;
+    let median = |r: &[f64]| {
+        let mut s = r.to_vec();
+        s.sort_by(f64::total_cmp);
+        match s.len() {
+            0 => f64::NAN,
+            n if n % 2 == 1 => s[n / 2],
+            n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
+        }
+    };
     println!(
-        "mean ratio logged / uniform: {:.3} as logged (gaps filled), {:.3} resampled (target ≤ 1.2)",
-        sum_logged / seeds,
-        sum_resampled / seeds
+        "ratio logged / uniform: as logged (gaps filled) mean {:.3}, median {:.3}; resampled mean {:.3}, median \
+         {:.3} (target ≤ 1.2)",
+        mean(&logged_ratios),
+        median(&logged_ratios),
+        mean(&resampled_ratios),
+        median(&resampled_ratios)
     );
     Ok(counts_right)
 }
