@@ -494,6 +494,15 @@ impl Plant {
         self.stiffness_coeff * (tendons.exp_factor[0] + tendons.exp_factor[1])
     }
 
+    /// One explicit Euler step of `dt` seconds from `x` (the tendons at `x` from [`Plant::tendons`], motor torques
+    /// `u`, N·m): the closed loops' integration. `None` when the new state is not finite (the run diverged).
+    #[inline]
+    pub fn euler_step(&self, x: &State, tendons: &Tendons, u: [f64; 2], dt: f64) -> Option<State> {
+        let derivative = self.derivative_with(x, tendons, u);
+        let next: State = core::array::from_fn(|i| x[i] + dt * derivative[i]);
+        next.iter().all(|v| v.is_finite()).then_some(next)
+    }
+
     /// Right-hand side `Ẋ = F(X, τ)` of the equations of motion (SPEC §1.4, no contact), given the tendons at
     /// `x` (from [`Plant::tendons`]) and the motor torques `u = [τ1, τ2]`, N·m.
     #[inline]

@@ -672,16 +672,14 @@ pub fn simulate_closed_loop(
             }
         }
         if k + 1 < steps {
-            let derivative = plant.derivative_with(&x, &tendons, u);
-            let next: State = core::array::from_fn(|i| x[i] + dt * derivative[i]);
-            if next.iter().any(|v| !v.is_finite()) {
+            let Some(next) = plant.euler_step(&x, &tendons, u, dt) else {
                 run.ended_early = Some(EarlyEnd {
                     step: k + 1,
                     time_s: (k + 1) as f64 * dt,
                     reason: LoopEnd::Diverged,
                 });
                 break;
-            }
+            };
             x = next;
         }
     }

@@ -178,16 +178,14 @@ fn plant_loop<F: Real>(
             run.tension_n[m].push(tendons.tension_n[m]);
         }
         if k + 1 < steps {
-            let derivative = plant.derivative_with(&x, &tendons, u);
-            let next: State = core::array::from_fn(|i| x[i] + dt * derivative[i]);
-            if next.iter().any(|v| !v.is_finite()) {
+            let Some(next) = plant.euler_step(&x, &tendons, u, dt) else {
                 run.ended_early = Some(EarlyEnd {
                     step: k + 1,
                     time_s: (k + 1) as f64 * dt,
                     reason: LoopEnd::Diverged,
                 });
                 break;
-            }
+            };
             x = next;
         }
     }
