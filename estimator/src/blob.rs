@@ -16,6 +16,7 @@ use crate::model::Model;
 use crate::network::Network;
 use crate::provenance::{set_ascii_label, Provenance, StopReason, PLANT_PRESET_CAPACITY};
 use crate::sensory::SensorySet;
+use crate::signature::{Image, Trailer};
 use crate::validate::{check_input_count, finite, range_gain};
 
 /// The four magic bytes every weight blob starts with.
@@ -62,8 +63,10 @@ pub struct BlobHeader {
     pub crc_stored: u32,
     /// The CRC-32 of the bytes before it.
     pub crc_computed: u32,
-    /// Length of the whole blob in bytes.
+    /// Length of the blob in bytes (without a signature trailer).
     pub encoded_len: usize,
+    /// The signature trailer of a signed image (not verified: [`crate::signature::verify`] does that).
+    pub signature: Option<Trailer>,
 }
 
 impl BlobHeader {
@@ -80,7 +83,8 @@ impl BlobHeader {
     }
 }
 
-/// Decodes a weight blob into fixed storage. `bytes` must be exactly one blob.
+/// Decodes a weight blob into fixed storage. `bytes` must be exactly one blob, or one signed image (whose
+/// signature is not checked here: [`crate::signature`]).
 pub fn decode<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     bytes: &[u8],
 ) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobError> {
@@ -120,7 +124,8 @@ pub fn inspect(bytes: &[u8]) -> Result<BlobHeader, BlobError> {
             input_filter: body.input_filter,
             crc_stored: framed.crc_stored,
             crc_computed: framed.crc_computed,
-            encoded_len: bytes.len(),
+            encoded_len: framed.len,
+            signature: Image::split(bytes).trailer,
         }),
         None => Err(framed.crc_error().unwrap_or(r.error)),
     }
@@ -175,13 +180,17 @@ pub fn decode_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
 /// A blob split into version, body and CRC (magic and version checked, CRC computed but not yet judged).
 struct Framed<'a> {
     version: u8,
+    /// Bytes of the blob (the image less its signature trailer).
+    len: usize,
     body: &'a [u8],
     crc_stored: u32,
     crc_computed: u32,
 }
 
 impl<'a> Framed<'a> {
-    fn split(bytes: &'a [u8]) -> Result<Self, BlobError> {
+    /// Splits a blob, or the blob of a signed image (its trailer left unchecked: [`crate::signature`]).
+    fn split(image: &'a [u8]) -> Result<Self, BlobError> {
+        let bytes = Image::split(image).blob;
         let (magic, rest) = bytes.split_first_chunk::<4>().ok_or(BlobError::Truncated)?;
         if *magic != MAGIC {
             return Err(BlobError::BadMagic);
@@ -194,6 +203,7 @@ impl<'a> Framed<'a> {
         let body = covered.get(HEADER_LEN..).ok_or(BlobError::Truncated)?;
         Ok(Framed {
             version,
+            len: bytes.len(),
             body,
             crc_stored: u32::from_le_bytes(*crc_bytes),
             crc_computed: crc32(covered),

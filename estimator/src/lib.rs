@@ -18,6 +18,7 @@ pub mod model;
 pub mod network;
 pub mod provenance;
 pub mod sensory;
+pub mod signature;
 mod validate;
 
 #[cfg(feature = "encode")]
