@@ -55,6 +55,13 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Model<MAX_INPUTS, MAX_HID
         }
     }
 
+    /// Empties the model in place (no model-sized temporary): it refuses every estimate, as after a failed
+    /// [`crate::blob::decode_into`].
+    pub fn clear(&mut self) {
+        self.network.clear();
+        self.input_filter = None;
+    }
+
     /// A model from a size-unlimited weight view; refuses weights whose input count is not the set's
     /// ([`BlobError::DimensionMismatch`]) and everything [`Network::from_weights`] refuses.
     pub fn from_weights(

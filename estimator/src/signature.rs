@@ -148,9 +148,9 @@ pub enum SignatureError {
 impl core::fmt::Display for SignatureError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            SignatureError::Missing => {
-                f.write_str("no signature trailer (the image is unsigned, or its trailer is cut off or damaged)")
-            }
+            SignatureError::Missing => f.write_str(
+                "no signature trailer (the image is unsigned, or its trailer is cut off or damaged)",
+            ),
             SignatureError::UnknownKey { key_id } => {
                 f.write_str("signed by key ")?;
                 for byte in key_id {
@@ -184,7 +184,10 @@ pub struct Verified<'a> {
 /// Verifies `image`'s signature against the trusted public keys (the one whose id the trailer names; strict
 /// RFC 8032 verification, which refuses non-canonical signatures and small-order keys). Does not decode the blob.
 #[cfg(feature = "verify")]
-pub fn verify<'a>(image: &'a [u8], trusted_keys: &[[u8; PUBLIC_KEY_LEN]]) -> Result<Verified<'a>, SignatureError> {
+pub fn verify<'a>(
+    image: &'a [u8],
+    trusted_keys: &[[u8; PUBLIC_KEY_LEN]],
+) -> Result<Verified<'a>, SignatureError> {
     let split = Image::split(image);
     let trailer = split.trailer.ok_or(SignatureError::Missing)?;
     let (key_index, key) = trusted_keys

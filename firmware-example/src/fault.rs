@@ -69,6 +69,25 @@ pub enum BlobFault {
     /// No prefix of the flash region ends with its own CRC-32: the blob is corrupt or cut off (the firmware finds
     /// the blob's length by its CRC; see [`crate::flash`]).
     NoCrcMatch,
+    /// The firmware accepts signed images only (`signing`) and this one has no signature trailer (unsigned, or
+    /// its trailer cut off or damaged).
+    Unsigned,
+    /// Signed by a key this firmware does not trust.
+    UnknownKey {
+        /// The key id in the trailer (the first 8 bytes of the signer's public key).
+        key_id: [u8; 8],
+    },
+    /// The signature does not verify: the bytes were changed after signing, or it is not the named key's.
+    BadSignature,
+    /// A trusted key of the build is not a valid Ed25519 key.
+    BadTrustedKey,
+    /// An older rollback version than the running model's (this firmware refuses rollbacks).
+    Rollback {
+        /// The running model's rollback version.
+        running: u32,
+        /// The offered image's.
+        offered: u32,
+    },
     /// Another error (a variant newer than this mirror).
     Other,
 }
@@ -113,6 +132,19 @@ impl From<estimator::BlobError> for BlobFault {
     }
 }
 
+impl From<estimator::signature::SignatureError> for BlobFault {
+    fn from(error: estimator::signature::SignatureError) -> Self {
+        use estimator::signature::SignatureError as E;
+        match error {
+            E::Missing => BlobFault::Unsigned,
+            E::UnknownKey { key_id } => BlobFault::UnknownKey { key_id },
+            E::BadSignature => BlobFault::BadSignature,
+            E::BadTrustedKey { .. } => BlobFault::BadTrustedKey,
+            _ => BlobFault::Other,
+        }
+    }
+}
+
 impl core::fmt::Display for BlobFault {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(self.name())?;
@@ -136,6 +168,16 @@ impl core::fmt::Display for BlobFault {
             BlobFault::NonFiniteWeight { index } | BlobFault::InvalidRange { index } => {
                 write!(f, " (index {index})")
             }
+            BlobFault::UnknownKey { key_id } => {
+                f.write_str(" (signed by key ")?;
+                for byte in key_id {
+                    write!(f, "{byte:02x}")?;
+                }
+                f.write_str("…)")
+            }
+            BlobFault::Rollback { running, offered } => {
+                write!(f, " (version {offered} offered, {running} running)")
+            }
             _ => Ok(()),
         }
     }
@@ -158,6 +200,11 @@ impl BlobFault {
             BlobFault::NonFiniteWeight { .. } => "non-finite weight",
             BlobFault::InvalidRange { .. } => "invalid range",
             BlobFault::NoCrcMatch => "no CRC match",
+            BlobFault::Unsigned => "unsigned (this firmware accepts signed images only)",
+            BlobFault::UnknownKey { .. } => "signed by an untrusted key",
+            BlobFault::BadSignature => "bad signature",
+            BlobFault::BadTrustedKey => "bad trusted key in the build",
+            BlobFault::Rollback { .. } => "rollback refused",
             BlobFault::Other => "other",
         }
     }

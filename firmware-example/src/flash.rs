@@ -41,12 +41,12 @@ pub fn crc_candidates(region: &[u8]) -> impl Iterator<Item = usize> + '_ {
 
 /// Decodes the weight blob at the start of `region` (see the module docs for how its end is found) straight into
 /// `model` (no model-sized temporaries: `estimator::blob::decode_into`), refusing a network for another sensory set
-/// than `expected` (any set with `None`). On error `model` refuses every estimate.
+/// than `expected` (any set with `None`); returns the blob's length. On error `model` refuses every estimate.
 pub fn decode_region_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     region: &[u8],
     expected: Option<SensorySet>,
     model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
-) -> Result<(), BlobFault> {
+) -> Result<usize, BlobFault> {
     // Magic and version come first: a region that is no blob at all says so.
     if region.get(..MAGIC.len()) != Some(&MAGIC[..]) {
         return Err(BlobFault::BadMagic);
@@ -59,7 +59,7 @@ pub fn decode_region_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     let mut first_error = None;
     for len in crc_candidates(region) {
         match estimator::blob::decode_into(&region[..len], expected, model) {
-            Ok(()) => return Ok(()),
+            Ok(()) => return Ok(len),
             Err(e) => {
                 first_error.get_or_insert(e);
             }
@@ -75,7 +75,7 @@ pub fn decode_region<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     expected: Option<SensorySet>,
 ) -> Result<Model<MAX_INPUTS, MAX_HIDDEN>, BlobFault> {
     let mut model = Model::empty();
-    decode_region_into(region, expected, &mut model).map(|()| model)
+    decode_region_into(region, expected, &mut model).map(|_| model)
 }
 
 #[cfg(test)]

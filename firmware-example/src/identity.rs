@@ -7,6 +7,8 @@
 //! a blob for another set is refused at boot and at `UpdateCommit` ([`crate::BlobFault::WrongSensorySet`]).
 
 use estimator::SensorySet;
+
+use crate::signing::UpdatePolicy;
 use serde::{Deserialize, Serialize};
 
 #[cfg(any(
@@ -28,7 +30,7 @@ pub const SENSORY_SET: SensorySet = if cfg!(feature = "set-all-available") {
 };
 
 /// The version of the link protocol (`crate::protocol`); raised whenever a message's layout changes.
-pub const PROTOCOL_VERSION: u16 = 3;
+pub const PROTOCOL_VERSION: u16 = 4;
 
 /// The board a firmware was built for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -103,6 +105,10 @@ pub struct FirmwareBuild {
     pub max_hidden: u8,
     /// The rate of its fixed-rate control task (Hz), 0 for a firmware that estimates in its link loop.
     pub control_rate_hz: u16,
+    /// How many public keys it accepts signed images from (`crate::signing`); 0: it accepts unsigned blobs.
+    pub trusted_keys: u8,
+    /// Whether it accepts an older rollback version than its running model's (always, with no trusted key).
+    pub allows_rollback: bool,
 }
 
 impl FirmwareBuild {
@@ -115,6 +121,17 @@ impl FirmwareBuild {
             sensory_set: SENSORY_SET.code(),
             max_hidden: crate::MAX_HIDDEN as u8,
             control_rate_hz: 0,
+            trusted_keys: UpdatePolicy::BUILT.trusted_key_count() as u8,
+            allows_rollback: UpdatePolicy::BUILT.allows_rollback(),
+        }
+    }
+
+    /// The same build checking updates by `policy`.
+    pub const fn with_policy(self, policy: &UpdatePolicy) -> FirmwareBuild {
+        FirmwareBuild {
+            trusted_keys: policy.trusted_key_count() as u8,
+            allows_rollback: policy.allows_rollback(),
+            ..self
         }
     }
 

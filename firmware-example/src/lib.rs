@@ -20,6 +20,7 @@ pub mod protocol;
 #[cfg(target_os = "none")]
 pub mod rt;
 pub mod service;
+pub mod signing;
 pub mod slots;
 pub mod task;
 pub mod update;
@@ -32,6 +33,7 @@ pub use protocol::{
     ControlFilter, ControllerKind, FaultKind, FrameError, ModelStatus, ProfileReport, Reply, Request,
     SafeReason, UpdateProgress,
 };
+pub use signing::UpdatePolicy;
 
 /// Where the weight blob lives in flash (the `BLOB` region of `memory.x`), for the QEMU `-device loader` or a
 /// flasher's `--base-address`.

@@ -353,6 +353,8 @@ pub enum ModelStatus {
         hidden: u8,
         /// The input low-pass the network was trained behind (a version-2 blob's), or `None`.
         input_lowpass: Option<LowPassStatus>,
+        /// The rollback version of a signed image, `None` for an unsigned blob.
+        rollback_version: Option<u32>,
     },
     /// The blob did not decode; the estimator is off and estimate requests get [`FrameError::NoModel`].
     Invalid {

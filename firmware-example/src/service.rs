@@ -23,6 +23,7 @@ use crate::protocol::{
     self, ControlFilter, ControllerKind, FaultKind, FrameError, LinkAccumulator, LowPassStatus, ModelStatus,
     ProfileReport, Pushed, Reply, Request, UpdateProgress, MAX_FRAME_LEN, MAX_INPUTS, REFERENCE_LEN,
 };
+use crate::signing::UpdatePolicy;
 pub use crate::slots::SlotFlash;
 use crate::slots::{self, BootChoice, SlotHeader, SLOT_COUNT, SLOT_HEADER_LEN};
 use crate::update::{UpdateError, Updater};
@@ -104,6 +105,7 @@ impl<'m> Live<'m> {
     pub fn model_status(&self) -> ModelStatus {
         match self.model() {
             Ok(model) => ModelStatus::Ready {
+                rollback_version: self.state.ok().and_then(|choice| choice.rollback_version),
                 sensory_set: model.sensory_set.code(),
                 inputs: model.network.inputs() as u8,
                 hidden: model.network.hidden() as u8,
@@ -241,6 +243,7 @@ pub struct Service<'m, F: SlotFlash> {
     flash: F,
     updater: Updater,
     build: FirmwareBuild,
+    policy: UpdatePolicy,
     boot_stack_bytes: u32,
 }
 
@@ -248,17 +251,29 @@ impl<'m, F: SlotFlash> Service<'m, F> {
     /// Boots: decodes the newest valid slot of `flash` that holds a network of this build's sensory set
     /// ([`SENSORY_SET`]) into the first of `models`, in place; the second becomes the spare. Of `controllers`, the
     /// first holds the armed controller, the second the one a `ControlStart` builds (both are disarmed here).
+    /// Slots and updates are checked by this build's [`UpdatePolicy::BUILT`].
     pub fn boot(
         flash: F,
         models: [&'m mut Model; 2],
         controllers: [&'m mut Option<Controller>; 2],
         build: FirmwareBuild,
     ) -> (Self, Live<'m>) {
+        Self::boot_with_policy(flash, models, controllers, build, UpdatePolicy::BUILT)
+    }
+
+    /// [`Service::boot`] checking slots and updates by `policy` (which the build's `Status` then reports).
+    pub fn boot_with_policy(
+        flash: F,
+        models: [&'m mut Model; 2],
+        controllers: [&'m mut Option<Controller>; 2],
+        build: FirmwareBuild,
+        policy: UpdatePolicy,
+    ) -> (Self, Live<'m>) {
         let [first, second] = models;
         let [controller, spare_controller] = controllers;
         *controller = None;
         *spare_controller = None;
-        let state = slots::boot_into([flash.slot(0), flash.slot(1)], Some(SENSORY_SET), first);
+        let state = slots::boot_into([flash.slot(0), flash.slot(1)], Some(SENSORY_SET), &policy, first);
         let mut live = Live {
             model: first,
             state,
@@ -271,7 +286,8 @@ impl<'m, F: SlotFlash> Service<'m, F> {
             spare_controller,
             flash,
             updater: Updater::with_slot_stride(F::SLOT_STRIDE),
-            build,
+            build: build.with_policy(&policy),
+            policy,
             boot_stack_bytes: 0,
         };
         (service, live)
@@ -482,25 +498,33 @@ impl<'m, F: SlotFlash> Service<'m, F> {
         live.lock(|live| live.start_control(seq, spare))
     }
 
-    /// `UpdateCommit`: check the transfer, decode it into the spare model (refusing a network for another sensory
-    /// set than this build reads), write the slot header, then swap the spare in and restart the filter (the only
-    /// step under the lock: two pointers and the filter's state).
+    /// `UpdateCommit`: check the transfer, check the image by the policy (its signature, its rollback version
+    /// against the live model's), decode it into the spare model (refusing a network for another sensory set than
+    /// this build reads), write the slot header, then swap the spare in and restart the filter (the only step
+    /// under the lock: two pointers and the filter's state).
     fn update_commit(&mut self, live: &mut impl LiveAccess<'m>) -> Result<UpdateProgress, UpdateError> {
         let arrived = self.updater.finish()?;
         let slot_bytes = self.flash.slot(arrived.slot);
-        let blob = slot_bytes
+        let image = slot_bytes
             .get(SLOT_HEADER_LEN..SLOT_HEADER_LEN + arrived.length as usize)
             .ok_or(UpdateError::Flash)?;
-        estimator::blob::decode_into(blob, Some(SENSORY_SET), self.spare)
-            .map_err(|e| UpdateError::Invalid(BlobFault::from(e)))?;
+        let accepted = self.policy.check(image).map_err(UpdateError::Invalid)?;
         let previous = live.lock(|live| live.state);
+        let running_version = previous.ok().and_then(|choice| choice.rollback_version);
+        self.policy
+            .check_rollback(running_version, accepted.rollback_version)
+            .map_err(UpdateError::Invalid)?;
+        estimator::blob::decode_into(accepted.blob, Some(SENSORY_SET), self.spare)
+            .map_err(|e| UpdateError::Invalid(BlobFault::from(e)))?;
         let sequence = previous.map_or(1, |choice| choice.sequence.wrapping_add(1));
-        let header = SlotHeader::for_blob(sequence, blob);
+        let offered_version = accepted.rollback_version;
+        let header = SlotHeader::for_blob(sequence, image);
         self.updater
             .write_header(&mut self.flash, arrived.slot, &header)?;
         let choice = BootChoice {
             slot: arrived.slot,
             sequence,
+            rollback_version: offered_version,
         };
         let spare = &mut self.spare;
         live.lock(|live| {
@@ -610,3 +634,6 @@ pub fn send<L: Write>(link: &mut L, reply: &Reply) -> Result<(), L::Error> {
 
 #[cfg(test)]
 pub(crate) mod tests;
+
+#[cfg(all(test, feature = "signed-updates"))]
+mod signed_tests;

@@ -21,7 +21,9 @@ use estimator::{Model, SensorySet};
 
 use crate::fault::BlobFault;
 use crate::flash::decode_region_into;
+use crate::signing::UpdatePolicy;
 use estimator::crc::crc32_update;
+use estimator::signature::{SIGNATURE_MAGIC, TRAILER_LEN};
 
 /// The slot header's magic.
 pub const SLOT_MAGIC: [u8; 4] = *b"IOSL";
@@ -128,19 +130,38 @@ pub fn read_slot(slot: &[u8]) -> SlotContent<'_> {
     SlotContent::Slotted { header, blob }
 }
 
-/// Decodes the model of one slot into `model` (a network for another sensory set than `expected` is refused);
-/// returns its sequence number.
+/// Decodes the model of one slot into `model` (a network for another sensory set than `expected` is refused), if
+/// `policy` accepts its image; returns its sequence number and rollback version. A bare image (no slot header) is
+/// a blob found by its CRC, followed by its signature trailer if it has one.
 pub fn decode_slot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     slot: &[u8],
     expected: Option<SensorySet>,
+    policy: &UpdatePolicy,
     model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
-) -> Result<u32, BlobFault> {
+) -> Result<(u32, Option<u32>), BlobFault> {
     match read_slot(slot) {
-        SlotContent::Slotted { header, blob } => {
-            estimator::blob::decode_into(blob, expected, model).map_err(BlobFault::from)?;
-            Ok(header.sequence)
+        SlotContent::Slotted { header, blob: image } => {
+            let accepted = policy.check(image).inspect_err(|_| model.clear())?;
+            estimator::blob::decode_into(accepted.blob, expected, model).map_err(BlobFault::from)?;
+            Ok((header.sequence, accepted.rollback_version))
         }
-        SlotContent::Bare => decode_region_into(slot, expected, model).map(|()| 0),
+        SlotContent::Bare => {
+            let blob_len = decode_region_into(slot, expected, model)?;
+            let image_len = match slot.get(blob_len..blob_len + SIGNATURE_MAGIC.len()) {
+                Some(magic) if magic == SIGNATURE_MAGIC => blob_len + TRAILER_LEN,
+                _ => blob_len,
+            };
+            let checked = slot
+                .get(..image_len)
+                .ok_or(BlobFault::Unsigned)
+                .and_then(|image| policy.check(image));
+            match checked {
+                Ok(accepted) if accepted.blob.len() == blob_len => Ok((0, accepted.rollback_version)),
+                Ok(_) => Err(BlobFault::Unsigned),
+                Err(fault) => Err(fault),
+            }
+            .inspect_err(|_| model.clear())
+        }
         SlotContent::Invalid(fault) => Err(fault),
     }
 }
@@ -163,13 +184,17 @@ pub struct BootChoice {
     pub slot: usize,
     /// Its sequence number.
     pub sequence: u32,
+    /// The rollback version of its image, if it is signed.
+    pub rollback_version: Option<u32>,
 }
 
-/// Boots from the newest slot that decodes: decodes the candidates into `model` (newest first) and returns the
-/// first that decodes. With no valid slot, returns slot A's fault (the error a single-slot firmware reported).
+/// Boots from the newest slot that `policy` accepts and that decodes: decodes the candidates into `model` (newest
+/// first) and returns the first that decodes. With no valid slot, returns slot A's fault (the error a single-slot
+/// firmware reported).
 pub fn boot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     slots: [&[u8]; SLOT_COUNT],
     expected: Option<SensorySet>,
+    policy: &UpdatePolicy,
     model: &mut Model<MAX_INPUTS, MAX_HIDDEN>,
 ) -> Result<BootChoice, BlobFault> {
     let sequence = |slot: &[u8]| match read_slot(slot) {
@@ -183,8 +208,14 @@ pub fn boot_into<const MAX_INPUTS: usize, const MAX_HIDDEN: usize>(
     }
     let mut slot_a_fault = None;
     for slot in order {
-        match decode_slot_into(slots[slot], expected, model) {
-            Ok(sequence) => return Ok(BootChoice { slot, sequence }),
+        match decode_slot_into(slots[slot], expected, policy, model) {
+            Ok((sequence, rollback_version)) => {
+                return Ok(BootChoice {
+                    slot,
+                    sequence,
+                    rollback_version,
+                })
+            }
             Err(fault) if slot == 0 => slot_a_fault = Some(fault),
             Err(_) => {}
         }

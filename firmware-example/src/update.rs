@@ -340,6 +340,7 @@ impl<const N: usize> NorFlash for RamNorFlash<N> {
 mod tests {
     use super::*;
     use crate::flash::tests::blob_with_b2;
+    use crate::signing::UpdatePolicy;
     use crate::slots::{boot_into, read_slot, BootChoice, SlotContent, SLOT_COUNT};
 
     type Flash = RamNorFlash<{ SLOT_COUNT * SLOT_LEN }>;
@@ -374,23 +375,35 @@ mod tests {
         flash.bytes[..old.len()].copy_from_slice(&old);
         let mut model = Model::empty();
         assert_eq!(
-            boot_into(slots(&flash), None, &mut model),
-            Ok(BootChoice { slot: 0, sequence: 0 })
+            boot_into(slots(&flash), None, &UpdatePolicy::ACCEPT_UNSIGNED, &mut model),
+            Ok(BootChoice {
+                slot: 0,
+                sequence: 0,
+                rollback_version: None
+            })
         );
         let old_model: Model = estimator::decode(&old).unwrap();
         assert_eq!(model, old_model);
         update(&mut flash, 1, 1, &new).unwrap();
         assert!(matches!(read_slot(slots(&flash)[1]), SlotContent::Slotted { .. }));
         assert_eq!(
-            boot_into(slots(&flash), None, &mut model),
-            Ok(BootChoice { slot: 1, sequence: 1 })
+            boot_into(slots(&flash), None, &UpdatePolicy::ACCEPT_UNSIGNED, &mut model),
+            Ok(BootChoice {
+                slot: 1,
+                sequence: 1,
+                rollback_version: None
+            })
         );
         assert_eq!(model, estimator::decode::<12, 32>(&new).unwrap());
         // And the next update goes back to slot A, newer again.
         update(&mut flash, 0, 2, &old).unwrap();
         assert_eq!(
-            boot_into(slots(&flash), None, &mut model),
-            Ok(BootChoice { slot: 0, sequence: 2 })
+            boot_into(slots(&flash), None, &UpdatePolicy::ACCEPT_UNSIGNED, &mut model),
+            Ok(BootChoice {
+                slot: 0,
+                sequence: 2,
+                rollback_version: None
+            })
         );
         assert_eq!(model, old_model);
     }
@@ -424,7 +437,13 @@ mod tests {
             flash.inner.bytes = reference.bytes;
             let _ = update_cut(&mut flash, &new);
             let mut model = Model::empty();
-            let choice = boot_into(slots(&flash.inner), None, &mut model).expect("always a model to boot");
+            let choice = boot_into(
+                slots(&flash.inner),
+                None,
+                &UpdatePolicy::ACCEPT_UNSIGNED,
+                &mut model,
+            )
+            .expect("always a model to boot");
             if choice.slot == 0 {
                 assert_eq!(model, old_model, "cut {cut}");
                 saw_old += 1;
@@ -547,8 +566,12 @@ mod tests {
         ));
         let mut model = Model::empty();
         assert_eq!(
-            boot_into(slots(&flash), None, &mut model),
-            Ok(BootChoice { slot: 0, sequence: 0 })
+            boot_into(slots(&flash), None, &UpdatePolicy::ACCEPT_UNSIGNED, &mut model),
+            Ok(BootChoice {
+                slot: 0,
+                sequence: 0,
+                rollback_version: None
+            })
         );
         assert_eq!(model, estimator::decode::<12, 32>(&old).unwrap());
     }

@@ -137,6 +137,7 @@ pub fn csv(data: &[u8]) {
 pub fn update(data: &[u8]) {
     use firmware_example::slots::{boot_into, SlotHeader, SLOT_COUNT, SLOT_HEADER_LEN, SLOT_LEN};
     use firmware_example::update::{RamNorFlash, Updater, CHUNK_LEN};
+    use firmware_example::UpdatePolicy;
     type Model = estimator::Model<{ SensorySet::MAX_INPUTS }, 32>;
     let (old, new) = update_blobs();
     let mut flash = RamNorFlash::<{ SLOT_COUNT * SLOT_LEN }>::erased();
@@ -151,6 +152,7 @@ pub fn update(data: &[u8]) {
     let mut live = boot_into(
         [&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]],
         None,
+        &UpdatePolicy::ACCEPT_UNSIGNED,
         &mut model,
     )
     .expect("boots");
@@ -213,6 +215,7 @@ pub fn update(data: &[u8]) {
             live = boot_into(
                 [&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]],
                 None,
+                &UpdatePolicy::ACCEPT_UNSIGNED,
                 &mut model,
             )
             .expect("after any operation a slot boots");
@@ -222,6 +225,7 @@ pub fn update(data: &[u8]) {
     boot_into(
         [&flash.bytes[..SLOT_LEN], &flash.bytes[SLOT_LEN..]],
         None,
+        &UpdatePolicy::ACCEPT_UNSIGNED,
         &mut model,
     )
     .expect("a slot boots at the end");

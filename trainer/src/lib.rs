@@ -18,6 +18,7 @@ pub mod network;
 pub mod pipeline;
 pub mod recorded;
 pub mod seeds;
+pub mod signing;
 
 pub use model::{F64Network, HostModel, HostNetwork, HOST_MAX_HIDDEN};
 pub use pipeline::{PipelineError, TrainRequest, TrainedModel};

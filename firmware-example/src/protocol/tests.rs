@@ -87,6 +87,7 @@ fn every_message_survives_a_frame_round_trip() {
                     time_constant_s: 0.002,
                     sample_period_s: f32::MAX,
                 }),
+                rollback_version: Some(u32::MAX),
             },
             build: crate::FirmwareBuild {
                 protocol_version: u16::MAX,
@@ -95,6 +96,8 @@ fn every_message_survives_a_frame_round_trip() {
                 sensory_set: u8::MAX,
                 max_hidden: u8::MAX,
                 control_rate_hz: u16::MAX,
+                trusted_keys: u8::MAX,
+                allows_rollback: false,
             },
         },
         Reply::Profile(ProfileReport {
