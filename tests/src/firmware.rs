@@ -125,6 +125,9 @@ pub struct FirmwareSpec {
     pub fast_tanh: bool,
     /// The sensory set it is built to read.
     pub sensory_set: estimator::SensorySet,
+    /// Built with `signed-updates`, trusting the test key [`crate::fixtures::TEST_SIGNING_SECRET`]'s public key
+    /// only (and refusing rollbacks).
+    pub signed: bool,
 }
 
 /// The environment variable that picks the control-task firmware for the HIL tests (`1`) where the board has one.
@@ -149,6 +152,7 @@ impl FirmwareSpec {
             control_task,
             fast_tanh: estimator::math::TANH_IS_RATIONAL,
             sensory_set: estimator::SensorySet::BioInspired,
+            signed: false,
         })
     }
 
@@ -169,9 +173,20 @@ impl FirmwareSpec {
         }
     }
 
+    /// The same variant built with `signed-updates` and the test key.
+    pub fn signed(self) -> FirmwareSpec {
+        FirmwareSpec {
+            signed: true,
+            ..self
+        }
+    }
+
     /// The cargo features of the board crate that build this variant.
     pub fn features(&self) -> Vec<&'static str> {
         let mut features = vec!["semihosting"];
+        if self.signed {
+            features.push("signed-updates");
+        }
         if self.fast_tanh {
             features.push("fast-tanh");
         }
@@ -189,11 +204,12 @@ impl FirmwareSpec {
     /// A name for this variant's ELF (`mps2-an386-libm-bio`, `mps2-an386-control-libm-bio`).
     pub fn label(&self) -> String {
         format!(
-            "{}{}-{}-{}",
+            "{}{}-{}-{}{}",
             self.board.name(),
             if self.control_task { "-control" } else { "" },
             if self.fast_tanh { "fast-tanh" } else { "libm" },
-            self.sensory_set.cli_name()
+            self.sensory_set.cli_name(),
+            if self.signed { "-signed" } else { "" }
         )
     }
 
@@ -207,6 +223,8 @@ impl FirmwareSpec {
             },
             sensory_set: self.sensory_set.code(),
             control_rate_hz: if self.control_task { 1000 } else { 0 },
+            trusted_keys: u8::from(self.signed),
+            allows_rollback: !self.signed,
             ..firmware_example::FirmwareBuild::for_board(self.board.id())
         }
     }
@@ -283,6 +301,14 @@ impl Firmware {
                 &features,
             ])
             .env("CARGO_TARGET_DIR", &target_dir)
+            .env(
+                "INSIDEOUT_UPDATE_KEYS",
+                if spec.signed {
+                    crate::fixtures::test_signing_public_key_hex()
+                } else {
+                    String::new()
+                },
+            )
             .stdin(Stdio::null())
             .output();
         let built = target_dir
@@ -333,23 +359,29 @@ mod tests {
             control_task: false,
             fast_tanh: false,
             sensory_set: estimator::SensorySet::BioInspired,
+            signed: false,
         };
         let fast = FirmwareSpec {
             fast_tanh: true,
             ..base
         };
         let motor = base.with_set(estimator::SensorySet::MotorPosVel);
-        let labels = [base.label(), fast.label(), motor.label()];
+        let signed = base.signed();
+        let labels = [base.label(), fast.label(), motor.label(), signed.label()];
         assert_eq!(
             labels,
             [
                 "microbit-libm-bio",
                 "microbit-fast-tanh-bio",
-                "microbit-libm-motor-pos-vel"
+                "microbit-libm-motor-pos-vel",
+                "microbit-libm-bio-signed"
             ]
         );
         assert_eq!(fast.features(), ["semihosting", "fast-tanh"]);
         assert_eq!(motor.features(), ["semihosting", "set-motor-pos-vel"]);
+        assert_eq!(signed.features(), ["semihosting", "signed-updates"]);
+        assert_eq!(signed.expected_build().trusted_keys, 1);
+        assert_eq!(base.expected_build().trusted_keys, 0);
         assert_eq!(fast.expected_build().tanh, firmware_example::TanhKernel::Rational);
         assert_eq!(
             motor.expected_build().sensory_set,

@@ -213,3 +213,26 @@ pub fn uniform_stream(seed: u32) -> impl FnMut() -> f32 {
         state as f32 / u32::MAX as f32
     }
 }
+
+/// The secret key the HIL tests sign with (`FirmwareSpec::signed` firmware trusts its public key). A test key in
+/// a public repository: never build a firmware for a robot with it.
+pub const TEST_SIGNING_SECRET: [u8; 32] = *b"insideout HIL test key, not real";
+
+/// Another key, which the signed test firmware does not trust.
+pub const UNTRUSTED_SIGNING_SECRET: [u8; 32] = *b"insideout untrusted HIL test key";
+
+/// [`TEST_SIGNING_SECRET`]'s public key in hex, as `INSIDEOUT_UPDATE_KEYS` takes it.
+pub fn test_signing_public_key_hex() -> String {
+    estimator::signature::public_key(&TEST_SIGNING_SECRET)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// `blob` signed by `secret` at `rollback_version`.
+pub fn signed(blob: &[u8], rollback_version: u32, secret: &[u8; 32]) -> Vec<u8> {
+    let mut out = vec![0u8; blob.len() + estimator::signature::TRAILER_LEN];
+    let len = estimator::signature::sign(blob, rollback_version, secret, &mut out).expect("a blob to sign");
+    out.truncate(len);
+    out
+}

@@ -74,6 +74,7 @@ fn valid_blob_boots_ready_with_its_dimensions() {
             inputs: 6,
             hidden: 15,
             input_lowpass: None,
+            rollback_version: None,
         })
     );
 }

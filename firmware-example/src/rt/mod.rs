@@ -60,8 +60,17 @@ pub fn boot<F: SlotFlash>(build: FirmwareBuild, flash: F, syst: SYST) -> Option<
     // SAFETY: as for MODELS.
     let [c, d] = unsafe { &mut *core::ptr::addr_of_mut!(CONTROLLERS) };
     let models = [empty_model(a), empty_model(b)];
-    let (mut service, live) = Service::boot(flash, models, [c.write(None), d.write(None)], build);
+    let controllers = [c.write(None), d.write(None)];
+    let mut profiler = profiler;
+    let mut booted = None;
+    // The boot's cost in SysTick ticks (instructions under QEMU's -icount, with a profile's calibration): the slot
+    // scan, a signed image's verification, the decode.
+    let boot_ticks = profiler.ticks(|| booted = Some(Service::boot(flash, models, controllers, build)));
+    let (mut service, live) = booted?;
     report_boot(&live.model_status());
+    console::print("firmware-example: boot took ");
+    console::print_u32(boot_ticks.unwrap_or(u32::MAX));
+    console::print(" SysTick ticks\n");
     // Before any profile repaints part of the stack: the boot path (blob decoding) is the deepest one.
     service.set_boot_stack_bytes(profiler::stack_peak_bytes());
     Some(Booted {

@@ -134,6 +134,7 @@ pub fn describe_model(status: &ModelStatus) -> String {
             inputs,
             hidden,
             input_lowpass,
+            rollback_version,
         } => {
             let set = estimator::SensorySet::from_code(*sensory_set).map_or_else(
                 || format!("set code {sensory_set}"),
@@ -147,7 +148,11 @@ pub fn describe_model(status: &ModelStatus) -> String {
                 ),
                 None => "no input filter".to_string(),
             };
-            format!("{set}, {inputs}-{hidden}-1, {filter}")
+            let signed = match rollback_version {
+                Some(version) => format!(", signed, rollback version {version}"),
+                None => String::new(),
+            };
+            format!("{set}, {inputs}-{hidden}-1, {filter}{signed}")
         }
         ModelStatus::Invalid { error } => format!("no valid model ({error})"),
     }
@@ -156,6 +161,13 @@ pub fn describe_model(status: &ModelStatus) -> String {
 /// Whether the firmware built as `build` can take the network of `blob` (its sensory set and size).
 fn fits(build: &FirmwareBuild, blob: &[u8]) -> Result<(), String> {
     let header = estimator::inspect(blob).map_err(|e| e.to_string())?;
+    if build.trusted_keys > 0 && header.signature.is_none() {
+        return Err(format!(
+            "the firmware accepts images signed by its {} trusted key(s) only, and this one is unsigned: sign it \
+             with `insideout sign --key KEY.pem FILE`",
+            build.trusted_keys
+        ));
+    }
     let set = header.sensory_set;
     if set.code() != build.sensory_set {
         let reads = estimator::SensorySet::from_code(build.sensory_set).map_or_else(
