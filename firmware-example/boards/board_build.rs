@@ -14,7 +14,8 @@ fn main() {
     let out_dir = PathBuf::from(env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     let manifest_dir =
         PathBuf::from(env::var_os("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
-    fs::copy(manifest_dir.join("memory.x"), out_dir.join("memory.x")).expect("copy memory.x into OUT_DIR");
+    let memory = fs::read_to_string(manifest_dir.join("memory.x")).expect("read memory.x");
+    fs::write(out_dir.join("memory.x"), signed_updates_ram(&memory)).expect("write memory.x into OUT_DIR");
     // A board without a PAC names its interrupt handlers itself (cortex-m-rt's `device` feature INCLUDEs device.x;
     // a PAC's build script provides its own).
     println!("cargo:rerun-if-changed=device.x");
@@ -28,4 +29,29 @@ fn main() {
     if env::var_os("CARGO_FEATURE_DEFMT").is_some() {
         println!("cargo:rustc-link-arg-bins=-Tdefmt.x");
     }
+}
+
+/// RAM a build with `signed-updates` gets at least: the Ed25519 verifier's stack (about 5 KiB at its deepest, the
+/// `hil_signed` test measures it) does not fit beside the firmware's data in 8 KiB. Every supported chip has 16 KiB
+/// or more; the default build keeps the 8 KiB budget.
+const SIGNED_UPDATES_RAM: &str = "16K";
+
+/// `memory.x` with its RAM region raised to [`SIGNED_UPDATES_RAM`] for a build with feature `signed-updates`.
+fn signed_updates_ram(memory: &str) -> String {
+    if env::var_os("CARGO_FEATURE_SIGNED_UPDATES").is_none() {
+        return memory.to_string();
+    }
+    memory
+        .lines()
+        .map(|line| {
+            let trimmed = line.trim_start();
+            if trimmed.starts_with("RAM") && line.contains("LENGTH = 8K") {
+                line.replace("LENGTH = 8K", &format!("LENGTH = {SIGNED_UPDATES_RAM}"))
+            } else {
+                line.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+        + "\n"
 }

@@ -175,10 +175,7 @@ impl FirmwareSpec {
 
     /// The same variant built with `signed-updates` and the test key.
     pub fn signed(self) -> FirmwareSpec {
-        FirmwareSpec {
-            signed: true,
-            ..self
-        }
+        FirmwareSpec { signed: true, ..self }
     }
 
     /// The cargo features of the board crate that build this variant.

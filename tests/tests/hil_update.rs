@@ -5,6 +5,8 @@
 //! old or the new model, never none and never a mix.
 //!
 //! `INSIDEOUT_POWER_CUTS=N` sets the number of cut points (default 24; the README's figure is from 120).
+//! `INSIDEOUT_HIL_SIGNED=1` runs every test on the firmware built with `signed-updates` (the test key), with every
+//! blob signed by that key at one rollback version (hil_signed.rs has the refusals).
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -14,7 +16,7 @@ use firmware_example::client::{check_reply, requests, Step};
 use firmware_example::update::UpdateError;
 use firmware_example::{FrameError, ModelStatus, Reply, Request};
 use insideout_tests::fixtures;
-use insideout_tests::{Firmware, HarnessError, QemuMonitor, QemuOptions, QemuSession};
+use insideout_tests::{Firmware, FirmwareSpec, HarnessError, QemuMonitor, QemuOptions, QemuSession};
 use rand::{Rng, SeedableRng};
 
 const TIMEOUT: Duration = Duration::from_secs(60);
@@ -31,6 +33,8 @@ fn tmp(name: &str) -> PathBuf {
 
 struct Blobs {
     firmware: Firmware,
+    /// The firmware checks signatures and every blob here is signed.
+    signed: bool,
     old: Vec<u8>,
     new: Vec<u8>,
     old_path: PathBuf,
@@ -41,7 +45,10 @@ struct Blobs {
 /// on a board whose flash writes QEMU does not model.
 fn blobs(tag: &str) -> Option<Blobs> {
     assert!(insideout_tests::qemu_available(), "{}", HarnessError::QemuMissing);
-    let firmware = Firmware::locate().unwrap_or_else(|e| panic!("{e}"));
+    let signed = std::env::var("INSIDEOUT_HIL_SIGNED").is_ok_and(|v| v == "1");
+    let spec = FirmwareSpec::for_host().unwrap_or_else(|e| panic!("{e}"));
+    let firmware =
+        Firmware::for_spec(if signed { spec.signed() } else { spec }).unwrap_or_else(|e| panic!("{e}"));
     if !firmware.spec.board.updates_in_qemu() {
         eprintln!(
             "{}: QEMU does not model this board's flash writes; no update test runs on it",
@@ -50,8 +57,14 @@ fn blobs(tag: &str) -> Option<Blobs> {
         return None;
     }
     let babbling = fixtures::babbling(1.0, 17);
-    let old = fixtures::seeded_blob(SensorySet::BioInspired, 4, &babbling, 1);
-    let new = fixtures::seeded_blob(SensorySet::BioInspired, 15, &babbling, 2);
+    let old = sign_if(
+        signed,
+        fixtures::seeded_blob(SensorySet::BioInspired, 4, &babbling, 1),
+    );
+    let new = sign_if(
+        signed,
+        fixtures::seeded_blob(SensorySet::BioInspired, 15, &babbling, 2),
+    );
     let old_path = tmp(&format!("old-{tag}.blob"));
     std::fs::write(&old_path, &old).unwrap();
     let row: Vec<f32> = SensorySet::BioInspired
@@ -61,11 +74,24 @@ fn blobs(tag: &str) -> Option<Blobs> {
         .collect();
     Some(Blobs {
         firmware,
+        signed,
         old,
         new,
         old_path,
         row,
     })
+}
+
+/// Every signed blob's rollback version (one for all, so that the tests may update in any order).
+const ROLLBACK_VERSION: u32 = 5;
+
+/// `blob` signed by the test key if `signed`.
+fn sign_if(signed: bool, blob: Vec<u8>) -> Vec<u8> {
+    if signed {
+        fixtures::signed(&blob, ROLLBACK_VERSION, &fixtures::TEST_SIGNING_SECRET)
+    } else {
+        blob
+    }
 }
 
 fn host_estimate(blob: &[u8], row: &[f32]) -> u32 {
@@ -361,7 +387,15 @@ fn the_flash_update_command_updates_the_firmware_and_refuses_a_bad_file() {
     assert_eq!(hidden_of(Some(outcome.before)), Some(4));
     assert_eq!(hidden_of(outcome.after), Some(15));
     let described = insideout_cli::flash_update::describe_model(&outcome.after.unwrap());
-    assert_eq!(described, "bio set, 6-15-1, no input filter");
+    let signed_suffix = if b.signed {
+        format!(", signed, rollback version {ROLLBACK_VERSION}")
+    } else {
+        String::new()
+    };
+    assert_eq!(
+        described,
+        format!("bio set, 6-15-1, no input filter{signed_suffix}")
+    );
     assert_eq!(steps, requests(&b.new, 0).count());
     println!(
         "flash-update client: {} bytes in {} requests, {:.3} s",
@@ -374,7 +408,10 @@ fn the_flash_update_command_updates_the_firmware_and_refuses_a_bad_file() {
     assert_eq!(hidden_of(rebooted.boot_status()), Some(15));
     assert_eq!(firmware_estimate(&mut rebooted, 9, &b.row), new_bits);
     // A network for another sensory set than the firmware reads: refused before anything is written.
-    let motor_only = fixtures::seeded_blob(SensorySet::MotorPosVel, 4, &fixtures::babbling(1.0, 17), 3);
+    let motor_only = sign_if(
+        b.signed,
+        fixtures::seeded_blob(SensorySet::MotorPosVel, 4, &fixtures::babbling(1.0, 17), 3),
+    );
     let refused = insideout_cli::flash_update::update_over(
         rebooted.link().unwrap(),
         &mut rebooted.link().unwrap(),

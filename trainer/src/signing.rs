@@ -96,7 +96,10 @@ pub struct KeyFiles {
 pub fn key_file_names(stem: &Path) -> (PathBuf, PathBuf) {
     let name = stem.as_os_str().to_string_lossy();
     let name = name.strip_suffix(".pem").unwrap_or(&name);
-    (PathBuf::from(format!("{name}.pem")), PathBuf::from(format!("{name}.pub.pem")))
+    (
+        PathBuf::from(format!("{name}.pem")),
+        PathBuf::from(format!("{name}.pub.pem")),
+    )
 }
 
 /// A new Ed25519 key pair from the operating system's random source, written as `stem.pem` (secret, mode 0600 on
@@ -202,7 +205,8 @@ pub fn read_public_key(key: &str) -> Result<[u8; PUBLIC_KEY_LEN], SigningError> 
             })?
             .to_bytes()
     };
-    VerifyingKey::from_bytes(&bytes).map_err(|e| not_a_key(format!("not a valid Ed25519 public key: {e}")))?;
+    VerifyingKey::from_bytes(&bytes)
+        .map_err(|e| not_a_key(format!("not a valid Ed25519 public key: {e}")))?;
     Ok(bytes)
 }
 
@@ -231,11 +235,10 @@ pub fn sign_image(
     path: &Path,
 ) -> Result<Vec<u8>, SigningError> {
     let mut out = vec![0u8; image.len() + TRAILER_LEN];
-    let len = signature::sign(image, rollback_version, secret, &mut out).map_err(|_| {
-        SigningError::NotABlob {
+    let len =
+        signature::sign(image, rollback_version, secret, &mut out).map_err(|_| SigningError::NotABlob {
             path: path.to_path_buf(),
-        }
-    })?;
+        })?;
     out.truncate(len);
     Ok(out)
 }
@@ -349,11 +352,17 @@ mod tests {
         assert_eq!(std::fs::read(&first.secret).unwrap(), before);
         // The public file as a secret key, and the secret one as a public key: each refused, naming the file.
         let as_secret = read_secret_key(&first.public).unwrap_err().to_string();
-        assert!(as_secret.contains("owner.pub.pem") && as_secret.contains("PKCS#8"), "{as_secret}");
+        assert!(
+            as_secret.contains("owner.pub.pem") && as_secret.contains("PKCS#8"),
+            "{as_secret}"
+        );
         let as_public = read_public_key(first.secret.to_str().unwrap())
             .unwrap_err()
             .to_string();
-        assert!(as_public.contains("owner.pem") && as_public.contains("SubjectPublicKeyInfo"), "{as_public}");
+        assert!(
+            as_public.contains("owner.pem") && as_public.contains("SubjectPublicKeyInfo"),
+            "{as_public}"
+        );
         assert!(matches!(
             sign_image(b"not a blob", 1, &[5; 32], Path::new("x.postcard")),
             Err(SigningError::NotABlob { .. })
