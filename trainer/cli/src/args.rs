@@ -202,6 +202,13 @@ pub enum Command {
     /// Send a weight blob to a running firmware over its serial link (A/B slots: the firmware keeps serving its
     /// old model until the new one is whole and verified, and a power cut never leaves it without one).
     FlashUpdate(FlashUpdateArgs),
+    /// Make an Ed25519 key pair for signed weight updates: KEY.pem (secret, owner-only) and KEY.pub.pem (for the
+    /// firmware build's INSIDEOUT_UPDATE_KEYS).
+    Keygen(KeygenArgs),
+    /// Sign a weight blob (or re-sign a signed one) for a firmware built with `signed-updates`.
+    Sign(SignArgs),
+    /// Check a signed weight blob against public keys, as a firmware built with them would.
+    Verify(VerifyArgs),
     /// Write simulator data as CSV (one row per 1 ms sample; the columns `evaluate --data` reads).
     #[command(subcommand)]
     Simulate(SimulateCommand),
@@ -296,6 +303,14 @@ pub struct TrainArgs {
     /// Skip the PNG plots.
     #[arg(long)]
     pub no_plots: bool,
+    /// Sign the model with this Ed25519 secret key (PEM; `insideout keygen` writes one) for a firmware built with
+    /// `signed-updates`: model.postcard is then a signed image.
+    #[arg(long, value_name = "KEY.pem")]
+    pub sign_key: Option<PathBuf>,
+    /// The signed model's rollback version (a firmware refuses a lower one than it runs); default: the Unix time
+    /// in seconds, so that every later model has a higher one.
+    #[arg(long, value_name = "N", requires = "sign_key")]
+    pub rollback_version: Option<u32>,
 }
 
 #[derive(Args, Debug)]
@@ -328,6 +343,40 @@ pub struct EvaluateArgs {
     /// Also write the evaluation as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// `insideout keygen`.
+#[derive(Debug, Args)]
+pub struct KeygenArgs {
+    /// The key pair's name: writes NAME.pem and NAME.pub.pem (never over existing files).
+    #[arg(long, value_name = "NAME")]
+    pub out: PathBuf,
+}
+
+/// `insideout sign`.
+#[derive(Debug, Args)]
+pub struct SignArgs {
+    /// The Ed25519 secret key (PKCS#8 PEM: `insideout keygen` or `openssl genpkey -algorithm ed25519`).
+    #[arg(long, value_name = "KEY.pem")]
+    pub key: PathBuf,
+    /// The weight blob to sign.
+    pub file: PathBuf,
+    /// The rollback version (a firmware refuses a lower one than it runs); default: the Unix time in seconds.
+    #[arg(long, value_name = "N")]
+    pub rollback_version: Option<u32>,
+    /// Where to write the signed image; default: FILE itself (replaced whole, never half-written).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `insideout verify`.
+#[derive(Debug, Args)]
+pub struct VerifyArgs {
+    /// A trusted public key: a PEM file (KEY.pub.pem) or 64 hex digits; repeat for several.
+    #[arg(long = "key", value_name = "KEY", required = true)]
+    pub keys: Vec<String>,
+    /// The signed weight blob.
+    pub file: PathBuf,
 }
 
 /// `insideout flash-update`.

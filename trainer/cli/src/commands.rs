@@ -399,6 +399,15 @@ pub fn run_inspect(file: &Path) -> Result<()> {
         bytes.len(),
         header.encoded_len
     );
+    match &header.signature {
+        Some(t) => println!(
+            "signature:        Ed25519 by key {}…, rollback version {} (check it: insideout verify --key KEY {})",
+            trainer::signing::hex(&t.key_id),
+            t.rollback_version,
+            file.display()
+        ),
+        None => println!("signature:        none (unsigned)"),
+    }
     println!(
         "CRC-32:           stored {:08x}, computed {:08x}: {}",
         header.crc_stored,

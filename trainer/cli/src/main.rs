@@ -7,6 +7,7 @@
 mod args;
 mod closed_loop_command;
 mod commands;
+mod signing_commands;
 
 use std::process::ExitCode;
 
@@ -138,8 +139,19 @@ fn run(cli: Cli) -> Result<()> {
                 map: args.map,
                 resample: args.resample.map(|r| r.0),
             };
-            commands::run_job(&job, quiet)
+            commands::run_job(&job, quiet)?;
+            if let Some(key) = &args.sign_key {
+                let model = job.out_dir.join("model.postcard");
+                let version = signing_commands::sign_file(key, &model, args.rollback_version, None)?;
+                if !quiet {
+                    println!("signed {} at rollback version {version}", model.display());
+                }
+            }
+            Ok(())
         }
+        Some(Command::Keygen(args)) => signing_commands::run_keygen(&args, quiet),
+        Some(Command::Sign(args)) => signing_commands::run_sign(&args, quiet),
+        Some(Command::Verify(args)) => signing_commands::run_verify(&args, quiet),
         Some(Command::Evaluate(args)) => commands::run_evaluate(&args, quiet),
         Some(Command::Inspect { file }) => commands::run_inspect(&file),
         Some(Command::Export(args)) => commands::run_export(&args),
