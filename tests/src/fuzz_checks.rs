@@ -271,3 +271,56 @@ fn update_blobs() -> (&'static [u8], &'static [u8]) {
     });
     (a, b)
 }
+
+/// The signed images the `signed` target's inputs start from: the two update blobs signed by the test key at
+/// rollback versions 9 (older than the running 10) and 11 (newer), in that order.
+pub fn genuine_signed_images() -> &'static [Vec<u8>; 2] {
+    static IMAGES: std::sync::OnceLock<[Vec<u8>; 2]> = std::sync::OnceLock::new();
+    IMAGES.get_or_init(|| {
+        let (old, new) = update_blobs();
+        let secret = &crate::fixtures::TEST_SIGNING_SECRET;
+        [
+            crate::fixtures::signed(old, SIGNED_RUNNING_VERSION - 1, secret),
+            crate::fixtures::signed(new, SIGNED_RUNNING_VERSION + 1, secret),
+        ]
+    })
+}
+
+/// The rollback version of the model the `signed` target's firmware runs.
+pub const SIGNED_RUNNING_VERSION: u32 = 10;
+
+/// A firmware trusting the test key only, refusing rollbacks, running version [`SIGNED_RUNNING_VERSION`]
+/// (`firmware_example::signing`, as boot and `UpdateCommit` apply it), on every input: never panics; accepts only
+/// a genuine image byte for byte, and lets through the rollback check only one not older than the running model;
+/// whatever it accepts decodes.
+pub fn signed(data: &[u8]) {
+    let _ = signed_accepts(data);
+}
+
+/// [`signed`], saying whether the policy accepted `data`.
+pub fn signed_accepts(data: &[u8]) -> bool {
+    use firmware_example::UpdatePolicy;
+    static KEYS: std::sync::OnceLock<[[u8; 32]; 1]> = std::sync::OnceLock::new();
+    let keys = KEYS.get_or_init(|| {
+        [estimator::signature::public_key(
+            &crate::fixtures::TEST_SIGNING_SECRET,
+        )]
+    });
+    let policy = UpdatePolicy::signed(keys, false);
+    let Ok(accepted) = policy.check(data) else {
+        return false;
+    };
+    let genuine = genuine_signed_images();
+    assert!(
+        genuine.iter().any(|image| image.as_slice() == data),
+        "an image that is not a genuine signed image was accepted"
+    );
+    let rollback = policy.check_rollback(Some(SIGNED_RUNNING_VERSION), accepted.rollback_version);
+    assert_eq!(
+        rollback.is_ok(),
+        data == genuine[1].as_slice(),
+        "only the newer image passes the rollback check"
+    );
+    estimator::decode::<{ SensorySet::MAX_INPUTS }, 32>(accepted.blob).expect("an accepted image decodes");
+    true
+}

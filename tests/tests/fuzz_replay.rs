@@ -58,6 +58,22 @@ fn update_inputs_replay() {
     assert!(n >= 3, "only {n} update inputs committed");
 }
 
+#[test]
+fn signed_inputs_replay() {
+    let n = replay("signed", fuzz_checks::signed);
+    assert!(n >= 3, "only {n} signed-image inputs committed");
+}
+
+#[test]
+fn the_signed_check_accepts_the_genuine_images_only() {
+    let genuine = fuzz_checks::genuine_signed_images();
+    assert!(genuine.iter().all(|image| fuzz_checks::signed_accepts(image)));
+    let mut forged = genuine[1].clone();
+    let last = forged.len() - 1;
+    forged[last] ^= 1;
+    assert!(!fuzz_checks::signed_accepts(&forged));
+}
+
 /// Writes the seed inputs (`seed-*` files) of the three corpora: the golden blob and trained blobs of every set,
 /// frames of every request and reply kind, small simulator CSVs. Run by hand when the formats change:
 /// `cargo test -p insideout-tests --test fuzz_replay -- --ignored write_seed_corpus`.
@@ -74,6 +90,13 @@ fn write_seed_corpus() {
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(dir.join(format!("seed-{name}")), bytes).unwrap();
     };
+    for (k, image) in insideout_tests::fuzz_checks::genuine_signed_images()
+        .iter()
+        .enumerate()
+    {
+        write("signed", &format!("image-{k}"), image);
+        write("signed", &format!("truncated-{k}"), &image[..image.len() - 1]);
+    }
     let golden = std::fs::read(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../estimator/tests/fixtures/golden-v1.blob"),
     )
