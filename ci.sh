@@ -57,6 +57,12 @@ done
 cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --features fast-tanh -- -D warnings
 cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --no-default-features \
   --features defmt -- -D warnings
+# Signed updates (firmware-example/README.md, "Signed updates"): the builds here trust RFC 8032's first test key, a
+# published test vector that nobody may sign a real model with.
+# Given per command: on the host the variable would make the tests' firmware core trust that key.
+ci_update_key=d75a980182b10ab7d54bfed3c964073a0ee172f3daa62325af021a68f707511a
+INSIDEOUT_UPDATE_KEYS="$ci_update_key" cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked \
+  --features signed-updates -- -D warnings
 
 step "estimator and insideout-control no_std builds"
 cargo build -p estimator --release --locked --target thumbv6m-none-eabi
@@ -125,6 +131,27 @@ for board in "${firmware_boards[@]}"; do
   done
 done
 
+# Signed updates on every board whose firmware region takes the verifier (netduinoplus2's 48 KiB does not; README).
+for board in "${firmware_boards[@]}"; do
+  read -r crate target _ <<<"$board"
+  [ "$crate" = board-netduinoplus2 ] && continue
+  INSIDEOUT_UPDATE_KEYS="$ci_update_key" CARGO_TARGET_DIR="$hil_target_dir" cargo build -q -p "$crate" \
+    --profile firmware --target "$target" --locked --no-default-features --features signed-updates
+  for elf in "$hil_target_dir/$target/firmware/$crate" "$hil_target_dir/$target/firmware/$crate"-*; do
+    [ -f "$elf" ] && [ -x "$elf" ] || continue
+    if "$llvm_nm" -C "$elf" | grep 'core::fmt'; then
+      echo "$(basename "$elf") (signed-updates): core::fmt is linked" >&2
+      exit 1
+    fi
+    read -r flash ram < <("$llvm_size" -A "$elf" | awk '
+      /^\.(vector_table|text|rodata|data) / { flash += $2 }
+      /^\.(data|bss|uninit) / { ram += $2 }
+      END { print flash, ram }')
+    name=$(basename "$elf")
+    size_rows+=("$(printf '%-23s %-26s %-22s %7s %6s' "${name#board-}" "$target" signed-updates "$flash" "$ram")")
+  done
+done
+
 # The defmt logging feature (RTT through a probe) builds on an M4F and the M0 board (QEMU cannot read RTT).
 for board in "board-mps2-an386 thumbv7em-none-eabihf" "board-microbit thumbv6m-none-eabi"; do
   read -r crate target <<<"$board"
@@ -172,6 +199,9 @@ step "HIL suite on the RTIC control firmware (mps2-an386: the 1 kHz control task
 INSIDEOUT_HIL_CONTROL=1 INSIDEOUT_HIL_CONTROL_SECONDS=2 cargo test -p insideout-tests --test hil --test hil_update \
   --test hil_faults --test hil_control --locked
 unset INSIDEOUT_HIL_CONTROLLERS INSIDEOUT_HIL_CONTROL_SECONDS
+
+step "signed updates on mps2-an386: every update test (the power cut included) on the firmware built with signed-updates, every blob signed (hil_signed ran in cargo test)"
+INSIDEOUT_HIL_SIGNED=1 cargo test -p insideout-tests --test hil_update --locked
 
 step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
 INSIDEOUT_HIL_CONTROLLERS=pd INSIDEOUT_HIL_CONTROL_SECONDS=1 cargo test -p insideout-tests --test hil \

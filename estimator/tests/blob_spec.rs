@@ -458,3 +458,46 @@ fn the_documented_tanhf_is_the_networks_default_tanh() {
         );
     }
 }
+
+/// The text of the "Signed images" section.
+fn signed_section() -> &'static str {
+    let start = BLOB_MD
+        .find("## Signed images")
+        .expect("BLOB.md has a Signed images section");
+    let rest = &BLOB_MD[start + 2..];
+    &rest[..rest.find("\n## ").unwrap_or(rest.len())]
+}
+
+#[test]
+fn the_signed_image_section_states_the_crates_layout_and_figures() {
+    use estimator::signature::{signed_trailer_bytes, SIGNATURE_MAGIC, SIGNED_TRAILER_LEN, TRAILER_LEN};
+    let text = flat(signed_section());
+    let magic_hex: Vec<String> = SIGNATURE_MAGIC.iter().map(|b| format!("{b:02X}")).collect();
+    assert!(
+        text.contains(&format!("(`{}`)", magic_hex.join(" "))),
+        "the magic's bytes"
+    );
+    assert!(text.contains(&format!("{TRAILER_LEN}-byte signature trailer")));
+    let least = blob::HEADER_LEN + blob::CRC_LEN + TRAILER_LEN;
+    assert!(
+        text.contains(&format!("`len ≥ {least}`")),
+        "the shortest signed image, {least}"
+    );
+    let max = estimator::max_encoded_len(6, 15);
+    assert!(text.contains(&format!("{max} + {TRAILER_LEN} = {}", max + TRAILER_LEN)));
+    assert!(text.contains(&format!("(`n + {SIGNED_TRAILER_LEN}` bytes)")));
+    // The diagram's offsets: magic at n, version at n + 4, key id at n + 8, signature at n + 16, end at n + 80.
+    let trailer = signed_trailer_bytes(0x0403_0201, &[0xAA; 8]);
+    assert_eq!(&trailer[..4], &SIGNATURE_MAGIC);
+    assert_eq!(&trailer[4..8], &[1, 2, 3, 4]);
+    assert_eq!(&trailer[8..16], &[0xAA; 8]);
+    let diagram = signed_section()
+        .lines()
+        .find(|l| l.trim_start().starts_with("0 ") && l.contains("n + 4"))
+        .expect("the diagram's offset line");
+    let offsets: Vec<&str> = diagram.split_whitespace().collect();
+    assert_eq!(
+        offsets.join(" "),
+        format!("0 n n + 4 n + 8 n + {SIGNED_TRAILER_LEN} n + {TRAILER_LEN}")
+    );
+}

@@ -266,13 +266,14 @@ fn the_verifier_costs_its_instructions_once_per_boot_and_fits_the_stack() {
         signed_fw.spec.board.name()
     );
     // An Ed25519 verification is a double scalar multiplication over 255-bit field elements: far more work than
-    // the boot's CRC scan and decode, and a bounded amount of stack.
+    // the boot's CRC scan and decode, and more stack; a signed build has 16 KiB of RAM (board_build.rs), of which
+    // the control firmware's data and bss take 4.9 KiB, leaving 11 KiB for the deepest stack.
     assert!(
         verify > plain_instructions,
         "verification {verify:.0} instructions"
     );
     assert!(
-        signed_stack > plain_stack && signed_stack <= 8 * 1024,
+        signed_stack > plain_stack && signed_stack <= 11 * 1024,
         "{signed_stack} B"
     );
 }
