@@ -106,6 +106,7 @@ fn main() -> Result<(), HarnessError> {
                 control_task: false,
                 fast_tanh,
                 sensory_set: SensorySet::BioInspired,
+            signed: false,
             };
             let firmware = Firmware::build(spec)?;
             // The deepest stack of the control path (a ControlStart, then PD steps) on the filtered network.
@@ -194,6 +195,7 @@ fn main() -> Result<(), HarnessError> {
             control_task: true,
             fast_tanh,
             sensory_set: SensorySet::BioInspired,
+            signed: false,
         };
         let firmware = Firmware::build(spec)?;
         let mut qemu = QemuSession::start_with(&options(&firmware, &blob_path, None))?;
@@ -243,6 +245,7 @@ fn main() -> Result<(), HarnessError> {
             control_task: true,
             fast_tanh,
             sensory_set: SensorySet::BioInspired,
+            signed: false,
         };
         let firmware = Firmware::build(spec)?;
         for kind in ControllerKind::ALL {
