@@ -95,6 +95,20 @@ hil_target_dir="${CARGO_TARGET_DIR:-$PWD/target}/hil-firmware"
 llvm_size="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin/llvm-size"
 llvm_nm="$(dirname "$llvm_size")/llvm-nm"
 size_rows=()
+# Flash (vector table + text + rodata + data) and RAM (data + bss) of a firmware ELF, in bytes.
+flash_and_ram() {
+  "$llvm_size" -A "$1" | awk '
+    /^\.(vector_table|text|rodata|data) / { flash += $2 }
+    /^\.(data|bss|uninit) / { ram += $2 }
+    END { print flash, ram }'
+}
+# No formatting machinery in any image (panic messages and Display impls would pull in 2+ KiB of it).
+no_fmt_linked() {
+  if "$llvm_nm" -C "$1" | grep 'core::fmt'; then
+    echo "$(basename "$1") (features: $2): core::fmt is linked" >&2
+    exit 1
+  fi
+}
 for board in "${firmware_boards[@]}"; do
   read -r crate target _ <<<"$board"
   for features in semihosting "semihosting fast-tanh" "" fast-tanh; do
@@ -103,15 +117,8 @@ for board in "${firmware_boards[@]}"; do
     # Every binary of the board crate (board-mps2-an386 has the one-loop firmware and the RTIC control firmware).
     for elf in "$hil_target_dir/$target/firmware/$crate" "$hil_target_dir/$target/firmware/$crate"-*; do
       [ -f "$elf" ] && [ -x "$elf" ] || continue
-      # No formatting machinery in any image (panic messages and Display impls would pull in 2+ KiB of it).
-      if "$llvm_nm" -C "$elf" | grep 'core::fmt'; then
-        echo "$(basename "$elf") (features: ${features:-none}): core::fmt is linked" >&2
-        exit 1
-      fi
-      read -r flash ram < <("$llvm_size" -A "$elf" | awk '
-        /^\.(vector_table|text|rodata|data) / { flash += $2 }
-        /^\.(data|bss|uninit) / { ram += $2 }
-        END { print flash, ram }')
+      no_fmt_linked "$elf" "${features:-none}"
+      read -r flash ram < <(flash_and_ram "$elf")
       name=$(basename "$elf")
       # The budgets of a real board's build (no semihosting): the M4F firmware with its control task and the
       # controller in 32 KiB, the M0's in 36 KiB (firmware-example/README.md, Sizes).
@@ -139,14 +146,8 @@ for board in "${firmware_boards[@]}"; do
     --profile firmware --target "$target" --locked --no-default-features --features signed-updates
   for elf in "$hil_target_dir/$target/firmware/$crate" "$hil_target_dir/$target/firmware/$crate"-*; do
     [ -f "$elf" ] && [ -x "$elf" ] || continue
-    if "$llvm_nm" -C "$elf" | grep 'core::fmt'; then
-      echo "$(basename "$elf") (signed-updates): core::fmt is linked" >&2
-      exit 1
-    fi
-    read -r flash ram < <("$llvm_size" -A "$elf" | awk '
-      /^\.(vector_table|text|rodata|data) / { flash += $2 }
-      /^\.(data|bss|uninit) / { ram += $2 }
-      END { print flash, ram }')
+    no_fmt_linked "$elf" signed-updates
+    read -r flash ram < <(flash_and_ram "$elf")
     name=$(basename "$elf")
     size_rows+=("$(printf '%-23s %-26s %-22s %7s %6s' "${name#board-}" "$target" signed-updates "$flash" "$ram")")
   done

@@ -292,9 +292,23 @@ pub const SIGNED_RUNNING_VERSION: u32 = 10;
 /// A firmware trusting the test key only, refusing rollbacks, running version [`SIGNED_RUNNING_VERSION`]
 /// (`firmware_example::signing`, as boot and `UpdateCommit` apply it), on every input: never panics; accepts only
 /// a genuine image byte for byte, and lets through the rollback check only one not older than the running model;
-/// whatever it accepts decodes.
+/// whatever it accepts decodes. Each input is also checked as a forger would send it: its last 80 bytes given the
+/// trailer's magic and the bytes before them their own CRC-32 again, so that every mutation of a blob byte, the
+/// version or the key id reaches the signature check instead of stopping at the CRC.
 pub fn signed(data: &[u8]) {
     let _ = signed_accepts(data);
+    let trailer_len = estimator::signature::TRAILER_LEN;
+    let Some(blob_len) = data.len().checked_sub(trailer_len) else {
+        return;
+    };
+    if blob_len < estimator::blob::HEADER_LEN + estimator::blob::CRC_LEN {
+        return;
+    }
+    let mut forged = data.to_vec();
+    forged[blob_len..blob_len + 4].copy_from_slice(&estimator::signature::SIGNATURE_MAGIC);
+    let crc = estimator::crc32(&forged[..blob_len - 4]);
+    forged[blob_len - 4..blob_len].copy_from_slice(&crc.to_le_bytes());
+    let _ = signed_accepts(&forged);
 }
 
 /// [`signed`], saying whether the policy accepted `data`.

@@ -237,7 +237,14 @@ fn boot_cost(firmware: &Firmware, image: &Path, row: &[f32]) -> (f64, u32) {
     let Reply::Profile(report) = reply else {
         panic!("{reply:?}")
     };
-    let ticks = boot_ticks(&qemu.console());
+    // The console is collected by a thread of the harness: wait for the line rather than race it.
+    let started = std::time::Instant::now();
+    let mut console = qemu.console();
+    while !console.contains("boot took") && started.elapsed() < Duration::from_secs(10) {
+        std::thread::sleep(Duration::from_millis(20));
+        console = qemu.console();
+    }
+    let ticks = boot_ticks(&console);
     qemu.stop();
     let per_tick = f64::from(report.calibration_instructions) / f64::from(report.calibration_ticks);
     (ticks as f64 * per_tick, report.peak_stack_bytes)

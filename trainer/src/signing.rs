@@ -282,33 +282,9 @@ pub fn replace_file(path: &Path, bytes: &[u8]) -> Result<(), SigningError> {
 mod tests {
     use super::*;
 
+    /// The estimator's golden blob (estimator/BLOB.md, "Worked example").
     fn blob() -> Vec<u8> {
-        let inputs = 6;
-        let w1: Vec<f32> = (0..2 * inputs).map(|k| 0.3 - 0.1 * k as f32).collect();
-        let (lo, hi): (Vec<f32>, Vec<f32>) = (0..inputs).map(|k| (-1.0 - k as f32, 2.0 + k as f32)).unzip();
-        let weights = estimator::NetworkWeights {
-            inputs,
-            hidden: 2,
-            input_min: &lo,
-            input_max: &hi,
-            target_min_rad: 1.5,
-            target_max_rad: 4.7,
-            w1: &w1,
-            b1: &[0.1, -0.2],
-            w2: &[0.9, -0.4],
-            b2: 0.3,
-        };
-        let mut out = vec![0u8; estimator::max_encoded_len(inputs, 2)];
-        let n = estimator::encode(
-            estimator::SensorySet::BioInspired,
-            &weights,
-            &Default::default(),
-            None,
-            &mut out,
-        )
-        .unwrap();
-        out.truncate(n);
-        out
+        include_bytes!("../../estimator/tests/fixtures/golden-v1.blob").to_vec()
     }
 
     #[test]
