@@ -328,6 +328,10 @@ pub struct EvaluateArgs {
     /// Also write the evaluation as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also write every scored sample's f32 estimate to this CSV: `movement,time_s,estimated_joint_angle_rad`, the
+    /// estimates in shortest round-trip decimals (they read back as the estimator's f32 bits).
+    #[arg(long, value_name = "FILE.csv")]
+    pub estimates: Option<PathBuf>,
 }
 
 /// `insideout flash-update`.

@@ -218,12 +218,21 @@ pub(crate) fn read_model(path: &Path) -> Result<(Vec<u8>, HostModel)> {
 }
 
 pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
-    if let Some(json) = &args.json {
-        check_output_file_dir(json)?;
+    for out in args.json.iter().chain(&args.estimates) {
+        check_output_file_dir(out)?;
     }
     let (_, model) = read_model(&args.model)?;
     let f64_network = F64Network::from_network(&model.network);
     let mut results: std::collections::BTreeMap<String, MovementReport> = Default::default();
+    // Every scored sample's estimate, for --estimates, in the order evaluated.
+    let mut estimates = String::from("movement,time_s,estimated_joint_angle_rad\n");
+    let mut add_estimates = |name: &str, e: &trainer::evaluate::Evaluation| {
+        if args.estimates.is_some() {
+            for (t, y) in e.time_s.iter().zip(&e.estimate_rad) {
+                estimates.push_str(&format!("{name},{t},{y}\n"));
+            }
+        }
+    };
     let mut grid_json = serde_json::Value::Null;
     match &args.data {
         Some(csv) => {
@@ -291,12 +300,14 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
                     estimator::JOINT_ANGLE_COLUMN
                 );
             }
+            add_estimates(&csv.display().to_string(), &e);
             results.insert(csv.display().to_string(), e.report);
         }
         None => {
             let plant = blob_plant(&model);
             let movements = pipeline::simulate_test_movements(&plant, args.movement_seed, args.sensors.0)?;
             for (movement, e) in pipeline::evaluate_model(&model, Some(&f64_network), &movements)? {
+                add_estimates(movement.name(), &e);
                 results.insert(movement.name().to_string(), e.report);
             }
         }
@@ -315,6 +326,9 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
         }))?;
         text.push('\n');
         write_atomic(json, text.as_bytes())?;
+    }
+    if let Some(path) = &args.estimates {
+        write_atomic(path, estimates.as_bytes())?;
     }
     if !quiet {
         println!(

@@ -301,6 +301,7 @@ fn evaluate_on_a_simulated_csv_matches_the_training_report() {
     ]);
     assert_success(&o);
     let json = dir.path().join("eval.json");
+    let estimates = dir.path().join("estimates.csv");
     let o = insideout(&[
         "evaluate",
         "--model",
@@ -309,9 +310,40 @@ fn evaluate_on_a_simulated_csv_matches_the_training_report() {
         csv.to_str().unwrap(),
         "--json",
         json.to_str().unwrap(),
+        "--estimates",
+        estimates.to_str().unwrap(),
     ]);
     assert_success(&o);
     let eval: serde_json::Value = serde_json::from_str(&fs::read_to_string(&json).unwrap()).unwrap();
+    // --estimates: every scored sample's f32 estimate, read back to the bit of the estimator's.
+    let model: HostModel = estimator::decode(&fs::read(out.join("model.postcard")).unwrap()).unwrap();
+    let table = SignalTable::from_csv_text(&fs::read_to_string(&csv).unwrap(), &csv).unwrap();
+    let columns: Vec<&[f64]> = model
+        .sensory_set
+        .signals()
+        .iter()
+        .map(|s| table.column(s.column_name()).unwrap())
+        .collect();
+    let text = fs::read_to_string(&estimates).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("movement,time_s,estimated_joint_angle_rad"));
+    let mut filter = model.input_filter_state();
+    let mut rows = 0;
+    for (k, line) in lines.enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        assert_eq!(fields[0], csv.display().to_string());
+        let mut frame: Vec<f32> = columns.iter().map(|c| c[k] as f32).collect();
+        filter.apply(&mut frame);
+        let want = model.estimate(&frame).unwrap().joint_angle_rad;
+        let got: f64 = fields[2].parse().unwrap();
+        assert_eq!((got as f32).to_bits(), want.to_bits(), "row {k}: {line}");
+        assert_eq!(f64::from(got as f32), got, "row {k}: an f32 value");
+        rows += 1;
+    }
+    assert_eq!(
+        serde_json::json!(rows),
+        eval["movements"][csv.display().to_string()]["samples"]
+    );
     let report = report_of(out);
     let from_csv = &eval["movements"][csv.display().to_string()];
     let from_training = &report["movements"]["angle_sin_stiff_sin"];
