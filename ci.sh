@@ -54,7 +54,6 @@ for board in "${firmware_boards[@]}"; do
   read -r crate target _ <<<"$board"
   cargo clippy -p "$crate" --profile firmware --target "$target" --locked -- -D warnings
 done
-cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --features fast-tanh -- -D warnings
 cargo clippy -p board-mps2-an386 --profile firmware --target thumbv7em-none-eabihf --locked --no-default-features \
   --features defmt -- -D warnings
 
@@ -70,13 +69,13 @@ cargo build -p insideout-control --release --locked --target thumbv7em-none-eabi
 step "estimator: decode + estimate link without any panic path (thumbv7em size probe)"
 probe="${CARGO_TARGET_DIR:-estimator/size-probe/target}/thumbv7em-none-eabihf/release/estimator-size-probe"
 llvm_bin="$(rustc --print sysroot)/lib/rustlib/$(rustc -vV | sed -n 's/^host: //p')/bin"
-# decode by value, decode_into (what a firmware does), each with libm's and the fast tanh.
-for probe_features in "" "in-place" "fast-tanh" "in-place fast-tanh"; do
+# decode by value, decode_into (what a firmware does).
+for probe_features in "" "in-place"; do
   cargo build --release --locked --manifest-path estimator/size-probe/Cargo.toml --target thumbv7em-none-eabihf \
     --features "$probe_features"
   if [ -x "$llvm_bin/llvm-nm" ]; then
     if "$llvm_bin/llvm-nm" -C "$probe" | grep -i panic; then echo "panic machinery linked" >&2; exit 1; fi
-    echo "size probe, features: ${probe_features:-(none: decode by value, libm tanh)}"
+    echo "size probe, features: ${probe_features:-(none: decode by value)}"
     "$llvm_bin/llvm-size" -A "$probe" | grep -E '^\.(text|rodata|golden_blob|probe_model)'
   fi
 done
@@ -91,7 +90,7 @@ llvm_nm="$(dirname "$llvm_size")/llvm-nm"
 size_rows=()
 for board in "${firmware_boards[@]}"; do
   read -r crate target _ <<<"$board"
-  for features in semihosting "semihosting fast-tanh" "" fast-tanh; do
+  for features in semihosting ""; do
     CARGO_TARGET_DIR="$hil_target_dir" cargo build -q -p "$crate" --profile firmware --target "$target" --locked \
       --no-default-features --features "$features"
     # Every binary of the board crate (board-mps2-an386 has the one-loop firmware and the RTIC control firmware).
@@ -147,8 +146,10 @@ for board in "${firmware_boards[@]}"; do
     -kernel "$hil_target_dir/$target/firmware/$crate"
 done
 
-step "cargo test --workspace (includes the hil tests: the mps2-an386 firmware under QEMU), pkg-config hidden"
+step "cargo test --workspace (includes the hil tests: the mps2-an386 firmware under QEMU; the C export on the host and on four Cortex-M cores; one blob through every path), pkg-config hidden"
 # Nothing in the workspace may need a system library found through pkg-config (the plots embed their font).
+# Every build evaluates the network with the one tanh (estimator::math::tanh), so the firmware, the exported C and
+# the C library are compared with this very test build, bit for bit (tests/tests/every_path.rs lists the paths).
 PKG_CONFIG_PATH=/nonexistent PKG_CONFIG_LIBDIR=/nonexistent cargo test --workspace --locked
 
 step "plots: the main job without pkg-config or installed fonts, its PNGs' text checked"
@@ -172,18 +173,6 @@ step "HIL suite on the RTIC control firmware (mps2-an386: the 1 kHz control task
 INSIDEOUT_HIL_CONTROL=1 INSIDEOUT_HIL_CONTROL_SECONDS=2 cargo test -p insideout-tests --test hil --test hil_update \
   --test hil_faults --test hil_control --locked
 unset INSIDEOUT_HIL_CONTROLLERS INSIDEOUT_HIL_CONTROL_SECONDS
-
-step "fast-tanh: the firmware's hand-written Cortex-M4 loop against the host's fast-tanh estimator, bit for bit (hil tests)"
-INSIDEOUT_HIL_CONTROLLERS=pd INSIDEOUT_HIL_CONTROL_SECONDS=1 cargo test -p insideout-tests --test hil \
-  --test hil_closed_loop --test hil_control --locked --features estimator/fast-tanh
-# The same kernel on the M33 (hard-float Armv8-M) and the portable rational tanh in soft-float on the M0.
-for board in mps2-an505 microbit; do
-  echo "--- $board, fast-tanh"
-  INSIDEOUT_HIL_BOARD="$board" cargo test -p insideout-tests --test hil --locked --features estimator/fast-tanh
-done
-
-step "C export: the generated C99 estimator (host cc; and arm-none-eabi-gcc on the M4F, M0, M33 and M7 under QEMU) against the Rust fast-tanh estimator, bit for bit"
-cargo test -p insideout-tests --test c_export --locked --features estimator/fast-tanh -- --nocapture
 
 step "C export: the golden 6-15-1 network's C estimator for Cortex-M4F (arm-none-eabi-gcc, warnings are errors)"
 c_export_dir="$(mktemp -d)"

@@ -16,7 +16,7 @@ const INPUTS: [f32; 6] = [-0.5, -0.5, 0.6, 2.6, 5.0, 8.3];
 fn benches(c: &mut Criterion) {
     let model: Model<6, 32> = blob::decode(GOLDEN).expect("golden blob decodes");
     let net = &model.network;
-    c.bench_function("estimate 6-15-1 (network's tanh, this build)", |b| {
+    c.bench_function("estimate 6-15-1 (the network's tanh)", |b| {
         b.iter(|| net.estimate(black_box(&INPUTS)))
     });
     c.bench_function("estimate 6-15-1 libm tanhf", |b| {

@@ -21,7 +21,7 @@ fn main() {
     let mut variants: Vec<Variant> = vec![
         ("libm::tanhf", math::tanh_libm, math::TANH_LIBM_MAX_ABS_ERROR),
         (
-            "rational (fast-tanh)",
+            "rational (the network's)",
             math::tanh_rational,
             math::TANH_RATIONAL_MAX_ABS_ERROR,
         ),

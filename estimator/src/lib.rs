@@ -10,7 +10,7 @@ pub mod error;
 pub mod ffi;
 pub mod filter;
 mod format;
-// `m4_kernel`: feature `fast-tanh` on bare-metal hard-float Arm (set by `build.rs`).
+// `m4_kernel`: bare-metal hard-float Arm (set by `build.rs`).
 #[cfg(m4_kernel)]
 mod m4;
 pub mod math;

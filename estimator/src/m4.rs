@@ -1,5 +1,5 @@
-//! Steps 2–3 of a 6-input network with the rational tanh, written for the Cortex-M4F's FPU (`fast-tanh` builds
-//! for bare-metal hard-float Arm only: `cfg(m4_kernel)`, set by `build.rs`).
+//! Steps 2–3 of a 6-input network with the rational tanh, written for the Cortex-M4F's FPU (builds for
+//! bare-metal hard-float Arm only: `cfg(m4_kernel)`, set by `build.rs`).
 //!
 //! The same operations as [`crate::Network`]'s Rust forward pass with [`crate::math::tanh_rational`], in the same
 //! order and with the same rounding, so the bits are the same: `VMLA` rounds the product before adding (it is not

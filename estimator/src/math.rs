@@ -1,18 +1,21 @@
-//! The hidden layer's activation, tanh (MATLAB's `tansig`, SPEC §6.2), in the variants this crate offers.
+//! The hidden layer's activation, tanh (MATLAB's `tansig`, SPEC §6.2), and the variants it was chosen from.
 //!
 //! | function | used by the network | max abs error on \[−12, 12\] (dense grid, vs f64 `tanh`) | cost |
 //! |---|---|---|---|
-//! | [`tanh_libm`] (`libm::tanhf`) | by default | ≤ [`TANH_LIBM_MAX_ABS_ERROR`] (1.2e-7, about 1 ulp) | an `expm1f`, branches |
-//! | [`tanh_rational`] | with feature `fast-tanh` | ≤ [`TANH_RATIONAL_MAX_ABS_ERROR`] (3.6e-7) | 10 mul, 8 add, 1 div, 1 compare |
+//! | [`tanh_rational`] | always: it is [`tanh`] | ≤ [`TANH_RATIONAL_MAX_ABS_ERROR`] (3.6e-7) | 10 mul, 8 add, 1 div, 1 compare |
+//! | [`tanh_libm`] (`libm::tanhf`) | never (comparison only) | ≤ [`TANH_LIBM_MAX_ABS_ERROR`] (1.2e-7, about 1 ulp) | an `expm1f`, branches |
 //! | `tanh_micromath` (feature `micromath`) | never (comparison only) | ≤ `TANH_MICROMATH_MAX_ABS_ERROR` (1.1e-3) | micromath's `exp` + 1 div |
+//!
+//! One activation for every build and every path (the host estimator, the trainer's evaluation, the Python
+//! package, the firmware, the C library and the exported C): a blob gives the same f32 bits wherever it runs. The
+//! rational form is the one because it costs no accuracy a trained network shows (the crate's README, *One
+//! activation*, compares the MAE of ten networks with each), takes a third of the instructions of `tanhf` on a
+//! Cortex-M4F, and a code generator reproduces it operation for operation without porting a C library's `expm1f`.
 //!
 //! What a tanh error costs at the output: an error of at most ε in every hidden unit moves the estimate by at most
 //! ε · Σⱼ|w2ⱼ| · (t_max − t_min)/2 radians ([`crate::Network::tanh_error_bound_rad`] computes this for a loaded
 //! network). The README's tanh table gives that bound and the measured deviations for the golden network
 //! (`examples/tanh_cost.rs` measures them).
-//!
-//! [`tanh`] is the one the network calls; it is chosen at compile time by the `fast-tanh` feature, so a given build
-//! gives bit-identical results on every IEEE-754 target (no FMA is used anywhere; see [`crate::Network`]).
 
 /// Largest |`tanh_libm(x)` − tanh(x)| over the dense test grid (asserted by a test).
 pub const TANH_LIBM_MAX_ABS_ERROR: f32 = 1.2e-7;
@@ -24,32 +27,18 @@ pub const TANH_RATIONAL_MAX_ABS_ERROR: f32 = 3.6e-7;
 #[cfg(feature = "micromath")]
 pub const TANH_MICROMATH_MAX_ABS_ERROR: f32 = 1.1e-3;
 
-/// The activation the network uses: [`tanh_libm`], or [`tanh_rational`] with feature `fast-tanh`.
+/// The activation the network uses: [`tanh_rational`], in every build (no FMA is used anywhere, so it gives the
+/// same bits on every IEEE-754 target; see [`crate::Network`]).
 #[inline]
 pub fn tanh(x: f32) -> f32 {
-    #[cfg(feature = "fast-tanh")]
-    {
-        tanh_rational(x)
-    }
-    #[cfg(not(feature = "fast-tanh"))]
-    {
-        tanh_libm(x)
-    }
+    tanh_rational(x)
 }
 
-/// Whether this build's [`tanh`] is [`tanh_rational`] (feature `fast-tanh`) rather than [`tanh_libm`]: what a
-/// firmware reports, so that a host compares it with an estimator of the same kernel.
-pub const TANH_IS_RATIONAL: bool = cfg!(feature = "fast-tanh");
+/// The largest error of [`tanh`] ([`TANH_RATIONAL_MAX_ABS_ERROR`]).
+pub const TANH_MAX_ABS_ERROR: f32 = TANH_RATIONAL_MAX_ABS_ERROR;
 
-/// The largest error of [`tanh`] as this build chooses it ([`TANH_LIBM_MAX_ABS_ERROR`] or
-/// [`TANH_RATIONAL_MAX_ABS_ERROR`]).
-pub const TANH_MAX_ABS_ERROR: f32 = if cfg!(feature = "fast-tanh") {
-    TANH_RATIONAL_MAX_ABS_ERROR
-} else {
-    TANH_LIBM_MAX_ABS_ERROR
-};
-
-/// tanh by `libm::tanhf` (a port of musl's: accurate to about 1 ulp).
+/// tanh by `libm::tanhf` (a port of musl's: accurate to about 1 ulp). For comparison only: the network uses
+/// [`tanh`].
 #[inline]
 pub fn tanh_libm(x: f32) -> f32 {
     libm::tanhf(x)

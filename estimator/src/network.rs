@@ -13,10 +13,9 @@
 //!
 //! Every step is a plain IEEE-754 multiply or add, rounded to f32 each time. `mul_add` (FMA) is **not** used, and
 //! Rust never contracts `a * b + c` into an FMA by itself (Cortex-M4's `VMLA` rounds the product first, so it gives
-//! the same bits). The tanh is [`crate::math::tanh`]: `libm::tanhf`, or the rational approximation with feature
-//! `fast-tanh`; both are plain Rust, so the same build gives the same bits on the host and on a Cortex-M4F
-//! (provided the FPU's flush-to-zero mode stays off, its reset default). A `fast-tanh` build for bare-metal
-//! hard-float Arm runs steps 2–3 of a 6-input network in a hand-written loop (private module `m4`) that performs
+//! the same bits). The tanh is [`crate::math::tanh`], the rational approximation, in every build: plain Rust, so
+//! a blob gives the same bits on the host and on a Cortex-M4F (provided the FPU's flush-to-zero mode stays off, its
+//! reset default). A build for bare-metal hard-float Arm runs steps 2–3 of a 6-input network in a hand-written loop (private module `m4`) that performs
 //! exactly these operations in this order; the HIL tests compare it with the host bit for bit.
 
 use crate::error::{BlobError, EstimateError};
@@ -462,7 +461,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
     }
 
     /// The most the estimate can move (rad) if every tanh is off by at most `tanh_abs_error`:
-    /// ε · Σⱼ|w2ⱼ| · (t_max − t_min)/2. With [`crate::math::TANH_MAX_ABS_ERROR`] it bounds this build's tanh cost.
+    /// ε · Σⱼ|w2ⱼ| · (t_max − t_min)/2. With [`crate::math::TANH_MAX_ABS_ERROR`] it bounds what the network's tanh costs.
     pub fn tanh_error_bound_rad(&self, tanh_abs_error: f32) -> f32 {
         let sum: f32 = self.w2().iter().map(|w| if *w < 0.0 { -*w } else { *w }).sum();
         tanh_abs_error * sum * self.target_half_range_rad
@@ -474,7 +473,7 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
     /// NaN or infinite input, [`EstimateError::NonFiniteOutput`] if finite but absurd inputs overflow.
     #[inline]
     pub fn estimate(&self, inputs: &[f32]) -> Result<Estimate, EstimateError> {
-        // A fast-tanh build for a bare-metal hard-float Arm core takes the hand-scheduled loop of `m4` for the
+        // A build for a bare-metal hard-float Arm core takes the hand-scheduled loop of `m4` for the
         // bio-inspired storage (6 inputs): the same operations in the same order, so the same bits.
         #[cfg(m4_kernel)]
         if let (6, Some(inputs)) = (self.inputs, inputs.first_chunk::<6>()) {
@@ -522,8 +521,8 @@ impl<const MAX_INPUTS: usize, const MAX_HIDDEN: usize> Network<MAX_INPUTS, MAX_H
         self.finish(out, extrapolating)
     }
 
-    /// [`Network::estimate`] with a caller-chosen tanh (e.g. [`crate::math::tanh_rational`] in a build without
-    /// `fast-tanh`), for benchmarks and accuracy studies. Same evaluation order.
+    /// [`Network::estimate`] with a caller-chosen tanh (e.g. [`crate::math::tanh_libm`] instead of the network's
+    /// [`crate::math::tanh`]), for benchmarks and accuracy studies. Same evaluation order.
     #[inline]
     pub fn estimate_with_tanh(
         &self,

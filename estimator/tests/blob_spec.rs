@@ -1,8 +1,8 @@
 //! `BLOB.md` against the crate: the size formula as the page writes it, evaluated here and compared with
 //! `max_encoded_len` and the encoder; the figures the page quotes; the varint widths and the range rule it states;
-//! musl's `tanhf` as the page describes it (against `libm::tanhf`, bit for bit) and the rational tanh's
-//! coefficients; the signal → CSV column table; the field table in one piece. Editing the page
-//! or the code so that they disagree fails one of these tests.
+//! the rational tanh as the page describes it (against the network's tanh, bit for bit) and its coefficients; the
+//! signal → CSV column table; the field table in one piece. Editing the page or the code so that they disagree
+//! fails one of these tests.
 
 mod common;
 
@@ -391,38 +391,30 @@ fn the_field_table_is_one_table() {
     }
 }
 
-/// musl's `tanhf` as BLOB.md ("tanh, exactly") describes it, on top of `libm::expm1f`.
-fn tanhf_as_documented(x: f32) -> f32 {
-    let a = x.abs();
-    let w = a.to_bits();
-    let t = if w > 0x4120_0000 {
-        1.0 + 0.0 / a
-    } else if w > 0x3F0C_9F54 {
-        let t = libm::expm1f(2.0 * a);
-        1.0 - 2.0 / (t + 2.0)
-    } else if w > 0x3E82_C578 {
-        let t = libm::expm1f(2.0 * a);
-        t / (t + 2.0)
-    } else if w >= 0x0080_0000 {
-        let t = libm::expm1f(-2.0 * a);
-        -t / (t + 2.0)
-    } else {
-        a
-    };
-    if x.is_sign_negative() {
-        -t
-    } else {
-        t
+/// The rational tanh as BLOB.md ("tanh, exactly") describes it, with `p` and `q` the coefficients of its table.
+fn tanh_as_documented(x: f32, p: [f32; 5], q: [f32; 5]) -> f32 {
+    let ([p0, p1, p2, p3, p4], [q0, q1, q2, q3, q4]) = (p, q);
+    if x.abs() > 9.0 {
+        return if x > 0.0 { 1.0 } else { -1.0 };
     }
+    let s = x * x;
+    let p = (((p4 * s + p3) * s + p2) * s + p1) * s + p0;
+    let q = (((q4 * s + q3) * s + q2) * s + q1) * s + q0;
+    (x * p) / q
 }
 
 #[test]
-fn the_documented_tanhf_is_the_networks_default_tanh() {
+fn the_documented_tanh_is_the_networks_tanh() {
+    let table = |row: &str| {
+        let bits = hex_row(row);
+        [0, 1, 2, 3, 4].map(|k| f32::from_bits(bits[k]))
+    };
+    let (p, q) = (table("| pₖ |"), table("| qₖ |"));
     let same = |x: f32| {
-        let (documented, crate_tanh) = (tanhf_as_documented(x), estimator::math::tanh_libm(x));
+        let (documented, crate_tanh) = (tanh_as_documented(x, p, q), estimator::math::tanh(x));
         assert!(
             documented.to_bits() == crate_tanh.to_bits() || (documented.is_nan() && crate_tanh.is_nan()),
-            "tanh({x:e}): documented {documented:e}, libm {crate_tanh:e}"
+            "tanh({x:e}): documented {documented:e}, crate {crate_tanh:e}"
         );
     };
     // Every 251st f32 bit pattern (both signs, NaNs, infinities, subnormals) and a dense grid on [−12, 12].
@@ -436,25 +428,14 @@ fn the_documented_tanhf_is_the_networks_default_tanh() {
         0.0,
         -0.0,
         f32::MIN_POSITIVE,
-        10.0,
-        0.549_306_1,
-        0.255_412_8,
+        9.0,
+        -9.0,
         f32::INFINITY,
         f32::NEG_INFINITY,
     ] {
         same(x);
     }
-    // The branches above, as BLOB.md words them.
-    for branch in [
-        "`w > 0x41200000` (a > 10): `1 + 0/a`",
-        "`w > 0x3F0C9F54` (a > log(3)/2 ≈ 0.5493): `t = expm1f(2a)`, result `1 − 2/(t + 2)`",
-        "`w > 0x3E82C578` (a > log(5/3)/2 ≈ 0.2554): `t = expm1f(2a)`, result `t/(t + 2)`",
-        "`w ≥ 0x00800000` (a normal): `t = expm1f(−2a)`, result `−t/(t + 2)`",
-        "otherwise (a subnormal or 0): `a`",
-    ] {
-        assert!(
-            flat(BLOB_MD).contains(branch),
-            "BLOB.md no longer says {branch:?}"
-        );
-    }
+    let text = flat(BLOB_MD);
+    assert!(text.contains("result `x · p / q` (in this order: `(x · p) / q`)"));
+    assert!(text.contains("one function for every blob and every reader"));
 }

@@ -37,7 +37,7 @@ proptest! {
         let reference = estimate_f64(&weights, &x);
         // The documented tanh error, carried to the output, plus the f32 rounding of the linear parts.
         let tanh_cost = net.tanh_error_bound_rad(math::TANH_MAX_ABS_ERROR) as f64 / reference.abs().max(GOLDEN_TARGET_MAX_RAD as f64);
-        let tolerance = if cfg!(feature = "fast-tanh") { 1e-6 + tanh_cost } else { 1e-6 };
+        let tolerance = 1e-6 + tanh_cost;
         prop_assert!(relative(estimate.joint_angle_rad, reference) <= tolerance,
             "f32 {} vs f64 {} (relative {:e})", estimate.joint_angle_rad, reference,
             relative(estimate.joint_angle_rad, reference));
@@ -74,9 +74,8 @@ fn rational_tanh_changes_the_golden_estimate_by_less_than_its_bound() {
         (libm - fast).abs() <= bound + 2.5e-7,
         "libm {libm}, rational {fast}, bound {bound:e}"
     );
-    // The estimate with this build's tanh is one of the two.
-    let default = net.estimate(&x).unwrap().joint_angle_rad;
-    assert_eq!(default, if cfg!(feature = "fast-tanh") { fast } else { libm });
+    // The network's estimate is the rational tanh's, in every build.
+    assert_eq!(net.estimate(&x).unwrap().joint_angle_rad, fast);
 }
 
 #[test]

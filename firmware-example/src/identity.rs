@@ -62,28 +62,26 @@ impl Board {
     }
 }
 
-/// Which tanh the estimator evaluates the hidden layer with (the estimator's `fast-tanh` feature).
+/// Which tanh the estimator evaluates the hidden layer with: since issue #29 always its rational approximation
+/// (`estimator::math::tanh`), so a host compares a firmware that reports another with nothing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum TanhKernel {
-    /// libm's `tanhf` (musl's algorithm), the default.
+    /// libm's `tanhf` (musl's algorithm): what a firmware built before issue #29 without the estimator's former
+    /// `fast-tanh` feature ran. No build of this core reports it.
     Libm,
-    /// The estimator's rational approximation (`fast-tanh`).
+    /// The estimator's rational approximation, the network's one activation.
     Rational,
 }
 
 impl TanhKernel {
-    /// The kernel this build of the estimator uses.
-    pub const BUILT: TanhKernel = if estimator::math::TANH_IS_RATIONAL {
-        TanhKernel::Rational
-    } else {
-        TanhKernel::Libm
-    };
+    /// The kernel every build of the estimator uses.
+    pub const BUILT: TanhKernel = TanhKernel::Rational;
 
-    /// The kernel's name (the estimator's feature name for the rational one).
+    /// The kernel's name.
     pub const fn name(self) -> &'static str {
         match self {
             TanhKernel::Libm => "libm",
-            TanhKernel::Rational => "fast-tanh",
+            TanhKernel::Rational => "rational",
         }
     }
 }

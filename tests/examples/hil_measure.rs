@@ -1,5 +1,5 @@
 //! Measures the firmware under QEMU, on every core: instructions per 6-15-1 estimate (`-icount` + SysTick,
-//! calibrated) with libm's tanh and with the rational one, the estimate path's stack, the peak stack since boot,
+//! calibrated), the estimate path's stack, the peak stack since boot,
 //! the control task's worst case (the RTIC firmware) on estimate frames and on control frames of each controller in
 //! closed loop, and frames per second through the HIL link. Prints markdown tables (firmware-example/README.md,
 //! Measurements).
@@ -83,8 +83,8 @@ fn main() -> Result<(), HarnessError> {
         .flat_map(|w| w.sensor_rows(SensorySet::BioInspired).into_iter().step_by(100))
         .collect();
 
-    println!("| core | tanh | instructions per estimate: mean (min–max) over {} inputs | estimate stack (B) | peak stack (B) | peak stack after 200 control steps (B) |", inputs.len());
-    println!("|---|---|---|---|---|---|");
+    println!("| core | instructions per estimate: mean (min–max) over {} inputs | estimate stack (B) | peak stack (B) | peak stack after 200 control steps (B) |", inputs.len());
+    println!("|---|---|---|---|---|");
     let control_blob = fixtures::with_input_lowpass(&blob, 1.5e-3);
     let control_blob_path =
         control_blob.write_to(&std::env::temp_dir().join("insideout-hil-measure-control.blob"))?;
@@ -100,11 +100,10 @@ fn main() -> Result<(), HarnessError> {
         .iter()
         .filter(|c| only.as_deref().is_none_or(|o| c.label.contains(o)))
     {
-        for fast_tanh in [false, true] {
+        {
             let spec = FirmwareSpec {
                 board: core.board,
                 control_task: false,
-                fast_tanh,
                 sensory_set: SensorySet::BioInspired,
             };
             let firmware = Firmware::build(spec)?;
@@ -120,12 +119,7 @@ fn main() -> Result<(), HarnessError> {
                     ControlFilter::Predictor,
                     10_000,
                 )?;
-                // The host's estimator is this build's tanh: the firmware's torques are the host's only then.
-                assert!(
-                    run.mismatches.is_empty() || fast_tanh != estimator::math::TANH_IS_RATIONAL,
-                    "{:?}",
-                    run.mismatches
-                );
+                assert!(run.mismatches.is_empty(), "{:?}", run.mismatches);
                 let peak = match control.request(&Request::Profile {
                     seq: 1,
                     sensors: heapless::Vec::from_slice(&inputs[0]).expect("6 values"),
@@ -168,13 +162,8 @@ fn main() -> Result<(), HarnessError> {
             let min = per_estimate.iter().copied().fold(f64::INFINITY, f64::min);
             let max = per_estimate.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             println!(
-                "| {} | {} | {mean:.0} ({min:.0}–{max:.0}) | {stack} | {peak} | {control_peak} |",
-                core.label,
-                if fast_tanh {
-                    "rational (`fast-tanh`)"
-                } else {
-                    "libm"
-                }
+                "| {} | {mean:.0} ({min:.0}–{max:.0}) | {stack} | {peak} | {control_peak} |",
+                core.label
             );
         }
     }
@@ -185,14 +174,14 @@ fn main() -> Result<(), HarnessError> {
     // The control task (RTIC, 1 kHz) on the M4F: its worst run over a stream of sensor frames.
     println!();
     println!(
-        "| firmware | tanh | frames | control task, worst run with a frame (instructions) | without a frame | peak stack (B) |"
+        "| firmware | frames | control task, worst run with a frame (instructions) | without a frame | peak stack (B) |"
     );
-    println!("|---|---|---|---|---|---|");
-    for (board, fast_tanh) in [(HilBoard::Mps2An386, false), (HilBoard::Mps2An386, true)] {
+    println!("|---|---|---|---|---|");
+    {
+        let board = HilBoard::Mps2An386;
         let spec = FirmwareSpec {
             board,
             control_task: true,
-            fast_tanh,
             sensory_set: SensorySet::BioInspired,
         };
         let firmware = Firmware::build(spec)?;
@@ -220,10 +209,9 @@ fn main() -> Result<(), HarnessError> {
         let idle = f64::from(stats.idle_worst_ticks) * f64::from(stats.calibration_instructions)
             / f64::from(stats.calibration_ticks.max(1));
         println!(
-            "| {} control (RTIC, {} µs period) | {} | {} | {:.0} | {idle:.0} | {peak} |",
+            "| {} control (RTIC, {} µs period) | {} | {:.0} | {idle:.0} | {peak} |",
             board.name(),
             stats.period_us,
-            if fast_tanh { "rational" } else { "libm" },
             stats.frames,
             stats.worst_instructions()
         );
@@ -234,14 +222,13 @@ fn main() -> Result<(), HarnessError> {
     // low-pass, a fresh session each so that the worst run is a control frame's.
     println!();
     println!(
-        "| firmware | tanh | controller | control frames | control task, worst run (instructions) | peak stack (B) |"
+        "| firmware | controller | control frames | control task, worst run (instructions) | peak stack (B) |"
     );
-    println!("|---|---|---|---|---|---|");
-    for fast_tanh in [false, true] {
+    println!("|---|---|---|---|---|");
+    {
         let spec = FirmwareSpec {
             board: HilBoard::Mps2An386,
             control_task: true,
-            fast_tanh,
             sensory_set: SensorySet::BioInspired,
         };
         let firmware = Firmware::build(spec)?;
@@ -266,11 +253,7 @@ fn main() -> Result<(), HarnessError> {
                 ControlFilter::Predictor,
                 10_000,
             )?;
-            assert!(
-                run.mismatches.is_empty() || fast_tanh != estimator::math::TANH_IS_RATIONAL,
-                "{:?}",
-                run.mismatches
-            );
+            assert!(run.mismatches.is_empty(), "{:?}", run.mismatches);
             let Reply::TaskStats(stats) = qemu.request(&Request::TaskStats { seq: 1 })? else {
                 panic!("no task stats")
             };
@@ -284,8 +267,7 @@ fn main() -> Result<(), HarnessError> {
             };
             qemu.stop();
             println!(
-                "| mps2-an386 control | {} | {} ({sensors} sensors{}) | {} | {:.0} | {peak} |",
-                if fast_tanh { "rational" } else { "libm" },
+                "| mps2-an386 control | {} ({sensors} sensors{}) | {} | {:.0} | {peak} |",
                 kind.name(),
                 if run.run.ended_early.is_some() {
                     ", ended early"

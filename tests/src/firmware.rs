@@ -114,15 +114,14 @@ impl HilBoard {
     }
 }
 
-/// One firmware variant: a board, its application, the estimator's tanh kernel and the sensory set it reads.
+/// One firmware variant: a board, its application and the sensory set it reads (every build runs the estimator's
+/// one tanh).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct FirmwareSpec {
     /// The board.
     pub board: HilBoard,
     /// The RTIC firmware with the 1 kHz control task (`board-…-control`) rather than the one-loop firmware.
     pub control_task: bool,
-    /// The rational tanh (`fast-tanh`) rather than libm's.
-    pub fast_tanh: bool,
     /// The sensory set it is built to read.
     pub sensory_set: estimator::SensorySet,
 }
@@ -131,8 +130,7 @@ pub struct FirmwareSpec {
 pub const HIL_CONTROL_ENV: &str = "INSIDEOUT_HIL_CONTROL";
 
 impl FirmwareSpec {
-    /// The variant this test build compares against: the host estimator's tanh kernel, the bio-inspired set, the
-    /// board of [`HilBoard::from_env`].
+    /// The variant the HIL tests compare against: the bio-inspired set, on the board of [`HilBoard::from_env`].
     pub fn for_host() -> Result<FirmwareSpec, HarnessError> {
         let board = HilBoard::from_env()?;
         let control_task = std::env::var(HIL_CONTROL_ENV).is_ok_and(|v| v == "1");
@@ -147,7 +145,6 @@ impl FirmwareSpec {
         Ok(FirmwareSpec {
             board,
             control_task,
-            fast_tanh: estimator::math::TANH_IS_RATIONAL,
             sensory_set: estimator::SensorySet::BioInspired,
         })
     }
@@ -172,9 +169,6 @@ impl FirmwareSpec {
     /// The cargo features of the board crate that build this variant.
     pub fn features(&self) -> Vec<&'static str> {
         let mut features = vec!["semihosting"];
-        if self.fast_tanh {
-            features.push("fast-tanh");
-        }
         match self.sensory_set {
             estimator::SensorySet::BioInspired => {}
             estimator::SensorySet::AllAvailable => features.push("set-all-available"),
@@ -186,13 +180,12 @@ impl FirmwareSpec {
         features
     }
 
-    /// A name for this variant's ELF (`mps2-an386-libm-bio`, `mps2-an386-control-libm-bio`).
+    /// A name for this variant's ELF (`mps2-an386-bio`, `mps2-an386-control-bio`).
     pub fn label(&self) -> String {
         format!(
-            "{}{}-{}-{}",
+            "{}{}-{}",
             self.board.name(),
             if self.control_task { "-control" } else { "" },
-            if self.fast_tanh { "fast-tanh" } else { "libm" },
             self.sensory_set.cli_name()
         )
     }
@@ -200,11 +193,6 @@ impl FirmwareSpec {
     /// What the firmware must report in its `Status` to be this variant.
     pub fn expected_build(&self) -> firmware_example::FirmwareBuild {
         firmware_example::FirmwareBuild {
-            tanh: if self.fast_tanh {
-                firmware_example::TanhKernel::Rational
-            } else {
-                firmware_example::TanhKernel::Libm
-            },
             sensory_set: self.sensory_set.code(),
             control_rate_hz: if self.control_task { 1000 } else { 0 },
             ..firmware_example::FirmwareBuild::for_board(self.board.id())
@@ -257,7 +245,7 @@ impl Firmware {
     /// Builds variant `spec` with a nested cargo (`cargo build -p board-… --profile firmware --target …
     /// --features …`) into the target directory `target/hil-firmware` (its own, so that it never waits on the
     /// outer build's lock; cargo rebuilds only what changed) and keeps the ELF under a name of its own,
-    /// `target/hil-firmware/elf/<board>-<tanh>-<set>`, so that no variant is ever run as another.
+    /// `target/hil-firmware/elf/<board>-<set>`, so that no variant is ever run as another.
     pub fn build(spec: FirmwareSpec) -> Result<Firmware, HarnessError> {
         let _guard = BUILD_LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let target_dir = hil_target_dir();
@@ -331,26 +319,23 @@ mod tests {
         let base = FirmwareSpec {
             board: HilBoard::Microbit,
             control_task: false,
-            fast_tanh: false,
             sensory_set: estimator::SensorySet::BioInspired,
         };
-        let fast = FirmwareSpec {
-            fast_tanh: true,
+        let control = FirmwareSpec {
+            board: HilBoard::Mps2An386,
+            control_task: true,
             ..base
         };
         let motor = base.with_set(estimator::SensorySet::MotorPosVel);
-        let labels = [base.label(), fast.label(), motor.label()];
+        let labels = [base.label(), control.label(), motor.label()];
         assert_eq!(
             labels,
-            [
-                "microbit-libm-bio",
-                "microbit-fast-tanh-bio",
-                "microbit-libm-motor-pos-vel"
-            ]
+            ["microbit-bio", "mps2-an386-control-bio", "microbit-motor-pos-vel"]
         );
-        assert_eq!(fast.features(), ["semihosting", "fast-tanh"]);
+        assert_eq!(base.features(), ["semihosting"]);
         assert_eq!(motor.features(), ["semihosting", "set-motor-pos-vel"]);
-        assert_eq!(fast.expected_build().tanh, firmware_example::TanhKernel::Rational);
+        assert_eq!(base.expected_build().tanh, firmware_example::TanhKernel::Rational);
+        assert_eq!(control.expected_build().control_rate_hz, 1000);
         assert_eq!(
             motor.expected_build().sensory_set,
             estimator::SensorySet::MotorPosVel.code()

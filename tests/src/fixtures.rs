@@ -93,7 +93,7 @@ pub fn seeded_blob(set: SensorySet, hidden: usize, babbling: &Recording, seed: u
 }
 
 /// [`seeded_blob`] with the input weights and hidden biases drawn U[−`scale`, `scale`] instead: with a large scale
-/// many hidden units saturate (|a| beyond the fast tanh's ±9 cut-off), which exercises that path.
+/// many hidden units saturate (|a| beyond the rational tanh's ±9 cut-off), which exercises that path.
 pub fn scaled_seeded_blob(
     set: SensorySet,
     hidden: usize,
@@ -212,4 +212,35 @@ pub fn uniform_stream(seed: u32) -> impl FnMut() -> f32 {
         state ^= state << 5;
         state as f32 / u32::MAX as f32
     }
+}
+
+/// `tests/fixtures/every-path.blob`: the main job's network (`insideout train --seed 0`: bio-inspired, 15 hidden
+/// units, 15 s of babbling) trained behind a 1.5 ms input low-pass (`--input-lowpass 1.5`), the blob every estimate
+/// path is checked on (`tests/every_path.rs`, the HIL tests, the Python package's tests).
+pub fn every_path_blob_path() -> PathBuf {
+    crate::workspace_root().join("tests/fixtures/every-path.blob")
+}
+
+/// [`every_path_blob_path`]'s blob, decoded on the host.
+pub fn every_path_blob() -> BlobFixture {
+    let bytes = std::fs::read(every_path_blob_path()).expect("read tests/fixtures/every-path.blob");
+    BlobFixture::from_bytes(bytes).expect("every-path.blob decodes")
+}
+
+/// The four test movements as `insideout evaluate --model` scores `model` without `--data`: the main
+/// experiment's, on the plant of the blob's provenance (the default plant if it names no preset), movement seed 0,
+/// ideal sensors.
+pub fn evaluated_movements(model: &HostModel) -> Vec<trainer::pipeline::TestMovement> {
+    let plant = trainer::pipeline::blob_plant(model).unwrap_or_default();
+    trainer::pipeline::simulate_test_movements(&plant, 0, host_sim::SensorPreset::Ideal)
+        .expect("the test movements simulate")
+}
+
+/// A movement's samples as rows of `set`'s inputs (f32, as a firmware reads them).
+pub fn movement_rows(movement: &trainer::pipeline::TestMovement, set: SensorySet) -> Vec<Vec<f32>> {
+    MovementWindow {
+        movement: movement.movement,
+        recording: movement.recording.clone(),
+    }
+    .sensor_rows(set)
 }

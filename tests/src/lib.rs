@@ -1,6 +1,6 @@
 //! Cross-crate and hardware-in-the-loop (HIL) test support for insideout.
 //!
-//! The HIL harness builds a firmware variant ([`FirmwareSpec`]: board, tanh kernel, sensory set), runs it under
+//! The HIL harness builds a firmware variant ([`FirmwareSpec`]: board, application, sensory set), runs it under
 //! QEMU (the board's machine, [`HilBoard`]) with its UART on a loopback TCP socket, refuses it unless its boot status
 //! reports that variant, and speaks the firmware's serial protocol ([`firmware_example::protocol`]) to it:
 //!
@@ -19,6 +19,7 @@
 //! and dropping the session kills QEMU too.
 #![deny(missing_docs)]
 
+pub mod c_run;
 pub mod control;
 pub mod firmware;
 pub mod fixtures;

@@ -1,114 +1,30 @@
 //! `insideout export --format c`: the generated C99 estimator, compiled by the host's C compiler, against the Rust
-//! estimator built with feature `fast-tanh`, bit for bit: every sample of the four simulated test movements, plus
-//! extrapolating rows, rows at the extrapolation limit, saturating hidden units, overflowing and non-finite inputs.
-//!
-//! Run it with the feature (`./ci.sh` does):
-//!
-//! ```sh
-//! cargo test -p insideout-tests --test c_export --features estimator/fast-tanh
-//! ```
-//!
-//! Without `fast-tanh` the Rust estimator uses libm's tanh, which the C estimator does not reproduce: the test then
-//! prints a note and passes without comparing.
+//! estimator, bit for bit: every sample of the four simulated test movements, plus extrapolating rows, rows at the
+//! extrapolation limit, saturating hidden units, overflowing and non-finite inputs; its input filter's refusals; and
+//! the same C built with arm-none-eabi-gcc on four Cortex-M cores under QEMU. (`tests/every_path.rs` runs one blob
+//! through this and every other path.)
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use estimator::{EstimateError, SensorySet};
 use insideout_cli::export::ExportedModel;
+use insideout_tests::c_run::{self, c_compiler, write_rows, CAnswer, C_FLAGS};
 use insideout_tests::fixtures::{self, BlobFixture};
 
 const SEED: u64 = 2021;
 
-/// The flags the generated header documents as keeping the bits, with every warning an error.
-const C_FLAGS: &[&str] = &[
-    "-std=c99",
-    "-Wall",
-    "-Wextra",
-    "-Werror",
-    "-Wpedantic",
-    "-Wdouble-promotion",
-    "-Wshadow",
-    "-ffp-contract=off",
-];
-
-/// The C side of the comparison: reads `u32 rows, u32 inputs`, then `rows × inputs` f32 (little-endian, as
-/// written by [`write_rows`]); writes per row `i32 code, u32 angle bits, i32 extrapolating`.
-const DRIVER: &str = r#"#include <stdio.h>
-#include <stdint.h>
-#include <string.h>
-#include PREFIXED_HEADER
-
-int main(int argc, char **argv)
-{
-    FILE *in, *out;
-    uint32_t header[2], row;
-    if (argc != 3) return 2;
-    in = fopen(argv[1], "rb");
-    out = fopen(argv[2], "wb");
-    if (!in || !out) return 3;
-    if (fread(header, sizeof header, 1, in) != 1 || header[1] != PREFIX_INPUTS) return 4;
-    PREFIX_FILTER_T filter;
-    memset(&filter, 0, sizeof filter);
-    for (row = 0; row < header[0]; row++) {
-        float x[PREFIX_INPUTS];
-        float angle = 0.0f;
-        int extrapolating = -1;
-        int32_t record[3];
-        uint32_t bits;
-        if (fread(x, sizeof x, 1, in) != 1) return 5;
-        PREFIX_FILTER(&filter, x);
-        record[0] = (int32_t)PREFIX_ESTIMATE(x, &angle, &extrapolating);
-        memcpy(&bits, &angle, sizeof bits);
-        record[1] = (int32_t)bits;
-        record[2] = (int32_t)extrapolating;
-        if (fwrite(record, sizeof record, 1, out) != 1) return 6;
-    }
-    return fclose(out) == 0 ? 0 : 7;
-}
-"#;
-
-/// One C run's answer for one row.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct CResult {
-    code: i32,
-    angle_bits: u32,
-    extrapolating: i32,
+fn tmp_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_export");
+    std::fs::create_dir_all(&dir).expect("create the test directory");
+    dir
 }
 
 fn tmp(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("c_export");
-    std::fs::create_dir_all(&dir).expect("create the test directory");
-    dir.join(name)
+    tmp_dir().join(name)
 }
 
-fn c_compiler() -> String {
-    let cc = std::env::var("CC").unwrap_or_else(|_| "cc".to_string());
-    let ok = Command::new(&cc)
-        .arg("--version")
-        .output()
-        .is_ok_and(|o| o.status.success());
-    assert!(
-        ok,
-        "no C compiler `{cc}` (set CC): the C export cannot be checked"
-    );
-    cc
-}
-
-fn write_rows(path: &Path, inputs: usize, rows: &[Vec<f32>]) {
-    let mut bytes = Vec::with_capacity(8 + rows.len() * inputs * 4);
-    bytes.extend_from_slice(&(rows.len() as u32).to_le_bytes());
-    bytes.extend_from_slice(&(inputs as u32).to_le_bytes());
-    for row in rows {
-        assert_eq!(row.len(), inputs);
-        for v in row {
-            bytes.extend_from_slice(&v.to_le_bytes());
-        }
-    }
-    std::fs::write(path, bytes).expect("write the input rows");
-}
-
-/// Compiles the driver against `header` with `extra` flags, runs it on `rows` and returns its answers.
+/// Compiles the export driver against `header` with `extra` flags, runs it on `rows` and returns its answers.
 fn run_c(
     name: &str,
     header: &Path,
@@ -116,52 +32,8 @@ fn run_c(
     inputs: usize,
     rows: &[Vec<f32>],
     extra: &[&str],
-) -> Vec<CResult> {
-    let cc = c_compiler();
-    let driver = tmp(&format!("{name}-driver.c"));
-    std::fs::write(&driver, DRIVER).expect("write the driver");
-    let exe = tmp(&format!("{name}{}", extra.concat()));
-    let upper = prefix.to_ascii_uppercase();
-    let output = Command::new(&cc)
-        .args(C_FLAGS)
-        .args(extra)
-        .arg(format!("-DPREFIXED_HEADER=\"{}\"", header.display()))
-        .arg(format!("-DPREFIX_INPUTS={upper}_INPUTS"))
-        .arg(format!("-DPREFIX_ESTIMATE={prefix}_estimate"))
-        .arg(format!("-DPREFIX_FILTER_T={prefix}_input_filter_t"))
-        .arg(format!("-DPREFIX_FILTER={prefix}_filter_inputs"))
-        .arg(&driver)
-        .arg("-o")
-        .arg(&exe)
-        .output()
-        .expect("run the C compiler");
-    assert!(
-        output.status.success(),
-        "{cc} {extra:?} failed on {}:\n{}",
-        header.display(),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let (input, answers) = (tmp(&format!("{name}.rows")), tmp(&format!("{name}.out")));
-    write_rows(&input, inputs, rows);
-    let status = Command::new(&exe)
-        .arg(&input)
-        .arg(&answers)
-        .status()
-        .expect("run the C driver");
-    assert!(status.success(), "the C driver failed: {status}");
-    let bytes = std::fs::read(&answers).expect("read the C answers");
-    assert_eq!(bytes.len(), rows.len() * 12, "one answer per row");
-    bytes
-        .chunks_exact(12)
-        .map(|r| {
-            let word = |k: usize| [r[k], r[k + 1], r[k + 2], r[k + 3]];
-            CResult {
-                code: i32::from_le_bytes(word(0)),
-                angle_bits: u32::from_le_bytes(word(4)),
-                extrapolating: i32::from_le_bytes(word(8)),
-            }
-        })
-        .collect()
+) -> Vec<CAnswer> {
+    c_run::run_exported(&tmp_dir(), name, header, prefix, inputs, rows, extra)
 }
 
 /// Tallies of one comparison.
@@ -175,7 +47,7 @@ struct Counts {
 
 /// Asserts that the C answers are the Rust estimator's (behind the model's input filter, over the rows as one
 /// stream), bit for bit, flag for flag, error for error.
-fn assert_same(what: &str, blob: &BlobFixture, rows: &[Vec<f32>], c: &[CResult]) -> Counts {
+fn assert_same(what: &str, blob: &BlobFixture, rows: &[Vec<f32>], c: &[CAnswer]) -> Counts {
     let mut counts = Counts::default();
     assert_eq!(rows.len(), c.len());
     let mut filter = blob.model.input_filter_state();
@@ -346,20 +218,8 @@ fn fma_sensitivity(blob: &BlobFixture, rows: &[Vec<f32>]) {
     let _ = (blob, rows);
 }
 
-/// Whether this build's estimator uses the rational tanh (feature `fast-tanh`): the C estimator's tanh.
-fn fast_tanh() -> bool {
-    estimator::math::TANH_MAX_ABS_ERROR == estimator::math::TANH_RATIONAL_MAX_ABS_ERROR
-}
-
 #[test]
-fn c_estimator_matches_the_fast_tanh_rust_estimator_bit_for_bit() {
-    if !fast_tanh() {
-        println!(
-            "note: the estimator is built without feature `fast-tanh` (libm tanh), which the C export does not \
-             reproduce; run `cargo test -p insideout-tests --test c_export --features estimator/fast-tanh`"
-        );
-        return;
-    }
+fn c_estimator_matches_the_rust_estimator_bit_for_bit() {
     // A really (if briefly) trained bio-inspired 6-15-1 network, on the four test movements and the extra rows.
     let (trained, _) =
         fixtures::trained_blob(SensorySet::BioInspired, 15, 3.0, 100, SEED).expect("the network trains");
@@ -528,7 +388,7 @@ struct FilterRow {
     x_unchanged: bool,
     state_unchanged: bool,
     filtered_bits: Vec<u32>,
-    estimate: CResult,
+    estimate: CAnswer,
 }
 
 /// Compiles [`FILTER_DRIVER`] against `header` (-O2 and the documented flags) and runs it on `rows`: the four
@@ -593,7 +453,7 @@ fn run_filter_driver(
             x_unchanged: r[1] == 1,
             state_unchanged: r[2] == 1,
             filtered_bits: r[3..3 + inputs].iter().map(|&b| b as u32).collect(),
-            estimate: CResult {
+            estimate: CAnswer {
                 code: r[3 + inputs],
                 angle_bits: r[4 + inputs] as u32,
                 extrapolating: r[5 + inputs],
@@ -608,8 +468,7 @@ fn run_filter_driver(
 /// input and the filter state alone, so the stream goes on as though it had never come. With a low-pass (a
 /// version-2 blob) and without one: every finite row of a stream with refused samples in between (the first
 /// sample among them) gives exactly, bit for bit, the answers of the same stream without them, its filtered inputs
-/// are the Rust `InputFilterState`'s over the finite samples, and (with `fast-tanh`) its estimates the Rust
-/// estimator's.
+/// are the Rust `InputFilterState`'s over the finite samples, and its estimates the Rust estimator's.
 #[test]
 fn c_filter_refuses_null_pointers_and_non_finite_samples_without_poisoning_its_state() {
     let babbling = fixtures::babbling(1.0, SEED);
@@ -689,28 +548,25 @@ fn c_filter_refuses_null_pointers_and_non_finite_samples_without_poisoning_its_s
                 got.filtered_bits, want,
                 "{name} row {k}: the C filter is not the Rust one"
             );
-            if fast_tanh() {
-                let e = blob
-                    .model
-                    .network
-                    .estimate(&frame)
-                    .expect("an in-range row estimates");
-                assert_eq!(
-                    (
-                        got.estimate.code,
-                        got.estimate.angle_bits,
-                        got.estimate.extrapolating
-                    ),
-                    (0, e.joint_angle_rad.to_bits(), i32::from(e.extrapolating)),
-                    "{name} row {k}: C vs the Rust estimator"
-                );
-            }
+            let e = blob
+                .model
+                .network
+                .estimate(&frame)
+                .expect("an in-range row estimates");
+            assert_eq!(
+                (
+                    got.estimate.code,
+                    got.estimate.angle_bits,
+                    got.estimate.extrapolating
+                ),
+                (0, e.joint_angle_rad.to_bits(), i32::from(e.extrapolating)),
+                "{name} row {k}: C vs the Rust estimator"
+            );
         }
         println!(
             "{name}: {} rows, {refused} refused (-9, nothing written); the finite ones bit for bit the stream \
-             without them{}",
-            stream.len(),
-            if fast_tanh() { " and the Rust estimator" } else { " (estimates not compared with Rust: no fast-tanh)" }
+             without them and the Rust estimator",
+            stream.len()
         );
     }
 }
@@ -918,14 +774,10 @@ fn tool_runs(tool: &str) -> bool {
 
 /// The C estimator compiled by arm-none-eabi-gcc and run under QEMU (`-icount`) on a Cortex-M4F (`mps2-an386`), a
 /// Cortex-M0 in soft-float (`microbit`), a Cortex-M33 (`mps2-an505`) and a Cortex-M7 (`mps2-an500`): its estimates
-/// are the Rust fast-tanh estimator's bit for bit on each (single-precision FPUs, no FMA; or the soft-float
+/// are the Rust estimator's bit for bit on each (single-precision FPUs, no FMA; or the soft-float
 /// routines), and it prints the instructions per estimate.
 #[test]
 fn c_estimator_on_four_cortex_m_cores_under_qemu_matches_rust_and_counts_its_instructions() {
-    if !fast_tanh() {
-        println!("note: built without feature `fast-tanh`; the Cortex-M4 comparison needs it (see the module docs)");
-        return;
-    }
     for tool in ["arm-none-eabi-gcc", "qemu-system-arm"] {
         assert!(
             tool_runs(tool),
@@ -1071,7 +923,7 @@ fn run_on_core(
     for line in stdout.lines() {
         let words: Vec<&str> = line.split_whitespace().collect();
         match words.as_slice() {
-            ["R", code, bits, e] => answers.push(CResult {
+            ["R", code, bits, e] => answers.push(CAnswer {
                 code: hex(code) as i32,
                 angle_bits: hex(bits),
                 extrapolating: hex(e) as i32,

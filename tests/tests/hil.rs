@@ -118,8 +118,83 @@ fn firmware_estimates_are_bit_identical_to_the_host_estimator() {
 }
 
 /// Weights 20× the usual draw make most hidden units saturate, and inputs up to twice their babbled range away
-/// extrapolate: the firmware's estimates (its fast-tanh build takes a hand-written loop with a saturation branch)
+/// extrapolate: the firmware's estimates (on a Cortex-M4F a hand-written loop with a saturation branch)
 /// must still match the host's bit for bit, extrapolation flag included.
+/// Rows per test movement that [`firmware_gives_the_host_bits_for_the_every_path_blob_on_the_test_movements`]
+/// streams: the link carries some 1 000–2 000 frames/s, so every row of the four movements (800 000) would take
+/// minutes per board; `INSIDEOUT_HIL_EVERY_PATH_ROWS=all` (or a number) streams more.
+const EVERY_PATH_ROWS_PER_MOVEMENT: usize = 2_500;
+
+/// The blob and rows of `tests/every_path.rs` (there: the host estimator, evaluate, the C library and the exported
+/// C, 0 differing bits on every row): the firmware's estimates and flags are the host's, bit for bit, on the first
+/// rows of each movement, each movement one stream (the input filter reset between them).
+#[test]
+fn firmware_gives_the_host_bits_for_the_every_path_blob_on_the_test_movements() {
+    let s = setup();
+    let blob = fixtures::every_path_blob();
+    let per_movement = match std::env::var("INSIDEOUT_HIL_EVERY_PATH_ROWS").as_deref() {
+        Ok("all") => usize::MAX,
+        Ok(n) => n
+            .parse()
+            .expect("INSIDEOUT_HIL_EVERY_PATH_ROWS: `all` or a number of rows"),
+        Err(_) => EVERY_PATH_ROWS_PER_MOVEMENT,
+    };
+    let streams: Vec<Vec<Vec<f32>>> = fixtures::evaluated_movements(&blob.model)
+        .iter()
+        .map(|m| {
+            let mut rows = fixtures::movement_rows(m, SensorySet::BioInspired);
+            rows.truncate(per_movement);
+            rows
+        })
+        .collect();
+    let rows: usize = streams.iter().map(Vec::len).sum();
+    // At least 100 frames/s, whatever the board and the machine's load.
+    let timeout = SESSION_TIMEOUT + Duration::from_secs(rows as u64 / 100);
+    let mut qemu = QemuSession::start(&s.firmware, Some(&fixtures::every_path_blob_path()), timeout)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let mut seq = 1;
+    for (k, stream) in streams.iter().enumerate() {
+        if k > 0 {
+            let reply = qemu
+                .request(&Request::ResetInputFilter { seq })
+                .expect("link works");
+            assert!(matches!(reply, Reply::Status { .. }), "{reply:?}");
+            seq += 1;
+        }
+        let replies = qemu
+            .estimate_stream(seq, stream, 8)
+            .unwrap_or_else(|e| panic!("{e}"));
+        seq += stream.len() as u32;
+        let host = insideout_tests::c_run::host_answers(&blob.model, stream);
+        let differing: Vec<usize> = replies
+            .iter()
+            .zip(&host)
+            .enumerate()
+            .filter(|(_, (reply, h))| match reply {
+                Reply::Estimate {
+                    joint_angle_rad,
+                    extrapolating,
+                    ..
+                } => {
+                    joint_angle_rad.to_bits() != h.angle_bits || i32::from(*extrapolating) != h.extrapolating
+                }
+                _ => true,
+            })
+            .map(|(k, _)| k)
+            .collect();
+        assert!(
+            differing.is_empty(),
+            "movement {k}: {} of {} estimates differ from the host's; the first, row {}: {:?} vs host {:?}",
+            differing.len(),
+            stream.len(),
+            differing[0],
+            replies[differing[0]],
+            host[differing[0]]
+        );
+    }
+    eprintln!("every-path.blob: {rows} rows through the firmware, 0 differing bits");
+}
+
 #[test]
 fn firmware_matches_the_host_on_saturating_units_and_extrapolating_inputs() {
     let s = setup();
@@ -681,12 +756,12 @@ fn a_filtered_network_is_filtered_by_the_firmware_bit_for_bit_and_restarts_on_re
 #[test]
 fn a_firmware_of_another_build_is_refused_before_any_comparison() {
     let s = setup();
-    // The right ELF, claimed to be the other tanh kernel's and another set's build: what a harness that took the
-    // first ELF it found would have compared.
+    // The right ELF, claimed to be the other application's (one-loop or control task) and another set's build:
+    // what a harness that took the first ELF it found would have compared.
     let swapped = Firmware::from_elf(
         s.firmware.elf.clone(),
         insideout_tests::FirmwareSpec {
-            fast_tanh: !s.firmware.spec.fast_tanh,
+            control_task: !s.firmware.spec.control_task,
             ..s.firmware.spec
         },
     );
@@ -697,10 +772,7 @@ fn a_firmware_of_another_build_is_refused_before_any_comparison() {
     assert_eq!(found, &s.firmware.spec.expected_build());
     assert_eq!(**expected, swapped.spec);
     let message = refused.to_string();
-    assert!(
-        message.contains(swapped.spec.expected_build().tanh.name()),
-        "{message}"
-    );
+    assert!(message.contains(&swapped.spec.label()), "{message}");
     assert!(message.contains("cargo build -p board-"), "{message}");
     let other_set = Firmware::from_elf(
         s.firmware.elf.clone(),

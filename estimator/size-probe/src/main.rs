@@ -13,7 +13,7 @@
 //! `.probe_model_6_32` and `.probe_model_6_16` are `size_of::<Model<6, 32>>()` and `size_of::<Model<6, 16>>()` on
 //! this target (the RAM a loaded model takes). The panic handler is an endless loop; the linker (rust-lld,
 //! `--gc-sections`) keeps it only if reachable code can panic, so `llvm-nm` finding no panic symbol shows that
-//! decode + estimate have no panicking path. Feature `fast-tanh` measures the rational tanh instead of libm's.
+//! decode + estimate have no panicking path.
 #![no_std]
 #![no_main]
 

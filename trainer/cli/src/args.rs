@@ -355,7 +355,7 @@ pub enum ExportFormat {
     /// A C header: `static const float` arrays, `#define`s for the dimensions, the blob as `uint8_t`.
     CHeader,
     /// A self-contained C99 estimator, header-only (weights, scaling, forward pass with the rational tanh,
-    /// extrapolation flag): the f32 bits of the Rust estimator with `fast-tanh` (build with -ffp-contract=off).
+    /// extrapolation flag): the f32 bits of the Rust estimator (build with -ffp-contract=off).
     C,
 }
 

@@ -124,12 +124,10 @@ impl fmt::Display for FirmwareLinkError {
             FirmwareLinkError::OtherTanh { firmware, host } => write!(
                 f,
                 "the firmware evaluates tanh with `{}` and this insideout with `{}`, so their estimates would \
-                 differ in the last bits: flash a firmware built {} `--features fast-tanh`, or use an insideout \
-                 built {} `--features estimator/fast-tanh`",
+                 differ in the last bits: the firmware predates the one activation of every build (issue #29); \
+                 flash a firmware built from this version",
                 firmware.name(),
                 host.name(),
-                if *host == firmware_example::TanhKernel::Rational { "with" } else { "without" },
-                if *firmware == firmware_example::TanhKernel::Rational { "with" } else { "without" },
             ),
         }
     }

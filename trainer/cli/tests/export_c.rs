@@ -1,7 +1,6 @@
 //! `insideout export --format c` through the binary: the golden blob's C estimator compiles without a warning and
-//! estimates what the Rust estimator does. (The bit-for-bit check against the `fast-tanh` estimator over the four
-//! test movements is `tests/tests/c_export.rs`; this package's estimator uses libm's tanh, so here the two agree to
-//! within the rational tanh's error.)
+//! estimates what the Rust estimator does, to the bit. (The check over the four test movements and the other paths
+//! is `tests/tests/c_export.rs`.)
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -90,9 +89,11 @@ int main(void)
     let fields: Vec<&str> = out.split_whitespace().collect();
     assert_eq!(fields.len(), 4, "{out}");
     assert_eq!(fields[0], "0");
+    // %.9g gives back the f32 exactly.
     let angle: f32 = fields[1].parse().unwrap();
-    assert!(
-        (angle - want.joint_angle_rad).abs() < 1e-5,
+    assert_eq!(
+        angle.to_bits(),
+        want.joint_angle_rad.to_bits(),
         "C {angle} vs Rust {want:?}"
     );
     assert_eq!(fields[2], if want.extrapolating { "1" } else { "0" });
@@ -267,8 +268,9 @@ int main(void)
         let e = model.network.estimate(&frame).unwrap();
         assert_eq!(fields[8], "0", "{line}");
         let angle = f32::from_bits(u32::from_str_radix(fields[9], 16).unwrap());
-        assert!(
-            (angle - e.joint_angle_rad).abs() < 1e-5,
+        assert_eq!(
+            angle.to_bits(),
+            e.joint_angle_rad.to_bits(),
             "row {k}: C {angle} vs Rust {e:?}"
         );
     }

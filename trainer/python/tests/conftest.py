@@ -9,6 +9,9 @@ import pytest
 
 REPO = pathlib.Path(__file__).resolve().parents[3]
 GOLDEN_BLOB = REPO / "estimator" / "tests" / "fixtures" / "golden-v1.blob"
+# The main job's network behind a 1.5 ms input low-pass: the blob every estimate path is checked on
+# (tests/tests/every_path.rs).
+EVERY_PATH_BLOB = REPO / "tests" / "fixtures" / "every-path.blob"
 
 
 def _find_cli():

@@ -12,7 +12,7 @@ import pytest
 import insideout
 from insideout import BlobError, DataError, InsideoutError, Model
 
-from conftest import GOLDEN_BLOB, read_csv_columns
+from conftest import EVERY_PATH_BLOB, GOLDEN_BLOB, read_csv_columns
 
 SMALL = dict(hidden=6, seconds=3.0, epochs=30)
 
@@ -251,6 +251,31 @@ def test_estimate_scores_as_evaluate_and_takes_arrays_or_columns(small_model):
         a, f = small_model.estimate(rows)
         np.testing.assert_array_equal(a, angles)
         np.testing.assert_array_equal(f, flags)
+
+
+def test_estimate_gives_the_bits_of_cli_evaluate_on_every_sample_of_the_test_movements(cli, tmp_path):
+    # One blob, one activation on every path: the package's f32 estimates are those of `insideout evaluate` (the
+    # trainer's evaluation, which tests/tests/every_path.rs checks against the host estimator, the C library, the
+    # exported C and the firmware), bit for bit, over the four test movements as one stream each.
+    out = tmp_path / "estimates.csv"
+    cli("evaluate", "--model", EVERY_PATH_BLOB, "--estimates", out, "--quiet")
+    by_movement = {}
+    with open(out) as f:
+        assert f.readline().strip() == "movement,time_s,estimated_joint_angle_rad"
+        for line in f:
+            name, _, angle = line.rstrip("\n").split(",")
+            by_movement.setdefault(name, []).append(float(angle))
+    model = Model.load(EVERY_PATH_BLOB)
+    assert sorted(by_movement) == sorted(insideout.MOVEMENTS)
+    rows = 0
+    for name in insideout.MOVEMENTS:
+        angles, _ = model.estimate(insideout.simulate_movement(name, 0))
+        expected = np.array(by_movement[name], dtype=np.float64).astype(np.float32)
+        assert angles.shape == expected.shape, name
+        differing = int(np.count_nonzero(angles.view(np.uint32) != expected.view(np.uint32)))
+        assert differing == 0, f"{name}: {differing} of {len(angles)} estimates differ from insideout evaluate"
+        rows += len(angles)
+    assert rows >= 200_000
 
 
 def test_extrapolation_is_flagged(small_model):
