@@ -121,8 +121,8 @@ fn firmware_estimates_are_bit_identical_to_the_host_estimator() {
 /// extrapolate: the firmware's estimates (on a Cortex-M4F a hand-written loop with a saturation branch)
 /// must still match the host's bit for bit, extrapolation flag included.
 /// Rows per test movement that [`firmware_gives_the_host_bits_for_the_every_path_blob_on_the_test_movements`]
-/// streams: the link carries some 1 000–2 000 frames/s, so every row of the four movements (800 000) would take
-/// minutes per board; `INSIDEOUT_HIL_EVERY_PATH_ROWS=all` (or a number) streams more.
+/// streams: the link carries some 350–2 000 frames/s, so every row of the four movements (803 003) would take
+/// minutes per board; `INSIDEOUT_HIL_EVERY_PATH_ROWS=all` (or a number a movement) streams more.
 const EVERY_PATH_ROWS_PER_MOVEMENT: usize = 2_500;
 
 /// The blob and rows of `tests/every_path.rs` (there: the host estimator, evaluate, the C library and the exported
