@@ -343,6 +343,10 @@ pub struct EvaluateArgs {
     /// Also write the evaluation as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// Also write every scored sample's f32 estimate to this CSV: `movement,time_s,estimated_joint_angle_rad`, the
+    /// estimates in shortest round-trip decimals (they read back as the estimator's f32 bits).
+    #[arg(long, value_name = "FILE.csv")]
+    pub estimates: Option<PathBuf>,
 }
 
 /// `insideout keygen`.
@@ -400,7 +404,7 @@ pub enum ExportFormat {
     /// A C header: `static const float` arrays, `#define`s for the dimensions, the blob as `uint8_t`.
     CHeader,
     /// A self-contained C99 estimator, header-only (weights, scaling, forward pass with the rational tanh,
-    /// extrapolation flag): the f32 bits of the Rust estimator with `fast-tanh` (build with -ffp-contract=off).
+    /// extrapolation flag): the f32 bits of the Rust estimator (build with -ffp-contract=off).
     C,
 }
 
