@@ -105,7 +105,7 @@ fn main() -> Result<(), HarnessError> {
                 board: core.board,
                 control_task: false,
                 sensory_set: SensorySet::BioInspired,
-            signed: false,
+                signed: false,
             };
             let firmware = Firmware::build(spec)?;
             // The deepest stack of the control path (a ControlStart, then PD steps) on the filtered network.

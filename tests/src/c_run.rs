@@ -156,7 +156,7 @@ pub fn read_answers(path: &Path, rows: usize) -> Vec<CAnswer> {
 }
 
 /// Compiles `source` (with `flags`, then `link` after it) into `exe`; panics with the compiler's message if it fails.
-fn compile(source: &Path, exe: &Path, flags: &[String], link: &[String]) {
+pub fn compile(source: &Path, exe: &Path, flags: &[String], link: &[String]) {
     let cc = c_compiler();
     let output = Command::new(&cc)
         .args(C_FLAGS)

@@ -400,30 +400,19 @@ fn run_filter_driver(
     inputs: usize,
     rows: &[Vec<f32>],
 ) -> ([i32; 4], bool, Vec<FilterRow>) {
-    let cc = c_compiler();
     let driver = tmp(&format!("{name}-filter-driver.c"));
     std::fs::write(&driver, FILTER_DRIVER).expect("write the driver");
     let exe = tmp(&format!("{name}-filter"));
     let upper = prefix.to_ascii_uppercase();
-    let output = Command::new(&cc)
-        .args(C_FLAGS)
-        .arg("-O2")
-        .arg(format!("-DPREFIXED_HEADER=\"{}\"", header.display()))
-        .arg(format!("-DPREFIX_INPUTS={upper}_INPUTS"))
-        .arg(format!("-DPREFIX_ESTIMATE={prefix}_estimate"))
-        .arg(format!("-DPREFIX_FILTER_T={prefix}_input_filter_t"))
-        .arg(format!("-DPREFIX_FILTER={prefix}_filter_inputs"))
-        .arg(&driver)
-        .arg("-o")
-        .arg(&exe)
-        .output()
-        .expect("run the C compiler");
-    assert!(
-        output.status.success(),
-        "{cc} failed on {}:\n{}",
-        header.display(),
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let flags = [
+        "-O2".to_string(),
+        format!("-DPREFIXED_HEADER=\"{}\"", header.display()),
+        format!("-DPREFIX_INPUTS={upper}_INPUTS"),
+        format!("-DPREFIX_ESTIMATE={prefix}_estimate"),
+        format!("-DPREFIX_FILTER_T={prefix}_input_filter_t"),
+        format!("-DPREFIX_FILTER={prefix}_filter_inputs"),
+    ];
+    c_run::compile(&driver, &exe, &flags, &[]);
     let (input, answers) = (
         tmp(&format!("{name}-filter.rows")),
         tmp(&format!("{name}-filter.out")),
