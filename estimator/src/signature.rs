@@ -38,7 +38,9 @@ pub const SIGNED_TRAILER_LEN: usize = TRAILER_LEN - SIGNATURE_LEN;
 /// The key id of `public_key`: its first [`KEY_ID_LEN`] bytes.
 pub fn key_id(public_key: &[u8; PUBLIC_KEY_LEN]) -> [u8; KEY_ID_LEN] {
     let mut id = [0u8; KEY_ID_LEN];
-    id.copy_from_slice(&public_key[..KEY_ID_LEN]);
+    for (to, from) in id.iter_mut().zip(public_key) {
+        *to = *from;
+    }
     id
 }
 
@@ -64,9 +66,11 @@ impl Trailer {
 /// followed by these, then appends the signature.
 pub fn signed_trailer_bytes(rollback_version: u32, key_id: &[u8; KEY_ID_LEN]) -> [u8; SIGNED_TRAILER_LEN] {
     let mut out = [0u8; SIGNED_TRAILER_LEN];
-    out[..4].copy_from_slice(&SIGNATURE_MAGIC);
-    out[4..8].copy_from_slice(&rollback_version.to_le_bytes());
-    out[8..].copy_from_slice(key_id);
+    let version = rollback_version.to_le_bytes();
+    let fields = SIGNATURE_MAGIC.iter().chain(&version).chain(key_id);
+    for (to, from) in out.iter_mut().zip(fields) {
+        *to = *from;
+    }
     out
 }
 
@@ -90,25 +94,36 @@ impl<'a> Image<'a> {
             trailer: None,
             signed_bytes: &[],
         };
-        let Some(blob_len) = image.len().checked_sub(TRAILER_LEN) else {
+        // Every step a checked split (no index, so no panic path: the size probe checks it).
+        let Some((blob, trailer)) = image.split_last_chunk::<TRAILER_LEN>() else {
             return unsigned;
         };
-        let (blob, trailer) = image.split_at(blob_len);
-        if trailer[..4] != SIGNATURE_MAGIC || !ends_with_own_crc(blob) {
+        let Some((magic, rest)) = trailer.split_first_chunk::<4>() else {
+            return unsigned;
+        };
+        let Some((version, rest)) = rest.split_first_chunk::<4>() else {
+            return unsigned;
+        };
+        let Some((key_id, signature)) = rest.split_first_chunk::<KEY_ID_LEN>() else {
+            return unsigned;
+        };
+        let Ok(signature) = <[u8; SIGNATURE_LEN]>::try_from(signature) else {
+            return unsigned;
+        };
+        let Some((signed_bytes, _)) = image.split_at_checked(blob.len() + SIGNED_TRAILER_LEN) else {
+            return unsigned;
+        };
+        if *magic != SIGNATURE_MAGIC || !ends_with_own_crc(blob) {
             return unsigned;
         }
-        let mut key_id = [0u8; KEY_ID_LEN];
-        key_id.copy_from_slice(&trailer[8..8 + KEY_ID_LEN]);
-        let mut signature = [0u8; SIGNATURE_LEN];
-        signature.copy_from_slice(&trailer[SIGNED_TRAILER_LEN..]);
         Image {
             blob,
             trailer: Some(Trailer {
-                rollback_version: u32::from_le_bytes([trailer[4], trailer[5], trailer[6], trailer[7]]),
-                key_id,
+                rollback_version: u32::from_le_bytes(*version),
+                key_id: *key_id,
                 signature,
             }),
-            signed_bytes: &image[..blob_len + SIGNED_TRAILER_LEN],
+            signed_bytes,
         }
     }
 }
