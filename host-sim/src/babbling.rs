@@ -397,7 +397,11 @@ fn run_attempt(
     u: &[Vec<f64>; 2],
     attempt: u32,
 ) -> Result<Attempt, SimError> {
-    let p = plant.params();
+    // Each attempt starts the effects afresh (spools centred, drift clock at 0).
+    let mut plant = *plant;
+    let plant = &mut plant;
+    let p = *plant.params();
+    let p = &p;
     let sub = config.sub_steps_per_sample as usize;
     let fine_dt = p.dt_s / sub as f64;
     let n_fine = u[0].len();
@@ -405,6 +409,7 @@ fn run_attempt(
     let (lb, ub) = (p.joint_angle_lower_bound_rad, p.joint_angle_upper_bound_rad);
     let mut raw = RecordingBuilder::with_capacity(n_out, false, p.dt_s);
     let mut x = plant.static_motor_state(PI, [u[0][0], u[1][0]]);
+    plant.start_effects(&x, 0.0);
     let (mut min_stretch, mut min_x1, mut max_x1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     let context = || format!("babbling attempt {}", attempt + 1);
     check_finite(&x, &context, 0, fine_dt)?;
@@ -440,6 +445,7 @@ fn run_attempt(
         let mut next = step(plant, config.integrator, &x, &tendons, input, fine_dt);
         apply_hard_stop(&mut next, x[0], lb, ub, fine_dt);
         check_finite(&next, &context, k + 1, fine_dt)?;
+        plant.advance_effects(&x, &next, fine_dt);
         x = next;
     }
     match acceptance(min_stretch, min_x1, max_x1, p) {

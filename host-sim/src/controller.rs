@@ -153,6 +153,11 @@ impl FblController {
         }
     }
 
+    /// The plant this controller's model is.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
     /// The Lie derivatives and decoupling matrix at `x` (with `tendons = plant.tendons(x)`). Derivatives of the
     /// `[s ≥ 0]` indicator are ignored (SPEC §2.1).
     #[inline(always)]

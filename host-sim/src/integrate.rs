@@ -107,7 +107,8 @@ pub fn check_finite(x: &State, context: &dyn Fn() -> String, step: usize, dt_s: 
 }
 
 /// Open-loop states on the grid `t_k = k·dt_s`, `k = 0 … inputs.len()`, from `x0`, input `inputs[k]` held over
-/// `[t_k, t_{k+1})`, with or without the hard stops at the plant's bounds (SPEC §1.5). Returns
+/// `[t_k, t_{k+1})`, with or without the hard stops at the plant's bounds (SPEC §1.5), the effects' drift clock
+/// from 0. Returns
 /// `inputs.len() + 1` states. This is the plain building block; [`crate::babbling::babble`] runs its own
 /// allocation-free loop with the same steps.
 pub fn simulate_open_loop(
@@ -135,6 +136,9 @@ pub fn simulate_open_loop(
         plant.params().joint_angle_lower_bound_rad,
         plant.params().joint_angle_upper_bound_rad,
     );
+    let mut plant = *plant;
+    plant.start_effects(&x0, 0.0);
+    let plant = &mut plant;
     let mut states = Vec::with_capacity(inputs.len() + 1);
     let mut x = x0;
     states.push(x);
@@ -144,6 +148,7 @@ pub fn simulate_open_loop(
             apply_hard_stop(&mut next, x[0], lb, ub, dt_s);
         }
         check_finite(&next, &|| "open-loop simulation".to_string(), k + 1, dt_s)?;
+        plant.advance_effects(&x, &next, dt_s);
         x = next;
         states.push(x);
     }

@@ -1,6 +1,7 @@
 //! The simulated plant of insideOut: a pendulum driven by two motors through exponential tendons (SPEC §1–§5).
 //!
-//! One file per concern: [`plant`] (parameters, tension law, equations of motion), [`integrate`] (Euler, RK4,
+//! One file per concern: [`plant`] (parameters, tension law, equations of motion), [`effects`] (friction,
+//! tendon damping, backlash and creep of a real plant; off by default), [`integrate`] (Euler, RK4,
 //! hard stops), [`babbling`] (motor babbling), [`controller`] (feedback linearisation), [`trajectory`]
 //! (reference trajectories), [`movement`] (the four test movements), [`signals`] (sensory signals,
 //! [`Recording`]), [`table`] (CSV), [`error`], [`math`] (portable `libm` functions).
@@ -22,6 +23,7 @@
 pub mod babbling;
 pub mod closed_loop;
 pub mod controller;
+pub mod effects;
 pub mod error;
 pub mod integrate;
 pub mod math;
@@ -40,6 +42,10 @@ pub use closed_loop::{
     RemoteController, TensionRates,
 };
 pub use controller::{FblController, FblGains};
+pub use effects::{
+    DriftShape, EffectState, JointFriction, MotorBacklash, PlantEffects, PlantEffectsPreset,
+    PlantEffectsSpecError, TendonDrift, TendonViscoelasticity,
+};
 pub use error::{SimError, TableError};
 pub use estimator::{SensorySet, Signal, JOINT_ANGLE_COLUMN};
 pub use insideout_control as control;

@@ -36,3 +36,9 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 pub fn sqrt(x: f64) -> f64 {
     libm::sqrt(x)
 }
+
+/// tanh x.
+#[inline]
+pub fn tanh(x: f64) -> f64 {
+    libm::tanh(x)
+}

@@ -441,15 +441,23 @@ pub struct MovementRun {
 /// (errors over 100° in a trial run: the sampled relative-degree-4 loop is not the loop the gains were designed
 /// for), so that combination is not offered.
 /// A slack tendon is [`SimError::SlackTendon`]; a non-finite state is [`SimError::NonFiniteState`].
+///
+/// With [`crate::effects`], the controller and the start state are the nominal plant's, the controller reads the
+/// tendons from their tensions as load cells would ([`Plant::tendons_from_tensions`]: the nominal tension law no
+/// longer maps stretch to tension), the drift clock starts at [`crate::effects::TendonDrift::elapsed_at_test_s`],
+/// and the plant with its effects is integrated (the controller's derivative plus what the effects change).
 pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimError> {
     let reference = config.reference()?;
-    let plant = Plant::new(config.plant)?;
-    let controller = FblController::new(plant, config.gains);
+    let mut plant = Plant::new(config.plant)?;
+    let nominal = Plant::new(config.plant.nominal())?;
+    let controller = FblController::new(nominal, config.gains);
     let dt = config.plant.dt_s;
     let n = reference.samples;
     let trim = reference.trim.min(n);
     let start = reference.at(0);
-    let mut x = plant.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
+    let mut x = nominal.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
+    plant.start_effects(&x, plant.test_clock_s());
+    let has_effects = plant.effect_state().is_some();
     let movement = config.movement.cli_name();
     let context = || format!("movement {movement}");
     check_finite(&x, &context, 0, dt)?;
@@ -461,8 +469,14 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
     for k in 0..n {
         let r = reference.at(k);
         let tendons = plant.tendons(&x);
+        // With effects the controller reads the tensions as load cells do: its model's law does not hold.
+        let fed = if has_effects {
+            nominal.tendons_from_tensions(tendons.tension_n)
+        } else {
+            tendons
+        };
         let control = controller
-            .control(&x, &tendons, &r)
+            .control(&x, &fed, &r)
             .map_err(|slack| SimError::SlackTendon {
                 movement,
                 tendon: slack.tendon,
@@ -489,6 +503,12 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
         }
         if k + 1 < n {
             let next = match config.integrator {
+                // The controller's derivative is the nominal plant's; the effects add what they change.
+                Integrator::Euler if has_effects => {
+                    let real = plant.derivative_with(&x, &tendons, u);
+                    let model = nominal.derivative_with(&x, &fed, u);
+                    core::array::from_fn(|i| x[i] + dt * (control.derivative[i] + (real[i] - model[i])))
+                }
                 Integrator::Euler => core::array::from_fn(|i| x[i] + dt * control.derivative[i]),
                 Integrator::Rk4 => closed_loop_rk4(&plant, &controller, &reference, &x, &tendons, u, k, dt)
                     .map_err(|(slack, t)| SimError::SlackTendon {
@@ -499,6 +519,7 @@ pub fn simulate_movement(config: &MovementConfig) -> Result<MovementRun, SimErro
                 })?,
             };
             check_finite(&next, &context, k + 1, dt)?;
+            plant.advance_effects(&x, &next, dt);
             x = next;
         }
     }
@@ -547,8 +568,13 @@ fn closed_loop_rk4(
     let t = k as f64 * dt;
     let stage = |xs: &State, ts: f64| -> Result<State, (SlackTendon, f64)> {
         let tend = plant.tendons(xs);
+        let fed = if plant.effect_state().is_some() {
+            controller.plant().tendons_from_tensions(tend.tension_n)
+        } else {
+            tend
+        };
         let us = controller
-            .torques(xs, &tend, &reference.at_time(ts))
+            .torques(xs, &fed, &reference.at_time(ts))
             .map_err(|e| (e, ts))?;
         Ok(plant.derivative_with(xs, &tend, us))
     };

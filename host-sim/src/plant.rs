@@ -11,6 +11,7 @@ use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
 
+use crate::effects::{EffectState, PlantEffects};
 use crate::error::SimError;
 use crate::math;
 
@@ -263,6 +264,9 @@ pub struct PlantParams {
     pub joint_angle_lower_bound_rad: f64,
     /// Upper hard stop / joint-angle bound UB, rad (3π/2).
     pub joint_angle_upper_bound_rad: f64,
+    /// What a real plant adds to the paper's ([`crate::effects`]); the default, none, is left out of the JSON.
+    #[serde(default, skip_serializing_if = "PlantEffects::is_ideal")]
+    pub effects: PlantEffects,
 }
 
 impl Default for PlantParams {
@@ -284,6 +288,7 @@ impl Default for PlantParams {
             dt_s: 0.001,
             joint_angle_lower_bound_rad: PI / 2.0,
             joint_angle_upper_bound_rad: 3.0 * PI / 2.0,
+            effects: PlantEffects::IDEAL,
         }
     }
 }
@@ -325,7 +330,7 @@ impl PlantParams {
     }
 
     /// Checks every parameter: inertias, moment arms, tendon coefficients and dt must be positive, damping, mass,
-    /// lengths and g non-negative, everything finite, and LB < UB.
+    /// lengths and g non-negative, everything finite, LB < UB, and the effects ([`PlantEffects::validate_for`]).
     pub fn validate(&self) -> Result<(), SimError> {
         positive("joint_inertia_kg_m2", self.joint_inertia_kg_m2)?;
         non_negative("joint_damping_nms_per_rad", self.joint_damping_nms_per_rad)?;
@@ -355,7 +360,7 @@ impl PlantParams {
                 reason: "must be finite and above the lower bound",
             });
         }
-        Ok(())
+        self.effects.validate_for(self.dt_s, self.joint_inertia_kg_m2)
     }
 
     /// The tendon preset these coefficients match exactly, if any.
@@ -372,13 +377,26 @@ impl PlantParams {
             .find(|p| p.damping_nms_per_rad() == self.motor_damping_nms_per_rad)
     }
 
-    /// The presets this plant is made of, if every parameter matches a preset combination exactly.
+    /// The presets this plant is made of, if every parameter but the [`PlantEffects`] (recorded on their own)
+    /// matches a preset combination exactly.
     pub fn preset(&self) -> Option<PlantPreset> {
         let preset = PlantPreset {
             tendon: self.tendon_preset()?,
             damping: self.motor_damping_preset()?,
         };
-        (*self == preset.params()).then_some(preset)
+        let without_effects = PlantParams {
+            effects: PlantEffects::IDEAL,
+            ..*self
+        };
+        (without_effects == preset.params()).then_some(preset)
+    }
+
+    /// These parameters without the effects: the nominal plant a controller and the start states assume.
+    pub fn nominal(&self) -> PlantParams {
+        PlantParams {
+            effects: PlantEffects::IDEAL,
+            ..*self
+        }
     }
 
     /// A short provenance label: the [`PlantPreset`] (`"low/1x"`, `"very-high/1x"`), or `"custom"` when any
@@ -417,6 +435,8 @@ pub struct Plant {
     gravity_torque_nm: f64,
     /// r_j·r_j·k_T·b_T (left to right), the factor of `E1 + E2` in the joint stiffness.
     stiffness_coeff: f64,
+    /// The effects' state when the parameters have effects; `None` runs the ideal plant's code exactly.
+    effects: Option<EffectState>,
 }
 
 impl Plant {
@@ -432,7 +452,40 @@ impl Plant {
                 * params.joint_moment_arm_m
                 * params.tendon_stiffness_coeff_n
                 * params.tendon_shape_coeff_per_m,
+            effects: (!params.effects.is_ideal()).then(|| EffectState::new(&params, 0.0)),
         })
+    }
+
+    /// The effects' state (`None` for the ideal plant).
+    pub fn effect_state(&self) -> Option<&EffectState> {
+        self.effects.as_ref()
+    }
+
+    /// Starts a run from `x0` with the drift clock at `clock_s`: the spools at the motor angles (centred in the
+    /// play). Every loop calls it before its first step (and again for each new attempt); a no-op without effects.
+    pub fn start_effects(&mut self, x0: &State, clock_s: f64) {
+        let params = self.params;
+        if let Some(e) = &mut self.effects {
+            e.start(&params, x0, clock_s);
+        }
+    }
+
+    /// Commits one integration step from `x_old` to `x_new` of `dt_s` seconds to the effects (the play operator on
+    /// the new motor angles, the drift clock on). Every loop calls it after each step; a no-op without effects.
+    #[inline]
+    pub fn advance_effects(&mut self, x_old: &State, x_new: &State, dt_s: f64) {
+        let params = self.params;
+        if let Some(e) = &mut self.effects {
+            e.advance(&params, x_old, x_new, dt_s);
+        }
+    }
+
+    /// The drift clock at which test movements and closed-loop runs start, s
+    /// ([`crate::effects::TendonDrift::elapsed_at_test_s`]; 0 without effects).
+    pub fn test_clock_s(&self) -> f64 {
+        self.effects
+            .as_ref()
+            .map_or(0.0, |e| e.effects().drift.elapsed_at_test_s)
     }
 
     /// The parameters.
@@ -466,9 +519,13 @@ impl Plant {
         }
     }
 
-    /// Stretch, E_i and tension of both tendons at `x`; computes `exp` once per tendon.
+    /// Stretch, E_i and tension of both tendons at `x`; computes `exp` once per tendon. With effects, the stretch
+    /// is the spools' behind the play less the creep, and the tension has the drifted k_T and the damping.
     #[inline]
     pub fn tendons(&self, x: &State) -> Tendons {
+        if let Some(e) = &self.effects {
+            return e.tendons(&self.params, x);
+        }
         let stretch_m = self.tendon_stretch_m(x);
         let k_t = self.params.tendon_stiffness_coeff_n;
         let b_t = self.params.tendon_shape_coeff_per_m;
@@ -491,16 +548,24 @@ impl Plant {
     /// Joint stiffness `S = r_j²·k_T·b_T·(E1 + E2)`, N·m/rad, with the `[s ≥ 0]` indicator (SPEC §1.3, §9.12).
     #[inline]
     pub fn joint_stiffness_nm_per_rad(&self, tendons: &Tendons) -> f64 {
+        if let Some(e) = &self.effects {
+            return e.joint_stiffness_nm_per_rad(tendons);
+        }
         self.stiffness_coeff * (tendons.exp_factor[0] + tendons.exp_factor[1])
     }
 
     /// One explicit Euler step of `dt` seconds from `x` (the tendons at `x` from [`Plant::tendons`], motor torques
-    /// `u`, N·m): the closed loops' integration. `None` when the new state is not finite (the run diverged).
+    /// `u`, N·m): the closed loops' integration, committed to the effects ([`Plant::advance_effects`]). `None` when
+    /// the new state is not finite (the run diverged).
     #[inline]
-    pub fn euler_step(&self, x: &State, tendons: &Tendons, u: [f64; 2], dt: f64) -> Option<State> {
+    pub fn euler_step(&mut self, x: &State, tendons: &Tendons, u: [f64; 2], dt: f64) -> Option<State> {
         let derivative = self.derivative_with(x, tendons, u);
         let next: State = core::array::from_fn(|i| x[i] + dt * derivative[i]);
-        next.iter().all(|v| v.is_finite()).then_some(next)
+        let finite = next.iter().all(|v| v.is_finite());
+        if finite {
+            self.advance_effects(x, &next, dt);
+        }
+        finite.then_some(next)
     }
 
     /// Right-hand side `Ẋ = F(X, τ)` of the equations of motion (SPEC §1.4, no contact), given the tendons at
@@ -509,11 +574,15 @@ impl Plant {
     pub fn derivative_with(&self, x: &State, tendons: &Tendons, u: [f64; 2]) -> State {
         let p = &self.params;
         let [f1, f2] = tendons.tension_n;
+        let mut joint_torque_nm = -p.joint_damping_nms_per_rad * x[1]
+            - self.gravity_torque_nm * math::sin(x[0])
+            + p.joint_moment_arm_m * (f1 - f2);
+        if let Some(e) = &self.effects {
+            joint_torque_nm -= e.friction_torque_nm(x[1]);
+        }
         [
             x[1],
-            (-p.joint_damping_nms_per_rad * x[1] - self.gravity_torque_nm * math::sin(x[0])
-                + p.joint_moment_arm_m * (f1 - f2))
-                * self.inv_joint_inertia,
+            joint_torque_nm * self.inv_joint_inertia,
             x[3],
             (-p.motor_damping_nms_per_rad * x[3] - p.motor_moment_arm_m * f1 + u[0]) * self.inv_motor_inertia,
             x[5],
@@ -525,6 +594,22 @@ impl Plant {
     #[inline]
     pub fn derivative(&self, x: &State, u: [f64; 2]) -> State {
         self.derivative_with(x, &self.tendons(x), u)
+    }
+
+    /// The tendons as load cells reading `tension_n` make them under this plant's tension law: E_i solved from the
+    /// law (`fT/k_T + 1`, 0 for a non-positive reading), the stretch from E_i (−1 m when slack), the tensions
+    /// clamped at 0. What a controller reading load cells knows of the tendons.
+    pub fn tendons_from_tensions(&self, tension_n: [f64; 2]) -> Tendons {
+        let (k_t, b_t) = (
+            self.params.tendon_stiffness_coeff_n,
+            self.params.tendon_shape_coeff_per_m,
+        );
+        let exp_factor = tension_n.map(|t| if t > 0.0 { t / k_t + 1.0 } else { 0.0 });
+        Tendons {
+            stretch_m: exp_factor.map(|e| if e > 0.0 { math::ln(e) / b_t } else { -1.0 }),
+            exp_factor,
+            tension_n: tension_n.map(|t| t.max(0.0)),
+        }
     }
 
     /// The motor angles `(x3, x5)` at which both tendons carry the given stretches with the joint at `x1`, rad.

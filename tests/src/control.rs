@@ -116,16 +116,17 @@ pub fn run_in_firmware(
     };
     let movement = &config.movement;
     let reference = movement.reference().map_err(sim_error)?;
-    let plant = Plant::new(movement.plant).map_err(sim_error)?;
+    let mut plant = Plant::new(movement.plant).map_err(sim_error)?;
     let dt = movement.plant.dt_s;
     let steps = match config.seconds {
         Some(s) => reference.samples.min((s / dt).round() as usize + 1),
         None => reference.samples,
     };
     let start = reference.at(0);
-    let mut x: State = plant
-        .static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])
+    let mut x: State = Plant::new(movement.plant.nominal())
+        .and_then(|nominal| nominal.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0]))
         .map_err(sim_error)?;
+    plant.start_effects(&x, plant.test_clock_s());
     let mut sensors = SensorStream::new(config.sensors, config.sensor_seed, dt).ok_or_else(|| {
         sim_error(host_sim::SimError::InvalidParameter {
             name: "dt_s",

@@ -26,7 +26,7 @@ use crate::controller::FblController;
 use crate::error::SimError;
 use crate::integrate::check_finite;
 use crate::movement::MovementConfig;
-use crate::plant::{Plant, State, Tendons};
+use crate::plant::{Plant, State};
 use crate::sensors::{SensorModel, SensorStream};
 
 mod portable;
@@ -511,12 +511,15 @@ pub fn simulate_closed_loop(
 ) -> Result<ClosedLoopRun, SimError> {
     let movement = &config.movement;
     let reference = movement.reference()?;
-    let plant = Plant::new(movement.plant)?;
-    let controller = FblController::new(plant, movement.gains);
+    let mut plant = Plant::new(movement.plant)?;
+    // The controller, its model tensions and the start state are the nominal plant's (crate::effects).
+    let nominal = Plant::new(movement.plant.nominal())?;
+    let controller = FblController::new(nominal, movement.gains);
     let dt = movement.plant.dt_s;
     let steps = step_count(config, reference.samples, dt)?;
     let start = reference.at(0);
-    let mut x = plant.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
+    let mut x = nominal.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
+    plant.start_effects(&x, plant.test_clock_s());
     let name = movement.movement.cli_name();
     check_finite(&x, &|| format!("closed-loop movement {name}"), 0, dt)?;
 
@@ -527,17 +530,6 @@ pub fn simulate_closed_loop(
             steps / 2
         },
         ..ClosedLoopRun::default()
-    };
-    let k_t = movement.plant.tendon_stiffness_coeff_n;
-    let b_t = movement.plant.tendon_shape_coeff_per_m;
-    // The tendons as the load cells read them, E_i solved from the tension law.
-    let measured_tendons = |read: [f64; 2]| {
-        let exp_factor = read.map(|t| if t > 0.0 { t / k_t + 1.0 } else { 0.0 });
-        Tendons {
-            stretch_m: exp_factor.map(|e| if e > 0.0 { crate::math::ln(e) / b_t } else { -1.0 }),
-            exp_factor,
-            tension_n: read.map(|t| t.max(0.0)),
-        }
     };
     // The estimates on their way to the controller, oldest first, and the predictor they go into on arrival.
     let mut in_flight: std::collections::VecDeque<f64> = std::collections::VecDeque::new();
@@ -628,9 +620,11 @@ pub fn simulate_closed_loop(
         let read = [at(Signal::Tendon1Tension), at(Signal::Tendon2Tension)];
         let read_rates = tension_rates.update(read);
         let result = match tensions {
-            // Under true-state feedback, `plant.tendons(&x)` is `tendons`.
-            ControllerTensions::Model => controller.torques(&x_fed, &plant.tendons(&x_fed), &r),
-            ControllerTensions::Measured => controller.torques(&x_fed, &measured_tendons(read), &r),
+            // Under true-state feedback of the ideal plant, `nominal.tendons(&x)` is `tendons`.
+            ControllerTensions::Model => controller.torques(&x_fed, &nominal.tendons(&x_fed), &r),
+            ControllerTensions::Measured => {
+                controller.torques(&x_fed, &nominal.tendons_from_tensions(read), &r)
+            }
             ControllerTensions::MeasuredWithRates => {
                 let terms = controller.lie_terms_from_load_cells(&x_fed, read, read_rates);
                 controller

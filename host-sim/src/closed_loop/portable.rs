@@ -125,11 +125,13 @@ fn plant_loop<F: Real>(
 ) -> Result<ClosedLoopRun, SimError> {
     let movement = &config.movement;
     let reference = movement.reference()?;
-    let plant = Plant::new(movement.plant)?;
+    let mut plant = Plant::new(movement.plant)?;
     let dt = movement.plant.dt_s;
     let steps = super::step_count(config, reference.samples, dt)?;
     let start = reference.at(0);
-    let mut x = plant.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
+    let mut x = Plant::new(movement.plant.nominal())?
+        .static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
+    plant.start_effects(&x, plant.test_clock_s());
     let name = movement.movement.cli_name();
     check_finite(&x, &|| format!("closed-loop movement {name}"), 0, dt)?;
     let mut run = ClosedLoopRun {
@@ -212,7 +214,7 @@ fn run<F: Real>(
             ControllerTensions::MeasuredWithRates,
         ),
     };
-    let plant = Plant::new(movement.plant)?;
+    let plant = Plant::new(movement.plant.nominal())?;
     let start = movement.reference()?.at(0);
     let x0 = plant.static_tracking_state(start.angle_rad[0], start.stiffness_nm_per_rad[0])?;
     let initial = JointState {
