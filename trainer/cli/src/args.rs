@@ -107,6 +107,26 @@ closed_set!(
     |movement| PossibleValue::new(movement.cli_name()).alias(movement.name())
 );
 
+/// `--plant-effects`: `preset[,key=value…]`, the effects of a real plant (host_sim::effects, docs/plant-effects.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantEffectsArg(pub host_sim::PlantEffects);
+
+impl std::str::FromStr for PlantEffectsArg {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        s.parse()
+            .map(PlantEffectsArg)
+            .map_err(|e: host_sim::PlantEffectsSpecError| e.to_string())
+    }
+}
+
+/// The `--plant-effects` help, the same on every command.
+pub const PLANT_EFFECTS_HELP: &str = "The effects of a real plant the paper's model leaves out (docs/plant-effects.md): a preset \
+     (ideal, the paper's plant; friction: joint Coulomb 1e-3 N·m + viscous 1e-4 N·m·s/rad; viscoelastic: tendon damping \
+     2 N·s/m; backlash: 1° motor-side play; drift: tendon creep 1 mm and k_T +5 % with τ = 600 s, tests at 600 s; all) \
+     and any parameters changed from it as key=value, e.g. `all,backlash.play_rad=0.01,drift.shape=linear`";
+
 /// `--input-lowpass`: `auto`, `off` or a time constant in milliseconds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InputLowPassArg(pub InputFilterChoice);
@@ -256,6 +276,9 @@ pub struct TrainArgs {
     /// angles by the estimator's filter).
     #[arg(long, value_enum, default_value = "ideal", conflicts_with = "data")]
     pub sensors: SensorArg,
+    /// The effects of a real plant on the babbling and the test movements (default ideal: the paper's plant).
+    #[arg(long, value_name = "PRESET[,KEY=VALUE…]", default_value = "ideal", long_help = PLANT_EFFECTS_HELP, conflicts_with = "data")]
+    pub plant_effects: PlantEffectsArg,
     /// The causal low-pass every network input is read through, in training, in evaluation and (from the blob) on
     /// the MCU: `auto` (the recipe of --sensors: none for ideal, 0.5 ms precise, 1.5 ms typical, 5 ms harsh;
     /// none with --data), `off`, or a time constant in milliseconds (e.g. `1.5`).
@@ -325,6 +348,9 @@ pub struct EvaluateArgs {
     /// The sensors that measure the built-in movements.
     #[arg(long, value_enum, default_value = "ideal")]
     pub sensors: SensorArg,
+    /// The effects of a real plant on the built-in movements (the blob's plant with them).
+    #[arg(long, value_name = "PRESET[,KEY=VALUE…]", default_value = "ideal", long_help = PLANT_EFFECTS_HELP, conflicts_with = "data")]
+    pub plant_effects: PlantEffectsArg,
     /// Also write the evaluation as JSON to this file.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -383,6 +409,9 @@ pub enum SimulateCommand {
         /// The sensors that measure the babbling.
         #[arg(long, value_enum, default_value = "ideal")]
         sensors: SensorArg,
+        /// The effects of a real plant (default ideal); with effects a JSON beside the CSV records them.
+        #[arg(long, value_name = "PRESET[,KEY=VALUE…]", default_value = "ideal", long_help = PLANT_EFFECTS_HELP)]
+        plant_effects: PlantEffectsArg,
         /// Output CSV.
         #[arg(long)]
         out: PathBuf,
@@ -398,6 +427,9 @@ pub enum SimulateCommand {
         /// Seed of the reference trajectory.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// The effects of a real plant (default ideal); with effects a JSON beside the CSV records them.
+        #[arg(long, value_name = "PRESET[,KEY=VALUE…]", default_value = "ideal", long_help = PLANT_EFFECTS_HELP)]
+        plant_effects: PlantEffectsArg,
         /// Output CSV.
         #[arg(long)]
         out: PathBuf,
@@ -463,6 +495,9 @@ pub struct ClosedLoopArgs {
     /// The robot's sensors under estimate feedback (what the network, the filter and the controller read).
     #[arg(long, value_enum, default_value = "ideal")]
     pub sensors: SensorArg,
+    /// The effects of a real plant on the controlled plant (the controller keeps the nominal model); with effects a JSON beside the CSV records them.
+    #[arg(long, value_name = "PRESET[,KEY=VALUE…]", default_value = "ideal", long_help = PLANT_EFFECTS_HELP)]
+    pub plant_effects: PlantEffectsArg,
     /// Seed of the sensors' noise.
     #[arg(long, default_value_t = 0)]
     pub sensor_seed: u64,

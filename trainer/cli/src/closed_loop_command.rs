@@ -17,7 +17,10 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         );
     }
     let (_, model) = read_model(&args.model)?;
-    let plant = blob_plant(&model);
+    let plant = host_sim::PlantParams {
+        effects: args.plant_effects.0,
+        ..blob_plant(&model)
+    };
     let feedback = args.feedback(model.sensory_set);
     let mut request = trainer::closed_loop::ClosedLoopRequest {
         movement: args.movement.0,
@@ -70,7 +73,23 @@ pub fn run_closed_loop(args: &ClosedLoopArgs, quiet: bool) -> Result<()> {
         (_, Some(c)) => Source::Controller(c),
         _ => Source::Host,
     };
-    let outcome = insideout_cli::closed_loop::run_closed_loop(&model, &plant, &request, source, &args.out)?;
+    let mut outcome =
+        insideout_cli::closed_loop::run_closed_loop(&model, &plant, &request, source, &args.out)?;
+    if let Some(report) = insideout_cli::job_report::PlantEffectsReport::of(&plant.effects) {
+        let json = args
+            .out
+            .join(format!("closed_loop_{}.json", args.movement.0.name()));
+        let provenance = report.provenance_json(serde_json::json!({
+            "model": args.model.display().to_string(),
+            "movement": args.movement.0.cli_name(),
+            "movement_seed": args.movement_seed,
+            "sensors": args.sensors.0,
+            "sensor_seed": args.sensor_seed,
+            "plant": plant,
+        }));
+        insideout_cli::output::write_atomic(&json, provenance.as_bytes())?;
+        outcome.written.push(json);
+    }
     let feedback = request.feedback;
     let (comparison, written) = (&outcome.comparison, &outcome.written);
     let movement = args.movement.0.name();

@@ -12,7 +12,7 @@ use host_sim::{BabblingConfig, MovementConfig, PlantParams, PlantPreset, SignalT
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use insideout_cli::export::ExportedModel;
 use insideout_cli::job::{check_output_file_dir, JobRequest, JobResult};
-use insideout_cli::job_report::summary_table;
+use insideout_cli::job_report::{summary_table, PlantEffectsReport};
 use insideout_cli::output::write_atomic;
 use insideout_cli::sweep::plan::parse_values;
 use insideout_cli::sweep::report::{write_report, RunRecord, RunRecordFile};
@@ -294,7 +294,10 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             results.insert(csv.display().to_string(), e.report);
         }
         None => {
-            let plant = blob_plant(&model);
+            let plant = PlantParams {
+                effects: args.plant_effects.0,
+                ..blob_plant(&model)
+            };
             let movements = pipeline::simulate_test_movements(&plant, args.movement_seed, args.sensors.0)?;
             for (movement, e) in pipeline::evaluate_model(&model, Some(&f64_network), &movements)? {
                 results.insert(movement.name().to_string(), e.report);
@@ -302,7 +305,7 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
         }
     }
     if let Some(json) = &args.json {
-        let mut text = serde_json::to_string_pretty(&serde_json::json!({
+        let mut value = serde_json::json!({
             "version": env!("CARGO_PKG_VERSION"),
             "model": args.model.display().to_string(),
             "data": args.data.as_ref().map(|p| p.display().to_string()),
@@ -312,7 +315,12 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             "input_lowpass_time_constant_s": model.input_filter.map(|f| f.time_constant_s),
             "f64_note": "f64 = the blob's f32 weights evaluated in f64 arithmetic",
             "movements": results,
-        }))?;
+        });
+        // Only with effects, so the ideal plant's files stay as they were.
+        if let Some(report) = PlantEffectsReport::of(&args.plant_effects.0) {
+            value["plant_effects"] = serde_json::to_value(report)?;
+        }
+        let mut text = serde_json::to_string_pretty(&value)?;
         text.push('\n');
         write_atomic(json, text.as_bytes())?;
     }
@@ -484,20 +492,30 @@ pub fn run_export(args: &ExportArgs) -> Result<()> {
 }
 
 pub fn run_simulate(cmd: SimulateCommand, quiet: bool) -> Result<()> {
-    let (table, out, what) = match cmd {
+    let (table, out, what, effects) = match cmd {
         SimulateCommand::Plan(args) => return run_plan(&args, quiet),
         SimulateCommand::Babble {
             seconds,
             seed,
             sensors,
+            plant_effects,
             out,
         } => {
             check_output_file_dir(&out)?;
             let config = BabblingConfig {
                 duration_s: seconds,
                 seed,
+                plant: PlantParams {
+                    effects: plant_effects.0,
+                    ..PlantParams::default()
+                },
                 ..BabblingConfig::default()
             };
+            let effects = PlantEffectsReport::of(&plant_effects.0).map(|r| {
+                r.provenance_json(serde_json::json!({
+                    "babbling_seconds": seconds, "seed": seed, "sensors": sensors.0, "plant": config.plant,
+                }))
+            });
             let babbling = host_sim::babble(&config).context("babbling failed")?;
             let what = format!(
                 "{} samples of {seconds} s babbling, seed {seed}, {} retries, {} sensors",
@@ -509,24 +527,52 @@ pub fn run_simulate(cmd: SimulateCommand, quiet: bool) -> Result<()> {
                 .0
                 .model()
                 .apply(&babbling.recording, trainer::seeds::Seeds::derive(seed).sensors)?;
-            (measured.to_table(), out, what)
+            (measured.to_table(), out, what, effects)
         }
-        SimulateCommand::Movement { movement, seed, out } => {
+        SimulateCommand::Movement {
+            movement,
+            seed,
+            plant_effects,
+            out,
+        } => {
             let (m, movement) = (movement.0, movement.0.cli_name());
             check_output_file_dir(&out)?;
-            let run = host_sim::simulate_movement(&MovementConfig::main(m, seed))
+            let config = MovementConfig {
+                plant: PlantParams {
+                    effects: plant_effects.0,
+                    ..PlantParams::default()
+                },
+                ..MovementConfig::main(m, seed)
+            };
+            let run = host_sim::simulate_movement(&config)
                 .with_context(|| format!("simulating {movement} failed"))?;
+            let effects = PlantEffectsReport::of(&plant_effects.0).map(|r| {
+                r.provenance_json(serde_json::json!({
+                    "movement": movement, "seed": seed, "plant": config.plant,
+                    "max_angle_error_rad": run.max_angle_error_rad,
+                }))
+            });
             let what = format!(
                 "{} scored samples of {movement}, seed {seed}, {} excluded out of bounds",
                 run.recording.len(),
                 run.excluded_out_of_bounds
             );
-            (run.recording.to_table(), out, what)
+            (run.recording.to_table(), out, what, effects)
         }
     };
     table
         .write_csv(&out)
         .with_context(|| format!("cannot write {}", out.display()))?;
+    if let Some(provenance) = effects {
+        let json = out.with_extension("json");
+        write_atomic(&json, provenance.as_bytes())?;
+        if !quiet {
+            println!(
+                "wrote {} (the plant effects and the simulation's parameters)",
+                json.display()
+            );
+        }
+    }
     if !quiet {
         println!("wrote {} ({what})", out.display());
     }

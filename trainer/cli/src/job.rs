@@ -385,6 +385,10 @@ pub fn build_report(
             model: t.sensors.model(),
             seed: trained.seeds.sensors,
         }),
+        plant_effects: match source {
+            TrainedOn::Babbling(_) => crate::job_report::PlantEffectsReport::of(&t.plant.effects),
+            TrainedOn::Log(_) => None,
+        },
         input_lowpass: trained
             .model
             .input_filter

@@ -118,6 +118,38 @@ pub struct SensorsReport {
     pub seed: u64,
 }
 
+/// The plant effects of a run (host_sim::effects): their preset's name (`custom` when changed from every preset)
+/// and every parameter.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PlantEffectsReport {
+    /// `friction`, `viscoelastic`, `backlash`, `drift`, `all` or `custom`.
+    pub preset: String,
+    /// Every parameter.
+    pub effects: host_sim::PlantEffects,
+}
+
+impl PlantEffectsReport {
+    /// The report of `effects`; `None` for the ideal plant (the field is then left out of the files).
+    pub fn of(effects: &host_sim::PlantEffects) -> Option<PlantEffectsReport> {
+        (!effects.is_ideal()).then(|| PlantEffectsReport {
+            preset: effects.label().to_string(),
+            effects: *effects,
+        })
+    }
+
+    /// Pretty JSON of a simulation's provenance beside its CSV: what was simulated, with which seed, on which plant.
+    pub fn provenance_json(&self, what: serde_json::Value) -> String {
+        let mut text = serde_json::to_string_pretty(&serde_json::json!({
+            "version": env!("CARGO_PKG_VERSION"),
+            "simulated": what,
+            "plant_effects": self,
+        }))
+        .expect("a provenance always serialises");
+        text.push('\n');
+        text
+    }
+}
+
 /// The input low-pass of a run ([`estimator::InputLowPass`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InputLowPassReport {
@@ -164,6 +196,10 @@ pub struct Report {
     /// ideal sensors).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensors: Option<SensorsReport>,
+    /// The effects of a real plant on the babbling and the test movements, with their parameters (absent for the
+    /// paper's ideal plant).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_effects: Option<PlantEffectsReport>,
     /// The low-pass the network reads its inputs through, as stored in the blob (absent: none).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub input_lowpass: Option<InputLowPassReport>,

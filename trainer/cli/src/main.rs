@@ -119,7 +119,10 @@ fn run(cli: Cli) -> Result<()> {
                     hidden: args.hidden,
                     babbling_seconds: args.babble_seconds,
                     seed: args.seed,
-                    plant: plant.params(),
+                    plant: host_sim::PlantParams {
+                        effects: args.plant_effects.0,
+                        ..plant.params()
+                    },
                     babbling_sub_steps: args.babbling_sub_steps,
                     lm: LmConfig {
                         mode: args.mode.0,
