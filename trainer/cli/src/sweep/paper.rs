@@ -222,9 +222,11 @@ pub fn published_curve_notes(
             ("*", "all / bio", "≲ 0.03, rising with tendon stiffness"),
             ("plant-high-1x", "all / bio", "≈ 0.01"),
         ],
-        Experiment::Frequency | Experiment::HighStiffness | Experiment::Sensors | Experiment::ClosedLoop => {
-            &[]
-        }
+        Experiment::Frequency
+        | Experiment::HighStiffness
+        | Experiment::Sensors
+        | Experiment::ClosedLoop
+        | Experiment::PlantEffects => &[],
     }
 }
 

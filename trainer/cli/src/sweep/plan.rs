@@ -10,7 +10,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use estimator::SensorySet;
-use host_sim::{MotorDampingPreset, PlantPreset, SensorPreset, TendonPreset};
+use host_sim::{MotorDampingPreset, PlantEffectsPreset, PlantPreset, SensorPreset, TendonPreset};
 use serde::{Deserialize, Serialize};
 use trainer::lm::LmMode;
 use trainer::seeds;
@@ -39,6 +39,9 @@ pub enum Experiment {
     /// Beyond the paper: each trial's four networks control the four test movements in closed loop on their own
     /// estimates (one sample of delay), beside true-state feedback; tracking errors, N = 10.
     ClosedLoop,
+    /// Beyond the paper: the four sets on plants as they are (host_sim::effects presets `ideal`, `friction`,
+    /// `viscoelastic`, `backlash`, `drift`, `all`), babbling and test movements on the same plant, N = 10.
+    PlantEffects,
 }
 
 impl Experiment {
@@ -52,13 +55,18 @@ impl Experiment {
     ];
 
     /// The experiments beyond the paper.
-    pub const BEYOND: [Experiment; 2] = [Experiment::Sensors, Experiment::ClosedLoop];
+    pub const BEYOND: [Experiment; 3] = [
+        Experiment::Sensors,
+        Experiment::ClosedLoop,
+        Experiment::PlantEffects,
+    ];
 
     /// The command-line and file name (`babbling`, `hidden`, `frequency`, `plant`, `high-stiffness`, `sensors`).
     pub const fn name(self) -> &'static str {
         match self {
             Experiment::Sensors => "sensors",
             Experiment::ClosedLoop => "closed-loop",
+            Experiment::PlantEffects => "plant-effects",
             Experiment::Babbling => "babbling",
             Experiment::Hidden => "hidden",
             Experiment::Frequency => "frequency",
@@ -79,7 +87,9 @@ impl Experiment {
     pub const fn default_trials(self) -> usize {
         match self {
             Experiment::Babbling => 25,
-            Experiment::Hidden | Experiment::Sensors | Experiment::ClosedLoop => 10,
+            Experiment::Hidden | Experiment::Sensors | Experiment::ClosedLoop | Experiment::PlantEffects => {
+                10
+            }
             Experiment::Frequency | Experiment::Plant | Experiment::HighStiffness => 50,
         }
     }
@@ -141,6 +151,7 @@ impl Experiment {
                     sensors,
                 })
                 .to_vec(),
+            Experiment::PlantEffects => PlantEffectsPreset::ALL.map(SweepValue::PlantEffects).to_vec(),
         }
     }
 
@@ -154,6 +165,7 @@ impl Experiment {
             Experiment::HighStiffness => 5,
             Experiment::Sensors => 6,
             Experiment::ClosedLoop => 7,
+            Experiment::PlantEffects => 8,
         }
     }
 }
@@ -202,6 +214,8 @@ pub enum SweepValue {
         #[serde(default, skip_serializing_if = "is_ideal")]
         sensors: SensorPreset,
     },
+    /// The plant's effects (beyond the paper): a host_sim::effects preset on the babbling and the test movements.
+    PlantEffects(PlantEffectsPreset),
 }
 
 fn is_ideal(preset: &SensorPreset) -> bool {
@@ -236,13 +250,17 @@ impl SweepValue {
                 delay_samples,
                 sensors,
             } => format!("closed-loop-{sensors}-delay-{delay_samples}"),
+            SweepValue::PlantEffects(preset) => format!("effects-{preset}"),
         }
     }
 
     /// The label the trial seeds and the sensor noise derive from: [`label`](Self::label) without the input
-    /// low-pass, so that a value with a low-pass trains and scores on the very data of its unfiltered twin.
+    /// low-pass, so that a value with a low-pass trains and scores on the very data of its unfiltered twin; one label
+    /// for every plant-effects preset, so that trial k babbles the same torque draws and splits and initialises the
+    /// same way on every plant (the presets compared on common random numbers).
     pub fn seed_label(&self) -> String {
         match *self {
+            SweepValue::PlantEffects(_) => "plant-effects".to_string(),
             SweepValue::Sensors {
                 preset,
                 noise_scale,
@@ -311,6 +329,11 @@ impl SweepValue {
                 10.0 * f64::from(delay_samples)
                     + SensorPreset::ALL.iter().position(|&p| p == sensors).unwrap_or(0) as f64
             }
+            // Presets 0..5 in `PlantEffectsPreset::ALL` order.
+            SweepValue::PlantEffects(preset) => PlantEffectsPreset::ALL
+                .iter()
+                .position(|&p| p == preset)
+                .unwrap_or(0) as f64,
         }
     }
 
@@ -325,6 +348,7 @@ impl SweepValue {
                 | (Experiment::HighStiffness, SweepValue::VeryHighStiffness)
                 | (Experiment::Sensors, SweepValue::Sensors { .. })
                 | (Experiment::ClosedLoop, SweepValue::ClosedLoop { .. })
+                | (Experiment::PlantEffects, SweepValue::PlantEffects(_))
         )
     }
 }
@@ -437,6 +461,16 @@ pub fn parse_values(experiment: Experiment, text: &str) -> Result<Vec<SweepValue
                     sensors,
                 })
             }
+            Experiment::PlantEffects => item
+                .trim_start_matches("effects-")
+                .parse()
+                .map(SweepValue::PlantEffects)
+                .map_err(|_| {
+                    bad(
+                        item,
+                        "a plant-effects preset: ideal, friction, viscoelastic, backlash, drift, all",
+                    )
+                }),
         })
         .collect()
 }

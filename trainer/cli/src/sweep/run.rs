@@ -113,6 +113,15 @@ pub fn babbling_config(plan: &SweepPlan, task: &Task) -> BabblingConfig {
             duration_s,
             task.trial_seed,
         ),
+        SweepValue::PlantEffects(preset) => BabblingConfig {
+            duration_s,
+            seed: task.trial_seed,
+            plant: PlantParams {
+                effects: preset.effects(),
+                ..PlantParams::default()
+            },
+            ..BabblingConfig::default()
+        },
         _ => BabblingConfig {
             duration_s,
             seed: task.trial_seed,
@@ -148,6 +157,16 @@ pub fn movement_configs(
         SweepValue::VeryHighStiffness => Movement::ALL
             .iter()
             .map(|&m| MovementConfig::very_high_stiffness(m, seed))
+            .collect(),
+        SweepValue::PlantEffects(preset) => Movement::ALL
+            .iter()
+            .map(|&m| MovementConfig {
+                plant: PlantParams {
+                    effects: preset.effects(),
+                    ..PlantParams::default()
+                },
+                ..MovementConfig::main(m, seed)
+            })
             .collect(),
     })
 }

@@ -51,9 +51,11 @@ impl AxisKind {
     pub fn of(experiment: Experiment) -> AxisKind {
         match experiment {
             Experiment::Babbling | Experiment::Hidden | Experiment::Frequency => AxisKind::Linear,
-            Experiment::Plant | Experiment::HighStiffness | Experiment::Sensors | Experiment::ClosedLoop => {
-                AxisKind::Categorical
-            }
+            Experiment::Plant
+            | Experiment::HighStiffness
+            | Experiment::Sensors
+            | Experiment::ClosedLoop
+            | Experiment::PlantEffects => AxisKind::Categorical,
         }
     }
 }
@@ -67,6 +69,7 @@ fn x_label(experiment: Experiment) -> &'static str {
         Experiment::HighStiffness => "very-high-stiffness plant",
         Experiment::Sensors => "sensor preset (lp: the recipe's input low-pass)",
         Experiment::ClosedLoop => "sensors of the closed loop",
+        Experiment::PlantEffects => "plant effects (host_sim::effects preset)",
     }
 }
 

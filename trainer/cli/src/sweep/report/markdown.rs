@@ -88,12 +88,16 @@ fn main_configuration(t: &TrialResult) -> bool {
         | SweepValue::ClosedLoop {
             sensors: host_sim::SensorPreset::Ideal,
             ..
-        } => (t.plan.babbling_seconds, t.plan.hidden),
+        }
+        | SweepValue::PlantEffects(host_sim::PlantEffectsPreset::Ideal) => {
+            (t.plan.babbling_seconds, t.plan.hidden)
+        }
         // Real sensors train on other data.
         SweepValue::Plant { .. }
         | SweepValue::VeryHighStiffness
         | SweepValue::Sensors { .. }
-        | SweepValue::ClosedLoop { .. } => return false,
+        | SweepValue::ClosedLoop { .. }
+        | SweepValue::PlantEffects(_) => return false,
     };
     babbling_s == 15.0 && hidden == 15
 }

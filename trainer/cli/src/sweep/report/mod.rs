@@ -63,6 +63,7 @@ pub fn write_report(
             [
                 crate::sweep::summary::sensors_markdown(&trials),
                 crate::sweep::summary::closed_loop_markdown(&trials),
+                crate::sweep::plant_effects_summary::plant_effects_markdown(&trials),
             ]
             .into_iter()
             .flatten()
@@ -95,6 +96,7 @@ pub fn write_report(
         for table in [
             crate::sweep::summary::sensors_markdown(&trials),
             crate::sweep::summary::closed_loop_markdown(&trials),
+            crate::sweep::plant_effects_summary::plant_effects_markdown(&trials),
         ]
         .into_iter()
         .flatten()
