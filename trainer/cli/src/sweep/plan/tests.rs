@@ -156,3 +156,59 @@ fn plant_values_take_either_spelling_and_label_as_before() {
     assert_eq!(v[0].label(), "plant-very-high-1x");
     assert_eq!(v[1].label(), "plant-high-0.5x");
 }
+
+#[test]
+fn plant_effects_plan_has_every_preset_on_common_seeds_and_its_values_parse() {
+    let plan = SweepPlan::published(Experiment::PlantEffects, 0);
+    plan.validate().unwrap();
+    assert_eq!(plan.trials, 10);
+    let labels: Vec<String> = plan.values.iter().map(SweepValue::label).collect();
+    assert_eq!(
+        labels,
+        [
+            "effects-ideal",
+            "effects-friction",
+            "effects-viscoelastic",
+            "effects-backlash",
+            "effects-drift",
+            "effects-all"
+        ]
+    );
+    assert_eq!(
+        Experiment::from_name("plant-effects"),
+        Some(Experiment::PlantEffects)
+    );
+    // Trial k of every preset has one seed; trials differ.
+    let tasks = plan.tasks();
+    let seed_of = |label: &str, trial: usize| {
+        tasks
+            .iter()
+            .find(|t| t.value.label() == label && t.trial == trial)
+            .unwrap()
+            .trial_seed
+    };
+    for label in &labels {
+        assert_eq!(seed_of(label, 3), seed_of("effects-ideal", 3), "{label}");
+    }
+    assert_ne!(seed_of("effects-all", 0), seed_of("effects-all", 1));
+    // The plant-effects seeds are their own: not the ideal-sensor or the main experiments'.
+    let sensors = SweepPlan::published(Experiment::Sensors, 0).tasks();
+    assert!(sensors
+        .iter()
+        .all(|t| t.trial_seed != seed_of("effects-ideal", t.trial)));
+
+    let parsed = parse_values(Experiment::PlantEffects, "backlash, effects-drift,all").unwrap();
+    assert_eq!(
+        parsed,
+        [
+            SweepValue::PlantEffects(PlantEffectsPreset::Backlash),
+            SweepValue::PlantEffects(PlantEffectsPreset::Drift),
+            SweepValue::PlantEffects(PlantEffectsPreset::All),
+        ]
+    );
+    let err = parse_values(Experiment::PlantEffects, "sticky")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("sticky") && err.contains("viscoelastic"), "{err}");
+    assert!(!SweepValue::PlantEffects(PlantEffectsPreset::Ideal).belongs_to(Experiment::Sensors));
+}
