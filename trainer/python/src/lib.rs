@@ -86,6 +86,17 @@ fn parse_set(text: &str) -> PyResult<SensorySet> {
     parse_name("set", text, "all, bio, motor-pos-vel, all-motor")
 }
 
+/// `plant` with `plant_effects` (`preset[,key=value…]`, as `insideout --plant-effects`; docs/plant-effects.md).
+fn parse_plant_with_effects(plant: &str, plant_effects: &str) -> PyResult<host_sim::PlantParams> {
+    let effects = plant_effects
+        .parse::<host_sim::PlantEffects>()
+        .map_err(|e| value_error(format!("plant_effects={plant_effects:?}: {e}")))?;
+    Ok(host_sim::PlantParams {
+        effects,
+        ..parse_plant(plant)?.params()
+    })
+}
+
 fn parse_plant(text: &str) -> PyResult<PlantPreset> {
     text.parse::<PlantPreset>().map_err(|_| {
         let tendons: Vec<&str> = host_sim::TendonPreset::ALL.iter().map(|t| t.name()).collect();
@@ -571,7 +582,9 @@ impl Model {
 /// names (`time_s`, `joint_angle_rad`, `motor1_angle_rad`, `tendon1_tension_n`, …), as `insideout simulate babble`
 /// writes them.
 #[pyfunction]
-#[pyo3(signature = (seconds = 15.0, seed = 0, *, plant = "low/1x", sensors = "ideal", sub_steps = 1))]
+#[pyo3(signature = (
+    seconds = 15.0, seed = 0, *, plant = "low/1x", sensors = "ideal", sub_steps = 1, plant_effects = "ideal"
+))]
 fn simulate_babble<'py>(
     py: Python<'py>,
     seconds: f64,
@@ -579,17 +592,18 @@ fn simulate_babble<'py>(
     plant: &str,
     sensors: &str,
     sub_steps: u32,
+    plant_effects: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let seed = seed_arg("seed", seed)?;
     if !(seconds.is_finite() && seconds > 0.0) {
         return Err(value_error(RequestError::BabblingSeconds(seconds)));
     }
-    let plant = parse_plant(plant)?;
+    let plant = parse_plant_with_effects(plant, plant_effects)?;
     let sensors = parse_sensors(sensors)?;
     let config = BabblingConfig {
         duration_s: seconds,
         seed,
-        plant: plant.params(),
+        plant,
         sub_steps_per_sample: sub_steps,
         ..BabblingConfig::default()
     };
@@ -613,17 +627,18 @@ fn simulate_babble<'py>(
 /// One test movement (SPEC §3.5) on the simulated plant, its scored window, measured by `sensors` as `evaluate`
 /// measures it: a dict of float64 columns like `simulate_babble`'s, plus the reference angle and stiffness.
 #[pyfunction]
-#[pyo3(signature = (movement, seed = 0, *, plant = "low/1x", sensors = "ideal"))]
+#[pyo3(signature = (movement, seed = 0, *, plant = "low/1x", sensors = "ideal", plant_effects = "ideal"))]
 fn simulate_movement<'py>(
     py: Python<'py>,
     movement: &str,
     seed: i128,
     plant: &str,
     sensors: &str,
+    plant_effects: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
     let seed = seed_arg("seed", seed)?;
     let movement = parse_movement(movement)?;
-    let plant = parse_plant(plant)?.params();
+    let plant = parse_plant_with_effects(plant, plant_effects)?;
     let sensors = parse_sensors(sensors)?;
     let m = py
         .detach(|| pipeline::simulate_test_movement(movement, &plant, seed, sensors))
@@ -674,7 +689,7 @@ impl Progress {
 #[pyo3(signature = (
     *, set = "bio", hidden = 15, seconds = 15.0, seed = 0, plant = "low/1x", sensors = "ideal", mode = "trainlm",
     epochs = 10_000, init = "uniform", sub_steps = 1, data = None, log = None, map = None, threads = None,
-    progress = None, input_lowpass_ms = None
+    progress = None, input_lowpass_ms = None, plant_effects = "ideal"
 ))]
 #[allow(clippy::too_many_arguments)]
 fn train(
@@ -695,9 +710,16 @@ fn train(
     threads: Option<usize>,
     progress: Option<Py<PyAny>>,
     input_lowpass_ms: Option<Bound<'_, PyAny>>,
+    plant_effects: &str,
 ) -> PyResult<Model> {
     let seed = seed_arg("seed", seed)?;
     let sensors = parse_sensors(sensors)?;
+    let plant = parse_plant_with_effects(plant, plant_effects)?;
+    if (data.is_some() || log.is_some()) && !plant.effects.is_ideal() {
+        return Err(value_error(
+            "plant_effects= changes the simulated plant; recorded data come from a real one",
+        ));
+    }
     let input_filter = parse_input_lowpass(input_lowpass_ms.as_ref())?;
     if (data.is_some() || log.is_some()) && sensors != SensorPreset::Ideal {
         return Err(value_error(
@@ -721,7 +743,7 @@ fn train(
         hidden,
         babbling_seconds: seconds,
         seed,
-        plant: parse_plant(plant)?.params(),
+        plant,
         babbling_sub_steps: sub_steps,
         lm: LmConfig {
             mode: parse_mode(mode)?,

@@ -93,6 +93,27 @@ def test_a_seed_out_of_range_raises_value_error_naming_its_argument(call, seed):
         run(seed)
 
 
+@pytest.mark.parametrize(
+    "spec, named",
+    [
+        ("friction,friction.coulomb_nm=-1", "friction.coulomb_nm = -1"),
+        ("sticky", "ideal|friction|viscoelastic|backlash|drift|all"),
+        ("backlash.width=1", "backlash.play_rad"),
+    ],
+)
+def test_bad_plant_effects_raise_value_error_naming_the_field(spec, named):
+    with pytest.raises(ValueError, match=r"^plant_effects=") as raised:
+        insideout.simulate_babble(1.0, plant_effects=spec)
+    assert named in str(raised.value)
+
+
+def test_plant_effects_change_the_babbling_and_ideal_is_the_default():
+    ideal = insideout.simulate_babble(2.0, seed=1)
+    assert (insideout.simulate_babble(2.0, seed=1, plant_effects="ideal")["joint_angle_rad"] == ideal["joint_angle_rad"]).all()
+    backlash = insideout.simulate_babble(2.0, seed=1, plant_effects="backlash")
+    assert not (backlash["tendon1_tension_n"] == ideal["tendon1_tension_n"]).all()
+
+
 def test_the_largest_seed_is_taken():
     columns = insideout.simulate_movement(insideout.MOVEMENTS[0], seed=2**64 - 1)
     assert len(columns["time_s"]) > 0

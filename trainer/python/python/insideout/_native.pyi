@@ -112,6 +112,7 @@ def simulate_babble(
     plant: str = "low/1x",
     sensors: str = "ideal",
     sub_steps: int = 1,
+    plant_effects: str = "ideal",
 ) -> Columns:
     """Motor babbling on the simulated plant (SPEC §4), measured by ``sensors``: a dict of float64 columns."""
 
@@ -121,6 +122,7 @@ def simulate_movement(
     *,
     plant: str = "low/1x",
     sensors: str = "ideal",
+    plant_effects: str = "ideal",
 ) -> Columns:
     """One test movement's scored window (SPEC §3.5), measured as ``evaluate`` measures it."""
 
@@ -142,10 +144,12 @@ def train(
     threads: Optional[int] = None,
     progress: Optional[Callable[[Epoch], Any]] = None,
     input_lowpass_ms: Union[None, str, float] = None,
+    plant_effects: str = "ideal",
 ) -> Model:
     """Trains one network (simulated babbling, user columns ``data``, or a CSV ``log``); the GIL is released.
 
     ``input_lowpass_ms``: None or ``"auto"`` (the sensors' recipe), ``"off"`` or 0, or a time constant in ms.
+    ``plant_effects``: ``preset[,key=value…]`` as ``insideout --plant-effects`` (docs/plant-effects.md).
     Seeds are integers from 0 to 2**64 - 1 (a negative one raises ValueError naming it).
     """
 
