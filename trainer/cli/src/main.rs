@@ -7,6 +7,7 @@
 mod args;
 mod closed_loop_command;
 mod commands;
+mod simulate_command;
 
 use std::process::ExitCode;
 
@@ -147,7 +148,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Inspect { file }) => commands::run_inspect(&file),
         Some(Command::Export(args)) => commands::run_export(&args),
         Some(Command::FlashUpdate(args)) => commands::run_flash_update(&args, quiet),
-        Some(Command::Simulate(cmd)) => commands::run_simulate(cmd, quiet),
+        Some(Command::Simulate(cmd)) => simulate_command::run_simulate(cmd, quiet),
         Some(Command::ClosedLoop(args)) => closed_loop_command::run_closed_loop(&args, quiet),
         Some(Command::Sweep(args)) => Ok(commands::sweep_command(&args, quiet)?),
         Some(Command::Report(args)) => Ok(commands::report_command(&args, quiet)?),
