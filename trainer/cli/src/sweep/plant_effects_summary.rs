@@ -39,15 +39,18 @@ fn per_trial_means(trials: &[TrialResult]) -> BTreeMap<usize, (PlantEffectsPrese
     groups
 }
 
-/// The bio-inspired set's lead: the better motor-only set's mean MAE over the bio-inspired set's (`None` unless all
-/// three have trials).
+/// The bio-inspired set's lead: the better motor-only set's mean MAE over the bio-inspired set's (`None` without
+/// bio trials or without any motor-only set's).
 fn lead(sets: &[Vec<f64>; 4]) -> Option<f64> {
     let mean = |set: SensorySet| {
         let i = SensorySet::ALL.iter().position(|&s| s == set)?;
         (!sets[i].is_empty()).then(|| MeanSd::of(&sets[i]).mean)
     };
     let bio = mean(SensorySet::BioInspired)?;
-    let motor = mean(SensorySet::MotorPosVel)?.min(mean(SensorySet::AllMotor)?);
+    let motor = [SensorySet::MotorPosVel, SensorySet::AllMotor]
+        .into_iter()
+        .filter_map(mean)
+        .reduce(f64::min)?;
     Some(motor / bio)
 }
 
@@ -109,6 +112,9 @@ mod tests {
         assert!((lead(&sets).unwrap() - 100.0).abs() < 1e-9);
         let without_bio = [vec![1.0], vec![], vec![2.0], vec![2.0]];
         assert_eq!(lead(&without_bio), None);
+        let one_motor_set = [vec![], vec![0.5], vec![], vec![4.0]];
+        assert!((lead(&one_motor_set).unwrap() - 8.0).abs() < 1e-12);
+        assert_eq!(lead(&[vec![], vec![0.5], vec![], vec![]]), None);
     }
 
     #[test]
