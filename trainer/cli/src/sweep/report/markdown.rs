@@ -88,11 +88,9 @@ fn main_configuration(t: &TrialResult) -> bool {
         | SweepValue::ClosedLoop {
             sensors: host_sim::SensorPreset::Ideal,
             ..
-        }
-        | SweepValue::PlantEffects(host_sim::PlantEffectsPreset::Ideal) => {
-            (t.plan.babbling_seconds, t.plan.hidden)
-        }
-        // Real sensors train on other data.
+        } => (t.plan.babbling_seconds, t.plan.hidden),
+        // Real sensors train on other data; the plant-effects sweep keeps its numbers (ideal included) in its own
+        // section.
         SweepValue::Plant { .. }
         | SweepValue::VeryHighStiffness
         | SweepValue::Sensors { .. }
