@@ -320,6 +320,15 @@ fn key_values_change_a_preset_and_bad_values_name_the_field() {
     assert_eq!(only.backlash.play_rad, 0.01);
     assert_eq!(only.friction, PlantEffects::IDEAL.friction);
 
+    // Display is the text that reads back to the same values.
+    assert_eq!(effects.to_string().parse::<PlantEffects>().unwrap(), effects);
+    assert_eq!(only.to_string(), "ideal,backlash.play_rad=0.01");
+    assert_eq!(PlantEffectsPreset::All.effects().to_string(), "all");
+    let odd: PlantEffects = "drift.slack_creep_m=0.000123456789,friction.smoothing_rad_per_s=0.07"
+        .parse()
+        .unwrap();
+    assert_eq!(odd.to_string().parse::<PlantEffects>().unwrap(), odd);
+
     let message = |text: &str| text.parse::<PlantEffects>().unwrap_err().to_string();
     let negative = message("friction,friction.coulomb_nm=-1");
     assert!(

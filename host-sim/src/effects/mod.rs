@@ -410,6 +410,14 @@ impl FromStr for PlantEffectsPreset {
     }
 }
 
+impl fmt::Display for PlantEffects {
+    /// The text `FromStr` reads back to the same values: a preset's name, or `ideal,key=value…` of every value that
+    /// differs from the ideal plant (`ideal,backlash.play_rad=0.01`).
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&spec::to_text(self))
+    }
+}
+
 impl FromStr for PlantEffects {
     type Err = PlantEffectsSpecError;
 

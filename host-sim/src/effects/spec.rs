@@ -89,6 +89,43 @@ pub(super) fn parse(text: &str) -> Result<PlantEffects, PlantEffectsSpecError> {
     Ok(effects)
 }
 
+/// The text of `key`'s value in `effects` (`None` for no key of [`KEYS`]).
+fn get(effects: &PlantEffects, key: &str) -> Option<String> {
+    let number = match key {
+        "drift.shape" => return Some(effects.drift.shape.name().to_string()),
+        "friction.coulomb_nm" => effects.friction.coulomb_nm,
+        "friction.smoothing_rad_per_s" => effects.friction.smoothing_rad_per_s,
+        "friction.viscous_nms_per_rad" => effects.friction.viscous_nms_per_rad,
+        "viscoelasticity.damping_ns_per_m" => effects.viscoelasticity.damping_ns_per_m,
+        "backlash.play_rad" => effects.backlash.play_rad,
+        "drift.slack_creep_m" => effects.drift.slack_creep_m,
+        "drift.stiffness_change" => effects.drift.stiffness_change,
+        "drift.time_constant_s" => effects.drift.time_constant_s,
+        "drift.elapsed_at_test_s" => effects.drift.elapsed_at_test_s,
+        _ => return None,
+    };
+    // Rust's f64 Display is the shortest text that parses back to the same bits.
+    Some(number.to_string())
+}
+
+/// The text form that parses back to `effects`: the preset's name, or `ideal` and every value that differs from it.
+pub(super) fn to_text(effects: &PlantEffects) -> String {
+    if let Some(preset) = effects.preset() {
+        return preset.name().to_string();
+    }
+    let ideal = PlantEffects::IDEAL;
+    let mut text = String::from("ideal");
+    for key in KEYS {
+        if let Some(value) = get(effects, key).filter(|v| Some(v) != get(&ideal, key).as_ref()) {
+            text.push(',');
+            text.push_str(key);
+            text.push('=');
+            text.push_str(&value);
+        }
+    }
+    text
+}
+
 fn set(effects: &mut PlantEffects, key: &'static str, value: &str) -> Result<(), PlantEffectsSpecError> {
     let bad = || PlantEffectsSpecError::BadValue {
         key,

@@ -124,6 +124,8 @@ pub struct SensorsReport {
 pub struct PlantEffectsReport {
     /// `friction`, `viscoelastic`, `backlash`, `drift`, `all` or `custom`.
     pub preset: String,
+    /// The `--plant-effects` text that reproduces them (`all`, `ideal,backlash.play_rad=0.01`).
+    pub spec: String,
     /// Every parameter.
     pub effects: host_sim::PlantEffects,
 }
@@ -133,6 +135,7 @@ impl PlantEffectsReport {
     pub fn of(effects: &host_sim::PlantEffects) -> Option<PlantEffectsReport> {
         (!effects.is_ideal()).then(|| PlantEffectsReport {
             preset: effects.label().to_string(),
+            spec: effects.to_string(),
             effects: *effects,
         })
     }

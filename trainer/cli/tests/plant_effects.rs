@@ -86,6 +86,10 @@ fn simulate_with_plant_effects_differs_from_the_ideal_plant_and_records_them_bes
     );
     let drift = json(&csv("m-drift.json"));
     assert_eq!(drift["plant_effects"]["preset"], "custom");
+    assert_eq!(
+        drift["plant_effects"]["spec"],
+        "ideal,drift.slack_creep_m=0.002,drift.stiffness_change=0.05"
+    );
     assert_eq!(drift["plant_effects"]["effects"]["drift"]["slack_creep_m"], 0.002);
 }
 
