@@ -41,6 +41,11 @@ fn plant_effects_sweep_trains_each_preset_on_its_own_plant_resumes_and_reports_t
     let of = |label: &str| trials.iter().find(|t| t.value_label == label).expect(label);
     let (ideal, backlash) = (of("effects-ideal"), of("effects-backlash"));
     assert_eq!(ideal.trial_seed, backlash.trial_seed, "common random numbers");
+    assert_eq!(
+        backlash.plant_effects,
+        Some(PlantEffectsPreset::Backlash.effects())
+    );
+    assert!(ideal.plant_effects.unwrap().is_ideal());
     for (a, b) in ideal.networks.iter().zip(&backlash.networks) {
         assert_eq!(a.set, b.set);
         assert_ne!(

@@ -105,6 +105,10 @@ pub struct TrialResult {
     /// the field.
     #[serde(default = "unrecorded_engine", skip_serializing_if = "is_unrecorded")]
     pub engine: String,
+    /// The plant effects' parameters of a plant-effects trial (absent elsewhere, and in its files from before the
+    /// field, whose preset's values were those of docs/plant-effects.md at the trial's version).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_effects: Option<host_sim::PlantEffects>,
 }
 
 fn unrecorded_engine() -> String {

@@ -409,6 +409,10 @@ pub fn run_trial_group(
             seconds,
             version: env!("CARGO_PKG_VERSION").to_string(),
             engine: trainer::lm::ENGINE.to_string(),
+            plant_effects: match task.value {
+                SweepValue::PlantEffects(preset) => Some(preset.effects()),
+                _ => None,
+            },
         })
         .collect())
 }

@@ -467,6 +467,7 @@ mod tests {
             seconds: 1.0,
             version: "test".into(),
             engine: trainer::lm::ENGINE.to_string(),
+            plant_effects: None,
         }
     }
 

@@ -193,6 +193,7 @@ mod tests {
             seconds: 10.0,
             version: "test".into(),
             engine: trainer::lm::ENGINE.to_string(),
+            plant_effects: None,
         }
     }
 
