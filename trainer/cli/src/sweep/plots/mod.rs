@@ -100,6 +100,7 @@ pub fn case_label(value: &SweepValue) -> String {
             delay_samples,
             sensors,
         } => format!("{sensors}, delay {delay_samples}"),
+        SweepValue::PlantEffects(preset) => preset.to_string(),
         _ => value.label(),
     }
 }
