@@ -384,11 +384,7 @@ impl PlantParams {
             tendon: self.tendon_preset()?,
             damping: self.motor_damping_preset()?,
         };
-        let without_effects = PlantParams {
-            effects: PlantEffects::IDEAL,
-            ..*self
-        };
-        (without_effects == preset.params()).then_some(preset)
+        (self.nominal() == preset.params()).then_some(preset)
     }
 
     /// These parameters without the effects: the nominal plant a controller and the start states assume.
