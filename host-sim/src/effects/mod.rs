@@ -14,8 +14,8 @@
 //! — the classical static model "Coulomb plus viscous" (Olsson, Åström, Canudas de Wit, Gäfvert, Lischinsky 1998,
 //! *Friction models and friction compensation*, Eur. J. Control 4(3)), its sign function smoothed by `tanh` over
 //! `ω_s` so that the explicit Euler step stays stable (the slope at rest, `τ_c/ω_s`, is a damping; Euler needs
-//! `dt·τ_c/(ω_s·I_j) < 2`, checked by [`PlantEffects::validate`] against the plant's dt and I_j). `b_v` adds to the
-//! paper's b_j. Parameters: [`JointFriction`].
+//! `dt·τ_c/(ω_s·I_j) < 2`; [`PlantEffects::validate_for`] asks for half that at the plant's dt and I_j). `b_v` adds
+//! to the paper's b_j. Parameters: [`JointFriction`].
 //!
 //! # Tendon viscoelasticity (Kelvin–Voigt)
 //! A rate-dependent tension in parallel with the exponential spring of SPEC §1.3, only while the tendon is taut:
