@@ -68,7 +68,7 @@ use crate::error::SimError;
 use crate::plant::UnknownPreset;
 
 pub use runtime::EffectState;
-pub use spec::PlantEffectsSpecError;
+pub use spec::{PlantEffectsSpecError, KEYS};
 
 /// Joint Coulomb and viscous friction: `τ_f = τ_c·tanh(x2/ω_s) + b_v·x2` (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

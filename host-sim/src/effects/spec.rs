@@ -6,7 +6,7 @@ use super::{DriftShape, PlantEffects, PlantEffectsPreset};
 use crate::error::SimError;
 use crate::plant::UnknownPreset;
 
-/// Every key of the text form, as the fields' serde paths.
+/// Every key of the text form (`--plant-effects preset,key=value…`), as the fields' serde paths.
 pub const KEYS: [&str; 10] = [
     "friction.coulomb_nm",
     "friction.smoothing_rad_per_s",
