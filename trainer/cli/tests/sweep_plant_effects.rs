@@ -70,7 +70,7 @@ fn plant_effects_sweep_trains_each_preset_on_its_own_plant_resumes_and_reports_t
             .unwrap_or_else(|| panic!("no {preset} row in\n{section}"))
             .to_string()
     };
-    assert!(row("ideal").ends_with("| 100 % |"), "{}", row("ideal"));
+    assert!(row("ideal").ends_with("| 100 % (1) |"), "{}", row("ideal"));
     assert!(row("backlash").contains('×'), "{}", row("backlash"));
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("## Beyond the paper: plants as they are"));
