@@ -8,11 +8,11 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use host_sim::{BabblingConfig, MovementConfig, PlantParams, PlantPreset, SignalTable};
+use host_sim::{PlantParams, SignalTable};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use insideout_cli::export::ExportedModel;
 use insideout_cli::job::{check_output_file_dir, JobRequest, JobResult};
-use insideout_cli::job_report::summary_table;
+use insideout_cli::job_report::{summary_table, PlantEffectsReport};
 use insideout_cli::output::write_atomic;
 use insideout_cli::sweep::plan::parse_values;
 use insideout_cli::sweep::report::{write_report, RunRecord, RunRecordFile};
@@ -23,7 +23,7 @@ use trainer::lm::EpochRecord;
 use trainer::metrics::MovementReport;
 use trainer::{pipeline, F64Network, HostModel};
 
-use crate::args::{EvaluateArgs, ExportArgs, ExportFormat, PlanArgs, ReportArgs, SimulateCommand, SweepArgs};
+use crate::args::{EvaluateArgs, ExportArgs, ExportFormat, ReportArgs, SweepArgs};
 
 /// Progress reporting: an indicatif bar on a terminal, a line every 500 epochs otherwise, nothing with `--quiet`.
 struct Progress {
@@ -304,7 +304,10 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             results.insert(csv.display().to_string(), e.report);
         }
         None => {
-            let plant = blob_plant(&model);
+            let plant = PlantParams {
+                effects: args.plant_effects.0,
+                ..blob_plant(&model)
+            };
             let movements = pipeline::simulate_test_movements(&plant, args.movement_seed, args.sensors.0)?;
             for (movement, e) in pipeline::evaluate_model(&model, Some(&f64_network), &movements)? {
                 add_estimates(movement.name(), &e);
@@ -313,7 +316,7 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
         }
     }
     if let Some(json) = &args.json {
-        let mut text = serde_json::to_string_pretty(&serde_json::json!({
+        let mut value = serde_json::json!({
             "version": env!("CARGO_PKG_VERSION"),
             "model": args.model.display().to_string(),
             "data": args.data.as_ref().map(|p| p.display().to_string()),
@@ -323,7 +326,12 @@ pub fn run_evaluate(args: &EvaluateArgs, quiet: bool) -> Result<()> {
             "input_lowpass_time_constant_s": model.input_filter.map(|f| f.time_constant_s),
             "f64_note": "f64 = the blob's f32 weights evaluated in f64 arithmetic",
             "movements": results,
-        }))?;
+        });
+        // Only with effects, so the ideal plant's files stay as they were.
+        if let Some(report) = PlantEffectsReport::of(&args.plant_effects.0) {
+            value["plant_effects"] = serde_json::to_value(report)?;
+        }
+        let mut text = serde_json::to_string_pretty(&value)?;
         text.push('\n');
         write_atomic(json, text.as_bytes())?;
     }
@@ -502,140 +510,6 @@ pub fn run_export(args: &ExportArgs) -> Result<()> {
     match &args.out {
         Some(out) => write_atomic(out, text.as_bytes())?,
         None => print!("{text}"),
-    }
-    Ok(())
-}
-
-pub fn run_simulate(cmd: SimulateCommand, quiet: bool) -> Result<()> {
-    let (table, out, what) = match cmd {
-        SimulateCommand::Plan(args) => return run_plan(&args, quiet),
-        SimulateCommand::Babble {
-            seconds,
-            seed,
-            sensors,
-            out,
-        } => {
-            check_output_file_dir(&out)?;
-            let config = BabblingConfig {
-                duration_s: seconds,
-                seed,
-                ..BabblingConfig::default()
-            };
-            let babbling = host_sim::babble(&config).context("babbling failed")?;
-            let what = format!(
-                "{} samples of {seconds} s babbling, seed {seed}, {} retries, {} sensors",
-                babbling.recording.len(),
-                babbling.retries,
-                sensors.0
-            );
-            let measured = sensors
-                .0
-                .model()
-                .apply(&babbling.recording, trainer::seeds::Seeds::derive(seed).sensors)?;
-            (measured.to_table(), out, what)
-        }
-        SimulateCommand::Movement { movement, seed, out } => {
-            let (m, movement) = (movement.0, movement.0.cli_name());
-            check_output_file_dir(&out)?;
-            let run = host_sim::simulate_movement(&MovementConfig::main(m, seed))
-                .with_context(|| format!("simulating {movement} failed"))?;
-            let what = format!(
-                "{} scored samples of {movement}, seed {seed}, {} excluded out of bounds",
-                run.recording.len(),
-                run.excluded_out_of_bounds
-            );
-            (run.recording.to_table(), out, what)
-        }
-    };
-    table
-        .write_csv(&out)
-        .with_context(|| format!("cannot write {}", out.display()))?;
-    if !quiet {
-        println!("wrote {} ({what})", out.display());
-    }
-    Ok(())
-}
-
-/// `insideout simulate plan`: the torque schedule of an accepted babbling run, in N·m and in the robot's command
-/// units, and a JSON file with every parameter and the acceptance on the simulated plant.
-fn run_plan(args: &PlanArgs, quiet: bool) -> Result<()> {
-    if !(args.scale.is_finite() && args.scale != 0.0) {
-        bail!("--scale {} must be a finite, non-zero number", args.scale);
-    }
-    if !args.offset.is_finite() {
-        bail!("--offset {} must be a finite number", args.offset);
-    }
-    let json_path = args.out.with_extension("json");
-    if json_path == args.out {
-        bail!(
-            "--out {} must not end in .json: the parameters go to that name",
-            args.out.display()
-        );
-    }
-    check_output_file_dir(&args.out)?;
-    let plant = PlantPreset {
-        tendon: args.tendon.0,
-        damping: args.motor_damping.0,
-    };
-    let config = BabblingConfig {
-        duration_s: args.seconds,
-        seed: args.seed,
-        plant: plant.params(),
-        ..BabblingConfig::default()
-    };
-    let babbling = host_sim::babble(&config).context(
-        "no babbling run with this seed met the acceptance rule on the simulated plant (SPEC §4.4); try another \
-         --seed or a longer --seconds",
-    )?;
-    let rec = &babbling.recording;
-    let command = |motor: usize| -> Vec<f64> {
-        rec.motor_torque_nm(motor)
-            .iter()
-            .map(|t| t * args.scale + args.offset)
-            .collect()
-    };
-    let table = SignalTable::from_columns(vec![
-        ("time_s".to_string(), rec.time_s().to_vec()),
-        ("motor1_torque_nm".to_string(), rec.motor_torque_nm(0).to_vec()),
-        ("motor2_torque_nm".to_string(), rec.motor_torque_nm(1).to_vec()),
-        ("motor1_command".to_string(), command(0)),
-        ("motor2_command".to_string(), command(1)),
-    ])?;
-    let mut text = serde_json::to_string_pretty(&serde_json::json!({
-        "version": env!("CARGO_PKG_VERSION"),
-        "what": "babbling plan: apply motorN_command from each time_s on (zero-order hold); SPEC §4",
-        "plan": args.out.display().to_string(),
-        "samples": rec.len(),
-        "sample_period_s": config.plant.dt_s,
-        "babbling": config,
-        "plant_preset": plant.to_string(),
-        "accepted_on_simulated_plant": true,
-        "rejected_attempts_before": babbling.retries,
-        "slack_rejections": babbling.slack_rejections,
-        "range_rejections": babbling.range_rejections,
-        "fraction_of_samples_at_hard_stops": babbling.fraction_at_hard_stops(),
-        "command": {"scale": args.scale, "offset": args.offset, "unit": args.unit, "from": "torque_nm"},
-    }))?;
-    text.push('\n');
-    // Both or neither: a plan never stands without its parameters.
-    table
-        .write_csv(&args.out)
-        .with_context(|| format!("cannot write {}", args.out.display()))?;
-    if let Err(e) = write_atomic(&json_path, text.as_bytes()) {
-        let _ = std::fs::remove_file(&args.out);
-        return Err(e).context(format!("{} was removed again", args.out.display()));
-    }
-    if !quiet {
-        println!(
-            "wrote {} ({} samples, {} s, seed {}: accepted on the simulated {plant} plant after {} rejected \
-             attempts) and {}",
-            args.out.display(),
-            rec.len(),
-            args.seconds,
-            args.seed,
-            babbling.retries,
-            json_path.display()
-        );
     }
     Ok(())
 }

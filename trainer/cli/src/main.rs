@@ -8,6 +8,7 @@ mod args;
 mod closed_loop_command;
 mod commands;
 mod signing_commands;
+mod simulate_command;
 
 use std::process::ExitCode;
 
@@ -120,7 +121,10 @@ fn run(cli: Cli) -> Result<()> {
                     hidden: args.hidden,
                     babbling_seconds: args.babble_seconds,
                     seed: args.seed,
-                    plant: plant.params(),
+                    plant: host_sim::PlantParams {
+                        effects: args.plant_effects.0,
+                        ..plant.params()
+                    },
                     babbling_sub_steps: args.babbling_sub_steps,
                     lm: LmConfig {
                         mode: args.mode.0,
@@ -156,7 +160,7 @@ fn run(cli: Cli) -> Result<()> {
         Some(Command::Inspect { file }) => commands::run_inspect(&file),
         Some(Command::Export(args)) => commands::run_export(&args),
         Some(Command::FlashUpdate(args)) => commands::run_flash_update(&args, quiet),
-        Some(Command::Simulate(cmd)) => commands::run_simulate(cmd, quiet),
+        Some(Command::Simulate(cmd)) => simulate_command::run_simulate(cmd, quiet),
         Some(Command::ClosedLoop(args)) => closed_loop_command::run_closed_loop(&args, quiet),
         Some(Command::Sweep(args)) => Ok(commands::sweep_command(&args, quiet)?),
         Some(Command::Report(args)) => Ok(commands::report_command(&args, quiet)?),

@@ -89,11 +89,13 @@ fn main_configuration(t: &TrialResult) -> bool {
             sensors: host_sim::SensorPreset::Ideal,
             ..
         } => (t.plan.babbling_seconds, t.plan.hidden),
-        // Real sensors train on other data.
+        // Real sensors train on other data; the plant-effects sweep keeps its numbers (ideal included) in its own
+        // section.
         SweepValue::Plant { .. }
         | SweepValue::VeryHighStiffness
         | SweepValue::Sensors { .. }
-        | SweepValue::ClosedLoop { .. } => return false,
+        | SweepValue::ClosedLoop { .. }
+        | SweepValue::PlantEffects(_) => return false,
     };
     babbling_s == 15.0 && hidden == 15
 }
